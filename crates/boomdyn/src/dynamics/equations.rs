@@ -1,0 +1,325 @@
+//! Assembly of the equations of motion M(z) z'' = f(z, z', t) (seed eq. 12-14).
+//!
+//! Mass matrix, over all mass points (boom quadrature points and the platform, eq. 7):
+//!   M = sum_points m W^T W  +  sum_cylinders m_y J^T J.
+//! Right-hand side:
+//!   f = sum_points m W^T g_vec  -  c(z, z')  -  K q  +  J^T F*,
+//! where g_vec = (0, -g), K is block-diagonal with EI int phi'' phi'' (eq. 9's strain energy,
+//! the seed's N), and F* = f0 - c (y - y_free) - d y' - m_y J' z' is the cylinder force without
+//! the piston's inertia (eq. 10 with resisting signs, Q = J^T F of eq. 11).
+//!
+//! Velocity terms c(z, z') = M' z' - 1/2 d(z'^T M z')/dz:
+//! - `full`: W is the exact Jacobian, so c = sum m W^T a_bias (the Lagrange equations of
+//!   T = 1/2 sum m |R'|^2 in d'Alembert form).
+//! - `paper`: M = sum m W0^T W0 with W0 = W(theta, q = 0); with u = W0 z' and
+//!   W0' z' = -sum_j s_j th_j' e_j, c_i = sum m [ (W0'_i . u) + (W0_i . W0' z') - (dW0/dz_i z') . u ].
+//!   Gravity acts on the rigid positions only, so it loads the angles alone.
+//! Cylinders always use the exact y, J and J' z' of their attachment points (model.md).
+
+use super::kinematics::{dot, Jacobian};
+use super::{CylinderState, DynamicsError, Workspace};
+use crate::model::{CylinderEnd, Formulation, Model};
+use nalgebra::DMatrix;
+
+impl Model {
+    /// Assemble M(z) into `ws.mass` and f(z, z') into `ws.force`, and the cylinder states into
+    /// `ws.cylinders`. Time does not enter the passive model.
+    pub fn assemble(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) {
+        let nz = self.coordinates();
+        debug_assert_eq!(z.len(), nz);
+        debug_assert_eq!(zdot.len(), nz);
+        self.update_frames(z, zdot, ws);
+        ws.mass.fill(0.0);
+        ws.force.fill(0.0);
+        let g = [0.0, -self.gravity];
+        let frozen = self.formulation == Formulation::Paper;
+        let kind = if frozen {
+            Jacobian::Frozen
+        } else {
+            Jacobian::Exact
+        };
+        let mut jac = std::mem::take(&mut ws.jacobian_a);
+        for point in &self.mass_points {
+            let motion = self.point_motion(
+                point.boom,
+                point.abscissa,
+                point.modes,
+                z,
+                zdot,
+                ws,
+                kind,
+                &mut jac,
+            );
+            let m = point.mass;
+            // Only the columns of booms 0..=point.boom are nonzero.
+            let last = &self.booms[point.boom];
+            let active = |i: usize| i <= point.boom || i < last.mode_offset + last.modes;
+            for i in (0..nz).filter(|&i| active(i)) {
+                for j in (i..nz).filter(|&j| active(j)) {
+                    ws.mass[(i, j)] += m * dot(jac[i], jac[j]);
+                }
+            }
+            if frozen {
+                for b in &self.booms[..=point.boom] {
+                    ws.force[b.theta_index] += m * dot(jac[b.theta_index], g);
+                }
+                self.add_frozen_velocity_terms(point.boom, point.abscissa, point.modes, m, zdot, ws);
+            } else {
+                let load = [
+                    g[0] - motion.bias_acceleration[0],
+                    g[1] - motion.bias_acceleration[1],
+                ];
+                for i in 0..nz {
+                    ws.force[i] += m * dot(jac[i], load);
+                }
+            }
+        }
+        ws.jacobian_a = jac;
+        for b in &self.booms {
+            let r = b.mode_offset..b.mode_offset + b.modes;
+            for p in 0..b.modes {
+                let kq: f64 = (0..b.modes)
+                    .map(|q| b.stiffness_matrix[(p, q)] * z[r.start + q])
+                    .sum();
+                ws.force[r.start + p] -= kq;
+            }
+        }
+        for (index, cylinder) in self.cylinders.iter().enumerate() {
+            let state = self.cylinder_state(index, z, zdot, ws);
+            let law = &cylinder.law;
+            let force = law.preload
+                - law.stiffness * (state.length - law.free_length)
+                - law.damping * state.rate
+                - law.piston_mass * state.bias_acceleration;
+            for i in 0..nz {
+                let ji = state.jacobian[i];
+                if ji != 0.0 {
+                    ws.force[i] += ji * force;
+                    for j in i..nz {
+                        ws.mass[(i, j)] += law.piston_mass * ji * state.jacobian[j];
+                    }
+                }
+            }
+            ws.cylinders[index] = CylinderState {
+                force_without_inertia: force,
+                ..state
+            };
+        }
+        for i in 0..nz {
+            for j in 0..i {
+                ws.mass[(i, j)] = ws.mass[(j, i)];
+            }
+        }
+    }
+
+    /// Subtract the `paper` formulation's velocity terms of one mass point from `ws.force`.
+    fn add_frozen_velocity_terms(
+        &self,
+        boom: usize,
+        abscissa: f64,
+        modes: usize,
+        m: f64,
+        zdot: &[f64],
+        ws: &mut Workspace,
+    ) {
+        // sigma_j = a_j th_j' + b_j' (the n_j-component of u = W0 z').
+        let segment = |j: usize| {
+            let b = &self.booms[j];
+            if j < boom {
+                (
+                    b.length,
+                    self.modes_at(j, b.tip_modes),
+                    ws.tip_deflection_rate[j],
+                )
+            } else {
+                let phi = self.modes_at(j, modes);
+                let qd = &zdot[b.mode_offset..b.mode_offset + b.modes];
+                (abscissa, phi, phi.iter().zip(qd).map(|(p, q)| p * q).sum())
+            }
+        };
+        let mut u = [0.0; 2];
+        let mut w0dot_zdot = [0.0; 2];
+        for j in 0..=boom {
+            let (a, _, rate) = segment(j);
+            let sigma = a * ws.theta_rate[j] + rate;
+            for i in 0..2 {
+                u[i] += sigma * ws.n[j][i];
+                w0dot_zdot[i] -= sigma * ws.theta_rate[j] * ws.e[j][i];
+            }
+        }
+        for j in 0..=boom {
+            let (a, phi, rate) = segment(j);
+            let b = &self.booms[j];
+            let w = ws.theta_rate[j];
+            let eu = dot(ws.e[j], u);
+            let na = dot(ws.n[j], w0dot_zdot);
+            let sigma = a * w + rate;
+            // Column th_j: s = a; the last term is -(dW0/dth_j z') . u = sigma_j e_j . u.
+            let c_theta = -a * w * eu + a * na + sigma * eu;
+            ws.force[b.theta_index] -= m * c_theta;
+            for (p, &ph) in phi.iter().enumerate() {
+                ws.force[b.mode_offset + p] -= m * (-ph * w * eu + ph * na);
+            }
+        }
+    }
+
+    /// Exact length, rate, Jacobian and bias acceleration of cylinder `index` (frames current).
+    pub(crate) fn cylinder_state(
+        &self,
+        index: usize,
+        z: &[f64],
+        zdot: &[f64],
+        ws: &mut Workspace,
+    ) -> CylinderState {
+        let nz = self.coordinates();
+        let mut ja = std::mem::take(&mut ws.jacobian_a);
+        let mut jb = std::mem::take(&mut ws.jacobian_b);
+        let end = |e: CylinderEnd, jac: &mut [[f64; 2]]| match e {
+            CylinderEnd::Ground(p) => {
+                jac.fill([0.0, 0.0]);
+                super::kinematics::PointMotion {
+                    position: p,
+                    rigid_position: p,
+                    ..Default::default()
+                }
+            }
+            CylinderEnd::Boom {
+                boom,
+                abscissa,
+                modes,
+            } => self.point_motion(boom, abscissa, modes, z, zdot, ws, Jacobian::Exact, jac),
+        };
+        let cyl = &self.cylinders[index];
+        let base = end(cyl.ends[0], &mut ja);
+        let rod = end(cyl.ends[1], &mut jb);
+        let d = [
+            rod.position[0] - base.position[0],
+            rod.position[1] - base.position[1],
+        ];
+        let v = [
+            rod.velocity[0] - base.velocity[0],
+            rod.velocity[1] - base.velocity[1],
+        ];
+        let a = [
+            rod.bias_acceleration[0] - base.bias_acceleration[0],
+            rod.bias_acceleration[1] - base.bias_acceleration[1],
+        ];
+        let length = dot(d, d).sqrt();
+        let axis = [d[0] / length, d[1] / length];
+        let rate = dot(axis, v);
+        let mut state = std::mem::take(&mut ws.cylinders[index]);
+        state.jacobian.resize(nz, 0.0);
+        for i in 0..nz {
+            state.jacobian[i] = dot(axis, [jb[i][0] - ja[i][0], jb[i][1] - ja[i][1]]);
+        }
+        state.length = length;
+        state.rate = rate;
+        // y'' = J z'' + J' z', with J' z' = axis . a_rel + (|v_rel|^2 - y'^2) / y.
+        state.bias_acceleration = dot(axis, a) + (dot(v, v) - rate * rate) / length;
+        ws.jacobian_a = ja;
+        ws.jacobian_b = jb;
+        state
+    }
+
+    /// M(z) of this formulation (piston masses included). Allocates; for tests and analysis.
+    pub fn mass_matrix(&self, z: &[f64], ws: &mut Workspace) -> DMatrix<f64> {
+        let zero = vec![0.0; self.coordinates()];
+        self.assemble(z, &zero, ws);
+        ws.mass.clone()
+    }
+
+    /// Solve M(z) z'' = f(z, z') for z'' into `out`, after [`Model::assemble`].
+    ///
+    /// Also stores the cylinder forces F = F* - m_y J z'' in `ws.cylinders`.
+    pub fn accelerations(
+        &self,
+        z: &[f64],
+        zdot: &[f64],
+        ws: &mut Workspace,
+        out: &mut [f64],
+    ) -> Result<(), DynamicsError> {
+        self.assemble(z, zdot, ws);
+        ws.factor.copy_from(&ws.mass);
+        if !cholesky_in_place(&mut ws.factor) {
+            return Err(DynamicsError::MassMatrixNotPositiveDefinite);
+        }
+        out.copy_from_slice(ws.force.as_slice());
+        cholesky_solve_in_place(&ws.factor, out);
+        if out.iter().any(|a| !a.is_finite()) {
+            return Err(DynamicsError::NonFinite);
+        }
+        for c in 0..self.cylinders.len() {
+            let s = &mut ws.cylinders[c];
+            let jz: f64 = s.jacobian.iter().zip(out.iter()).map(|(j, a)| j * a).sum();
+            s.acceleration = jz + s.bias_acceleration;
+            s.force = s.force_without_inertia - self.cylinders[c].law.piston_mass * jz;
+        }
+        Ok(())
+    }
+}
+
+/// Lower Cholesky factor L L^T = A in place (the strict upper part is left untouched).
+/// Written out because nalgebra's `Cholesky::new` takes its matrix by value (an allocation per
+/// right-hand side); returns false if A is not positive definite.
+fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
+    let n = a.nrows();
+    for j in 0..n {
+        let mut d = a[(j, j)];
+        for k in 0..j {
+            d -= a[(j, k)] * a[(j, k)];
+        }
+        if !(d > 0.0) || !d.is_finite() {
+            return false;
+        }
+        let d = d.sqrt();
+        a[(j, j)] = d;
+        for i in j + 1..n {
+            let mut s = a[(i, j)];
+            for k in 0..j {
+                s -= a[(i, k)] * a[(j, k)];
+            }
+            a[(i, j)] = s / d;
+        }
+    }
+    true
+}
+
+/// Solve L L^T x = b in place with the factor from [`cholesky_in_place`].
+fn cholesky_solve_in_place(l: &DMatrix<f64>, b: &mut [f64]) {
+    let n = l.nrows();
+    for i in 0..n {
+        let mut s = b[i];
+        for k in 0..i {
+            s -= l[(i, k)] * b[k];
+        }
+        b[i] = s / l[(i, i)];
+    }
+    for i in (0..n).rev() {
+        let mut s = b[i];
+        for k in i + 1..n {
+            s -= l[(k, i)] * b[k];
+        }
+        b[i] = s / l[(i, i)];
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn cholesky_solves_a_known_system() {
+        let a = DMatrix::from_row_slice(3, 3, &[4.0, 2.0, 0.6, 2.0, 5.0, 1.0, 0.6, 1.0, 3.0]);
+        let x = [1.0, -2.0, 0.5];
+        let b: Vec<f64> = (0..3).map(|i| (0..3).map(|j| a[(i, j)] * x[j]).sum()).collect();
+        let mut l = a.clone();
+        assert!(cholesky_in_place(&mut l));
+        let mut sol = b.clone();
+        cholesky_solve_in_place(&l, &mut sol);
+        for i in 0..3 {
+            assert!((sol[i] - x[i]).abs() < 1e-14);
+        }
+        let mut bad = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
+        assert!(!cholesky_in_place(&mut bad));
+    }
+}

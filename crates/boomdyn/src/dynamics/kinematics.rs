@@ -1,0 +1,109 @@
+//! Floating-frame kinematics of the chain (seed eqs. 1-6, model.md "Kinematics").
+//!
+//! A point at abscissa x of boom k is
+//!   R_k(x) = sum_{j<k} (l_j e_j + v_j(l_j) n_j) + x e_k + v_k(x) n_k,
+//! with e_j = (cos th_j, sin th_j), n_j = (-sin th_j, cos th_j) and v_j = sum_p q_jp phi_p.
+//! Its Jacobian W = dR/dz has the columns
+//!   dR/dth_j = a_j n_j - b_j e_j,  dR/dq_jp = phi_p n_j,
+//! where (a_j, b_j) = (l_j, v_j(l_j)) for the booms below and (x, v_k(x)) for boom k, and the
+//! velocity-dependent part of the acceleration (R'' with z'' = 0) is
+//!   a_bias = sum_j [ -th_j'^2 (a_j e_j + b_j n_j) - 2 th_j' b_j' e_j ].
+//! The frozen Jacobian W0 of the `paper` formulation is W at q = 0: dR/dth_j = a_j n_j.
+
+use super::Workspace;
+use crate::model::Model;
+
+/// Position, velocity and bias acceleration of one point; its Jacobian is in the buffer given.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct PointMotion {
+    /// R (m).
+    pub position: [f64; 2],
+    /// dR/dt (m/s).
+    pub velocity: [f64; 2],
+    /// d2R/dt2 with z'' = 0 (m/s^2); only filled by exact kinematics.
+    pub bias_acceleration: [f64; 2],
+    /// The part of R without deflection, sum l_j e_j + x e_k (m): where gravity acts in `paper`.
+    pub rigid_position: [f64; 2],
+}
+
+/// Which Jacobian to build.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Jacobian {
+    /// Exact W(z).
+    Exact,
+    /// W(theta, q = 0), the `paper` formulation's frozen kinematics.
+    Frozen,
+}
+
+#[inline]
+pub(crate) fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+impl Model {
+    /// Fill the per-boom frames of `ws` (e_k, n_k, th_k', tip deflections and their rates).
+    pub(crate) fn update_frames(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) {
+        for (k, b) in self.booms.iter().enumerate() {
+            let (s, c) = z[b.theta_index].sin_cos();
+            ws.e[k] = [c, s];
+            ws.n[k] = [-s, c];
+            ws.theta_rate[k] = zdot[b.theta_index];
+            let phi = self.modes_at(k, b.tip_modes);
+            let q = &z[b.mode_offset..b.mode_offset + b.modes];
+            let qd = &zdot[b.mode_offset..b.mode_offset + b.modes];
+            ws.tip_deflection[k] = phi.iter().zip(q).map(|(p, q)| p * q).sum();
+            ws.tip_deflection_rate[k] = phi.iter().zip(qd).map(|(p, q)| p * q).sum();
+        }
+    }
+
+    /// Kinematics of the point at `abscissa` (m) of boom `boom` with mode values at table offset
+    /// `modes`; writes dR/dz into `jacobian` (length = coordinates). Frames must be current.
+    pub(crate) fn point_motion(
+        &self,
+        boom: usize,
+        abscissa: f64,
+        modes: usize,
+        z: &[f64],
+        zdot: &[f64],
+        ws: &Workspace,
+        kind: Jacobian,
+        jacobian: &mut [[f64; 2]],
+    ) -> PointMotion {
+        jacobian.fill([0.0, 0.0]);
+        let mut m = PointMotion::default();
+        for j in 0..=boom {
+            let b = &self.booms[j];
+            let (e, n, w) = (ws.e[j], ws.n[j], ws.theta_rate[j]);
+            let (a, phi, defl, rate) = if j < boom {
+                (
+                    b.length,
+                    self.modes_at(j, b.tip_modes),
+                    ws.tip_deflection[j],
+                    ws.tip_deflection_rate[j],
+                )
+            } else {
+                let phi = self.modes_at(j, modes);
+                let q = &z[b.mode_offset..b.mode_offset + b.modes];
+                let qd = &zdot[b.mode_offset..b.mode_offset + b.modes];
+                let defl: f64 = phi.iter().zip(q).map(|(p, q)| p * q).sum();
+                let rate: f64 = phi.iter().zip(qd).map(|(p, q)| p * q).sum();
+                (abscissa, phi, defl, rate)
+            };
+            for i in 0..2 {
+                m.position[i] += a * e[i] + defl * n[i];
+                m.rigid_position[i] += a * e[i];
+                m.velocity[i] += w * (a * n[i] - defl * e[i]) + rate * n[i];
+                m.bias_acceleration[i] +=
+                    -w * w * (a * e[i] + defl * n[i]) - 2.0 * w * rate * e[i];
+            }
+            jacobian[b.theta_index] = match kind {
+                Jacobian::Exact => [a * n[0] - defl * e[0], a * n[1] - defl * e[1]],
+                Jacobian::Frozen => [a * n[0], a * n[1]],
+            };
+            for (p, &ph) in phi.iter().enumerate() {
+                jacobian[b.mode_offset + p] = [ph * n[0], ph * n[1]];
+            }
+        }
+        m
+    }
+}

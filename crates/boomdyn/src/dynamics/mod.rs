@@ -1,0 +1,181 @@
+//! Equations of motion of the boom chain: M(z) z'' = f(z, z', t) (seed eqs. 7-14).
+//!
+//! The operations here are the whole physics; everything else (hold forces, simulation,
+//! metrics) is built from them:
+//! - [`Model::assemble`]: mass matrix and right-hand side ([`equations`]),
+//! - [`Model::accelerations`]: z'' and the cylinder forces,
+//! - [`Model::energy`]: kinetic, gravitational, strain and cylinder energy,
+//! - [`Model::platform_position`], [`Model::cylinder_states`]: outputs.
+
+pub mod equations;
+pub mod kinematics;
+
+use crate::model::{Formulation, Model};
+use kinematics::Jacobian;
+use nalgebra::{DMatrix, DVector};
+
+/// Why z'' could not be computed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
+pub enum DynamicsError {
+    /// Cholesky failed: M(z) is singular or indefinite at this state.
+    #[error("mass matrix is not positive definite")]
+    MassMatrixNotPositiveDefinite,
+    /// The state or the accelerations hold NaN or infinity.
+    #[error("non-finite state or acceleration")]
+    NonFinite,
+}
+
+/// Kinematics and forces of one cylinder at the current state.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct CylinderState {
+    /// Length y (m).
+    pub length: f64,
+    /// dy/dt (m/s).
+    pub rate: f64,
+    /// d2y/dt2 (m/s^2), after [`Model::accelerations`].
+    pub acceleration: f64,
+    /// J = dy/dz, one entry per coordinate.
+    pub jacobian: Vec<f64>,
+    /// J' z' (m/s^2): the part of y'' that does not depend on z''.
+    pub bias_acceleration: f64,
+    /// f0 - c (y - y_free) - d y' - m_y J' z' (N).
+    pub force_without_inertia: f64,
+    /// F = f0 - c (y - y_free) - d y' - m_y y'' (N), pushing positive, after accelerations.
+    pub force: f64,
+}
+
+/// Energy split of the current state (J).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Energy {
+    /// 1/2 z'^T M z' with this formulation's M (pistons included).
+    pub kinetic: f64,
+    /// Gravitational potential (datum Y = 0): on the exact positions in `full`, on the rigid
+    /// positions in `paper` (eq. 9).
+    pub gravity: f64,
+    /// Strain energy 1/2 sum EI int (v'')^2 dx.
+    pub strain: f64,
+    /// Cylinder potential -f0 (y - y_free) + c/2 (y - y_free)^2.
+    pub cylinders: f64,
+}
+
+impl Energy {
+    /// Sum of all parts (J).
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.gravity + self.strain + self.cylinders
+    }
+}
+
+/// Scratch space reused by every evaluation, so that the right-hand side does not allocate.
+#[derive(Debug, Clone)]
+pub struct Workspace {
+    pub(crate) e: Vec<[f64; 2]>,
+    pub(crate) n: Vec<[f64; 2]>,
+    pub(crate) theta_rate: Vec<f64>,
+    pub(crate) tip_deflection: Vec<f64>,
+    pub(crate) tip_deflection_rate: Vec<f64>,
+    pub(crate) jacobian_a: Vec<[f64; 2]>,
+    pub(crate) jacobian_b: Vec<[f64; 2]>,
+    /// M(z) after [`Model::assemble`].
+    pub mass: DMatrix<f64>,
+    /// f(z, z') after [`Model::assemble`].
+    pub force: DVector<f64>,
+    pub(crate) factor: DMatrix<f64>,
+    /// Cylinder states after [`Model::assemble`] (forces after [`Model::accelerations`]).
+    pub cylinders: Vec<CylinderState>,
+}
+
+impl Workspace {
+    /// Scratch space sized for `model`.
+    pub fn new(model: &Model) -> Workspace {
+        let nb = model.boom_count();
+        let nz = model.coordinates();
+        Workspace {
+            e: vec![[1.0, 0.0]; nb],
+            n: vec![[0.0, 1.0]; nb],
+            theta_rate: vec![0.0; nb],
+            tip_deflection: vec![0.0; nb],
+            tip_deflection_rate: vec![0.0; nb],
+            jacobian_a: vec![[0.0; 2]; nz],
+            jacobian_b: vec![[0.0; 2]; nz],
+            mass: DMatrix::zeros(nz, nz),
+            force: DVector::zeros(nz),
+            factor: DMatrix::zeros(nz, nz),
+            cylinders: vec![
+                CylinderState {
+                    jacobian: vec![0.0; nz],
+                    ..Default::default()
+                };
+                model.cylinders.len()
+            ],
+        }
+    }
+}
+
+impl Model {
+    /// Position of the platform, the tip P of the last boom (m); eq. 6 for sine modes.
+    pub fn platform_position(&self, z: &[f64], ws: &mut Workspace) -> [f64; 2] {
+        let zero = vec![0.0; z.len()];
+        self.update_frames(z, &zero, ws);
+        let p = self.mass_points.last().expect("the platform is always a mass point");
+        let mut jac = std::mem::take(&mut ws.jacobian_a);
+        let m = self.point_motion(p.boom, p.abscissa, p.modes, z, &zero, ws, Jacobian::Exact, &mut jac);
+        ws.jacobian_a = jac;
+        m.position
+    }
+
+    /// Lengths, rates, Jacobians of all cylinders at (z, z') (forces without z'' effects).
+    pub fn cylinder_states(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) -> Vec<CylinderState> {
+        self.update_frames(z, zdot, ws);
+        (0..self.cylinders.len())
+            .map(|i| self.cylinder_state(i, z, zdot, ws))
+            .collect()
+    }
+
+    /// Energy of the state (J), consistent with this formulation's Lagrangian, so that the
+    /// `free` preset conserves [`Energy::total`].
+    pub fn energy(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) -> Energy {
+        self.assemble(z, zdot, ws);
+        let nz = self.coordinates();
+        let mut kinetic = 0.0;
+        for i in 0..nz {
+            for j in 0..nz {
+                kinetic += 0.5 * zdot[i] * ws.mass[(i, j)] * zdot[j];
+            }
+        }
+        let mut gravity = 0.0;
+        let mut jac = std::mem::take(&mut ws.jacobian_a);
+        for p in &self.mass_points {
+            let m = self.point_motion(p.boom, p.abscissa, p.modes, z, zdot, ws, Jacobian::Exact, &mut jac);
+            let height = match self.formulation {
+                Formulation::Paper => m.rigid_position[1],
+                _ => m.position[1],
+            };
+            gravity += p.mass * self.gravity * height;
+        }
+        ws.jacobian_a = jac;
+        let mut strain = 0.0;
+        for b in &self.booms {
+            let q = &z[b.mode_offset..b.mode_offset + b.modes];
+            for p in 0..b.modes {
+                for r in 0..b.modes {
+                    strain += 0.5 * q[p] * b.stiffness_matrix[(p, r)] * q[r];
+                }
+            }
+        }
+        let cylinders = self
+            .cylinders
+            .iter()
+            .zip(&ws.cylinders)
+            .map(|(c, s)| {
+                let dy = s.length - c.law.free_length;
+                -c.law.preload * dy + 0.5 * c.law.stiffness * dy * dy
+            })
+            .sum();
+        Energy {
+            kinetic,
+            gravity,
+            strain,
+            cylinders,
+        }
+    }
+}

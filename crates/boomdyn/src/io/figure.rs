@@ -1,0 +1,743 @@
+//! Line-chart figures written as PNG and SVG.
+//!
+//! Text is rendered with an embedded DejaVu Sans (via plotters' `ab_glyph`
+//! feature), so PNG output needs no fontconfig/freetype on the host. SVG
+//! output names the `sans-serif` family and leaves glyphs to the viewer.
+
+use std::ffi::OsString;
+use std::fs;
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::OnceLock;
+
+use plotters::coord::types::RangedCoordf64;
+use plotters::coord::Shift;
+use plotters::element::DashedPathElement;
+use plotters::prelude::*;
+use plotters::style::register_font;
+
+/// Pixel size of the PNG (and the SVG canvas).
+pub const WIDTH: u32 = 1200;
+/// Pixel size of the PNG (and the SVG canvas).
+pub const HEIGHT: u32 = 750;
+
+static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+/// plotters' default family for mesh and legend text; registering the
+/// embedded font under this name covers every text element.
+const FONT: &str = "sans-serif";
+
+const TITLE_SIZE: f64 = 34.0;
+const AXIS_DESC_SIZE: f64 = 24.0;
+const TICK_SIZE: f64 = 18.0;
+const LEGEND_SIZE: f64 = 20.0;
+const N_X_LABELS: usize = 12;
+const N_Y_LABELS: usize = 10;
+const LINE_WIDTH: u32 = 2;
+const DASH_LEN: u32 = 12;
+const DASH_GAP: u32 = 7;
+const LEGEND_SAMPLE_LEN: i32 = 44;
+const LEGEND_SAMPLE_GAP: i32 = 16;
+/// Consecutive points closer than this (in pixels) are merged before stroking.
+const MIN_POINT_SPACING_PX: i32 = 3;
+
+/// Colour-blind-friendly, print-readable colours; [`LineStyle::color`]
+/// indexes this list (modulo its length).
+const PALETTE: [RGBColor; 8] = [
+    RGBColor(0x1f, 0x3a, 0x93), // dark blue
+    RGBColor(0xe6, 0x4a, 0x19), // orange-red
+    RGBColor(0x2e, 0x8b, 0x3e), // green
+    RGBColor(0x7b, 0x3f, 0xa0), // purple
+    RGBColor(0x00, 0x8b, 0x8b), // teal
+    RGBColor(0xb8, 0x86, 0x0b), // dark gold
+    RGBColor(0xc2, 0x18, 0x5b), // magenta
+    RGBColor(0x55, 0x55, 0x55), // grey
+];
+
+/// Stroke pattern of a series.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LinePattern {
+    #[default]
+    Solid,
+    Dashed,
+}
+
+/// How a series is stroked: a pattern plus an index into the built-in palette.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct LineStyle {
+    pub pattern: LinePattern,
+    /// Index into the palette (0 = dark blue, 1 = orange-red, 2 = green, ...);
+    /// wraps around.
+    pub color: usize,
+}
+
+impl LineStyle {
+    pub const fn solid(color: usize) -> Self {
+        Self {
+            pattern: LinePattern::Solid,
+            color,
+        }
+    }
+
+    pub const fn dashed(color: usize) -> Self {
+        Self {
+            pattern: LinePattern::Dashed,
+            color,
+        }
+    }
+}
+
+/// One line of a figure. `x` and `y` must have the same length; points where
+/// either coordinate is NaN or infinite are skipped (the line is broken there).
+#[derive(Debug, Clone, Copy)]
+pub struct Series<'a> {
+    /// Legend text; an empty label leaves the series out of the legend.
+    pub label: &'a str,
+    pub x: &'a [f64],
+    pub y: &'a [f64],
+    pub style: LineStyle,
+}
+
+/// A line chart: title, axis labels (with units, e.g. `"t [s]"`) and series.
+#[derive(Debug, Clone)]
+pub struct Figure<'a> {
+    pub title: &'a str,
+    pub x_label: &'a str,
+    pub y_label: &'a str,
+    pub series: Vec<Series<'a>>,
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum FigureError {
+    #[error(
+        "cannot plot figure {}.png/.svg: series {label:?} has {x_len} x values but {y_len} y values",
+        stem.display()
+    )]
+    LengthMismatch {
+        stem: PathBuf,
+        label: String,
+        x_len: usize,
+        y_len: usize,
+    },
+    #[error(
+        "cannot plot figure {}.png/.svg: no finite data points (series empty or all NaN/inf)",
+        stem.display()
+    )]
+    NoFiniteData { stem: PathBuf },
+    #[error(
+        "cannot plot figure {}.png/.svg: data range too large to plot",
+        stem.display()
+    )]
+    RangeOverflow { stem: PathBuf },
+    #[error("cannot render {}: embedded font could not be loaded", path.display())]
+    Font { path: PathBuf },
+    #[error("cannot render {}: {message}", path.display())]
+    Render { path: PathBuf, message: String },
+    #[error("cannot write {}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: io::Error,
+    },
+}
+
+impl Figure<'_> {
+    /// Renders the figure and writes `<stem>.png` (1200x750) and `<stem>.svg`.
+    ///
+    /// The extensions are appended, so a stem like `out/run.v2` yields
+    /// `out/run.v2.png`. Each file is written to a temporary name in the same
+    /// directory and renamed over the final name, so a reader never sees a
+    /// partial file. Both images are fully rendered in memory before either
+    /// file is touched; invalid data (length mismatch, no finite point)
+    /// returns an error without creating any file.
+    pub fn write_png_and_svg(&self, stem: &Path) -> Result<(), FigureError> {
+        let png_path = append_extension(stem, "png");
+        let svg_path = append_extension(stem, "svg");
+        let data = self.prepare(stem)?;
+
+        if !ensure_font_registered() {
+            return Err(FigureError::Font { path: png_path });
+        }
+
+        let png = self.render_png(&data, &png_path)?;
+        let svg = self.render_svg(&data, &svg_path)?;
+
+        write_atomically(&png_path, &png)?;
+        write_atomically(&svg_path, svg.as_bytes())?;
+        Ok(())
+    }
+
+    fn prepare(&self, stem: &Path) -> Result<Prepared, FigureError> {
+        let mut runs = Vec::with_capacity(self.series.len());
+        let mut x_ext = Extent::default();
+        let mut y_ext = Extent::default();
+        for s in &self.series {
+            if s.x.len() != s.y.len() {
+                return Err(FigureError::LengthMismatch {
+                    stem: stem.to_owned(),
+                    label: s.label.to_owned(),
+                    x_len: s.x.len(),
+                    y_len: s.y.len(),
+                });
+            }
+            let mut series_runs: Vec<Vec<(f64, f64)>> = Vec::new();
+            let mut current = Vec::new();
+            for (&x, &y) in s.x.iter().zip(s.y) {
+                if x.is_finite() && y.is_finite() {
+                    x_ext.add(x);
+                    y_ext.add(y);
+                    current.push((x, y));
+                } else if !current.is_empty() {
+                    series_runs.push(std::mem::take(&mut current));
+                }
+            }
+            if !current.is_empty() {
+                series_runs.push(current);
+            }
+            runs.push(series_runs);
+        }
+        let (Some(x), Some(y)) = (x_ext.range(0.0), y_ext.range(0.05)) else {
+            return Err(FigureError::NoFiniteData {
+                stem: stem.to_owned(),
+            });
+        };
+        if !(x.1 - x.0).is_finite() || !(y.1 - y.0).is_finite() {
+            return Err(FigureError::RangeOverflow {
+                stem: stem.to_owned(),
+            });
+        }
+        Ok(Prepared {
+            runs,
+            x_fmt: TickFormat::new(x, N_X_LABELS),
+            y_fmt: TickFormat::new(y, N_Y_LABELS),
+            x,
+            y,
+        })
+    }
+
+    fn render_png(&self, data: &Prepared, path: &Path) -> Result<Vec<u8>, FigureError> {
+        let mut rgb = vec![0u8; (WIDTH * HEIGHT * 3) as usize];
+        {
+            // `with_buffer` keeps plotters from touching the file system
+            // (a file-backed BitMapBackend also saves itself on drop).
+            let root = BitMapBackend::with_buffer(&mut rgb, (WIDTH, HEIGHT)).into_drawing_area();
+            self.draw(&root, data, bitmap_legend_dy(LEGEND_SIZE))
+                .map_err(|e| render_error(path, e))?;
+        }
+        encode_png(&rgb).map_err(|e| FigureError::Render {
+            path: path.to_owned(),
+            message: format!("PNG encoding failed: {e}"),
+        })
+    }
+
+    fn render_svg(&self, data: &Prepared, path: &Path) -> Result<String, FigureError> {
+        let mut svg = String::new();
+        {
+            let root = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT)).into_drawing_area();
+            self.draw(&root, data, 0)
+                .map_err(|e| render_error(path, e))?;
+        }
+        Ok(svg)
+    }
+
+    fn draw<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        data: &Prepared,
+        legend_dy: i32,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        root.fill(&WHITE)?;
+
+        let tick_font = (FONT, TICK_SIZE).into_font();
+        let widest_y_tick = data
+            .y_fmt
+            .ticks
+            .iter()
+            .map(|&v| {
+                tick_font
+                    .box_size(&data.y_fmt.format(v))
+                    .map_or(0, |(w, _)| w)
+            })
+            .max()
+            .unwrap_or(0);
+        // tick labels + tick marks + rotated axis description + gaps
+        let y_area = widest_y_tick + AXIS_DESC_SIZE as u32 + 40;
+
+        let mut chart = ChartBuilder::on(root)
+            .caption(self.title, (FONT, TITLE_SIZE))
+            .margin(20)
+            .margin_right(36)
+            .x_label_area_size(72)
+            .y_label_area_size(y_area)
+            .build_cartesian_2d(data.x.0..data.x.1, data.y.0..data.y.1)?;
+
+        let x_formatter = |v: &f64| data.x_fmt.format(*v);
+        let y_formatter = |v: &f64| data.y_fmt.format(*v);
+        chart
+            .configure_mesh()
+            .x_labels(N_X_LABELS)
+            .y_labels(N_Y_LABELS)
+            .x_label_formatter(&x_formatter)
+            .y_label_formatter(&y_formatter)
+            .x_desc(self.x_label)
+            .y_desc(self.y_label)
+            .axis_desc_style((FONT, AXIS_DESC_SIZE))
+            .label_style((FONT, TICK_SIZE))
+            .bold_line_style(RGBColor(205, 205, 205))
+            .light_line_style(RGBColor(240, 240, 240))
+            .max_light_lines(4)
+            .axis_style(RGBColor(60, 60, 60))
+            .draw()?;
+
+        let mut any_label = false;
+        for (series, runs) in self.series.iter().zip(&data.runs) {
+            let color = PALETTE[series.style.color % PALETTE.len()];
+            let shape = ShapeStyle {
+                color: color.to_rgba(),
+                filled: false,
+                stroke_width: LINE_WIDTH,
+            };
+            let dashed = series.style.pattern == LinePattern::Dashed;
+            // Always draw at least one (possibly empty) run so that the legend
+            // entry exists even if this series has no finite point.
+            let empty = [Vec::new()];
+            let runs: &[Vec<(f64, f64)>] = if runs.is_empty() { &empty } else { runs };
+            for (i, run) in runs.iter().enumerate() {
+                let points = thin_in_pixels(run, |p| chart.backend_coord(p));
+                let anno = if dashed {
+                    chart.draw_series(DashedLineSeries::new(points, DASH_LEN, DASH_GAP, shape))?
+                } else {
+                    chart.draw_series(LineSeries::new(points, shape))?
+                };
+                if i > 0 || series.label.is_empty() {
+                    continue;
+                }
+                any_label = true;
+                anno.label(series.label);
+                if dashed {
+                    anno.legend(move |(x, y)| {
+                        let y = y + legend_dy;
+                        DashedPathElement::new(
+                            [(x, y), (x + LEGEND_SAMPLE_LEN, y)],
+                            DASH_LEN,
+                            DASH_GAP,
+                            shape,
+                        )
+                    });
+                } else {
+                    anno.legend(move |(x, y)| {
+                        let y = y + legend_dy;
+                        PathElement::new([(x, y), (x + LEGEND_SAMPLE_LEN, y)], shape)
+                    });
+                }
+            }
+        }
+
+        if any_label {
+            chart
+                .configure_series_labels()
+                .position(SeriesLabelPosition::UpperRight)
+                .legend_area_size(LEGEND_SAMPLE_LEN + LEGEND_SAMPLE_GAP)
+                .margin(12)
+                .label_font((FONT, LEGEND_SIZE))
+                .background_style(WHITE.mix(0.8))
+                .border_style(RGBColor(120, 120, 120))
+                .draw()?;
+        }
+
+        root.present()?;
+        Ok(())
+    }
+}
+
+struct Prepared {
+    /// Per series, the runs of consecutive finite points.
+    runs: Vec<Vec<Vec<(f64, f64)>>>,
+    x: (f64, f64),
+    y: (f64, f64),
+    x_fmt: TickFormat,
+    y_fmt: TickFormat,
+}
+
+/// Drops points that land within [`MIN_POINT_SPACING_PX`] of the previously
+/// kept point (always keeping the first and last). Thick bitmap polylines made
+/// of many sub-pixel segments come out lumpy; this evens them out and keeps
+/// the SVG small.
+fn thin_in_pixels(
+    run: &[(f64, f64)],
+    to_px: impl Fn(&(f64, f64)) -> (i32, i32),
+) -> Vec<(f64, f64)> {
+    let mut kept: Vec<(f64, f64)> = Vec::with_capacity(run.len());
+    let mut last_px = None;
+    for (i, p) in run.iter().enumerate() {
+        let px = to_px(p);
+        let far_enough = last_px.is_none_or(|(lx, ly): (i32, i32)| {
+            let (dx, dy) = (px.0 - lx, px.1 - ly);
+            dx * dx + dy * dy >= MIN_POINT_SPACING_PX * MIN_POINT_SPACING_PX
+        });
+        if far_enough || i + 1 == run.len() {
+            kept.push(*p);
+            last_px = Some(px);
+        }
+    }
+    kept
+}
+
+#[derive(Default)]
+struct Extent(Option<(f64, f64)>);
+
+impl Extent {
+    fn add(&mut self, v: f64) {
+        self.0 = Some(match self.0 {
+            None => (v, v),
+            Some((lo, hi)) => (lo.min(v), hi.max(v)),
+        });
+    }
+
+    /// The extent widened by `margin` (a fraction of its span) on each side;
+    /// a zero-width extent is widened to a visible range around its value.
+    fn range(&self, margin: f64) -> Option<(f64, f64)> {
+        let (lo, hi) = self.0?;
+        let span = hi - lo;
+        let pad = if span > 0.0 {
+            span * margin
+        } else if lo != 0.0 {
+            lo.abs() * 0.05
+        } else {
+            1.0
+        };
+        Some((lo - pad, hi + pad))
+    }
+}
+
+/// Tick label format for one axis, chosen from the ticks plotters will draw:
+/// fixed-point with just enough decimals for the tick step, or, when the
+/// largest |tick| is below 1e-3 or above 1e5, a mantissa with a common
+/// exponent for the whole axis ("1.2e-4", "0.8e-4", "0").
+struct TickFormat {
+    ticks: Vec<f64>,
+    /// Common exponent for scientific notation, `None` for fixed-point.
+    exponent: Option<i32>,
+    /// Decimals of the fixed-point value or of the mantissa.
+    decimals: usize,
+    /// Values smaller than this in magnitude are printed as zero.
+    zero_eps: f64,
+}
+
+impl TickFormat {
+    fn new((lo, hi): (f64, f64), n_labels: usize) -> Self {
+        // Same call the mesh makes for its labelled (bold) lines.
+        let ticks = RangedCoordf64::from(lo..hi).key_points(n_labels);
+        let step = ticks
+            .windows(2)
+            .map(|w| (w[1] - w[0]).abs())
+            .fold(f64::INFINITY, f64::min);
+        let step = if step.is_finite() && step > 0.0 {
+            step
+        } else {
+            (hi - lo).abs().max(f64::MIN_POSITIVE)
+        };
+        let max_abs = ticks.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+        let exponent = (max_abs > 0.0 && !(1e-3..=1e5).contains(&max_abs))
+            .then(|| max_abs.log10().floor() as i32);
+        let scale = exponent.map_or(1.0, |e| 10f64.powi(e));
+        let tol = step / scale * 1e-6;
+        let decimals = (0..=12)
+            .find(|&d| {
+                let p = 10f64.powi(d as i32);
+                ticks.iter().all(|v| {
+                    let m = v / scale;
+                    ((m * p).round() / p - m).abs() <= tol
+                })
+            })
+            .unwrap_or(12);
+        Self {
+            ticks,
+            exponent,
+            decimals,
+            zero_eps: step * 1e-9,
+        }
+    }
+
+    fn format(&self, v: f64) -> String {
+        let zero = v.abs() <= self.zero_eps; // also avoids "-0.0"
+        match self.exponent {
+            None if zero => format!("{:.*}", self.decimals, 0.0),
+            None => format!("{:.*}", self.decimals, v),
+            Some(_) if zero => "0".to_owned(),
+            Some(e) => format!("{:.*}e{e}", self.decimals, v / 10f64.powi(e)),
+        }
+    }
+}
+
+/// Vertical correction (pixels) for legend sample lines on the bitmap backend.
+///
+/// plotters 0.3.7's `ab_glyph` text path puts the baseline `size / 2` below
+/// the top of a layout box it reports as `size / 1.24` high, so vertically
+/// centred text sits higher than the point plotters hands the legend closure.
+/// Moving the sample line up to the middle of the lowercase letters lines them
+/// up again. (SVG text is placed by the viewer and needs no correction.)
+fn bitmap_legend_dy(font_px: f64) -> i32 {
+    // DejaVu Sans: x-height 1120 units; ab_glyph scales ascent - descent
+    // (1901 + 483 units) to `font_px`.
+    const X_HEIGHT_RATIO: f64 = 1120.0 / 2384.0;
+    let box_h = (font_px / 1.24) as i32;
+    let baseline = font_px / 2.0 - f64::from(box_h / 2);
+    (baseline - X_HEIGHT_RATIO * font_px / 2.0).round() as i32
+}
+
+/// Registers the embedded font once per process; false if it failed to parse.
+fn ensure_font_registered() -> bool {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    *REGISTERED.get_or_init(|| register_font(FONT, FontStyle::Normal, FONT_BYTES).is_ok())
+}
+
+fn render_error<E: std::error::Error + Send + Sync>(
+    path: &Path,
+    err: DrawingAreaErrorKind<E>,
+) -> FigureError {
+    FigureError::Render {
+        path: path.to_owned(),
+        message: err.to_string(),
+    }
+}
+
+fn encode_png(rgb: &[u8]) -> Result<Vec<u8>, png::EncodingError> {
+    let mut out = Vec::with_capacity(256 * 1024);
+    let mut encoder = png::Encoder::new(&mut out, WIDTH, HEIGHT);
+    encoder.set_color(png::ColorType::Rgb);
+    encoder.set_depth(png::BitDepth::Eight);
+    let mut writer = encoder.write_header()?;
+    writer.write_image_data(rgb)?;
+    writer.finish()?;
+    Ok(out)
+}
+
+/// `stem` + "." + `ext`, without replacing an extension `stem` may already have.
+fn append_extension(stem: &Path, ext: &str) -> PathBuf {
+    let mut s: OsString = stem.as_os_str().to_owned();
+    s.push(".");
+    s.push(ext);
+    PathBuf::from(s)
+}
+
+/// Writes `bytes` to a fresh temporary file next to `path`, syncs it, and
+/// renames it over `path`. On failure the temporary file is removed.
+fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), FigureError> {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let io_err = |source| FigureError::Io {
+        path: path.to_owned(),
+        source,
+    };
+    let name = path
+        .file_name()
+        .ok_or_else(|| io_err(io::Error::other("path has no file name")))?;
+    let mut tmp_name = OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(
+        ".tmp-{}-{}",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    ));
+    let tmp = path.with_file_name(tmp_name);
+
+    let result = (|| {
+        let mut file = fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        drop(file);
+        fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = fs::remove_file(&tmp);
+        return Err(io_err(e));
+    }
+    // Best effort: persist the rename itself.
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        if let Ok(d) = fs::File::open(dir) {
+            let _ = d.sync_all();
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch_dir(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!(
+            "plot-proto-{}-{}-{}",
+            name,
+            std::process::id(),
+            COUNTER.fetch_add(1, Ordering::Relaxed)
+        ));
+        let _ = fs::remove_dir_all(&dir);
+        fs::create_dir_all(&dir).unwrap();
+        dir
+    }
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+
+    fn sample_data() -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+        let t: Vec<f64> = (0..=500).map(|i| i as f64 * 0.01).collect();
+        let flexible = t.iter().map(|&t| (2.0 * t).sin()).collect();
+        let rigid = t
+            .iter()
+            .map(|&t| (-0.6 * t).exp() * (3.0 * t).cos())
+            .collect();
+        (t, flexible, rigid)
+    }
+
+    fn sample_figure<'a>(t: &'a [f64], a: &'a [f64], b: &'a [f64]) -> Figure<'a> {
+        Figure {
+            title: "Joint angle response",
+            x_label: "t [s]",
+            y_label: "θ₂ [rad]",
+            series: vec![
+                Series {
+                    label: "flexible",
+                    x: t,
+                    y: a,
+                    style: LineStyle::solid(0),
+                },
+                Series {
+                    label: "rigid",
+                    x: t,
+                    y: b,
+                    style: LineStyle::dashed(1),
+                },
+            ],
+        }
+    }
+
+    #[test]
+    fn writes_png_and_svg() {
+        let (t, a, b) = sample_data();
+        let dir = scratch_dir("ok");
+        let stem = dir.join("theta2");
+        sample_figure(&t, &a, &b).write_png_and_svg(&stem).unwrap();
+
+        let png = fs::read(dir.join("theta2.png")).unwrap();
+        assert!(png.len() > 10_000, "PNG only {} bytes", png.len());
+        assert_eq!(&png[..8], b"\x89PNG\r\n\x1a\n");
+        let svg = fs::read_to_string(dir.join("theta2.svg")).unwrap();
+        assert!(svg.contains("<svg"));
+        assert!(svg.contains("Joint angle response"));
+        assert!(svg.contains("θ₂ [rad]"));
+        // only the two final files, no temporaries left behind
+        assert_eq!(fs::read_dir(&dir).unwrap().count(), 2);
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn all_nan_is_an_error_and_writes_nothing() {
+        let t = [0.0, 1.0, 2.0];
+        let nan = [f64::NAN; 3];
+        let dir = scratch_dir("nan");
+        let stem = dir.join("bad");
+        let fig = Figure {
+            title: "nothing",
+            x_label: "t [s]",
+            y_label: "y",
+            series: vec![Series {
+                label: "nan",
+                x: &t,
+                y: &nan,
+                style: LineStyle::solid(0),
+            }],
+        };
+        let err = fig.write_png_and_svg(&stem).unwrap_err();
+        assert!(matches!(err, FigureError::NoFiniteData { .. }), "{err}");
+        assert!(err.to_string().contains(&*stem.to_string_lossy()), "{err}");
+        assert_eq!(fs::read_dir(&dir).unwrap().count(), 0);
+
+        let empty = Figure {
+            series: vec![],
+            ..fig
+        };
+        assert!(matches!(
+            empty.write_png_and_svg(&stem),
+            Err(FigureError::NoFiniteData { .. })
+        ));
+        assert_eq!(fs::read_dir(&dir).unwrap().count(), 0);
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn length_mismatch_is_an_error() {
+        let dir = scratch_dir("len");
+        let fig = Figure {
+            title: "t",
+            x_label: "x",
+            y_label: "y",
+            series: vec![Series {
+                label: "s",
+                x: &[0.0, 1.0],
+                y: &[0.0],
+                style: LineStyle::default(),
+            }],
+        };
+        let err = fig.write_png_and_svg(&dir.join("m")).unwrap_err();
+        assert!(matches!(err, FigureError::LengthMismatch { .. }), "{err}");
+        assert_eq!(fs::read_dir(&dir).unwrap().count(), 0);
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn small_constant_and_gappy_data_render() {
+        let dir = scratch_dir("edge");
+        let x = [0.0, 1.0, 2.0, 3.0, 4.0];
+        let small = [1e-4, 2e-4, f64::NAN, 1.5e-4, 3e-4];
+        let constant = [2.5e-4; 5];
+        let fig = Figure {
+            title: "edge cases",
+            x_label: "x [m]",
+            y_label: "y [m]",
+            series: vec![
+                Series {
+                    label: "small",
+                    x: &x,
+                    y: &small,
+                    style: LineStyle::solid(2),
+                },
+                Series {
+                    label: "constant",
+                    x: &x,
+                    y: &constant,
+                    style: LineStyle::dashed(3),
+                },
+            ],
+        };
+        fig.write_png_and_svg(&dir.join("edge")).unwrap();
+        let svg = fs::read_to_string(dir.join("edge.svg")).unwrap();
+        assert!(svg.contains("e-4"), "expected scientific tick labels");
+        fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn tick_format() {
+        let f = TickFormat::new((0.0, 5.0), 12);
+        assert_eq!(f.exponent, None);
+        assert_eq!(f.format(1.5), "1.5");
+        assert_eq!(f.format(2.0), "2.0");
+        assert_eq!(f.format(-1e-17), "0.0");
+        let f = TickFormat::new((-2e-4, 3e-4), 10); // step 1e-4
+        assert_eq!(f.format(-2e-4), "-2e-4");
+        let f = TickFormat::new((-2e-4, 2.5e-4), 10); // step 0.5e-4
+        assert_eq!(f.exponent, Some(-4));
+        assert_eq!(f.format(1e-4), "1.0e-4");
+        assert_eq!(f.format(-1.5e-4), "-1.5e-4");
+        assert_eq!(f.format(5e-5), "0.5e-4");
+        assert_eq!(f.format(1e-22), "0");
+        let f = TickFormat::new((0.0, 3e6), 10);
+        assert_eq!(f.exponent, Some(6));
+        assert_eq!(f.format(2.5e6), "2.5e6");
+        let f = TickFormat::new((0.0, 1000.0), 10);
+        assert_eq!(f.format(200.0), "200");
+        let f = TickFormat::new((0.95, 1.05), 10);
+        assert_eq!(f.format(1.01), "1.01");
+    }
+}

@@ -1,0 +1,22 @@
+//! boomdyn: flexible multibody dynamics of articulated booms.
+//!
+//! A planar chain of elastic booms in floating frames with Ritz modes, hydraulic cylinders with
+//! Q = J^T F, a platform mass and gravity, after Hu et al., *Modeling and Simulation of
+//! Folding-Boom Aerial Platform Vehicle Based on the Flexible Multi-body Dynamics*.
+//!
+//! - [`model`]: booms, modes, cylinders, platform as data, compiled once into a [`Model`].
+//! - [`dynamics`]: mass matrix, generalized forces, energy (the equations of motion).
+//! - [`analysis`]: static hold forces.
+//! - [`solve`]: the integrator trait and its implementations.
+//! - [`simulation`]: one run from a scenario to samples and statistics.
+//! - [`io`]: scenario files, CSV and JSON output, figures.
+
+pub mod analysis;
+pub mod dynamics;
+pub mod io;
+pub mod model;
+pub mod simulation;
+pub mod solve;
+
+pub use dynamics::{Energy, Workspace};
+pub use model::{Arm, Formulation, Model};

@@ -1,0 +1,150 @@
+//! The arm as data: booms, cylinders, platform and gravity, in SI units.
+//!
+//! This is the user-facing description. [`Model::compile`](super::Model::compile) validates it
+//! and turns it into flat tables (quadrature points, mode values, coordinate offsets).
+
+use super::mode::ModeFamily;
+use serde::{Deserialize, Serialize};
+
+/// One elastic boom of the serial chain: a uniform beam in a floating chord frame.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Boom {
+    /// Chord length l_k (m).
+    pub length: f64,
+    /// Total mass m_k (kg); the line density is rho_k = m_k / l_k.
+    pub mass: f64,
+    /// Bending stiffness EI_k (N m^2).
+    pub bending_stiffness: f64,
+    /// Number of Ritz modes n_k; 0 makes the boom rigid.
+    pub modes: usize,
+    /// Mode shape family (the seed's pinned-pinned sines by default).
+    #[serde(default)]
+    pub mode_family: ModeFamily,
+}
+
+/// Where a cylinder end is fixed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Attachment {
+    /// A fixed point of the vehicle body, in the inertial frame (m).
+    Ground {
+        /// X coordinate (m).
+        x: f64,
+        /// Y coordinate (m).
+        y: f64,
+    },
+    /// A point of boom `boom` (0-based index) at chord abscissa `abscissa` (m); it moves with the
+    /// deflection of the boom there.
+    Boom {
+        /// Index of the boom, 0-based.
+        boom: usize,
+        /// Abscissa along the chord from the boom's base (m).
+        abscissa: f64,
+    },
+}
+
+/// The seed's passive cylinder law (eq. 10) with resisting signs (model.md):
+/// F = f0 - c (y - y_free) - d dy/dt - m_y d2y/dt2, positive when pushing.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PassiveLaw {
+    /// Preload f0 (N).
+    pub preload: f64,
+    /// Spring stiffness c (N/m), printed as "k" in the seed.
+    pub stiffness: f64,
+    /// Viscous damping d (N s/m).
+    pub damping: f64,
+    /// Mass of the piston and rod m_y (kg); it moves with dy/dt along the axis.
+    pub piston_mass: f64,
+    /// Length at which the spring term vanishes (m): the seed's y_k(0), the initial length.
+    pub free_length: f64,
+}
+
+/// A hydraulic cylinder between two attachment points.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Cylinder {
+    /// Barrel end.
+    pub base: Attachment,
+    /// Rod end.
+    pub rod: Attachment,
+    /// Force law.
+    pub law: PassiveLaw,
+}
+
+/// The work platform with its load: a point mass at the tip of the last boom.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Platform {
+    /// Mass of platform, people and tools (kg).
+    pub mass: f64,
+}
+
+/// The whole arm.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Arm {
+    /// Booms from the turret outwards; boom k+1 starts at the tip of boom k.
+    pub booms: Vec<Boom>,
+    /// Cylinders, in the order of their forces in the output.
+    pub cylinders: Vec<Cylinder>,
+    /// Platform at the tip of the last boom.
+    pub platform: Platform,
+    /// Gravitational acceleration g (m/s^2), acting along -Y.
+    pub gravity: f64,
+}
+
+impl Arm {
+    /// The seed paper's arm (model.md, "Parameters of the paper") with the given number of modes
+    /// per boom and preloads `preload` (N) for the two cylinders.
+    ///
+    /// The free lengths are the cylinder lengths at the paper's initial pose (2.09, 0.52) rad.
+    pub fn seed(modes: usize, preload: [f64; 2]) -> Arm {
+        let boom = |length, mass, bending_stiffness| Boom {
+            length,
+            mass,
+            bending_stiffness,
+            modes,
+            mode_family: ModeFamily::PinnedPinnedSine,
+        };
+        let (l1, a01, a11, a12, a21, a22) = (7.5, 0.9, 0.9, 1.8, 1.8, 0.9);
+        let (th1, th2) = (2.09_f64, 0.52_f64);
+        let law = |preload, free_length| PassiveLaw {
+            preload,
+            stiffness: 0.03,
+            damping: 0.05,
+            piston_mass: 20.0,
+            free_length,
+        };
+        // Rigid initial lengths; sine modes are at rest (q = 0) initially, so these are exact.
+        let y1 = ((a12 * th1.cos() + a11).powi(2) + (a12 * th1.sin() + a01).powi(2)).sqrt();
+        let c = [(l1 - a21) * th1.cos(), (l1 - a21) * th1.sin()];
+        let d = [l1 * th1.cos() + a22 * th2.cos(), l1 * th1.sin() + a22 * th2.sin()];
+        let y2 = ((d[0] - c[0]).powi(2) + (d[1] - c[1]).powi(2)).sqrt();
+        Arm {
+            booms: vec![boom(7.5, 650.0, 6e8), boom(8.5, 550.0, 5e8)],
+            cylinders: vec![
+                Cylinder {
+                    base: Attachment::Ground { x: -a11, y: -a01 },
+                    rod: Attachment::Boom {
+                        boom: 0,
+                        abscissa: a12,
+                    },
+                    law: law(preload[0], y1),
+                },
+                Cylinder {
+                    base: Attachment::Boom {
+                        boom: 0,
+                        abscissa: l1 - a21,
+                    },
+                    rod: Attachment::Boom {
+                        boom: 1,
+                        abscissa: a22,
+                    },
+                    law: law(preload[1], y2),
+                },
+            ],
+            platform: Platform { mass: 150.0 },
+            gravity: 9.81,
+        }
+    }
+}

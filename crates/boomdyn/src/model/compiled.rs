@@ -1,0 +1,282 @@
+//! The compiled model: flat, immutable tables built once from an [`Arm`].
+//!
+//! Coordinates z = [theta_1 .. theta_N, q_11 .. q_1n1, q_21 .., ..., q_Nn_N] (absolute chord angles
+//! first, then the modal coordinates boom by boom, as the seed's z = [theta q]).
+
+use super::quadrature::gauss_legendre;
+use super::{finite, non_negative, positive};
+
+use super::{Arm, Attachment, Formulation, ModelError, PassiveLaw};
+use nalgebra::DMatrix;
+
+/// A boom laid out for the equations of motion.
+#[derive(Debug, Clone)]
+pub struct CompiledBoom {
+    /// Chord length (m).
+    pub length: f64,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Bending stiffness EI (N m^2).
+    pub bending_stiffness: f64,
+    /// Number of modes in this model (0 when rigid).
+    pub modes: usize,
+    /// Index of theta_k in z.
+    pub theta_index: usize,
+    /// Index of q_k1 in z.
+    pub mode_offset: usize,
+    /// Offset in [`Model::mode_table`] of the mode values at the tip (x = l).
+    pub tip_modes: usize,
+    /// Modal stiffness K_k (n_k x n_k, N/m): EI int phi_p'' phi_q'' dx (the seed's N block).
+    pub stiffness_matrix: DMatrix<f64>,
+}
+
+/// A mass element of the kinetic energy: a quadrature point of a boom or the platform.
+#[derive(Debug, Clone, Copy)]
+pub struct MassPoint {
+    /// Boom the point belongs to.
+    pub boom: usize,
+    /// Chord abscissa (m).
+    pub abscissa: f64,
+    /// Mass carried (kg): rho_k times the quadrature weight, or the platform mass.
+    pub mass: f64,
+    /// Offset in [`Model::mode_table`] of phi_p(abscissa), p = 1..n_k.
+    pub modes: usize,
+}
+
+/// One end of a compiled cylinder.
+#[derive(Debug, Clone, Copy)]
+pub enum CylinderEnd {
+    /// Fixed point (m).
+    Ground([f64; 2]),
+    /// A point of a boom.
+    Boom {
+        /// Boom index, 0-based.
+        boom: usize,
+        /// Chord abscissa (m).
+        abscissa: f64,
+        /// Offset in [`Model::mode_table`] of the mode values there.
+        modes: usize,
+    },
+}
+
+/// A compiled cylinder.
+#[derive(Debug, Clone, Copy)]
+pub struct CompiledCylinder {
+    /// Barrel end and rod end.
+    pub ends: [CylinderEnd; 2],
+    /// Force law.
+    pub law: PassiveLaw,
+}
+
+/// The compiled, immutable model of one arm and one formulation.
+#[derive(Debug, Clone)]
+pub struct Model {
+    /// Equations assembled.
+    pub formulation: Formulation,
+    /// g (m/s^2) along -Y.
+    pub gravity: f64,
+    /// Booms in chain order.
+    pub booms: Vec<CompiledBoom>,
+    /// Kinetic-energy mass points: every boom's quadrature points, then the platform.
+    pub mass_points: Vec<MassPoint>,
+    /// Cylinders.
+    pub cylinders: Vec<CompiledCylinder>,
+    /// Platform mass (kg).
+    pub platform_mass: f64,
+    /// Flat table of mode values phi_p(x) referenced by offsets.
+    pub mode_table: Vec<f64>,
+    /// The arm this model was compiled from (with the formulation's mode counts).
+    pub arm: Arm,
+    coordinates: usize,
+}
+
+/// Quadrature order for a boom with `modes` sine modes: the kinetic energy integrand holds
+/// products x sin(p pi x / l) sin(q pi x / l) with frequencies up to 2 n pi / l, which a
+/// Gauss rule integrates to machine precision once it has a few more than n pi nodes.
+fn quadrature_order(modes: usize) -> usize {
+    4 * modes + 16
+}
+
+impl Model {
+    /// Validate `arm` and compile it for `formulation`.
+    ///
+    /// `Formulation::Rigid` compiles every boom with zero modes.
+    pub fn compile(arm: &Arm, formulation: Formulation) -> Result<Model, ModelError> {
+        validate(arm)?;
+        let mut arm = arm.clone();
+        if formulation == Formulation::Rigid {
+            for b in &mut arm.booms {
+                b.modes = 0;
+            }
+        }
+        let nb = arm.booms.len();
+        let mut mode_table = Vec::new();
+        let push_modes = |table: &mut Vec<f64>, b: usize, x: f64| -> usize {
+            let boom = &arm.booms[b];
+            let off = table.len();
+            for p in 1..=boom.modes {
+                table.push(boom.mode_family.evaluate(p, x, boom.length).value);
+            }
+            off
+        };
+        let mut booms = Vec::with_capacity(nb);
+        let mut mass_points = Vec::new();
+        let mut mode_offset = nb;
+        for (k, b) in arm.booms.iter().enumerate() {
+            let rho = b.mass / b.length;
+            let rule = gauss_legendre(quadrature_order(b.modes), 0.0, b.length);
+            let mut stiffness = DMatrix::zeros(b.modes, b.modes);
+            for &(x, w) in &rule {
+                let offset = push_modes(&mut mode_table, k, x);
+                mass_points.push(MassPoint {
+                    boom: k,
+                    abscissa: x,
+                    mass: rho * w,
+                    modes: offset,
+                });
+                for p in 0..b.modes {
+                    let cp = b.mode_family.evaluate(p + 1, x, b.length).curvature;
+                    for q in 0..b.modes {
+                        let cq = b.mode_family.evaluate(q + 1, x, b.length).curvature;
+                        stiffness[(p, q)] += w * b.bending_stiffness * cp * cq;
+                    }
+                }
+            }
+            let tip_modes = push_modes(&mut mode_table, k, b.length);
+            booms.push(CompiledBoom {
+                length: b.length,
+                mass: b.mass,
+                bending_stiffness: b.bending_stiffness,
+                modes: b.modes,
+                theta_index: k,
+                mode_offset,
+                tip_modes,
+                stiffness_matrix: stiffness,
+            });
+            mode_offset += b.modes;
+        }
+        let last = nb - 1;
+        mass_points.push(MassPoint {
+            boom: last,
+            abscissa: arm.booms[last].length,
+            mass: arm.platform.mass,
+            modes: booms[last].tip_modes,
+        });
+        let cylinders = arm
+            .cylinders
+            .iter()
+            .map(|c| {
+                let end = |a: Attachment, table: &mut Vec<f64>| match a {
+                    Attachment::Ground { x, y } => CylinderEnd::Ground([x, y]),
+                    Attachment::Boom { boom, abscissa } => CylinderEnd::Boom {
+                        boom,
+                        abscissa,
+                        modes: push_modes(table, boom, abscissa),
+                    },
+                };
+                CompiledCylinder {
+                    ends: [end(c.base, &mut mode_table), end(c.rod, &mut mode_table)],
+                    law: c.law,
+                }
+            })
+            .collect();
+        Ok(Model {
+            formulation,
+            gravity: arm.gravity,
+            booms,
+            mass_points,
+            cylinders,
+            platform_mass: arm.platform.mass,
+            mode_table,
+            coordinates: mode_offset,
+            arm,
+        })
+    }
+
+    /// Number of generalized coordinates, N + sum n_k.
+    pub fn coordinates(&self) -> usize {
+        self.coordinates
+    }
+
+    /// Number of booms N.
+    pub fn boom_count(&self) -> usize {
+        self.booms.len()
+    }
+
+    /// Mode values phi_p at a table offset for boom `boom`.
+    #[inline]
+    pub fn modes_at(&self, boom: usize, offset: usize) -> &[f64] {
+        &self.mode_table[offset..offset + self.booms[boom].modes]
+    }
+
+    /// Names of the coordinates in z order: `theta1`, ..., `q1_1`, ...
+    pub fn coordinate_names(&self) -> Vec<String> {
+        let mut names: Vec<String> = (1..=self.booms.len()).map(|k| format!("theta{k}")).collect();
+        for (k, b) in self.booms.iter().enumerate() {
+            for p in 1..=b.modes {
+                names.push(format!("q{}_{}", k + 1, p));
+            }
+        }
+        names
+    }
+}
+
+/// Check every parameter of `arm`; field names are those of the scenario file (1-based).
+pub(crate) fn validate(arm: &Arm) -> Result<(), ModelError> {
+    if arm.booms.is_empty() {
+        return Err(ModelError::Invalid {
+            field: "booms".into(),
+            message: "no booms given: expected at least one [[booms]] table".into(),
+        });
+    }
+    for (i, b) in arm.booms.iter().enumerate() {
+        let f = |name: &str| format!("booms[{}].{name}", i + 1);
+        positive(f("length"), b.length)?;
+        positive(f("mass"), b.mass)?;
+        positive(f("bending_stiffness"), b.bending_stiffness)?;
+        if b.modes > 64 {
+            return Err(ModelError::OutOfRange {
+                field: f("modes"),
+                value: b.modes as f64,
+                expected: "an integer from 0 to 64",
+            });
+        }
+    }
+    non_negative("platform.mass", arm.platform.mass)?;
+    non_negative("gravity", arm.gravity)?;
+    for (j, c) in arm.cylinders.iter().enumerate() {
+        for (end, a) in [("base", c.base), ("rod", c.rod)] {
+            match a {
+                Attachment::Ground { x, y } => {
+                    finite(format!("cylinders[{}].{end}.ground[1]", j + 1), x)?;
+                    finite(format!("cylinders[{}].{end}.ground[2]", j + 1), y)?;
+                }
+                Attachment::Boom { boom, abscissa } => {
+                    if boom >= arm.booms.len() {
+                        return Err(ModelError::NoSuchBoom {
+                            field: format!("cylinders[{}].{end}.boom", j + 1),
+                            boom: boom + 1,
+                            count: arm.booms.len(),
+                        });
+                    }
+                    let length = arm.booms[boom].length;
+                    if !(abscissa.is_finite() && (0.0..=length).contains(&abscissa)) {
+                        return Err(ModelError::AttachmentOutsideBoom {
+                            field: format!("cylinders[{}].{end}.at", j + 1),
+                            boom: boom + 1,
+                            abscissa,
+                            length,
+                        });
+                    }
+                }
+            }
+        }
+        let f = |name: &str| format!("cylinders[{}].{name}", j + 1);
+        finite(f("preload"), c.law.preload)?;
+        non_negative(f("stiffness"), c.law.stiffness)?;
+        non_negative(f("damping"), c.law.damping)?;
+        non_negative(f("piston_mass"), c.law.piston_mass)?;
+        positive(f("free_length"), c.law.free_length)?;
+    }
+    Ok(())
+}

@@ -1,0 +1,1 @@
+//! Solvers (placeholder while the integrator is written).

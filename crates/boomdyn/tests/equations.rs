@@ -1,0 +1,246 @@
+//! The equations of motion against independent references: the seed's printed matrices
+//! (eq. 13), finite differences of the Lagrangian, and finite differences of the cylinder lengths.
+
+use boomdyn::model::{Arm, Formulation, Model};
+use boomdyn::Workspace;
+use nalgebra::DMatrix;
+use std::f64::consts::PI;
+
+/// A few poses and deflected states (angles in rad, modal coordinates in m).
+fn states(nz: usize) -> Vec<(Vec<f64>, Vec<f64>)> {
+    let mut out = Vec::new();
+    let mut seed = 0x2545f4914f6cdd1du64;
+    let mut rnd = || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    };
+    for _ in 0..4 {
+        let mut z = vec![2.09 + 0.5 * rnd(), 0.52 + 0.5 * rnd()];
+        let mut zd = vec![0.8 * rnd(), 0.8 * rnd()];
+        for _ in 2..nz {
+            z.push(0.02 * rnd());
+            zd.push(0.5 * rnd());
+        }
+        out.push((z, zd));
+    }
+    out
+}
+
+fn arm_without_cylinders(modes: usize) -> Arm {
+    let mut arm = Arm::seed(modes, [0.0, 0.0]);
+    arm.cylinders.clear();
+    arm
+}
+
+#[test]
+fn paper_mass_matrix_equals_printed_g_h_m_blocks() {
+    let arm = arm_without_cylinders(2);
+    let model = Model::compile(&arm, Formulation::Paper).unwrap();
+    let mut ws = Workspace::new(&model);
+    let (l1, l2, m1, m2, m) = (7.5, 8.5, 650.0, 550.0, 150.0);
+    for (z, _) in states(6) {
+        let mm = model.mass_matrix(&z, &mut ws);
+        let c = (z[0] - z[1]).cos();
+        let g = [
+            [(m1 / 3.0 + m2 + m) * l1 * l1, (m2 / 2.0 + m) * l1 * l2 * c],
+            [(m2 / 2.0 + m) * l1 * l2 * c, (m2 / 3.0 + m) * l2 * l2],
+        ];
+        let h = [
+            [m1 * l1 / PI, -0.5 * m1 * l1 / PI, 2.0 * m2 * l1 / PI * c, 0.0],
+            [0.0, 0.0, m2 * l2 / PI, -0.5 * m2 * l2 / PI],
+        ];
+        let mq = [m1 / 2.0, m1 / 2.0, m2 / 2.0, m2 / 2.0];
+        let mut printed = DMatrix::<f64>::zeros(6, 6);
+        for i in 0..2 {
+            for j in 0..2 {
+                printed[(i, j)] = g[i][j];
+            }
+            for j in 0..4 {
+                printed[(i, 2 + j)] = h[i][j];
+                printed[(2 + j, i)] = h[i][j];
+            }
+        }
+        for j in 0..4 {
+            printed[(2 + j, 2 + j)] = mq[j];
+        }
+        for i in 0..6 {
+            for j in 0..6 {
+                // Quadrature is exact up to rounding: relative 1e-12 of the largest entry.
+                let tol = 1e-12 * printed[(0, 0)];
+                assert!(
+                    (mm[(i, j)] - printed[(i, j)]).abs() < tol,
+                    "M[{i}][{j}] = {} vs printed {} at z = {z:?}",
+                    mm[(i, j)],
+                    printed[(i, j)]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn modal_stiffness_equals_printed_n() {
+    let model = Model::compile(&arm_without_cylinders(2), Formulation::Paper).unwrap();
+    let printed = [
+        6e8 * PI.powi(4) / (2.0 * 7.5f64.powi(3)),
+        8.0 * 6e8 * PI.powi(4) / 7.5f64.powi(3),
+        5e8 * PI.powi(4) / (2.0 * 8.5f64.powi(3)),
+        8.0 * 5e8 * PI.powi(4) / 8.5f64.powi(3),
+    ];
+    let k = [&model.booms[0].stiffness_matrix, &model.booms[1].stiffness_matrix];
+    for (i, expected) in printed.iter().enumerate() {
+        let got = k[i / 2][(i % 2, i % 2)];
+        assert!((got - expected).abs() < 1e-12 * expected, "N[{i}] = {got} vs {expected}");
+        let off = k[i / 2][(i % 2, 1 - i % 2)];
+        assert!(off.abs() < 1e-12 * expected, "off-diagonal {off}");
+    }
+}
+
+#[test]
+fn mass_matrix_is_symmetric_positive_definite() {
+    for formulation in [Formulation::Full, Formulation::Paper, Formulation::Rigid] {
+        for modes in [0, 1, 2, 5] {
+            let model = Model::compile(&Arm::seed(modes, [1e4, 1e4]), formulation).unwrap();
+            let mut ws = Workspace::new(&model);
+            for (z, _) in states(model.coordinates()) {
+                let m = model.mass_matrix(&z, &mut ws);
+                assert_eq!(m, m.transpose());
+                let eig = m.symmetric_eigenvalues();
+                let min = eig.min();
+                assert!(min > 0.0, "{formulation}, n = {modes}: smallest eigenvalue {min}");
+            }
+        }
+    }
+}
+
+/// Central difference of a scalar function along `dir`; step h balances truncation (~h^2) and
+/// rounding (~1e-16 |f| / h).
+fn directional(f: &dyn Fn(&[f64]) -> f64, z: &[f64], dir: &[f64], h: f64) -> f64 {
+    let zp: Vec<f64> = z.iter().zip(dir).map(|(a, d)| a + h * d).collect();
+    let zm: Vec<f64> = z.iter().zip(dir).map(|(a, d)| a - h * d).collect();
+    (f(&zp) - f(&zm)) / (2.0 * h)
+}
+
+fn unit(n: usize, i: usize) -> Vec<f64> {
+    let mut e = vec![0.0; n];
+    e[i] = 1.0;
+    e
+}
+
+#[test]
+fn cylinder_jacobian_matches_finite_differences_of_length() {
+    for formulation in [Formulation::Full, Formulation::Paper, Formulation::Rigid] {
+        let model = Model::compile(&Arm::seed(3, [1e4, 1e4]), formulation).unwrap();
+        let nz = model.coordinates();
+        let ws = std::cell::RefCell::new(Workspace::new(&model));
+        for (z, zd) in states(nz) {
+            let states = model.cylinder_states(&z, &zd, &mut ws.borrow_mut());
+            for (c, s) in states.iter().enumerate() {
+                let y = |z: &[f64]| model.cylinder_states(z, &zd, &mut ws.borrow_mut())[c].length;
+                for i in 0..nz {
+                    let fd = directional(&y, &z, &unit(nz, i), 1e-6);
+                    // Truncation h^2 |y'''| ~ 1e-12 * 10 m; rounding 1e-16 * 10 m / 1e-6.
+                    assert!(
+                        (s.jacobian[i] - fd).abs() < 1e-8,
+                        "{formulation}: J[{c}][{i}] = {} vs {fd}",
+                        s.jacobian[i]
+                    );
+                }
+                // The rate is J z' and the bias acceleration is (d/dt J) z'.
+                let rate: f64 = s.jacobian.iter().zip(&zd).map(|(j, v)| j * v).sum();
+                assert!((s.rate - rate).abs() < 1e-12);
+                let ydot = |z: &[f64]| model.cylinder_states(z, &zd, &mut ws.borrow_mut())[c].rate;
+                let bias = directional(&ydot, &z, &zd, 1e-6);
+                assert!(
+                    (s.bias_acceleration - bias).abs() < 1e-7,
+                    "{formulation}: J' z' = {} vs {bias}",
+                    s.bias_acceleration
+                );
+            }
+        }
+    }
+}
+
+/// The right-hand side f must be the Lagrange equations of T = 1/2 z'^T M z' and of the
+/// potential V = E_gravity + E_strain + E_cylinders (dampers off):
+///   f(z, z') = -dV/dz - (M' z' - 1/2 d(z'^T M z')/dz).
+/// Both sides are computed independently: f by the assembly, the right side by finite
+/// differences of the mass matrix and of the energy.
+#[test]
+fn right_hand_side_is_the_lagrange_equation_of_mass_matrix_and_potential() {
+    for formulation in [Formulation::Full, Formulation::Paper, Formulation::Rigid] {
+        let mut arm = Arm::seed(2, [2e4, 1.5e4]);
+        for c in &mut arm.cylinders {
+            c.law.damping = 0.0;
+            c.law.stiffness = 5e3;
+        }
+        let model = Model::compile(&arm, formulation).unwrap();
+        let nz = model.coordinates();
+        let ws = std::cell::RefCell::new(Workspace::new(&model));
+        for (z, zd) in states(nz) {
+            model.assemble(&z, &zd, &mut ws.borrow_mut());
+            let f = ws.borrow().force.clone();
+            let zero = vec![0.0; nz];
+            let potential = |z: &[f64]| {
+                let e = model.energy(z, &zero, &mut ws.borrow_mut());
+                e.gravity + e.strain + e.cylinders
+            };
+            let kinetic_metric = |z: &[f64]| {
+                let m = model.mass_matrix(z, &mut ws.borrow_mut());
+                (0..nz)
+                    .map(|i| (0..nz).map(|j| zd[i] * m[(i, j)] * zd[j]).sum::<f64>())
+                    .sum::<f64>()
+            };
+            let h = 1e-6;
+            let zp: Vec<f64> = z.iter().zip(&zd).map(|(a, d)| a + h * d).collect();
+            let zm: Vec<f64> = z.iter().zip(&zd).map(|(a, d)| a - h * d).collect();
+            let m_plus = model.mass_matrix(&zp, &mut ws.borrow_mut());
+            let m_minus = model.mass_matrix(&zm, &mut ws.borrow_mut());
+            let mdot = (m_plus - m_minus) / (2.0 * h);
+            let mdot_zd = &mdot * nalgebra::DVector::from_column_slice(&zd);
+            let scale = f.amax().max(1.0);
+            for i in 0..nz {
+                let dv = directional(&potential, &z, &unit(nz, i), h);
+                let dt = directional(&kinetic_metric, &z, &unit(nz, i), h);
+                let expected = -dv - (mdot_zd[i] - 0.5 * dt);
+                // Central differences of quantities of size ~1e6 with h = 1e-6: ~1e-4 absolute
+                // from rounding, a relative 1e-8 of the largest force.
+                assert!(
+                    (f[i] - expected).abs() < 1e-8 * scale + 1e-3,
+                    "{formulation}: f[{i}] = {} vs Lagrange {expected}",
+                    f[i]
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn paper_gravity_loads_only_the_angles_and_full_loads_the_modes_too() {
+    let arm = arm_without_cylinders(2);
+    let z = vec![2.09, 0.52, 0.0, 0.0, 0.0, 0.0];
+    let zero = vec![0.0; 6];
+    let paper = Model::compile(&arm, Formulation::Paper).unwrap();
+    let full = Model::compile(&arm, Formulation::Full).unwrap();
+    let mut ws = Workspace::new(&paper);
+    paper.assemble(&z, &zero, &mut ws);
+    let fp = ws.force.clone();
+    full.assemble(&z, &zero, &mut ws);
+    let ff = ws.force.clone();
+    // Angles: -dV/dth of eq. 9, identical at q = 0.
+    let g = 9.81;
+    let q1 = -(650.0 / 2.0 + 550.0 + 150.0) * g * 7.5 * 2.09f64.cos();
+    let q2 = -(550.0 / 2.0 + 150.0) * g * 8.5 * 0.52f64.cos();
+    for (f, expected) in [(fp[0], q1), (fp[1], q2), (ff[0], q1), (ff[1], q2)] {
+        assert!((f - expected).abs() < 1e-9 * expected.abs());
+    }
+    for i in 2..6 {
+        assert_eq!(fp[i], 0.0);
+    }
+    // Full: Q_q1p = -int rho g cos(th) phi_p dx = -rho g cos th l (1 - cos p pi) / (p pi).
+    let q11 = -650.0 / 7.5 * g * 2.09f64.cos() * 7.5 * 2.0 / PI;
+    assert!((ff[2] - q11).abs() < 1e-9 * q11.abs(), "{} vs {q11}", ff[2]);
+    assert!(ff[3].abs() < 1e-9 * q11.abs());
+}
