@@ -48,7 +48,12 @@ fn paper_mass_matrix_equals_printed_g_h_m_blocks() {
             [(m2 / 2.0 + m) * l1 * l2 * c, (m2 / 3.0 + m) * l2 * l2],
         ];
         let h = [
-            [m1 * l1 / PI, -0.5 * m1 * l1 / PI, 2.0 * m2 * l1 / PI * c, 0.0],
+            [
+                m1 * l1 / PI,
+                -0.5 * m1 * l1 / PI,
+                2.0 * m2 * l1 / PI * c,
+                0.0,
+            ],
             [0.0, 0.0, m2 * l2 / PI, -0.5 * m2 * l2 / PI],
         ];
         let mq = [m1 / 2.0, m1 / 2.0, m2 / 2.0, m2 / 2.0];
@@ -89,10 +94,16 @@ fn modal_stiffness_equals_printed_n() {
         5e8 * PI.powi(4) / (2.0 * 8.5f64.powi(3)),
         8.0 * 5e8 * PI.powi(4) / 8.5f64.powi(3),
     ];
-    let k = [&model.booms[0].stiffness_matrix, &model.booms[1].stiffness_matrix];
+    let k = [
+        &model.booms[0].stiffness_matrix,
+        &model.booms[1].stiffness_matrix,
+    ];
     for (i, expected) in printed.iter().enumerate() {
         let got = k[i / 2][(i % 2, i % 2)];
-        assert!((got - expected).abs() < 1e-12 * expected, "N[{i}] = {got} vs {expected}");
+        assert!(
+            (got - expected).abs() < 1e-12 * expected,
+            "N[{i}] = {got} vs {expected}"
+        );
         let off = k[i / 2][(i % 2, 1 - i % 2)];
         assert!(off.abs() < 1e-12 * expected, "off-diagonal {off}");
     }
@@ -109,7 +120,10 @@ fn mass_matrix_is_symmetric_positive_definite() {
                 assert_eq!(m, m.transpose());
                 let eig = m.symmetric_eigenvalues();
                 let min = eig.min();
-                assert!(min > 0.0, "{formulation}, n = {modes}: smallest eigenvalue {min}");
+                assert!(
+                    min > 0.0,
+                    "{formulation}, n = {modes}: smallest eigenvalue {min}"
+                );
             }
         }
     }

@@ -52,9 +52,11 @@ pub fn hold_preloads(arm: &Arm, pose: &[f64]) -> Result<Vec<f64>, ModelError> {
         }
     }
     let lu = jt.lu();
-    let preload = lu.solve(&(-gravity)).ok_or_else(|| ModelError::HoldUnsolvable {
-        reason: "the cylinder Jacobian J_theta is singular at this pose".into(),
-    })?;
+    let preload = lu
+        .solve(&(-gravity))
+        .ok_or_else(|| ModelError::HoldUnsolvable {
+            reason: "the cylinder Jacobian J_theta is singular at this pose".into(),
+        })?;
     if preload.iter().any(|f| !f.is_finite()) {
         return Err(ModelError::HoldUnsolvable {
             reason: "the cylinder Jacobian J_theta is singular at this pose".into(),

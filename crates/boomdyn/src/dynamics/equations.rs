@@ -63,7 +63,14 @@ impl Model {
                 for b in &self.booms[..=point.boom] {
                     ws.force[b.theta_index] += m * dot(jac[b.theta_index], g);
                 }
-                self.add_frozen_velocity_terms(point.boom, point.abscissa, point.modes, m, zdot, ws);
+                self.add_frozen_velocity_terms(
+                    point.boom,
+                    point.abscissa,
+                    point.modes,
+                    m,
+                    zdot,
+                    ws,
+                );
             } else {
                 let load = [
                     g[0] - motion.bias_acceleration[0],
@@ -311,7 +318,9 @@ mod tests {
     fn cholesky_solves_a_known_system() {
         let a = DMatrix::from_row_slice(3, 3, &[4.0, 2.0, 0.6, 2.0, 5.0, 1.0, 0.6, 1.0, 3.0]);
         let x = [1.0, -2.0, 0.5];
-        let b: Vec<f64> = (0..3).map(|i| (0..3).map(|j| a[(i, j)] * x[j]).sum()).collect();
+        let b: Vec<f64> = (0..3)
+            .map(|i| (0..3).map(|j| a[(i, j)] * x[j]).sum())
+            .collect();
         let mut l = a.clone();
         assert!(cholesky_in_place(&mut l));
         let mut sol = b.clone();

@@ -93,8 +93,7 @@ impl Model {
                 m.position[i] += a * e[i] + defl * n[i];
                 m.rigid_position[i] += a * e[i];
                 m.velocity[i] += w * (a * n[i] - defl * e[i]) + rate * n[i];
-                m.bias_acceleration[i] +=
-                    -w * w * (a * e[i] + defl * n[i]) - 2.0 * w * rate * e[i];
+                m.bias_acceleration[i] += -w * w * (a * e[i] + defl * n[i]) - 2.0 * w * rate * e[i];
             }
             jacobian[b.theta_index] = match kind {
                 Jacobian::Exact => [a * n[0] - defl * e[0], a * n[1] - defl * e[1]],

@@ -116,15 +116,32 @@ impl Model {
     pub fn platform_position(&self, z: &[f64], ws: &mut Workspace) -> [f64; 2] {
         let zero = vec![0.0; z.len()];
         self.update_frames(z, &zero, ws);
-        let p = self.mass_points.last().expect("the platform is always a mass point");
+        let p = self
+            .mass_points
+            .last()
+            .expect("the platform is always a mass point");
         let mut jac = std::mem::take(&mut ws.jacobian_a);
-        let m = self.point_motion(p.boom, p.abscissa, p.modes, z, &zero, ws, Jacobian::Exact, &mut jac);
+        let m = self.point_motion(
+            p.boom,
+            p.abscissa,
+            p.modes,
+            z,
+            &zero,
+            ws,
+            Jacobian::Exact,
+            &mut jac,
+        );
         ws.jacobian_a = jac;
         m.position
     }
 
     /// Lengths, rates, Jacobians of all cylinders at (z, z') (forces without z'' effects).
-    pub fn cylinder_states(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) -> Vec<CylinderState> {
+    pub fn cylinder_states(
+        &self,
+        z: &[f64],
+        zdot: &[f64],
+        ws: &mut Workspace,
+    ) -> Vec<CylinderState> {
         self.update_frames(z, zdot, ws);
         (0..self.cylinders.len())
             .map(|i| self.cylinder_state(i, z, zdot, ws))
@@ -145,7 +162,16 @@ impl Model {
         let mut gravity = 0.0;
         let mut jac = std::mem::take(&mut ws.jacobian_a);
         for p in &self.mass_points {
-            let m = self.point_motion(p.boom, p.abscissa, p.modes, z, zdot, ws, Jacobian::Exact, &mut jac);
+            let m = self.point_motion(
+                p.boom,
+                p.abscissa,
+                p.modes,
+                z,
+                zdot,
+                ws,
+                Jacobian::Exact,
+                &mut jac,
+            );
             let height = match self.formulation {
                 Formulation::Paper => m.rigid_position[1],
                 _ => m.position[1],

@@ -1,14 +1,12 @@
-//! Line-chart figures written as PNG and SVG.
+//! Line-chart figures written as PNG and SVG (pure-Rust rendering with plotters).
 //!
 //! Text is rendered with an embedded DejaVu Sans (via plotters' `ab_glyph`
 //! feature), so PNG output needs no fontconfig/freetype on the host. SVG
 //! output names the `sans-serif` family and leaves glyphs to the viewer.
 
 use std::ffi::OsString;
-use std::fs;
-use std::io::{self, Write};
+use std::io;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::OnceLock;
 
 use plotters::coord::types::RangedCoordf64;
@@ -22,7 +20,7 @@ pub const WIDTH: u32 = 1200;
 /// Pixel size of the PNG (and the SVG canvas).
 pub const HEIGHT: u32 = 750;
 
-static FONT_BYTES: &[u8] = include_bytes!("../assets/DejaVuSans.ttf");
+static FONT_BYTES: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 /// plotters' default family for mesh and legend text; registering the
 /// embedded font under this name covers every text element.
 const FONT: &str = "sans-serif";
@@ -521,52 +519,19 @@ fn append_extension(stem: &Path, ext: &str) -> PathBuf {
     PathBuf::from(s)
 }
 
-/// Writes `bytes` to a fresh temporary file next to `path`, syncs it, and
-/// renames it over `path`. On failure the temporary file is removed.
+/// Writes through [`super::output::write_atomically`], mapping its error.
 fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), FigureError> {
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
-    let io_err = |source| FigureError::Io {
-        path: path.to_owned(),
-        source,
-    };
-    let name = path
-        .file_name()
-        .ok_or_else(|| io_err(io::Error::other("path has no file name")))?;
-    let mut tmp_name = OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(
-        ".tmp-{}-{}",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    ));
-    let tmp = path.with_file_name(tmp_name);
-
-    let result = (|| {
-        let mut file = fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)?;
-        file.write_all(bytes)?;
-        file.sync_all()?;
-        drop(file);
-        fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = fs::remove_file(&tmp);
-        return Err(io_err(e));
-    }
-    // Best effort: persist the rename itself.
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
-        if let Ok(d) = fs::File::open(dir) {
-            let _ = d.sync_all();
-        }
-    }
-    Ok(())
+    super::output::write_atomically(path, bytes).map_err(|e| FigureError::Io {
+        path: e.path,
+        source: e.source,
+    })
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use std::fs;
+    use std::sync::atomic::{AtomicU64, Ordering};
 
     fn scratch_dir(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!(

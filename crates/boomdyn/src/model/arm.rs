@@ -118,7 +118,10 @@ impl Arm {
         // Rigid initial lengths; sine modes are at rest (q = 0) initially, so these are exact.
         let y1 = ((a12 * th1.cos() + a11).powi(2) + (a12 * th1.sin() + a01).powi(2)).sqrt();
         let c = [(l1 - a21) * th1.cos(), (l1 - a21) * th1.sin()];
-        let d = [l1 * th1.cos() + a22 * th2.cos(), l1 * th1.sin() + a22 * th2.sin()];
+        let d = [
+            l1 * th1.cos() + a22 * th2.cos(),
+            l1 * th1.sin() + a22 * th2.sin(),
+        ];
         let y2 = ((d[0] - c[0]).powi(2) + (d[1] - c[1]).powi(2)).sqrt();
         Arm {
             booms: vec![boom(7.5, 650.0, 6e8), boom(8.5, 550.0, 5e8)],

@@ -211,7 +211,9 @@ impl Model {
 
     /// Names of the coordinates in z order: `theta1`, ..., `q1_1`, ...
     pub fn coordinate_names(&self) -> Vec<String> {
-        let mut names: Vec<String> = (1..=self.booms.len()).map(|k| format!("theta{k}")).collect();
+        let mut names: Vec<String> = (1..=self.booms.len())
+            .map(|k| format!("theta{k}"))
+            .collect();
         for (k, b) in self.booms.iter().enumerate() {
             for p in 1..=b.modes {
                 names.push(format!("q{}_{}", k + 1, p));

@@ -11,6 +11,7 @@ mod mode;
 pub mod quadrature;
 
 pub use arm::{Arm, Attachment, Boom, Cylinder, PassiveLaw, Platform};
+pub(crate) use compiled::validate;
 pub use compiled::{CompiledBoom, CompiledCylinder, CylinderEnd, MassPoint, Model};
 pub use error::ModelError;
 pub(crate) use error::{finite, non_negative, positive};

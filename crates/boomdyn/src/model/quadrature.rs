@@ -65,7 +65,10 @@ mod tests {
         for n in [1usize, 2, 5, 16, 40, 129] {
             let rule = gauss_legendre(n, 0.0, 7.5);
             for deg in [0usize, 1, 2 * n - 1] {
-                let num: f64 = rule.iter().map(|&(x, w)| w * (x / 7.5).powi(deg as i32)).sum();
+                let num: f64 = rule
+                    .iter()
+                    .map(|&(x, w)| w * (x / 7.5).powi(deg as i32))
+                    .sum();
                 let exact = 7.5 / (deg as f64 + 1.0);
                 // Rounding only: the sum of n terms of size ~ 7.5/n loses ~ n ulp at most.
                 assert!(

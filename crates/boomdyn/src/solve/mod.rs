@@ -1,1 +1,359 @@
-//! Solvers (placeholder while the integrator is written).
+//! Time integration behind a small trait, so that methods can be swapped and compared.
+//!
+//! The equations of motion are handed over as a first-order system x' = g(t, x) with
+//! x = [z, z'] and g = [z', M(z)^-1 f(z, z', t)] (the seed's eq. 14 with the mass matrix solved
+//! inside g: its M(y) depends on the state, which diffsol's mass closure cannot take).
+//! Output is sampled on a fixed grid k * dt_out by the method's dense output, never by
+//! shortening steps.
+
+mod diffsol_backend;
+
+pub use diffsol_backend::DiffsolIntegrator;
+
+use serde::{Deserialize, Serialize};
+use std::rc::Rc;
+
+/// A first-order system x' = g(t, x).
+pub trait OdeSystem {
+    /// Dimension of x.
+    fn dimension(&self) -> usize;
+    /// Evaluate g(t, x) into `dxdt`. A failure (singular mass matrix, say) fills `dxdt` with NaN
+    /// and is kept for [`OdeSystem::failure`].
+    fn rhs(&self, t: f64, x: &[f64], dxdt: &mut [f64]);
+    /// Why the last evaluation failed, if it did.
+    fn failure(&self) -> Option<String> {
+        None
+    }
+}
+
+/// Integration methods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Variable-order BDF (orders 1-5, NDF-style like ode15s), Newton with a dense LU: stiff.
+    #[default]
+    Bdf,
+    /// ESDIRK 3(4), L-stable singly diagonally implicit Runge-Kutta: stiff.
+    Esdirk34,
+    /// TR-BDF2, second order, L-stable: stiff.
+    TrBdf2,
+    /// Tsitouras 5(4) explicit Runge-Kutta: non-stiff.
+    Tsit45,
+}
+
+impl Method {
+    /// Name used in files and on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Bdf => "bdf",
+            Method::Esdirk34 => "esdirk34",
+            Method::TrBdf2 => "tr-bdf2",
+            Method::Tsit45 => "tsit45",
+        }
+    }
+
+    /// All methods.
+    pub const ALL: [Method; 4] = [
+        Method::Bdf,
+        Method::Esdirk34,
+        Method::TrBdf2,
+        Method::Tsit45,
+    ];
+}
+
+impl std::str::FromStr for Method {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        Method::ALL
+            .into_iter()
+            .find(|m| m.name() == s)
+            .ok_or_else(|| {
+                format!("method = \"{s}\": expected one of \"bdf\", \"esdirk34\", \"tr-bdf2\", \"tsit45\"")
+            })
+    }
+}
+
+/// Error-control settings of one run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SolverSettings {
+    /// Integration method.
+    #[serde(default)]
+    pub method: Method,
+    /// Relative tolerance of the local error.
+    pub rtol: f64,
+    /// Absolute tolerance of the local error, for every state (rad, m, rad/s, m/s).
+    pub atol: f64,
+    /// Upper bound on the number of steps, after which the run stops with an error.
+    #[serde(default = "default_max_steps")]
+    pub max_steps: usize,
+}
+
+fn default_max_steps() -> usize {
+    10_000_000
+}
+
+impl Default for SolverSettings {
+    fn default() -> Self {
+        SolverSettings {
+            method: Method::Bdf,
+            rtol: 1e-6,
+            atol: 1e-9,
+            max_steps: default_max_steps(),
+        }
+    }
+}
+
+/// Work done by a solver.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct SolverStatistics {
+    /// Accepted steps.
+    pub steps: usize,
+    /// Steps rejected by the error test.
+    pub rejected_steps: usize,
+    /// Evaluations of g(t, x), including those that form Jacobians by differences.
+    pub rhs_evaluations: usize,
+    /// Jacobian evaluations.
+    pub jacobians: usize,
+    /// LU factorizations of the Newton matrix.
+    pub factorizations: usize,
+    /// Newton iterations.
+    pub nonlinear_iterations: usize,
+    /// Newton convergence failures.
+    pub nonlinear_failures: usize,
+}
+
+/// Why an integration stopped early.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolveError {
+    /// The step size underflowed.
+    #[error("step size became too small at t = {t} s")]
+    StepSizeTooSmall {
+        /// Time reached (s).
+        t: f64,
+    },
+    /// The step budget ran out.
+    #[error("reached the maximum of {steps} steps at t = {t} s (raise solver.max_steps)")]
+    TooManySteps {
+        /// Time reached (s).
+        t: f64,
+        /// Steps taken.
+        steps: usize,
+    },
+    /// The state became NaN or infinite.
+    #[error("the state became non-finite at t = {t} s")]
+    NonFinite {
+        /// Time reached (s).
+        t: f64,
+    },
+    /// The equations could not be evaluated.
+    #[error("the equations failed at t = {t} s: {reason}")]
+    System {
+        /// Time reached (s).
+        t: f64,
+        /// Why.
+        reason: String,
+    },
+    /// Any other solver error.
+    #[error("the solver failed at t = {t} s: {message}")]
+    Solver {
+        /// Time reached (s).
+        t: f64,
+        /// The solver's message.
+        message: String,
+    },
+}
+
+impl SolveError {
+    /// Time reached when the solver stopped (s).
+    pub fn time_reached(&self) -> f64 {
+        match self {
+            SolveError::StepSizeTooSmall { t }
+            | SolveError::TooManySteps { t, .. }
+            | SolveError::NonFinite { t }
+            | SolveError::System { t, .. }
+            | SolveError::Solver { t, .. } => *t,
+        }
+    }
+}
+
+/// A failed integration: the error and the work done until then. The samples delivered to the
+/// observer before the failure are valid.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolveFailure {
+    /// What went wrong, with the time reached.
+    pub error: SolveError,
+    /// Work done until then.
+    pub statistics: SolverStatistics,
+}
+
+/// The output grid: samples at t = 0, dt_out, 2 dt_out, ... up to and including t_end.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct OutputGrid {
+    /// End time (s).
+    pub t_end: f64,
+    /// Sampling interval (s).
+    pub dt_out: f64,
+}
+
+impl OutputGrid {
+    /// Number of samples, t = 0 and t_end included.
+    pub fn len(&self) -> usize {
+        let n = (self.t_end / self.dt_out * (1.0 + 1e-12)).floor() as usize;
+        let last = n as f64 * self.dt_out;
+        if (self.t_end - last) > 1e-9 * self.dt_out {
+            n + 2
+        } else {
+            n + 1
+        }
+    }
+
+    /// Whether the grid is empty (never: t = 0 is always a sample).
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// The k-th sample time (s); the last one is t_end exactly.
+    pub fn time(&self, k: usize) -> f64 {
+        if k + 1 >= self.len() {
+            self.t_end
+        } else {
+            k as f64 * self.dt_out
+        }
+    }
+}
+
+/// An integration method that advances x' = g(t, x) from t = 0 and reports samples.
+pub trait Integrator {
+    /// Name for reports.
+    fn name(&self) -> &'static str;
+    /// Integrate from x(0) = `x0` over `grid`, calling `observer(t, x)` at every sample time in
+    /// order (t = 0 first). On failure the samples already delivered stay valid.
+    fn integrate(
+        &self,
+        system: Rc<dyn OdeSystem>,
+        x0: &[f64],
+        grid: OutputGrid,
+        settings: &SolverSettings,
+        observer: &mut dyn FnMut(f64, &[f64]),
+    ) -> Result<SolverStatistics, SolveFailure>;
+}
+
+/// The integrator for a method.
+pub fn integrator(method: Method) -> Box<dyn Integrator> {
+    Box::new(DiffsolIntegrator { method })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::cell::Cell;
+
+    struct Oscillator {
+        omega: f64,
+        calls: Cell<usize>,
+    }
+    impl OdeSystem for Oscillator {
+        fn dimension(&self) -> usize {
+            2
+        }
+        fn rhs(&self, _t: f64, x: &[f64], dxdt: &mut [f64]) {
+            self.calls.set(self.calls.get() + 1);
+            dxdt[0] = x[1];
+            dxdt[1] = -self.omega * self.omega * x[0];
+        }
+    }
+
+    #[test]
+    fn output_grid_ends_exactly_at_t_end() {
+        let g = OutputGrid {
+            t_end: 1.0,
+            dt_out: 0.1,
+        };
+        assert_eq!(g.len(), 11);
+        assert_eq!(g.time(10), 1.0);
+        let g = OutputGrid {
+            t_end: 1.05,
+            dt_out: 0.1,
+        };
+        assert_eq!(g.len(), 12);
+        assert_eq!(g.time(11), 1.05);
+        assert!((g.time(10) - 1.0).abs() < 1e-15);
+    }
+
+    /// Every method reproduces x = cos(w t) of a 5 Hz oscillator over 10 periods; the global
+    /// error bound is 1e4 rtol: a per-step tolerance accumulates over the ~1e2..1e3 steps taken.
+    #[test]
+    fn every_method_integrates_a_harmonic_oscillator() {
+        for method in Method::ALL {
+            let omega = 2.0 * std::f64::consts::PI * 5.0;
+            let sys = Rc::new(Oscillator {
+                omega,
+                calls: Cell::new(0),
+            });
+            let settings = SolverSettings {
+                method,
+                rtol: 1e-8,
+                atol: 1e-10,
+                ..Default::default()
+            };
+            let mut max_err: f64 = 0.0;
+            let mut samples = 0;
+            let stats = integrator(method)
+                .integrate(
+                    sys.clone(),
+                    &[1.0, 0.0],
+                    OutputGrid {
+                        t_end: 2.0,
+                        dt_out: 0.01,
+                    },
+                    &settings,
+                    &mut |t, x| {
+                        samples += 1;
+                        max_err = max_err.max((x[0] - (omega * t).cos()).abs());
+                    },
+                )
+                .unwrap();
+            assert_eq!(samples, 201, "{method:?}");
+            assert!(max_err < 1e-4, "{method:?}: error {max_err}");
+            assert_eq!(stats.rhs_evaluations, sys.calls.get(), "{method:?}");
+            assert!(stats.steps > 10);
+        }
+    }
+
+    struct BlowUp;
+    impl OdeSystem for BlowUp {
+        fn dimension(&self) -> usize {
+            1
+        }
+        fn rhs(&self, _t: f64, x: &[f64], dxdt: &mut [f64]) {
+            dxdt[0] = x[0] * x[0];
+        }
+    }
+
+    #[test]
+    fn a_blow_up_reports_the_time_reached_and_keeps_earlier_samples() {
+        // x' = x^2, x(0) = 1: x = 1 / (1 - t), singular at t = 1.
+        let mut last = 0.0;
+        let err = integrator(Method::Bdf)
+            .integrate(
+                Rc::new(BlowUp),
+                &[1.0],
+                OutputGrid {
+                    t_end: 2.0,
+                    dt_out: 0.1,
+                },
+                &SolverSettings::default(),
+                &mut |t, x| {
+                    last = t;
+                    if t < 0.95 {
+                        assert!((x[0] - 1.0 / (1.0 - t)).abs() < 1e-3 / (1.0 - t).powi(2));
+                    }
+                },
+            )
+            .unwrap_err();
+        let t = err.error.time_reached();
+        assert!((0.99..=1.01).contains(&t), "{err:?}");
+        assert!(last >= 0.9 && last <= t, "last sample at {last}");
+    }
+}

@@ -1,0 +1,236 @@
+//! Output files: time series as CSV, summaries as JSON, each written completely or not at all
+//! (to a temporary name in the same folder, then renamed).
+//!
+//! The CSV writer is hand-written: the table is numbers only, and Rust's shortest round-trip
+//! float formatting is all it needs.
+
+use crate::analysis::Deviations;
+use crate::io::scenario::Scenario;
+use crate::simulation::{RunResult, Timeseries};
+use crate::solve::SolverStatistics;
+use serde::Serialize;
+use std::io::{self, Write};
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+
+/// An output file could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("cannot write {path}: {source}")]
+pub struct OutputError {
+    /// The file.
+    pub path: PathBuf,
+    /// The I/O error.
+    pub source: io::Error,
+}
+
+/// Write `bytes` to `path` through a temporary file in the same folder and a rename, so that
+/// readers see the old file or the complete new one, never a part.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    static COUNTER: AtomicU64 = AtomicU64::new(0);
+    let fail = |source| OutputError {
+        path: path.to_owned(),
+        source,
+    };
+    let name = path
+        .file_name()
+        .ok_or_else(|| fail(io::Error::other("path has no file name")))?;
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(format!(
+        ".tmp-{}-{}",
+        std::process::id(),
+        COUNTER.fetch_add(1, Ordering::Relaxed)
+    ));
+    let tmp = path.with_file_name(tmp_name);
+    let result = (|| {
+        let mut file = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)?;
+        file.write_all(bytes)?;
+        file.sync_all()?;
+        drop(file);
+        std::fs::rename(&tmp, path)
+    })();
+    if let Err(e) = result {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(fail(e));
+    }
+    Ok(())
+}
+
+/// The time series as CSV text: a header line of column names, then one row per sample.
+pub fn timeseries_csv(series: &Timeseries) -> String {
+    let mut out = String::with_capacity(series.len() * series.names.len() * 12);
+    out.push_str(&series.names.join(","));
+    out.push('\n');
+    for i in 0..series.len() {
+        for (c, col) in series.columns.iter().enumerate() {
+            if c > 0 {
+                out.push(',');
+            }
+            out.push_str(&format!("{}", col[i]));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// Write the time series to `path` as CSV.
+pub fn write_timeseries(path: &Path, series: &Timeseries) -> Result<(), OutputError> {
+    write_atomically(path, timeseries_csv(series).as_bytes())
+}
+
+/// What one run did, for summary.json.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunReport {
+    /// Formulation integrated.
+    pub formulation: String,
+    /// Integration method.
+    pub method: String,
+    /// Solver work.
+    pub statistics: SolverStatistics,
+    /// Wall time of the integration (s).
+    pub wall_time_s: f64,
+    /// Simulated time per wall time.
+    pub real_time_factor: f64,
+    /// Last sample time (s).
+    pub t_reached: f64,
+    /// Samples written.
+    pub samples: usize,
+    /// The solver's error if the run stopped early.
+    pub failure: Option<String>,
+    /// Hold or given preloads of the cylinders (N).
+    pub preloads: Vec<f64>,
+}
+
+impl RunReport {
+    /// Report of `run` of `formulation` with cylinder `preloads` (N).
+    pub fn new(run: &RunResult, formulation: &str, preloads: Vec<f64>) -> RunReport {
+        let t_reached = run.timeseries.columns[0].last().copied().unwrap_or(0.0);
+        RunReport {
+            formulation: formulation.to_string(),
+            method: run.method.to_string(),
+            statistics: run.statistics,
+            wall_time_s: run.wall_time,
+            real_time_factor: if run.wall_time > 0.0 {
+                t_reached / run.wall_time
+            } else {
+                f64::INFINITY
+            },
+            t_reached,
+            samples: run.timeseries.len(),
+            failure: run.failure.as_ref().map(|e| e.to_string()),
+            preloads,
+        }
+    }
+}
+
+/// summary.json of `boomdyn run`.
+#[derive(Debug, Clone, Serialize)]
+pub struct RunSummary<'a> {
+    /// The scenario as run (after command-line overrides).
+    pub scenario: &'a Scenario,
+    /// The run.
+    pub run: RunReport,
+}
+
+/// summary.json of `boomdyn compare`.
+#[derive(Debug, Clone, Serialize)]
+pub struct CompareSummary<'a> {
+    /// The scenario as run (after command-line overrides).
+    pub scenario: &'a Scenario,
+    /// The flexible run.
+    pub flexible: RunReport,
+    /// The rigid run.
+    pub rigid: RunReport,
+    /// Flexible minus rigid.
+    pub deviations: Deviations,
+    /// Total wall time of both runs and the outputs (s).
+    pub wall_time_s: f64,
+}
+
+/// Serialize `value` as pretty JSON into `path`.
+pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), OutputError> {
+    let text = serde_json::to_string_pretty(value).map_err(|e| OutputError {
+        path: path.to_owned(),
+        source: io::Error::other(e),
+    })?;
+    write_atomically(path, text.as_bytes())
+}
+
+/// The seed paper's Figs. 3-6 from a flexible and a rigid run, as `fig3_theta2`, `fig4_px`,
+/// `fig5_q11` and `fig6_dtheta2` (PNG and SVG) in `dir`. `label` names the flexible run.
+pub fn write_paper_figures(
+    dir: &Path,
+    flexible: &Timeseries,
+    rigid: &Timeseries,
+    label: &str,
+) -> Result<Vec<PathBuf>, crate::io::figure::FigureError> {
+    use crate::io::figure::{Figure, LineStyle, Series};
+    let empty: &[f64] = &[];
+    let col = |s: &'_ Timeseries, name: &str| -> Vec<f64> {
+        s.column(name).map(<[f64]>::to_vec).unwrap_or_default()
+    };
+    let (tf, tr) = (col(flexible, "t"), col(rigid, "t"));
+    let flex_label = format!("flexible ({label})");
+    let specs = [
+        (
+            "fig3_theta2",
+            "Fig. 3: angle of boom 2",
+            "θ₂ [rad]",
+            "theta2",
+            true,
+        ),
+        (
+            "fig4_px",
+            "Fig. 4: X coordinate of the platform P",
+            "P_x [m]",
+            "px",
+            true,
+        ),
+        (
+            "fig5_q11",
+            "Fig. 5: modal coordinate q₁₁ of boom 1",
+            "q₁₁ [m]",
+            "q1_1",
+            false,
+        ),
+        (
+            "fig6_dtheta2",
+            "Fig. 6: angular velocity of boom 2",
+            "dθ₂/dt [rad/s]",
+            "dtheta2",
+            true,
+        ),
+    ];
+    let mut written = Vec::new();
+    for (stem, title, y_label, column, with_rigid) in specs {
+        let yf = col(flexible, column);
+        let yr = col(rigid, column);
+        let mut series = vec![Series {
+            label: &flex_label,
+            x: if yf.is_empty() { empty } else { &tf },
+            y: &yf,
+            style: LineStyle::solid(0),
+        }];
+        if with_rigid {
+            series.push(Series {
+                label: "rigid",
+                x: &tr,
+                y: &yr,
+                style: LineStyle::dashed(1),
+            });
+        }
+        let figure = Figure {
+            title,
+            x_label: "t [s]",
+            y_label,
+            series,
+        };
+        let path = dir.join(stem);
+        figure.write_png_and_svg(&path)?;
+        written.push(path);
+    }
+    Ok(written)
+}

@@ -1,0 +1,450 @@
+//! Scenario files (TOML): every parameter of one run, validated before anything runs.
+//!
+//! A scenario holds the arm (booms, cylinders, platform, gravity), the formulation, the initial
+//! state, the time span and the solver settings. [`Scenario::prepare`] checks it and turns it
+//! into a [`PreparedRun`]: the [`Arm`] with its hold preloads solved, x(0), the output grid and the
+//! solver settings. Field names in errors are those of the file, with 1-based indices.
+
+use crate::analysis::hold_preloads;
+use crate::model::{
+    finite, positive, Arm, Attachment, Boom, Cylinder, Formulation, Model, ModelError, PassiveLaw,
+    Platform,
+};
+use crate::solve::{OutputGrid, SolverSettings};
+use crate::Workspace;
+use serde::de::{self, Deserializer, Visitor};
+use serde::{Deserialize, Serialize, Serializer};
+use std::path::Path;
+
+/// Why a scenario was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The file could not be read.
+    #[error("cannot read scenario {path}: {source}")]
+    Read {
+        /// File path.
+        path: String,
+        /// The I/O error.
+        source: std::io::Error,
+    },
+    /// The TOML is malformed, a field is missing or unknown, or a value has the wrong type.
+    #[error("scenario {origin}: {message}")]
+    Parse {
+        /// File path or preset name.
+        origin: String,
+        /// The parser's message, with line and column.
+        message: String,
+    },
+    /// A value is not physically meaningful.
+    #[error("scenario {origin}: {source}")]
+    Invalid {
+        /// File path or preset name.
+        origin: String,
+        /// What is wrong.
+        source: ModelError,
+    },
+    /// No preset of that name.
+    #[error("unknown preset \"{name}\": expected one of {expected}")]
+    UnknownPreset {
+        /// Name given.
+        name: String,
+        /// The names available.
+        expected: String,
+    },
+}
+
+/// The preload f0 of a cylinder: a force, or `"hold"` for the static hold force of the rigid arm
+/// at the initial pose.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Preload {
+    /// Solve f0 from the rigid statics at the initial pose.
+    Hold,
+    /// A given force (N).
+    Force(f64),
+}
+
+impl Serialize for Preload {
+    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        match self {
+            Preload::Hold => s.serialize_str("hold"),
+            Preload::Force(f) => s.serialize_f64(*f),
+        }
+    }
+}
+
+impl<'de> Deserialize<'de> for Preload {
+    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct V;
+        impl Visitor<'_> for V {
+            type Value = Preload;
+            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+                f.write_str("a force in N or the string \"hold\"")
+            }
+            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Preload, E> {
+                Ok(Preload::Force(v))
+            }
+            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Preload, E> {
+                Ok(Preload::Force(v as f64))
+            }
+            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Preload, E> {
+                Ok(Preload::Force(v as f64))
+            }
+            fn visit_str<E: de::Error>(self, v: &str) -> Result<Preload, E> {
+                if v == "hold" {
+                    Ok(Preload::Hold)
+                } else {
+                    Err(E::invalid_value(de::Unexpected::Str(v), &self))
+                }
+            }
+        }
+        d.deserialize_any(V)
+    }
+}
+
+/// Where a cylinder end sits: `{ ground = [x, y] }` (m) or `{ boom = k, at = x }` (k from 1, x in m).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+pub struct AttachmentSpec {
+    /// Fixed point in the inertial frame (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground: Option<[f64; 2]>,
+    /// Boom number, from 1.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub boom: Option<usize>,
+    /// Abscissa along that boom's chord (m).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub at: Option<f64>,
+}
+
+/// A cylinder of the scenario with the seed's passive law (eq. 10).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CylinderSpec {
+    /// Barrel end.
+    pub base: AttachmentSpec,
+    /// Rod end.
+    pub rod: AttachmentSpec,
+    /// f0 (N) or "hold".
+    pub preload: Preload,
+    /// c (N/m).
+    pub stiffness: f64,
+    /// d (N s/m).
+    pub damping: f64,
+    /// m_y (kg).
+    pub piston_mass: f64,
+    /// Length where the spring is relaxed (m); the initial length when omitted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub free_length: Option<f64>,
+}
+
+/// Output time span.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TimeSpec {
+    /// End time (s), > 0.
+    pub t_end: f64,
+    /// Output interval (s), 0 < dt_out <= t_end.
+    pub dt_out: f64,
+}
+
+/// Initial state.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialSpec {
+    /// Absolute chord angles theta_k (rad), one per boom.
+    pub theta: Vec<f64>,
+    /// Angular velocities (rad/s), one per boom.
+    pub dtheta: Vec<f64>,
+    /// Modal coordinates (m), one list per boom; zeros when omitted.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub q: Vec<Vec<f64>>,
+    /// Modal velocities (m/s), one list per boom; zeros when omitted.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub dq: Vec<Vec<f64>>,
+}
+
+/// A complete scenario.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Scenario {
+    /// Short name (the preset's name, or free text).
+    #[serde(default)]
+    pub name: String,
+    /// One line on what the scenario is for.
+    #[serde(default)]
+    pub description: String,
+    /// Equations: "full", "paper" or "rigid".
+    pub formulation: Formulation,
+    /// g (m/s^2) along -Y.
+    pub gravity: f64,
+    /// Time span and sampling.
+    pub time: TimeSpec,
+    /// Solver settings.
+    pub solver: SolverSettings,
+    /// Platform.
+    pub platform: Platform,
+    /// Booms from the turret outwards.
+    pub booms: Vec<Boom>,
+    /// Cylinders.
+    #[serde(default)]
+    pub cylinders: Vec<CylinderSpec>,
+    /// Initial state.
+    pub initial: InitialSpec,
+}
+
+/// A validated scenario, ready to compile and run.
+#[derive(Debug, Clone)]
+pub struct PreparedRun {
+    /// The arm with preloads and free lengths resolved.
+    pub arm: Arm,
+    /// Formulation asked for.
+    pub formulation: Formulation,
+    /// z(0) (rad, m).
+    pub z0: Vec<f64>,
+    /// z'(0) (rad/s, m/s).
+    pub zdot0: Vec<f64>,
+    /// Output grid.
+    pub grid: OutputGrid,
+    /// Solver settings.
+    pub solver: SolverSettings,
+}
+
+impl PreparedRun {
+    /// x(0) = [z(0), z'(0)] for a model of `formulation` (a rigid model drops the modal parts).
+    pub fn initial_state(&self, model: &Model) -> Vec<f64> {
+        let mut z = Vec::new();
+        let mut zd = Vec::new();
+        let nb = self.arm.booms.len();
+        z.extend_from_slice(&self.z0[..nb]);
+        zd.extend_from_slice(&self.zdot0[..nb]);
+        let mut offset = nb;
+        for (b, original) in model.booms.iter().zip(&self.arm.booms) {
+            z.extend_from_slice(&self.z0[offset..offset + b.modes]);
+            zd.extend_from_slice(&self.zdot0[offset..offset + b.modes]);
+            offset += original.modes;
+        }
+        z.extend(zd);
+        z
+    }
+}
+
+fn invalid(origin: &str) -> impl Fn(ModelError) -> ScenarioError + '_ {
+    move |source| ScenarioError::Invalid {
+        origin: origin.to_string(),
+        source,
+    }
+}
+
+impl Scenario {
+    /// Parse TOML text; `origin` names the source in errors.
+    pub fn from_toml(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
+        toml::from_str(text).map_err(|e| ScenarioError::Parse {
+            origin: origin.to_string(),
+            message: e.to_string().trim_end().to_string(),
+        })
+    }
+
+    /// Read and parse a scenario file.
+    pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Scenario::from_toml(&text, &path.display().to_string())
+    }
+
+    /// Set every boom's mode count to `modes`, resizing given initial modal values with zeros.
+    pub fn set_modes(&mut self, modes: usize) {
+        for b in &mut self.booms {
+            b.modes = modes;
+        }
+        for list in [&mut self.initial.q, &mut self.initial.dq] {
+            for v in list.iter_mut() {
+                v.resize(modes, 0.0);
+            }
+        }
+    }
+
+    /// Validate everything and resolve preloads and free lengths. `origin` names the source.
+    pub fn prepare(&self, origin: &str) -> Result<PreparedRun, ScenarioError> {
+        let err = invalid(origin);
+        let nb = self.booms.len();
+        let t = &self.time;
+        positive("time.t_end", t.t_end).map_err(&err)?;
+        positive("time.dt_out", t.dt_out).map_err(&err)?;
+        if t.dt_out > t.t_end {
+            return Err(err(ModelError::OutOfRange {
+                field: "time.dt_out".into(),
+                value: t.dt_out,
+                expected: "a sampling interval no longer than time.t_end",
+            }));
+        }
+        if t.t_end / t.dt_out > 1e8 {
+            return Err(err(ModelError::OutOfRange {
+                field: "time.dt_out".into(),
+                value: t.dt_out,
+                expected: "at most 1e8 samples over time.t_end",
+            }));
+        }
+        positive("solver.rtol", self.solver.rtol).map_err(&err)?;
+        positive("solver.atol", self.solver.atol).map_err(&err)?;
+        if self.solver.max_steps == 0 {
+            return Err(err(ModelError::OutOfRange {
+                field: "solver.max_steps".into(),
+                value: 0.0,
+                expected: "an integer >= 1",
+            }));
+        }
+        let len = |field: &str, found: usize, expected: usize, why: &'static str| {
+            if found == expected {
+                Ok(())
+            } else {
+                Err(err(ModelError::WrongLength {
+                    field: field.into(),
+                    found,
+                    expected,
+                    why,
+                }))
+            }
+        };
+        len(
+            "initial.theta",
+            self.initial.theta.len(),
+            nb,
+            "one angle per boom",
+        )?;
+        len(
+            "initial.dtheta",
+            self.initial.dtheta.len(),
+            nb,
+            "one angular velocity per boom",
+        )?;
+        for (i, v) in self.initial.theta.iter().enumerate() {
+            finite(format!("initial.theta[{}]", i + 1), *v).map_err(&err)?;
+        }
+        for (i, v) in self.initial.dtheta.iter().enumerate() {
+            finite(format!("initial.dtheta[{}]", i + 1), *v).map_err(&err)?;
+        }
+        let mut z0 = self.initial.theta.clone();
+        let mut zdot0 = self.initial.dtheta.clone();
+        for (name, list, out) in [
+            ("q", &self.initial.q, &mut z0),
+            ("dq", &self.initial.dq, &mut zdot0),
+        ] {
+            if !list.is_empty() {
+                len(
+                    &format!("initial.{name}"),
+                    list.len(),
+                    nb,
+                    "one list per boom",
+                )?;
+            }
+            for (k, b) in self.booms.iter().enumerate() {
+                match list.get(k) {
+                    Some(v) => {
+                        len(
+                            &format!("initial.{name}[{}]", k + 1),
+                            v.len(),
+                            b.modes,
+                            "one value per mode of that boom",
+                        )?;
+                        for (p, x) in v.iter().enumerate() {
+                            finite(format!("initial.{name}[{}][{}]", k + 1, p + 1), *x)
+                                .map_err(&err)?;
+                        }
+                        out.extend_from_slice(v);
+                    }
+                    None => out.extend(std::iter::repeat_n(0.0, b.modes)),
+                }
+            }
+        }
+        let mut cylinders = Vec::with_capacity(self.cylinders.len());
+        for (j, c) in self.cylinders.iter().enumerate() {
+            let attach = |end: &str, a: &AttachmentSpec| -> Result<Attachment, ScenarioError> {
+                let field = format!("cylinders[{}].{end}", j + 1);
+                match (a.ground, a.boom, a.at) {
+                    (Some([x, y]), None, None) => Ok(Attachment::Ground { x, y }),
+                    (None, Some(boom), Some(abscissa)) => {
+                        if boom == 0 || boom > nb {
+                            return Err(err(ModelError::NoSuchBoom {
+                                field: format!("{field}.boom"),
+                                boom,
+                                count: nb,
+                            }));
+                        }
+                        Ok(Attachment::Boom {
+                            boom: boom - 1,
+                            abscissa,
+                        })
+                    }
+                    _ => Err(err(ModelError::Invalid {
+                        field,
+                        message: "expected either { ground = [x, y] } or { boom = k, at = x }"
+                            .into(),
+                    })),
+                }
+            };
+            let preload = match c.preload {
+                Preload::Force(f) => f,
+                Preload::Hold => 0.0,
+            };
+            cylinders.push(Cylinder {
+                base: attach("base", &c.base)?,
+                rod: attach("rod", &c.rod)?,
+                law: PassiveLaw {
+                    preload,
+                    stiffness: c.stiffness,
+                    damping: c.damping,
+                    piston_mass: c.piston_mass,
+                    // Placeholder until the initial length is known; validated below.
+                    free_length: c.free_length.unwrap_or(1.0),
+                },
+            });
+        }
+        let mut arm = Arm {
+            booms: self.booms.clone(),
+            cylinders,
+            platform: self.platform,
+            gravity: self.gravity,
+        };
+        crate::model::validate(&arm).map_err(&err)?;
+        // Initial cylinder lengths from the exact kinematics of the initial state.
+        let model = Model::compile(&arm, Formulation::Full).map_err(&err)?;
+        let mut ws = Workspace::new(&model);
+        let states = model.cylinder_states(&z0, &zdot0, &mut ws);
+        for (j, (c, s)) in arm.cylinders.iter_mut().zip(&states).enumerate() {
+            if !(s.length > 1e-9) {
+                return Err(err(ModelError::ZeroLengthCylinder {
+                    cylinder: j + 1,
+                    length: s.length,
+                }));
+            }
+            if self.cylinders[j].free_length.is_none() {
+                c.law.free_length = s.length;
+            }
+        }
+        if self.cylinders.iter().any(|c| c.preload == Preload::Hold) {
+            let hold = hold_preloads(&arm, &self.initial.theta).map_err(&err)?;
+            for (c, (spec, f0)) in arm
+                .cylinders
+                .iter_mut()
+                .zip(self.cylinders.iter().zip(hold))
+            {
+                if spec.preload == Preload::Hold {
+                    c.law.preload = f0;
+                }
+            }
+        }
+        Ok(PreparedRun {
+            arm,
+            formulation: self.formulation,
+            z0,
+            zdot0,
+            grid: OutputGrid {
+                t_end: t.t_end,
+                dt_out: t.dt_out,
+            },
+            solver: self.solver,
+        })
+    }
+}

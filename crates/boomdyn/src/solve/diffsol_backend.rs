@@ -1,0 +1,209 @@
+//! The [`Integrator`] on top of the diffsol crate (BDF, ESDIRK34, TR-BDF2, Tsit45).
+//!
+//! diffsol forms the dense Newton Jacobian by calling a Jacobian-vector product once per column;
+//! the product here is a forward difference of g with g(t, x) cached per Jacobian, so one
+//! Jacobian costs n + 1 evaluations of g.
+
+use super::{
+    Integrator, Method, OdeSystem, OutputGrid, SolveError, SolveFailure, SolverSettings,
+    SolverStatistics,
+};
+use diffsol::error::OdeSolverError;
+use diffsol::{
+    Closure, ConstantClosure, DiffsolError, NalgebraLU, NalgebraMat, OdeBuilder, OdeEquations,
+    OdeSolverEquations, OdeSolverMethod, OdeSolverProblem, OdeSolverStopReason, Op, UnitCallable,
+    Vector,
+};
+use std::cell::{Cell, RefCell};
+use std::rc::Rc;
+
+type Mat = NalgebraMat<f64>;
+type Lu = NalgebraLU<f64>;
+type RhsFn = Box<dyn Fn(&[f64], &[f64], f64, &mut [f64])>;
+type JacFn = Box<dyn Fn(&[f64], &[f64], f64, &[f64], &mut [f64])>;
+type InitFn = Box<dyn Fn(&[f64], f64, &mut [f64])>;
+type Unit = UnitCallable<Mat>;
+type Equations = OdeSolverEquations<
+    Mat,
+    Closure<Mat, RhsFn, JacFn>,
+    ConstantClosure<Mat, InitFn>,
+    Unit,
+    Unit,
+    Unit,
+>;
+
+/// diffsol's methods behind [`Integrator`].
+#[derive(Debug, Clone, Copy)]
+pub struct DiffsolIntegrator {
+    /// Which method.
+    pub method: Method,
+}
+
+fn build(
+    system: Rc<dyn OdeSystem>,
+    x0: &[f64],
+    settings: &SolverSettings,
+    calls: Rc<Cell<usize>>,
+) -> Result<OdeSolverProblem<Equations>, DiffsolError> {
+    let n = system.dimension();
+    let (sys, counter) = (system.clone(), calls.clone());
+    let rhs: RhsFn = Box::new(move |x, _p, t, y| {
+        counter.set(counter.get() + 1);
+        sys.rhs(t, x, y)
+    });
+    let cache: RefCell<(f64, Vec<f64>, Vec<f64>, Vec<f64>)> =
+        RefCell::new((f64::NAN, vec![], vec![0.0; n], vec![0.0; n]));
+    let jac: JacFn = Box::new(move |x, _p, t, v, jv| {
+        let vmax = v.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        if vmax == 0.0 {
+            jv.fill(0.0);
+            return;
+        }
+        let mut c = cache.borrow_mut();
+        let c = &mut *c;
+        if c.0 != t || c.1.as_slice() != x {
+            calls.set(calls.get() + 1);
+            system.rhs(t, x, &mut c.2);
+            c.0 = t;
+            c.1.clear();
+            c.1.extend_from_slice(x);
+        }
+        let scale = x
+            .iter()
+            .zip(v)
+            .filter(|(_, vi)| **vi != 0.0)
+            .fold(0.0f64, |a, (xi, _)| a.max(xi.abs()));
+        let eps = f64::EPSILON.sqrt() * (1.0 + scale) / vmax;
+        for i in 0..n {
+            c.3[i] = x[i] + eps * v[i];
+        }
+        calls.set(calls.get() + 1);
+        system.rhs(t, &c.3, jv);
+        for i in 0..n {
+            jv[i] = (jv[i] - c.2[i]) / eps;
+        }
+    });
+    let x0 = x0.to_vec();
+    let init: InitFn = Box::new(move |_p, _t, y| y.copy_from_slice(&x0));
+    let mut problem = OdeBuilder::<Mat>::new()
+        .t0(0.0)
+        .rtol(settings.rtol)
+        .atol(vec![settings.atol])
+        .rhs_implicit(rhs, jac)
+        .init(init, n)
+        .build()?;
+    problem.ode_options.max_number_timesteps = settings.max_steps;
+    Ok(problem)
+}
+
+fn translate(e: DiffsolError, t: f64, system: &dyn OdeSystem) -> SolveError {
+    if let Some(reason) = system.failure() {
+        return SolveError::System { t, reason };
+    }
+    match e {
+        DiffsolError::OdeSolverError(OdeSolverError::StepSizeTooSmall { time }) => {
+            SolveError::StepSizeTooSmall { t: time }
+        }
+        DiffsolError::OdeSolverError(OdeSolverError::TooManyTimesteps { time, num_steps }) => {
+            SolveError::TooManySteps {
+                t: time,
+                steps: num_steps,
+            }
+        }
+        other => SolveError::Solver {
+            t,
+            message: other.to_string(),
+        },
+    }
+}
+
+/// Step to the end of the grid, interpolating every sample time inside each step.
+fn run<'a, S: OdeSolverMethod<'a, Equations>>(
+    solver: &mut S,
+    grid: OutputGrid,
+    system: &dyn OdeSystem,
+    observer: &mut dyn FnMut(f64, &[f64]),
+) -> Result<(), SolveError> {
+    let samples = grid.len();
+    observer(0.0, &solver.state().y.clone_as_vec());
+    let mut k = 1;
+    solver
+        .set_stop_time(grid.t_end)
+        .map_err(|e| translate(e, 0.0, system))?;
+    while k < samples {
+        let t_before = solver.state().t;
+        let reason = solver.step().map_err(|e| translate(e, t_before, system))?;
+        let t = solver.state().t;
+        let y = &solver.state().y;
+        if (0..y.len()).any(|i| !y.get_index(i).is_finite()) {
+            return Err(system
+                .failure()
+                .map(|reason| SolveError::System { t, reason })
+                .unwrap_or(SolveError::NonFinite { t }));
+        }
+        let done = reason == OdeSolverStopReason::TstopReached;
+        while k < samples && (grid.time(k) <= t || done) {
+            let tk = grid.time(k).min(t);
+            let x = solver
+                .interpolate(tk)
+                .map_err(|e| translate(e, t, system))?;
+            observer(tk, &x.clone_as_vec());
+            k += 1;
+        }
+    }
+    Ok(())
+}
+
+impl Integrator for DiffsolIntegrator {
+    fn name(&self) -> &'static str {
+        self.method.name()
+    }
+
+    fn integrate(
+        &self,
+        system: Rc<dyn OdeSystem>,
+        x0: &[f64],
+        grid: OutputGrid,
+        settings: &SolverSettings,
+        observer: &mut dyn FnMut(f64, &[f64]),
+    ) -> Result<SolverStatistics, SolveFailure> {
+        let calls = Rc::new(Cell::new(0));
+        let fail = |error: SolveError| SolveFailure {
+            error,
+            statistics: SolverStatistics::default(),
+        };
+        let problem = build(system.clone(), x0, settings, calls.clone()).map_err(|e| {
+            fail(SolveError::Solver {
+                t: 0.0,
+                message: e.to_string(),
+            })
+        })?;
+        macro_rules! drive {
+            ($make:expr) => {{
+                let mut solver = $make.map_err(|e| fail(translate(e, 0.0, &*system)))?;
+                let result = run(&mut solver, grid, &*system, observer);
+                let s = solver.get_statistics();
+                let op = solver.problem().eqn.rhs().statistics();
+                let statistics = SolverStatistics {
+                    steps: s.number_of_steps,
+                    rejected_steps: s.number_of_error_test_failures,
+                    rhs_evaluations: calls.get(),
+                    jacobians: op.number_of_matrix_evals,
+                    factorizations: s.number_of_linear_solver_setups,
+                    nonlinear_iterations: s.number_of_nonlinear_solver_iterations,
+                    nonlinear_failures: s.number_of_nonlinear_solver_fails,
+                };
+                match result {
+                    Ok(()) => Ok(statistics),
+                    Err(error) => Err(SolveFailure { error, statistics }),
+                }
+            }};
+        }
+        match self.method {
+            Method::Bdf => drive!(problem.bdf::<Lu>()),
+            Method::Esdirk34 => drive!(problem.esdirk34::<Lu>()),
+            Method::TrBdf2 => drive!(problem.tr_bdf2::<Lu>()),
+            Method::Tsit45 => drive!(problem.tsit45()),
+        }
+    }
+}
