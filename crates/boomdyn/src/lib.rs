@@ -11,6 +11,10 @@
 //! - [`simulation`]: one run from a scenario to samples and statistics.
 //! - [`io`]: scenario files, CSV and JSON output, figures.
 
+// Numerical kernels index several arrays with the same coordinate index; iterator chains
+// would hide the formulas they implement.
+#![allow(clippy::needless_range_loop)]
+
 pub mod analysis;
 pub mod dynamics;
 pub mod io;

@@ -14,6 +14,7 @@
 //! - `paper`: M = sum m W0^T W0 with W0 = W(theta, q = 0); with u = W0 z' and
 //!   W0' z' = -sum_j s_j th_j' e_j, c_i = sum m [ (W0'_i . u) + (W0_i . W0' z') - (dW0/dz_i z') . u ].
 //!   Gravity acts on the rigid positions only, so it loads the angles alone.
+//!
 //! Cylinders always use the exact y, J and J' z' of their attachment points (model.md).
 
 use super::kinematics::{dot, Jacobian};
@@ -275,7 +276,7 @@ fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
         for k in 0..j {
             d -= a[(j, k)] * a[(j, k)];
         }
-        if !(d > 0.0) || !d.is_finite() {
+        if d.is_nan() || d <= 0.0 || d.is_infinite() {
             return false;
         }
         let d = d.sqrt();

@@ -58,6 +58,7 @@ impl Model {
 
     /// Kinematics of the point at `abscissa` (m) of boom `boom` with mode values at table offset
     /// `modes`; writes dR/dz into `jacobian` (length = coordinates). Frames must be current.
+    #[allow(clippy::too_many_arguments)] // the inner loop of the assembly: plain arguments, no packing
     pub(crate) fn point_motion(
         &self,
         boom: usize,

@@ -413,7 +413,7 @@ impl Scenario {
         let mut ws = Workspace::new(&model);
         let states = model.cylinder_states(&z0, &zdot0, &mut ws);
         for (j, (c, s)) in arm.cylinders.iter_mut().zip(&states).enumerate() {
-            if !(s.length > 1e-9) {
+            if s.length.is_nan() || s.length <= 1e-9 {
                 return Err(err(ModelError::ZeroLengthCylinder {
                     cylinder: j + 1,
                     length: s.length,

@@ -39,6 +39,14 @@ pub struct DiffsolIntegrator {
     pub method: Method,
 }
 
+/// g(t, x) at the point where the current Jacobian is formed, and scratch for x + eps v.
+struct JacobianCache {
+    t: f64,
+    x: Vec<f64>,
+    g: Vec<f64>,
+    shifted: Vec<f64>,
+}
+
 fn build(
     system: Rc<dyn OdeSystem>,
     x0: &[f64],
@@ -51,8 +59,12 @@ fn build(
         counter.set(counter.get() + 1);
         sys.rhs(t, x, y)
     });
-    let cache: RefCell<(f64, Vec<f64>, Vec<f64>, Vec<f64>)> =
-        RefCell::new((f64::NAN, vec![], vec![0.0; n], vec![0.0; n]));
+    let cache = RefCell::new(JacobianCache {
+        t: f64::NAN,
+        x: Vec::new(),
+        g: vec![0.0; n],
+        shifted: vec![0.0; n],
+    });
     let jac: JacFn = Box::new(move |x, _p, t, v, jv| {
         let vmax = v.iter().fold(0.0f64, |a, b| a.max(b.abs()));
         if vmax == 0.0 {
@@ -61,12 +73,12 @@ fn build(
         }
         let mut c = cache.borrow_mut();
         let c = &mut *c;
-        if c.0 != t || c.1.as_slice() != x {
+        if c.t != t || c.x.as_slice() != x {
             calls.set(calls.get() + 1);
-            system.rhs(t, x, &mut c.2);
-            c.0 = t;
-            c.1.clear();
-            c.1.extend_from_slice(x);
+            system.rhs(t, x, &mut c.g);
+            c.t = t;
+            c.x.clear();
+            c.x.extend_from_slice(x);
         }
         let scale = x
             .iter()
@@ -75,12 +87,12 @@ fn build(
             .fold(0.0f64, |a, (xi, _)| a.max(xi.abs()));
         let eps = f64::EPSILON.sqrt() * (1.0 + scale) / vmax;
         for i in 0..n {
-            c.3[i] = x[i] + eps * v[i];
+            c.shifted[i] = x[i] + eps * v[i];
         }
         calls.set(calls.get() + 1);
-        system.rhs(t, &c.3, jv);
+        system.rhs(t, &c.shifted, jv);
         for i in 0..n {
-            jv[i] = (jv[i] - c.2[i]) / eps;
+            jv[i] = (jv[i] - c.g[i]) / eps;
         }
     });
     let x0 = x0.to_vec();

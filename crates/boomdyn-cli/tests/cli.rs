@@ -1,0 +1,186 @@
+//! The `boomdyn` binary end to end: files written, messages, exit codes.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn boomdyn(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_boomdyn"))
+        .args(args)
+        .output()
+        .expect("the binary runs")
+}
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("boomdyn-cli-{name}-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn csv_header_and_rows(path: &Path) -> (Vec<String>, usize) {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header = lines
+        .next()
+        .unwrap()
+        .split(',')
+        .map(str::to_string)
+        .collect();
+    (header, lines.count())
+}
+
+#[test]
+fn compare_writes_both_runs_the_summary_and_the_four_figures() {
+    let out = scratch("compare");
+    let o = boomdyn(&["compare", "--t-end", "0.5", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (header, rows) = csv_header_and_rows(&out.join("flexible.csv"));
+    let expected = "t,theta1,theta2,q1_1,q1_2,q2_1,q2_2,dtheta1,dtheta2,dq1_1,dq1_2,dq2_1,dq2_2,px,py,y1,f1,y2,f2";
+    assert_eq!(header.join(","), expected);
+    assert_eq!(rows, 501, "t = 0 .. 0.5 s every 1 ms");
+    let (header, rows) = csv_header_and_rows(&out.join("rigid.csv"));
+    assert_eq!(
+        header.join(","),
+        "t,theta1,theta2,dtheta1,dtheta2,px,py,y1,f1,y2,f2"
+    );
+    assert_eq!(rows, 501);
+    for fig in ["fig3_theta2", "fig4_px", "fig5_q11", "fig6_dtheta2"] {
+        for ext in ["png", "svg"] {
+            let size = std::fs::metadata(out.join(format!("{fig}.{ext}")))
+                .unwrap()
+                .len();
+            assert!(size > 10_000, "{fig}.{ext} has {size} bytes");
+        }
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["scenario"]["name"], "hold");
+    assert_eq!(summary["flexible"]["formulation"], "paper");
+    assert!(summary["flexible"]["statistics"]["steps"].as_u64().unwrap() > 100);
+    assert!(summary["wall_time_s"].as_f64().unwrap() > 0.0);
+    let d = &summary["deviations"];
+    for key in ["max_theta2", "max_px", "max_py", "max_q1_1"] {
+        let v = d[key].as_f64().unwrap();
+        assert!(v > 0.0 && v < 0.1, "{key} = {v}");
+    }
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn run_writes_timeseries_and_summary_with_overrides() {
+    let out = scratch("run");
+    let o = boomdyn(&[
+        "run",
+        "--preset",
+        "collapse",
+        "--formulation",
+        "full",
+        "--modes",
+        "3",
+        "--t-end",
+        "0.2",
+        "--dt-out",
+        "0.01",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (header, rows) = csv_header_and_rows(&out.join("timeseries.csv"));
+    assert_eq!(rows, 21);
+    assert!(header.contains(&"q2_3".to_string()) && header.contains(&"dq2_3".to_string()));
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["run"]["formulation"], "full");
+    assert_eq!(summary["scenario"]["booms"][0]["modes"], 3);
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn a_bad_scenario_is_refused_and_nothing_is_written() {
+    let out = scratch("bad");
+    let dir = scratch("bad-in");
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = boomdyn(&["config", "--preset", "hold"]);
+    let text =
+        String::from_utf8(config.stdout)
+            .unwrap()
+            .replacen("mass = 650.0", "mass = -650.0", 1);
+    let file = dir.join("bad.toml");
+    std::fs::write(&file, text).unwrap();
+    let o = boomdyn(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("booms[1].mass = -650") && e.contains("> 0"),
+        "{e}"
+    );
+    assert!(
+        !out.exists(),
+        "nothing may be written for a refused scenario"
+    );
+    let o = boomdyn(&["run", "--preset", "nope"]);
+    assert!(stderr(&o).contains("unknown preset \"nope\""));
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn a_solver_failure_reports_the_time_reached_and_keeps_the_samples() {
+    let out = scratch("fail");
+    let dir = scratch("fail-in");
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = boomdyn(&["config", "--preset", "collapse"]);
+    let text = String::from_utf8(config.stdout).unwrap();
+    let text = text
+        .lines()
+        .map(|l| {
+            if l.starts_with("max_steps") {
+                "max_steps = 300"
+            } else {
+                l
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n");
+    let file = dir.join("short.toml");
+    std::fs::write(&file, text).unwrap();
+    let o = boomdyn(&[
+        "run",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("maximum of 300 steps at t = "), "{e}");
+    let (_, rows) = csv_header_and_rows(&out.join("timeseries.csv"));
+    assert!(rows > 1 && rows < 1001, "{rows} samples kept");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    assert!(summary["run"]["failure"]
+        .as_str()
+        .unwrap()
+        .contains("300 steps"));
+    let _ = std::fs::remove_dir_all(&out);
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+#[test]
+fn presets_and_config_print_every_preset() {
+    let o = boomdyn(&["presets"]);
+    let text = String::from_utf8(o.stdout).unwrap();
+    for name in ["free", "collapse", "hold"] {
+        assert!(text.lines().any(|l| l.starts_with(name)), "{text}");
+        let c = boomdyn(&["config", "--preset", name]);
+        assert!(c.status.success());
+        let toml = String::from_utf8(c.stdout).unwrap();
+        assert!(toml.contains(&format!("name = \"{name}\"")) && toml.contains("[[booms]]"));
+    }
+}

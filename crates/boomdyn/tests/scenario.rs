@@ -1,0 +1,170 @@
+//! Bad scenarios are refused before anything runs, with a message that names the field, the
+//! value and what is allowed.
+
+use boomdyn::io::{preset, Scenario};
+
+/// The `hold` preset's TOML with `from` replaced by `to` (which must occur).
+fn edited(from: &str, to: &str) -> String {
+    let text = preset("hold").unwrap().to_commented_toml();
+    assert!(text.contains(from), "{from:?} not in the preset text");
+    text.replacen(from, to, 1)
+}
+
+/// Parse and prepare; the error message.
+fn refusal(text: &str) -> String {
+    match Scenario::from_toml(text, "test.toml").and_then(|s| s.prepare("test.toml")) {
+        Ok(_) => panic!("accepted:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+fn assert_refused(from: &str, to: &str, expected: &[&str]) {
+    let message = refusal(&edited(from, to));
+    for part in expected {
+        assert!(message.contains(part), "message {message:?} lacks {part:?}");
+    }
+}
+
+#[test]
+fn the_preset_text_itself_is_accepted() {
+    let s = Scenario::from_toml(&edited("", ""), "test.toml").unwrap();
+    s.prepare("test.toml").unwrap();
+}
+
+#[test]
+fn missing_field_is_refused_naming_it() {
+    assert_refused("length = 7.5", "", &["missing field `length`"]);
+    assert_refused(
+        "[time]\nt_end = 5.0",
+        "[time]\n",
+        &["missing field `t_end`"],
+    );
+}
+
+#[test]
+fn unknown_field_is_refused_naming_it() {
+    assert_refused(
+        "length = 7.5",
+        "lenght = 7.5",
+        &["unknown field `lenght`", "length"],
+    );
+    assert_refused(
+        "[platform]",
+        "[platform]\ncolor = 3",
+        &["unknown field `color`"],
+    );
+}
+
+#[test]
+fn wrong_type_is_refused() {
+    assert_refused(
+        "length = 7.5",
+        "length = \"long\"",
+        &["invalid type", "line"],
+    );
+    assert_refused("modes = 2", "modes = -2", &["modes"]);
+    assert_refused(
+        "preload = \"hold\"",
+        "preload = \"hodl\"",
+        &["\"hodl\"", "a force in N or the string \"hold\""],
+    );
+    assert_refused(
+        "formulation = \"paper\"",
+        "formulation = \"fulll\"",
+        &["fulll", "full", "paper", "rigid"],
+    );
+}
+
+#[test]
+fn non_positive_or_non_finite_boom_parameters_are_refused() {
+    assert_refused(
+        "length = 7.5",
+        "length = -7.5",
+        &["booms[1].length = -7.5", "expected a finite number > 0"],
+    );
+    assert_refused("mass = 550.0", "mass = 0.0", &["booms[2].mass = 0", "> 0"]);
+    assert_refused(
+        "bending_stiffness = 600000000.0",
+        "bending_stiffness = nan",
+        &["booms[1].bending_stiffness = NaN", "finite"],
+    );
+    assert_refused(
+        "bending_stiffness = 500000000.0",
+        "bending_stiffness = inf",
+        &["booms[2].bending_stiffness = inf"],
+    );
+}
+
+#[test]
+fn attachment_outside_its_boom_is_refused() {
+    assert_refused(
+        "rod = { boom = 1, at = 1.8 }",
+        "rod = { boom = 1, at = 9.0 }",
+        &["cylinders[1].rod.at = 9 m", "outside boom 1", "7.5 m"],
+    );
+    assert_refused(
+        "rod = { boom = 2, at = 0.9 }",
+        "rod = { boom = 2, at = -0.1 }",
+        &["cylinders[2].rod.at = -0.1 m", "boom 2"],
+    );
+    assert_refused(
+        "rod = { boom = 2, at = 0.9 }",
+        "rod = { boom = 3, at = 0.9 }",
+        &["cylinders[2].rod.boom = 3", "from 1 to 2"],
+    );
+    assert_refused(
+        "rod = { boom = 2, at = 0.9 }",
+        "rod = { at = 0.9 }",
+        &["cylinders[2].rod", "ground", "boom = k"],
+    );
+}
+
+#[test]
+fn cylinder_of_zero_length_is_refused() {
+    // Both ends at the pivot O of boom 1.
+    let text = edited(
+        "base = { ground = [-0.9, -0.9] }",
+        "base = { ground = [0.0, 0.0] }",
+    )
+    .replacen(
+        "rod = { boom = 1, at = 1.8 }",
+        "rod = { boom = 1, at = 0.0 }",
+        1,
+    );
+    let message = refusal(&text);
+    assert!(
+        message.contains("cylinders[1]") && message.contains("length is 0 m"),
+        "{message}"
+    );
+}
+
+#[test]
+fn bad_time_and_tolerances_are_refused() {
+    assert_refused("t_end = 5.0", "t_end = 0.0", &["time.t_end = 0", "> 0"]);
+    assert_refused("t_end = 5.0", "t_end = -1.0", &["time.t_end = -1"]);
+    assert_refused(
+        "dt_out = 0.001",
+        "dt_out = 10.0",
+        &["time.dt_out = 10", "no longer than time.t_end"],
+    );
+    assert_refused("rtol = 1e-6", "rtol = 0.0", &["solver.rtol = 0", "> 0"]);
+    assert_refused(
+        "atol = 1e-9",
+        "atol = -1e-9",
+        &["solver.atol = -0.000000001"],
+    );
+}
+
+#[test]
+fn initial_state_of_the_wrong_size_is_refused() {
+    assert_refused(
+        "theta = [2.09, 0.52]",
+        "theta = [2.09]",
+        &["initial.theta has 1 entries", "expected 2"],
+    );
+    assert_refused(
+        "# q = [[0.0, 0.0], [0.0, 0.0]]",
+        "q = [[0.0, 0.0], [0.0]]",
+        &["initial.q[2] has 1 entries", "expected 2"],
+    );
+}

@@ -1,0 +1,167 @@
+//! Whole runs against physics that must hold: energy conservation, rest, static deflection,
+//! convergence in the tolerance.
+
+use boomdyn::io::{preset, PreparedRun};
+use boomdyn::model::{Formulation, Model};
+use boomdyn::simulation::{simulate, RunResult};
+use boomdyn::Workspace;
+
+fn run(prepared: &PreparedRun, formulation: Formulation) -> (Model, RunResult) {
+    let model = Model::compile(&prepared.arm, formulation).unwrap();
+    let x0 = prepared.initial_state(&model);
+    let result = simulate(&model, &x0, prepared.grid, &prepared.solver, &mut |_| {});
+    assert!(result.failure.is_none(), "{:?}", result.failure);
+    (model, result)
+}
+
+fn prepared(name: &str, rtol: f64, atol: f64) -> PreparedRun {
+    let mut s = preset(name).unwrap();
+    s.solver.rtol = rtol;
+    s.solver.atol = atol;
+    s.prepare(name).unwrap()
+}
+
+/// The `free` arm (no cylinders, gravity) conserves the total energy of its own Lagrangian.
+/// Drift is measured against the largest kinetic energy reached (the energy that changed form),
+/// which is stricter than dividing by the total: the total depends on the height datum.
+#[test]
+fn free_arm_conserves_energy_to_1e_8_in_full_and_paper() {
+    for formulation in [Formulation::Full, Formulation::Paper] {
+        let p = prepared("free", 1e-11, 1e-13);
+        let (model, result) = run(&p, formulation);
+        let nz = model.coordinates();
+        let mut ws = Workspace::new(&model);
+        let ts = &result.timeseries;
+        let energy: Vec<_> = (0..ts.len())
+            .map(|i| {
+                let x = ts.state(i, nz);
+                model.energy(&x[..nz], &x[nz..], &mut ws)
+            })
+            .collect();
+        let e0 = energy[0].total();
+        let scale = energy.iter().map(|e| e.kinetic).fold(0.0, f64::max);
+        assert!(
+            scale > 1e3,
+            "the arm must actually fall: max kinetic energy {scale} J"
+        );
+        let drift = energy
+            .iter()
+            .map(|e| (e.total() - e0).abs())
+            .fold(0.0, f64::max)
+            / scale;
+        println!(
+            "{formulation}: max |E - E0| / max K = {drift:.3e}, steps {}",
+            result.statistics.steps
+        );
+        assert!(
+            drift < 1e-8,
+            "{formulation}: relative energy drift {drift:.3e}"
+        );
+    }
+}
+
+/// The rigid arm held by the static cylinder forces stays where it is. The equilibrium is
+/// unstable (model.md: growth ~ e^t), so the bound allows the round-off of the initial
+/// residual (~1e-13 rad/s^2) to grow by e^5 ~ 150 and the solver error on top.
+#[test]
+fn rigid_hold_stays_at_rest() {
+    let p = prepared("hold", 1e-8, 1e-11);
+    let (_, result) = run(&p, Formulation::Rigid);
+    let ts = &result.timeseries;
+    for (name, start) in [
+        ("theta1", 2.09),
+        ("theta2", 0.52),
+        ("dtheta1", 0.0),
+        ("dtheta2", 0.0),
+    ] {
+        let dev = ts
+            .column(name)
+            .unwrap()
+            .iter()
+            .map(|v| (v - start).abs())
+            .fold(0.0, f64::max);
+        println!("rigid hold: max |{name} - {start}| = {dev:.3e}");
+        assert!(dev < 1e-9, "{name} moved by {dev:.3e}");
+    }
+    // The cylinders push with their hold forces throughout.
+    for (j, f0) in p.arm.cylinders.iter().map(|c| c.law.preload).enumerate() {
+        let f = ts.column(&format!("f{}", j + 1)).unwrap();
+        let dev = f.iter().map(|v| (v - f0).abs()).fold(0.0, f64::max);
+        assert!(
+            dev < 1e-6 * f0.abs(),
+            "f{} strays by {dev} N from {f0} N",
+            j + 1
+        );
+    }
+}
+
+/// Static deflection of the held flexible arm: with the angles at the pose and at rest,
+/// K q_s = Q_q(theta_0, q = 0) (the modal equations of eq. 13 without the inertia terms). A step
+/// load from q = 0 makes an undamped structure oscillate about q_s between about 0 and 2 q_s.
+#[test]
+fn flexible_hold_vibrates_about_the_static_deflection() {
+    for formulation in [Formulation::Paper, Formulation::Full] {
+        let p = prepared("hold", 1e-8, 1e-11);
+        let (model, result) = run(&p, formulation);
+        let nz = model.coordinates();
+        let mut ws = Workspace::new(&model);
+        let x0 = p.initial_state(&model);
+        model.assemble(&x0[..nz], &x0[nz..], &mut ws);
+        let b = &model.booms[0];
+        let k = &b.stiffness_matrix;
+        let load = ws.force.rows(b.mode_offset, b.modes).clone_owned();
+        let q_static = k.clone().lu().solve(&load).unwrap()[0];
+        let q = result.timeseries.column("q1_1").unwrap();
+        // Mean over the first second, before the slow drift of the unstable pose matters.
+        let first = &q[..1000];
+        let mean = first.iter().sum::<f64>() / first.len() as f64;
+        let max = first.iter().fold(f64::MIN, |a, b| a.max(*b));
+        let min = first.iter().fold(f64::MAX, |a, b| a.min(*b));
+        println!("{formulation}: q1_1 static {q_static:.4e}, mean {mean:.4e}, min {min:.4e}, max {max:.4e}");
+        assert!(q_static.abs() > 1e-6, "the held arm must deflect");
+        assert!(
+            (mean - q_static).abs() < 0.05 * q_static.abs(),
+            "{formulation}: mean {mean} vs static {q_static}"
+        );
+        assert!(
+            (max / q_static - 2.0).abs() < 0.2,
+            "{formulation}: peak {max} vs 2 x static {q_static}"
+        );
+        assert!(
+            min.abs() < 0.2 * q_static.abs(),
+            "{formulation}: trough {min}"
+        );
+    }
+}
+
+/// Tolerance convergence: the hold case at rtol 1e-8 agrees with rtol 1e-10.
+///
+/// Measured (this test prints them): positions differ by ~1e-9 of their size, q1_1 by ~7e-6 of
+/// its amplitude, dtheta2 by ~1e-4 of its amplitude: the 79-296 Hz vibrations run through
+/// ~1500 periods in 5 s and the phase error of each step accumulates. The bounds are ten times
+/// the measured values, so that a regression in accuracy (not noise) fails the test.
+#[test]
+fn hold_at_rtol_1e_8_agrees_with_rtol_1e_10() {
+    let loose = run(&prepared("hold", 1e-8, 1e-11), Formulation::Paper).1;
+    let tight = run(&prepared("hold", 1e-10, 1e-13), Formulation::Paper).1;
+    for name in ["theta2", "px", "py", "q1_1", "dtheta2"] {
+        let a = loose.timeseries.column(name).unwrap();
+        let b = tight.timeseries.column(name).unwrap();
+        let diff = a
+            .iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        let size = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
+        println!("{name}: max diff {diff:.3e}, max size {size:.3e}");
+        let bound = match name {
+            "theta2" | "px" | "py" => 3e-8,
+            "q1_1" => 1e-4,
+            _ => 1e-3,
+        };
+        assert!(
+            diff < bound * size,
+            "{name}: {diff:.3e} > {bound:e} x {size:.3e}"
+        );
+    }
+}
