@@ -40,13 +40,13 @@ fn compare_writes_both_runs_the_summary_and_the_four_figures() {
     let (header, rows) = csv_header_and_rows(&out.join("flexible.csv"));
     let expected = "t,theta1,theta2,q1_1,q1_2,q2_1,q2_2,dtheta1,dtheta2,dq1_1,dq1_2,dq2_1,dq2_2,px,py,y1,f1,y2,f2";
     assert_eq!(header.join(","), expected);
-    assert_eq!(rows, 501, "t = 0 .. 0.5 s every 1 ms");
+    assert_eq!(rows, 1001, "t = 0 .. 0.5 s every 0.5 ms");
     let (header, rows) = csv_header_and_rows(&out.join("rigid.csv"));
     assert_eq!(
         header.join(","),
         "t,theta1,theta2,dtheta1,dtheta2,px,py,y1,f1,y2,f2"
     );
-    assert_eq!(rows, 501);
+    assert_eq!(rows, 1001);
     for fig in ["fig3_theta2", "fig4_px", "fig5_q11", "fig6_dtheta2"] {
         for ext in ["png", "svg"] {
             let size = std::fs::metadata(out.join(format!("{fig}.{ext}")))
@@ -161,7 +161,7 @@ fn a_solver_failure_reports_the_time_reached_and_keeps_the_samples() {
     let e = stderr(&o);
     assert!(e.contains("maximum of 300 steps at t = "), "{e}");
     let (_, rows) = csv_header_and_rows(&out.join("timeseries.csv"));
-    assert!(rows > 1 && rows < 1001, "{rows} samples kept");
+    assert!(rows > 1 && rows < 2001, "{rows} samples kept");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     assert!(summary["run"]["failure"]

@@ -143,7 +143,7 @@ fn bad_time_and_tolerances_are_refused() {
     assert_refused("t_end = 5.0", "t_end = 0.0", &["time.t_end = 0", "> 0"]);
     assert_refused("t_end = 5.0", "t_end = -1.0", &["time.t_end = -1"]);
     assert_refused(
-        "dt_out = 0.001",
+        "dt_out = 0.0005",
         "dt_out = 10.0",
         &["time.dt_out = 10", "no longer than time.t_end"],
     );

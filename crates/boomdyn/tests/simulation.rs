@@ -113,7 +113,7 @@ fn flexible_hold_vibrates_about_the_static_deflection() {
         let q_static = k.clone().lu().solve(&load).unwrap()[0];
         let q = result.timeseries.column("q1_1").unwrap();
         // Mean over the first second, before the slow drift of the unstable pose matters.
-        let first = &q[..1000];
+        let first = &q[..=(1.0 / p.grid.dt_out).round() as usize];
         let mean = first.iter().sum::<f64>() / first.len() as f64;
         let max = first.iter().fold(f64::MIN, |a, b| a.max(*b));
         let min = first.iter().fold(f64::MAX, |a, b| a.min(*b));

@@ -19,6 +19,8 @@ use plotters::style::register_font;
 pub const WIDTH: u32 = 1200;
 /// Pixel size of the PNG (and the SVG canvas).
 pub const HEIGHT: u32 = 750;
+/// Pixel height of a figure with a zoom panel below the main chart.
+pub const HEIGHT_WITH_ZOOM: u32 = 1250;
 
 static FONT_BYTES: &[u8] = include_bytes!("../../assets/DejaVuSans.ttf");
 /// plotters' default family for mesh and legend text; registering the
@@ -103,6 +105,10 @@ pub struct Figure<'a> {
     pub x_label: &'a str,
     pub y_label: &'a str,
     pub series: Vec<Series<'a>>,
+    /// An x window (x0, x1) drawn again, magnified, in a panel below the main chart: fast
+    /// vibrations over a long run are unreadable at full scale.
+    /// Window (x0, x1) and the panel's title.
+    pub zoom: Option<(f64, f64, &'a str)>,
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -151,21 +157,27 @@ impl Figure<'_> {
     pub fn write_png_and_svg(&self, stem: &Path) -> Result<(), FigureError> {
         let png_path = append_extension(stem, "png");
         let svg_path = append_extension(stem, "svg");
-        let data = self.prepare(stem)?;
+        let data = self.prepare(stem, None)?;
+        // A zoom window without data is left out rather than failing the figure.
+        let zoom = self.zoom.and_then(|(x0, x1, title)| {
+            self.prepare(stem, Some((x0, x1)))
+                .ok()
+                .map(|d| (title.to_string(), d))
+        });
 
         if !ensure_font_registered() {
             return Err(FigureError::Font { path: png_path });
         }
 
-        let png = self.render_png(&data, &png_path)?;
-        let svg = self.render_svg(&data, &svg_path)?;
+        let png = self.render_png(&data, zoom.as_ref(), &png_path)?;
+        let svg = self.render_svg(&data, zoom.as_ref(), &svg_path)?;
 
         write_atomically(&png_path, &png)?;
         write_atomically(&svg_path, svg.as_bytes())?;
         Ok(())
     }
 
-    fn prepare(&self, stem: &Path) -> Result<Prepared, FigureError> {
+    fn prepare(&self, stem: &Path, window: Option<(f64, f64)>) -> Result<Prepared, FigureError> {
         let mut runs = Vec::with_capacity(self.series.len());
         let mut x_ext = Extent::default();
         let mut y_ext = Extent::default();
@@ -181,6 +193,10 @@ impl Figure<'_> {
             let mut series_runs: Vec<Vec<(f64, f64)>> = Vec::new();
             let mut current = Vec::new();
             for (&x, &y) in s.x.iter().zip(s.y) {
+                let inside = window.is_none_or(|(a, b)| x >= a && x <= b);
+                if !inside {
+                    continue;
+                }
                 if x.is_finite() && y.is_finite() {
                     x_ext.add(x);
                     y_ext.add(y);
@@ -213,26 +229,65 @@ impl Figure<'_> {
         })
     }
 
-    fn render_png(&self, data: &Prepared, path: &Path) -> Result<Vec<u8>, FigureError> {
-        let mut rgb = vec![0u8; (WIDTH * HEIGHT * 3) as usize];
+    fn height(zoom: Option<&(String, Prepared)>) -> u32 {
+        if zoom.is_some() {
+            HEIGHT_WITH_ZOOM
+        } else {
+            HEIGHT
+        }
+    }
+
+    fn draw_all<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        data: &Prepared,
+        zoom: Option<&(String, Prepared)>,
+        legend_dy: i32,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        root.fill(&WHITE)?;
+        match zoom {
+            None => self.draw(root, data, self.title, legend_dy)?,
+            Some((title, zoomed)) => {
+                let (top, bottom) = root.split_vertically(HEIGHT);
+                self.draw(&top, data, self.title, legend_dy)?;
+                self.draw(&bottom, zoomed, title, legend_dy)?;
+            }
+        }
+        root.present()
+    }
+
+    fn render_png(
+        &self,
+        data: &Prepared,
+        zoom: Option<&(String, Prepared)>,
+        path: &Path,
+    ) -> Result<Vec<u8>, FigureError> {
+        let height = Self::height(zoom);
+        let mut rgb = vec![0u8; (WIDTH * height * 3) as usize];
         {
             // `with_buffer` keeps plotters from touching the file system
             // (a file-backed BitMapBackend also saves itself on drop).
-            let root = BitMapBackend::with_buffer(&mut rgb, (WIDTH, HEIGHT)).into_drawing_area();
-            self.draw(&root, data, bitmap_legend_dy(LEGEND_SIZE))
+            let root = BitMapBackend::with_buffer(&mut rgb, (WIDTH, height)).into_drawing_area();
+            self.draw_all(&root, data, zoom, bitmap_legend_dy(LEGEND_SIZE))
                 .map_err(|e| render_error(path, e))?;
         }
-        encode_png(&rgb).map_err(|e| FigureError::Render {
+        encode_png(&rgb, height).map_err(|e| FigureError::Render {
             path: path.to_owned(),
             message: format!("PNG encoding failed: {e}"),
         })
     }
 
-    fn render_svg(&self, data: &Prepared, path: &Path) -> Result<String, FigureError> {
+    fn render_svg(
+        &self,
+        data: &Prepared,
+        zoom: Option<&(String, Prepared)>,
+        path: &Path,
+    ) -> Result<String, FigureError> {
         let mut svg = String::new();
         {
-            let root = SVGBackend::with_string(&mut svg, (WIDTH, HEIGHT)).into_drawing_area();
-            self.draw(&root, data, 0)
+            let root =
+                SVGBackend::with_string(&mut svg, (WIDTH, Self::height(zoom))).into_drawing_area();
+            self.draw_all(&root, data, zoom, 0)
                 .map_err(|e| render_error(path, e))?;
         }
         Ok(svg)
@@ -242,10 +297,9 @@ impl Figure<'_> {
         &self,
         root: &DrawingArea<DB, Shift>,
         data: &Prepared,
+        title: &str,
         legend_dy: i32,
     ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
-        root.fill(&WHITE)?;
-
         let tick_font = (FONT, TICK_SIZE).into_font();
         let widest_y_tick = data
             .y_fmt
@@ -262,7 +316,7 @@ impl Figure<'_> {
         let y_area = widest_y_tick + AXIS_DESC_SIZE as u32 + 40;
 
         let mut chart = ChartBuilder::on(root)
-            .caption(self.title, (FONT, TITLE_SIZE))
+            .caption(title, (FONT, TITLE_SIZE))
             .margin(20)
             .margin_right(36)
             .x_label_area_size(72)
@@ -343,7 +397,6 @@ impl Figure<'_> {
                 .draw()?;
         }
 
-        root.present()?;
         Ok(())
     }
 }
@@ -500,9 +553,9 @@ fn render_error<E: std::error::Error + Send + Sync>(
     }
 }
 
-fn encode_png(rgb: &[u8]) -> Result<Vec<u8>, png::EncodingError> {
+fn encode_png(rgb: &[u8], height: u32) -> Result<Vec<u8>, png::EncodingError> {
     let mut out = Vec::with_capacity(256 * 1024);
-    let mut encoder = png::Encoder::new(&mut out, WIDTH, HEIGHT);
+    let mut encoder = png::Encoder::new(&mut out, WIDTH, height);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
     let mut writer = encoder.write_header()?;
@@ -575,6 +628,7 @@ mod tests {
                     style: LineStyle::dashed(1),
                 },
             ],
+            zoom: Some((0.0, 1.0, "the first second, magnified")),
         }
     }
 
@@ -592,6 +646,13 @@ mod tests {
         assert!(svg.contains("<svg"));
         assert!(svg.contains("Joint angle response"));
         assert!(svg.contains("θ₂ [rad]"));
+        assert!(
+            svg.contains("the first second, magnified"),
+            "zoom panel drawn"
+        );
+        // PNG height (big-endian u32 at byte 20 of the IHDR chunk) includes the zoom panel.
+        let height = u32::from_be_bytes(png[20..24].try_into().unwrap());
+        assert_eq!(height, HEIGHT_WITH_ZOOM);
         // only the two final files, no temporaries left behind
         assert_eq!(fs::read_dir(&dir).unwrap().count(), 2);
         fs::remove_dir_all(&dir).unwrap();
@@ -613,6 +674,7 @@ mod tests {
                 y: &nan,
                 style: LineStyle::solid(0),
             }],
+            zoom: None,
         };
         let err = fig.write_png_and_svg(&stem).unwrap_err();
         assert!(matches!(err, FigureError::NoFiniteData { .. }), "{err}");
@@ -644,6 +706,7 @@ mod tests {
                 y: &[0.0],
                 style: LineStyle::default(),
             }],
+            zoom: None,
         };
         let err = fig.write_png_and_svg(&dir.join("m")).unwrap_err();
         assert!(matches!(err, FigureError::LengthMismatch { .. }), "{err}");
@@ -675,6 +738,7 @@ mod tests {
                     style: LineStyle::dashed(3),
                 },
             ],
+            zoom: None,
         };
         fig.write_png_and_svg(&dir.join("edge")).unwrap();
         let svg = fs::read_to_string(dir.join("edge.svg")).unwrap();

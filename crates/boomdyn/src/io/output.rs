@@ -222,11 +222,14 @@ pub fn write_paper_figures(
                 style: LineStyle::dashed(1),
             });
         }
+        // Vibrations of 79-296 Hz fill a 5 s chart solid: show the first 0.1 s magnified too.
+        let t_end = tf.last().copied().unwrap_or(0.0);
         let figure = Figure {
             title,
             x_label: "t [s]",
             y_label,
             series,
+            zoom: (t_end > 0.5).then_some((0.0, 0.1, "the first 0.1 s, magnified")),
         };
         let path = dir.join(stem);
         figure.write_png_and_svg(&path)?;

@@ -71,7 +71,7 @@ fn seed_scenario(name: &str, t_end: f64, preload: Option<Preload>) -> Scenario {
         gravity: 9.81,
         time: TimeSpec {
             t_end,
-            dt_out: 1e-3,
+            dt_out: 5e-4,
         },
         solver: SolverSettings::default(),
         platform: Platform { mass: 150.0 },
@@ -215,9 +215,8 @@ impl Scenario {
         if self.cylinders.is_empty() {
             let _ = writeln!(
                 w,
-                "# No cylinders: add [[cylinders]] tables to hold or drive the arm."
+                "# No cylinders (the section is optional): add [[cylinders]] tables to hold the arm.\n"
             );
-            let _ = writeln!(w, "cylinders = []\n");
         } else {
             let _ = writeln!(
                 w,
