@@ -98,24 +98,37 @@ fn run_writes_timeseries_and_summary_with_overrides() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
-#[test]
-fn a_bad_scenario_is_refused_and_nothing_is_written() {
-    let out = scratch("bad");
-    let dir = scratch("bad-in");
+/// Print `preset` with `boomdyn config`, replace the line starting with `key` by `line`, save
+/// it as `name`.toml in a scratch folder and run it into `out`.
+fn run_edited(preset: &str, key: &str, line: &str, name: &str, out: &Path) -> Output {
+    let dir = scratch(&format!("{name}-in"));
     std::fs::create_dir_all(&dir).unwrap();
-    let config = boomdyn(&["config", "--preset", "hold"]);
-    let text =
-        String::from_utf8(config.stdout)
-            .unwrap()
-            .replacen("mass = 650.0", "mass = -650.0", 1);
-    let file = dir.join("bad.toml");
-    std::fs::write(&file, text).unwrap();
+    let config = boomdyn(&["config", "--preset", preset]);
+    let text = String::from_utf8(config.stdout).unwrap();
+    assert!(
+        text.lines().any(|l| l.starts_with(key)),
+        "{key} not in the preset"
+    );
+    let text: Vec<&str> = text
+        .lines()
+        .map(|l| if l.starts_with(key) { line } else { l })
+        .collect();
+    let file = dir.join(format!("{name}.toml"));
+    std::fs::write(&file, text.join("\n")).unwrap();
     let o = boomdyn(&[
         "run",
         file.to_str().unwrap(),
         "--out",
         out.to_str().unwrap(),
     ]);
+    let _ = std::fs::remove_dir_all(&dir);
+    o
+}
+
+#[test]
+fn a_bad_scenario_is_refused_and_nothing_is_written() {
+    let out = scratch("bad");
+    let o = run_edited("hold", "mass = 650.0", "mass = -650.0", "bad", &out);
     assert!(!o.status.success());
     let e = stderr(&o);
     assert!(
@@ -128,35 +141,12 @@ fn a_bad_scenario_is_refused_and_nothing_is_written() {
     );
     let o = boomdyn(&["run", "--preset", "nope"]);
     assert!(stderr(&o).contains("unknown preset \"nope\""));
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]
 fn a_solver_failure_reports_the_time_reached_and_keeps_the_samples() {
     let out = scratch("fail");
-    let dir = scratch("fail-in");
-    std::fs::create_dir_all(&dir).unwrap();
-    let config = boomdyn(&["config", "--preset", "collapse"]);
-    let text = String::from_utf8(config.stdout).unwrap();
-    let text = text
-        .lines()
-        .map(|l| {
-            if l.starts_with("max_steps") {
-                "max_steps = 300"
-            } else {
-                l
-            }
-        })
-        .collect::<Vec<_>>()
-        .join("\n");
-    let file = dir.join("short.toml");
-    std::fs::write(&file, text).unwrap();
-    let o = boomdyn(&[
-        "run",
-        file.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ]);
+    let o = run_edited("collapse", "max_steps", "max_steps = 300", "short", &out);
     assert!(!o.status.success());
     let e = stderr(&o);
     assert!(e.contains("maximum of 300 steps at t = "), "{e}");
@@ -164,12 +154,9 @@ fn a_solver_failure_reports_the_time_reached_and_keeps_the_samples() {
     assert!(rows > 1 && rows < 2001, "{rows} samples kept");
     let summary: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
-    assert!(summary["run"]["failure"]
-        .as_str()
-        .unwrap()
-        .contains("300 steps"));
+    let failure = summary["run"]["failure"].as_str().unwrap();
+    assert!(failure.contains("300 steps"), "{failure}");
     let _ = std::fs::remove_dir_all(&out);
-    let _ = std::fs::remove_dir_all(&dir);
 }
 
 #[test]

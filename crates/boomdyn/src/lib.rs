@@ -14,6 +14,7 @@
 // Numerical kernels index several arrays with the same coordinate index; iterator chains
 // would hide the formulas they implement.
 #![allow(clippy::needless_range_loop)]
+#![warn(missing_docs)]
 
 pub mod analysis;
 pub mod dynamics;

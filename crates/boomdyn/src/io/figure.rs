@@ -57,14 +57,17 @@ const PALETTE: [RGBColor; 8] = [
 /// Stroke pattern of a series.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum LinePattern {
+    /// A continuous line.
     #[default]
     Solid,
+    /// Dashes of 12 px with gaps of 7 px.
     Dashed,
 }
 
 /// How a series is stroked: a pattern plus an index into the built-in palette.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct LineStyle {
+    /// Solid or dashed.
     pub pattern: LinePattern,
     /// Index into the palette (0 = dark blue, 1 = orange-red, 2 = green, ...);
     /// wraps around.
@@ -72,6 +75,7 @@ pub struct LineStyle {
 }
 
 impl LineStyle {
+    /// A solid line in palette colour `color`.
     pub const fn solid(color: usize) -> Self {
         Self {
             pattern: LinePattern::Solid,
@@ -79,6 +83,7 @@ impl LineStyle {
         }
     }
 
+    /// A dashed line in palette colour `color`.
     pub const fn dashed(color: usize) -> Self {
         Self {
             pattern: LinePattern::Dashed,
@@ -93,25 +98,33 @@ impl LineStyle {
 pub struct Series<'a> {
     /// Legend text; an empty label leaves the series out of the legend.
     pub label: &'a str,
+    /// Abscissae.
     pub x: &'a [f64],
+    /// Ordinates.
     pub y: &'a [f64],
+    /// Stroke.
     pub style: LineStyle,
 }
 
 /// A line chart: title, axis labels (with units, e.g. `"t [s]"`) and series.
 #[derive(Debug, Clone)]
 pub struct Figure<'a> {
+    /// Title above the chart.
     pub title: &'a str,
+    /// X axis label with unit.
     pub x_label: &'a str,
+    /// Y axis label with unit.
     pub y_label: &'a str,
+    /// The lines, drawn in order.
     pub series: Vec<Series<'a>>,
-    /// An x window (x0, x1) drawn again, magnified, in a panel below the main chart: fast
-    /// vibrations over a long run are unreadable at full scale.
-    /// Window (x0, x1) and the panel's title.
+    /// An x window (x0, x1) drawn again, magnified, in a panel below the main chart, with that
+    /// panel's title: fast vibrations over a long run are unreadable at full scale.
     pub zoom: Option<(f64, f64, &'a str)>,
 }
 
+/// Why a figure could not be drawn or written; every message names the file.
 #[derive(Debug, thiserror::Error)]
+#[allow(missing_docs)] // the variants' fields are named by their messages
 pub enum FigureError {
     #[error(
         "cannot plot figure {}.png/.svg: series {label:?} has {x_len} x values but {y_len} y values",
