@@ -231,6 +231,86 @@ fn right_hand_side_is_the_lagrange_equation_of_mass_matrix_and_potential() {
     }
 }
 
+/// A three-boom arm with different mode counts per boom (2, 3, 1) and a third cylinder from
+/// boom 2 to boom 3: nothing in the assembly is written for two booms.
+fn three_boom_arm() -> Arm {
+    use boomdyn::model::{Attachment, Boom, Cylinder, ModeFamily};
+    let mut arm = Arm::seed(2, [2e4, 1.5e4]);
+    arm.booms[1].modes = 3;
+    arm.booms.push(Boom {
+        length: 5.0,
+        mass: 300.0,
+        bending_stiffness: 2e8,
+        modes: 1,
+        mode_family: ModeFamily::PinnedPinnedSine,
+    });
+    let mut third = arm.cylinders[1];
+    third.base = Attachment::Boom {
+        boom: 1,
+        abscissa: 7.0,
+    };
+    third.rod = Attachment::Boom {
+        boom: 2,
+        abscissa: 0.8,
+    };
+    third.law.free_length = 2.0;
+    arm.cylinders.push(Cylinder { ..third });
+    for c in &mut arm.cylinders {
+        c.law.damping = 0.0;
+        c.law.stiffness = 5e3;
+    }
+    arm
+}
+
+#[test]
+fn three_booms_with_unequal_modes_satisfy_the_lagrange_equations() {
+    for formulation in [Formulation::Full, Formulation::Paper] {
+        let model = Model::compile(&three_boom_arm(), formulation).unwrap();
+        let nz = model.coordinates();
+        assert_eq!(nz, 3 + 2 + 3 + 1);
+        let ws = std::cell::RefCell::new(Workspace::new(&model));
+        let mut z = vec![2.09, 0.52, -0.3];
+        let mut zd = vec![0.3, -0.4, 0.5];
+        for i in 3..nz {
+            z.push(0.003 * i as f64);
+            zd.push(0.05 * (i as f64).sin());
+        }
+        model.assemble(&z, &zd, &mut ws.borrow_mut());
+        let f = ws.borrow().force.clone();
+        let zero = vec![0.0; nz];
+        let potential = |z: &[f64]| {
+            let e = model.energy(z, &zero, &mut ws.borrow_mut());
+            e.gravity + e.strain + e.cylinders
+        };
+        let metric = |z: &[f64]| {
+            let m = model.mass_matrix(z, &mut ws.borrow_mut());
+            (0..nz)
+                .map(|i| (0..nz).map(|j| zd[i] * m[(i, j)] * zd[j]).sum::<f64>())
+                .sum::<f64>()
+        };
+        let h = 1e-6;
+        let zp: Vec<f64> = z.iter().zip(&zd).map(|(a, d)| a + h * d).collect();
+        let zm: Vec<f64> = z.iter().zip(&zd).map(|(a, d)| a - h * d).collect();
+        let m_plus = model.mass_matrix(&zp, &mut ws.borrow_mut());
+        let m_minus = model.mass_matrix(&zm, &mut ws.borrow_mut());
+        let mdot_zd = (m_plus - m_minus) / (2.0 * h) * nalgebra::DVector::from_column_slice(&zd);
+        let scale = f.amax().max(1.0);
+        for i in 0..nz {
+            let e = unit(nz, i);
+            let expected = -directional(&potential, &z, &e, h)
+                - (mdot_zd[i] - 0.5 * directional(&metric, &z, &e, h));
+            // Same error budget as the two-boom test above.
+            assert!(
+                (f[i] - expected).abs() < 1e-8 * scale + 1e-3,
+                "{formulation}: f[{i}] = {} vs Lagrange {expected}",
+                f[i]
+            );
+        }
+        let m = model.mass_matrix(&z, &mut ws.borrow_mut());
+        assert!(m.symmetric_eigenvalues().min() > 0.0);
+    }
+}
+
 #[test]
 fn paper_gravity_loads_only_the_angles_and_full_loads_the_modes_too() {
     let arm = arm_without_cylinders(2);
