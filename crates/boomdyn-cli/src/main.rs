@@ -45,6 +45,24 @@ enum Command {
         #[arg(long)]
         formulation: Option<Formulation>,
     },
+    /// Print M(z), f(z, z'), the cylinder lengths and Jacobians and the energy at one state as
+    /// JSON (for independent checks of the equations).
+    Eval {
+        /// Scenario file (TOML).
+        scenario: Option<PathBuf>,
+        /// Preset instead of a file (default: hold).
+        #[arg(long, conflicts_with = "scenario")]
+        preset: Option<String>,
+        /// Equations: full, paper or rigid (default: the scenario's).
+        #[arg(long)]
+        formulation: Option<Formulation>,
+        /// Ritz modes per boom, for every boom.
+        #[arg(long)]
+        modes: Option<usize>,
+        /// The state [z, z'] as comma-separated numbers (default: the scenario's initial state).
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
+        state: Option<Vec<f64>>,
+    },
     /// List the presets.
     Presets,
     /// Print a preset as a complete, commented TOML scenario.
@@ -233,11 +251,62 @@ fn cmd_compare(case: &CaseArgs, formulation: Option<Formulation>) -> Result<()> 
     Ok(())
 }
 
+fn cmd_eval(
+    scenario: &Option<PathBuf>,
+    preset_name: &Option<String>,
+    formulation: Option<Formulation>,
+    modes: Option<usize>,
+    state: Option<&[f64]>,
+) -> Result<()> {
+    let case = CaseArgs {
+        scenario: scenario.clone(),
+        preset: preset_name.clone(),
+        modes,
+        t_end: None,
+        dt_out: None,
+        rtol: None,
+        atol: None,
+        method: None,
+        out: PathBuf::new(),
+    };
+    let (scenario, origin) = case.scenario(formulation)?;
+    let prepared = scenario.prepare(&origin)?;
+    let model = Model::compile(&prepared.arm, prepared.formulation)?;
+    let nz = model.coordinates();
+    let x = match state {
+        Some(x) if x.len() == 2 * nz => x.to_vec(),
+        Some(x) => bail!(
+            "--state has {} numbers: expected {} (z then z' for coordinates {})",
+            x.len(),
+            2 * nz,
+            model.coordinate_names().join(", ")
+        ),
+        None => prepared.initial_state(&model),
+    };
+    if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+        bail!(
+            "--state entry {} = {}: expected a finite number",
+            i + 1,
+            x[i]
+        );
+    }
+    let evaluation = model.evaluate(&x[..nz], &x[nz..]);
+    println!("{}", serde_json::to_string_pretty(&evaluation)?);
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
         Command::Run { case, formulation } => cmd_run(case, *formulation),
         Command::Compare { case, formulation } => cmd_compare(case, *formulation),
+        Command::Eval {
+            scenario,
+            preset,
+            formulation,
+            modes,
+            state,
+        } => cmd_eval(scenario, preset, *formulation, *modes, state.as_deref()),
         Command::Presets => {
             for (name, description) in PRESETS {
                 println!("{name:<9} {description}");

@@ -205,3 +205,95 @@ impl Model {
         }
     }
 }
+
+/// Everything the equations give at one state, for inspection and independent checks
+/// (`boomdyn eval`, the SymPy validation).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct Evaluation {
+    /// The arm as compiled (preloads and free lengths resolved; 0-based boom indices).
+    pub arm: crate::model::Arm,
+    /// Formulation.
+    pub formulation: crate::model::Formulation,
+    /// Coordinate names in z order.
+    pub coordinates: Vec<String>,
+    /// z (rad, m).
+    pub z: Vec<f64>,
+    /// z' (rad/s, m/s).
+    pub zdot: Vec<f64>,
+    /// M(z), row by row (kg m^2, kg m, kg); piston masses included.
+    pub mass_matrix: Vec<Vec<f64>>,
+    /// f(z, z') (N m for angles, N for modal coordinates).
+    pub force: Vec<f64>,
+    /// z'' = M^-1 f, if M is positive definite.
+    pub accelerations: Option<Vec<f64>>,
+    /// Cylinder lengths (m).
+    pub cylinder_lengths: Vec<f64>,
+    /// Cylinder Jacobians J = dy/dz, one row per cylinder.
+    pub cylinder_jacobians: Vec<Vec<f64>>,
+    /// Cylinder rates dy/dt (m/s).
+    pub cylinder_rates: Vec<f64>,
+    /// J' z' of each cylinder (m/s^2).
+    pub cylinder_bias_accelerations: Vec<f64>,
+    /// Cylinder forces F with the piston inertia (N), if z'' exists.
+    pub cylinder_forces: Option<Vec<f64>>,
+    /// Platform position (m).
+    pub platform: [f64; 2],
+    /// Energy split (J).
+    pub energy: EnergyReport,
+}
+
+/// [`Energy`] with its total, for reports.
+#[derive(Debug, Clone, Copy, serde::Serialize)]
+pub struct EnergyReport {
+    /// Kinetic (J).
+    pub kinetic: f64,
+    /// Gravitational (J).
+    pub gravity: f64,
+    /// Strain (J).
+    pub strain: f64,
+    /// Cylinder potential (J).
+    pub cylinders: f64,
+    /// Sum (J).
+    pub total: f64,
+}
+
+impl Model {
+    /// Evaluate everything at (z, z'). Allocates; not for inner loops.
+    pub fn evaluate(&self, z: &[f64], zdot: &[f64]) -> Evaluation {
+        let nz = self.coordinates();
+        let mut ws = Workspace::new(self);
+        let e = self.energy(z, zdot, &mut ws);
+        let platform = self.platform_position(z, &mut ws);
+        self.assemble(z, zdot, &mut ws);
+        let mass_matrix = (0..nz)
+            .map(|i| (0..nz).map(|j| ws.mass[(i, j)]).collect())
+            .collect();
+        let force = ws.force.iter().copied().collect();
+        let mut acc = vec![0.0; nz];
+        let ok = self.accelerations(z, zdot, &mut ws, &mut acc).is_ok();
+        let c = &ws.cylinders;
+        Evaluation {
+            arm: self.arm.clone(),
+            formulation: self.formulation,
+            coordinates: self.coordinate_names(),
+            z: z.to_vec(),
+            zdot: zdot.to_vec(),
+            mass_matrix,
+            force,
+            accelerations: ok.then_some(acc),
+            cylinder_lengths: c.iter().map(|s| s.length).collect(),
+            cylinder_jacobians: c.iter().map(|s| s.jacobian.clone()).collect(),
+            cylinder_rates: c.iter().map(|s| s.rate).collect(),
+            cylinder_bias_accelerations: c.iter().map(|s| s.bias_acceleration).collect(),
+            cylinder_forces: ok.then(|| c.iter().map(|s| s.force).collect()),
+            platform,
+            energy: EnergyReport {
+                kinetic: e.kinetic,
+                gravity: e.gravity,
+                strain: e.strain,
+                cylinders: e.cylinders,
+                total: e.total(),
+            },
+        }
+    }
+}
