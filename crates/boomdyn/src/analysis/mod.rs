@@ -1,7 +1,15 @@
-//! Analyses built from the equations of motion: static hold forces, comparison metrics.
+//! Analyses built from the equations of motion: static hold forces and equilibria,
+//! linearization and natural modes, comparison metrics.
 
 pub mod metrics;
+pub mod modal;
 pub mod statics;
+pub mod survey;
 
 pub use metrics::{compare, Deviations};
+pub use modal::{
+    linearize, natural_modes, static_equilibrium, AnalysisError, CylinderModel, Equilibrium,
+    Linearization, NaturalMode,
+};
 pub use statics::hold_preloads;
+pub use survey::{convergence_study, frequencies_at, frequency_map, ConvergenceRow};

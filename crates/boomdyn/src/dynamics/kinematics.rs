@@ -107,3 +107,52 @@ impl Model {
         m
     }
 }
+
+impl Model {
+    /// Points along boom `boom` at `samples` >= 2 equally spaced abscissae, deflection included
+    /// (m): for drawings of the arm and for deflection metrics.
+    pub fn boom_shape(&self, z: &[f64], boom: usize, samples: usize) -> Vec<[f64; 2]> {
+        let mut base = [0.0, 0.0];
+        for (j, b) in self.booms.iter().enumerate().take(boom + 1) {
+            let (s, c) = z[b.theta_index].sin_cos();
+            let (e, n) = ([c, s], [-s, c]);
+            let family = self.arm.booms[j].mode_family;
+            let deflection = |x: f64| -> f64 {
+                (0..b.modes)
+                    .map(|p| z[b.mode_offset + p] * family.evaluate(p + 1, x, b.length).value)
+                    .sum()
+            };
+            if j == boom {
+                return (0..samples.max(2))
+                    .map(|i| {
+                        let x = b.length * i as f64 / (samples.max(2) - 1) as f64;
+                        let v = deflection(x);
+                        [base[0] + x * e[0] + v * n[0], base[1] + x * e[1] + v * n[1]]
+                    })
+                    .collect();
+            }
+            let v = deflection(b.length);
+            base = [
+                base[0] + b.length * e[0] + v * n[0],
+                base[1] + b.length * e[1] + v * n[1],
+            ];
+        }
+        Vec::new()
+    }
+
+    /// Largest deflection |v_k(x)| over all booms, sampled at 64 points per boom (m).
+    pub fn max_deflection(&self, z: &[f64]) -> f64 {
+        let mut max: f64 = 0.0;
+        for (k, b) in self.booms.iter().enumerate() {
+            let family = self.arm.booms[k].mode_family;
+            for i in 0..=64 {
+                let x = b.length * i as f64 / 64.0;
+                let v: f64 = (0..b.modes)
+                    .map(|p| z[b.mode_offset + p] * family.evaluate(p + 1, x, b.length).value)
+                    .sum();
+                max = max.max(v.abs());
+            }
+        }
+        max
+    }
+}

@@ -414,6 +414,248 @@ impl Figure<'_> {
     }
 }
 
+/// Several line charts in a grid of `columns` columns, written as one `<stem>.png` and
+/// `<stem>.svg`; each panel is `panel` pixels (width, height). With `equal_aspect` one metre
+/// is as long on both axes (for drawings of the arm).
+pub fn write_panels(
+    stem: &Path,
+    panels: &[Figure<'_>],
+    columns: usize,
+    panel: (u32, u32),
+    equal_aspect: bool,
+) -> Result<(), FigureError> {
+    let png_path = append_extension(stem, "png");
+    let svg_path = append_extension(stem, "svg");
+    let columns = columns.max(1);
+    let rows = panels.len().div_ceil(columns).max(1);
+    let size = (panel.0 * columns as u32, panel.1 * rows as u32);
+    let mut data = Vec::with_capacity(panels.len());
+    for f in panels {
+        let mut d = f.prepare(stem, None)?;
+        if equal_aspect {
+            // Plot area: the panel less the label areas and margins used by `draw`.
+            let w = panel.0 as f64 - 150.0;
+            let h = panel.1 as f64 - 150.0;
+            let (dx, dy) = (d.x.1 - d.x.0, d.y.1 - d.y.0);
+            if dx / w > dy / h {
+                let extra = dx / w * h - dy;
+                d.y = (d.y.0 - extra / 2.0, d.y.1 + extra / 2.0);
+            } else {
+                let extra = dy / h * w - dx;
+                d.x = (d.x.0 - extra / 2.0, d.x.1 + extra / 2.0);
+            }
+            d.x_fmt = TickFormat::new(d.x, N_X_LABELS);
+            d.y_fmt = TickFormat::new(d.y, N_Y_LABELS);
+        }
+        data.push(d);
+    }
+    if !ensure_font_registered() {
+        return Err(FigureError::Font { path: png_path });
+    }
+    fn draw_grid<DB: DrawingBackend>(
+        root: &DrawingArea<DB, Shift>,
+        panels: &[Figure<'_>],
+        data: &[Prepared],
+        rows: usize,
+        columns: usize,
+        legend_dy: i32,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        root.fill(&WHITE)?;
+        let areas = root.split_evenly((rows, columns));
+        for ((f, d), area) in panels.iter().zip(data).zip(areas.iter()) {
+            f.draw(area, d, f.title, legend_dy)?;
+        }
+        root.present()
+    }
+    let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+        draw_grid(
+            &root,
+            panels,
+            &data,
+            rows,
+            columns,
+            bitmap_legend_dy(LEGEND_SIZE),
+        )
+        .map_err(|e| render_error(&png_path, e))?;
+    }
+    let png = encode_png_sized(&rgb, size).map_err(|e| FigureError::Render {
+        path: png_path.clone(),
+        message: format!("PNG encoding failed: {e}"),
+    })?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        draw_grid(&root, panels, &data, rows, columns, 0)
+            .map_err(|e| render_error(&svg_path, e))?;
+    }
+    write_atomically(&png_path, &png)?;
+    write_atomically(&svg_path, svg.as_bytes())?;
+    Ok(())
+}
+
+/// A colour map of values on a regular grid.
+#[derive(Debug, Clone)]
+pub struct HeatMap<'a> {
+    /// Title above the map.
+    pub title: &'a str,
+    /// X axis label with unit.
+    pub x_label: &'a str,
+    /// Y axis label with unit.
+    pub y_label: &'a str,
+    /// Label of the colour bar with unit.
+    pub value_label: &'a str,
+    /// Cell centres along x, increasing.
+    pub x: &'a [f64],
+    /// Cell centres along y, increasing.
+    pub y: &'a [f64],
+    /// Values, `values[iy * x.len() + ix]`; non-finite cells are drawn grey.
+    pub values: &'a [f64],
+}
+
+/// Viridis-like colour for t in [0, 1] (five anchor colours, linear in between).
+fn viridis(t: f64) -> RGBColor {
+    const ANCHORS: [(f64, f64, f64); 5] = [
+        (68.0, 1.0, 84.0),
+        (59.0, 82.0, 139.0),
+        (33.0, 145.0, 140.0),
+        (94.0, 201.0, 98.0),
+        (253.0, 231.0, 37.0),
+    ];
+    let t = t.clamp(0.0, 1.0) * 4.0;
+    let i = (t.floor() as usize).min(3);
+    let f = t - i as f64;
+    let (a, b) = (ANCHORS[i], ANCHORS[i + 1]);
+    let mix = |u: f64, v: f64| (u + (v - u) * f).round() as u8;
+    RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
+}
+
+/// Cell edges from centres (half-way between neighbours, extrapolated at the ends).
+fn edges(c: &[f64]) -> Vec<f64> {
+    let n = c.len();
+    if n == 1 {
+        return vec![c[0] - 0.5, c[0] + 0.5];
+    }
+    let mut e = Vec::with_capacity(n + 1);
+    e.push(c[0] - 0.5 * (c[1] - c[0]));
+    for i in 0..n - 1 {
+        e.push(0.5 * (c[i] + c[i + 1]));
+    }
+    e.push(c[n - 1] + 0.5 * (c[n - 1] - c[n - 2]));
+    e
+}
+
+/// Heat maps side by side, each with its colour bar, as `<stem>.png` and `<stem>.svg`.
+pub fn write_heatmaps(stem: &Path, maps: &[HeatMap<'_>]) -> Result<(), FigureError> {
+    let png_path = append_extension(stem, "png");
+    let svg_path = append_extension(stem, "svg");
+    for m in maps {
+        if m.x.is_empty() || m.y.is_empty() || m.values.len() != m.x.len() * m.y.len() {
+            return Err(FigureError::LengthMismatch {
+                stem: stem.to_owned(),
+                label: m.title.to_owned(),
+                x_len: m.x.len() * m.y.len(),
+                y_len: m.values.len(),
+            });
+        }
+        if !m.values.iter().any(|v| v.is_finite()) {
+            return Err(FigureError::NoFiniteData {
+                stem: stem.to_owned(),
+            });
+        }
+    }
+    if !ensure_font_registered() {
+        return Err(FigureError::Font { path: png_path });
+    }
+    let size = (900 * maps.len().max(1) as u32, 800);
+    fn draw_maps<DB: DrawingBackend>(
+        root: &DrawingArea<DB, Shift>,
+        maps: &[HeatMap<'_>],
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        root.fill(&WHITE)?;
+        let areas = root.split_evenly((1, maps.len().max(1)));
+        for (m, area) in maps.iter().zip(areas.iter()) {
+            let (plot, bar) = area.split_horizontally(area.dim_in_pixel().0 - 170);
+            let (xe, ye) = (edges(m.x), edges(m.y));
+            let finite = m.values.iter().copied().filter(|v| v.is_finite());
+            let lo = finite.clone().fold(f64::INFINITY, f64::min);
+            let hi = finite.fold(f64::NEG_INFINITY, f64::max);
+            let span = if hi > lo { hi - lo } else { 1.0 };
+            let mut chart = ChartBuilder::on(&plot)
+                .caption(m.title, (FONT, 28.0))
+                .margin(20)
+                .x_label_area_size(70)
+                .y_label_area_size(90)
+                .build_cartesian_2d(xe[0]..xe[xe.len() - 1], ye[0]..ye[ye.len() - 1])?;
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_desc(m.x_label)
+                .y_desc(m.y_label)
+                .axis_desc_style((FONT, AXIS_DESC_SIZE))
+                .label_style((FONT, TICK_SIZE))
+                .draw()?;
+            let nx = m.x.len();
+            chart.draw_series((0..m.values.len()).map(|k| {
+                let (ix, iy) = (k % nx, k / nx);
+                let v = m.values[k];
+                let color = if v.is_finite() {
+                    viridis((v - lo) / span)
+                } else {
+                    RGBColor(200, 200, 200)
+                };
+                Rectangle::new([(xe[ix], ye[iy]), (xe[ix + 1], ye[iy + 1])], color.filled())
+            }))?;
+            let mut colorbar = ChartBuilder::on(&bar)
+                .caption(m.value_label, (FONT, 20.0))
+                .margin_top(20)
+                .margin_bottom(90)
+                .margin_right(10)
+                .y_label_area_size(0)
+                .right_y_label_area_size(90)
+                .build_cartesian_2d(0.0..1.0, lo..(lo + span))?;
+            let bar_fmt = TickFormat::new((lo, lo + span), 8);
+            let fmt = |v: &f64| bar_fmt.format(*v);
+            colorbar
+                .configure_mesh()
+                .disable_mesh()
+                .disable_x_axis()
+                .y_labels(8)
+                .y_label_formatter(&fmt)
+                .label_style((FONT, TICK_SIZE))
+                .draw()?;
+            let steps = 100;
+            colorbar.draw_series((0..steps).map(|i| {
+                let a = lo + span * i as f64 / steps as f64;
+                let b = lo + span * (i + 1) as f64 / steps as f64;
+                Rectangle::new(
+                    [(0.0, a), (1.0, b)],
+                    viridis(i as f64 / steps as f64).filled(),
+                )
+            }))?;
+        }
+        root.present()
+    }
+    let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
+    {
+        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
+        draw_maps(&root, maps).map_err(|e| render_error(&png_path, e))?;
+    }
+    let png = encode_png_sized(&rgb, size).map_err(|e| FigureError::Render {
+        path: png_path.clone(),
+        message: format!("PNG encoding failed: {e}"),
+    })?;
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        draw_maps(&root, maps).map_err(|e| render_error(&svg_path, e))?;
+    }
+    write_atomically(&png_path, &png)?;
+    write_atomically(&svg_path, svg.as_bytes())?;
+    Ok(())
+}
+
 struct Prepared {
     /// Per series, the runs of consecutive finite points.
     runs: Vec<Vec<Vec<(f64, f64)>>>,
@@ -567,8 +809,15 @@ fn render_error<E: std::error::Error + Send + Sync>(
 }
 
 fn encode_png(rgb: &[u8], height: u32) -> Result<Vec<u8>, png::EncodingError> {
+    encode_png_sized(rgb, (WIDTH, height))
+}
+
+fn encode_png_sized(
+    rgb: &[u8],
+    (width, height): (u32, u32),
+) -> Result<Vec<u8>, png::EncodingError> {
     let mut out = Vec::with_capacity(256 * 1024);
-    let mut encoder = png::Encoder::new(&mut out, WIDTH, height);
+    let mut encoder = png::Encoder::new(&mut out, width, height);
     encoder.set_color(png::ColorType::Rgb);
     encoder.set_depth(png::BitDepth::Eight);
     let mut writer = encoder.write_header()?;

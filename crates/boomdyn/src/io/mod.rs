@@ -3,6 +3,7 @@
 pub mod figure;
 pub mod output;
 pub mod presets;
+pub mod reports;
 pub mod scenario;
 
 pub use presets::{preset, PRESETS};

@@ -40,6 +40,7 @@ fn seed_scenario(name: &str, t_end: f64, preload: Option<Preload>) -> Scenario {
         damping: 0.05,
         piston_mass: 20.0,
         free_length: None,
+        locked_stiffness: None,
     };
     let on = |boom, at| AttachmentSpec {
         ground: None,
@@ -253,6 +254,15 @@ impl Scenario {
                     let _ = writeln!(w, "# free_length = 2.0   # optional: y_free (m); the initial length when omitted");
                 }
             }
+            let locked = c
+                .locked_stiffness
+                .unwrap_or(crate::model::DEFAULT_LOCKED_STIFFNESS);
+            let _ = writeln!(
+                w,
+                "{}locked_stiffness = {}   # optional: oil-column stiffness (N/m) when the valve is closed, for `modes --locked`",
+                if c.locked_stiffness.is_some() { "" } else { "# " },
+                num(locked)
+            );
             let _ = writeln!(w);
         }
         let _ = writeln!(w, "[initial]");

@@ -135,6 +135,10 @@ pub struct CylinderSpec {
     /// Length where the spring is relaxed (m); the initial length when omitted.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub free_length: Option<f64>,
+    /// Oil-column stiffness when locked (N/m), for modal analysis with locked cylinders;
+    /// [`crate::model::DEFAULT_LOCKED_STIFFNESS`] when omitted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub locked_stiffness: Option<f64>,
 }
 
 /// Output time span.
@@ -399,6 +403,9 @@ impl Scenario {
                     // Placeholder until the initial length is known; validated below.
                     free_length: c.free_length.unwrap_or(1.0),
                 },
+                locked_stiffness: c
+                    .locked_stiffness
+                    .unwrap_or(crate::model::DEFAULT_LOCKED_STIFFNESS),
             });
         }
         let mut arm = Arm {

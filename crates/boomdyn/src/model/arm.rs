@@ -70,7 +70,18 @@ pub struct Cylinder {
     pub rod: Attachment,
     /// Force law.
     pub law: PassiveLaw,
+    /// Axial stiffness of the cylinder when its valve is closed (N/m): the oil columns as a
+    /// spring, used by the modal analysis with locked cylinders. See
+    /// [`DEFAULT_LOCKED_STIFFNESS`].
+    pub locked_stiffness: f64,
 }
+
+/// Default oil-column stiffness of a locked cylinder (N/m): k = beta A / L with an effective
+/// bulk modulus beta = 1.0e9 Pa (mineral oil 1.5e9 Pa, lowered by hoses and entrained air), a
+/// 125 mm bore (A = 1.23e-2 m^2) and a 1 m oil column: about 1.2e7 N/m, typical of the lifting
+/// cylinders of an arm of the seed's size. The rod-side column adds to it at mid-stroke; set
+/// the value per cylinder for a real machine.
+pub const DEFAULT_LOCKED_STIFFNESS: f64 = 1.2e7;
 
 /// The work platform with its load: a point mass at the tip of the last boom.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -133,6 +144,7 @@ impl Arm {
                         abscissa: a12,
                     },
                     law: law(preload[0], y1),
+                    locked_stiffness: DEFAULT_LOCKED_STIFFNESS,
                 },
                 Cylinder {
                     base: Attachment::Boom {
@@ -144,6 +156,7 @@ impl Arm {
                         abscissa: a22,
                     },
                     law: law(preload[1], y2),
+                    locked_stiffness: DEFAULT_LOCKED_STIFFNESS,
                 },
             ],
             platform: Platform { mass: 150.0 },

@@ -66,6 +66,8 @@ pub struct CompiledCylinder {
     pub ends: [CylinderEnd; 2],
     /// Force law.
     pub law: PassiveLaw,
+    /// Oil-column stiffness when locked (N/m).
+    pub locked_stiffness: f64,
 }
 
 /// The compiled, immutable model of one arm and one formulation.
@@ -177,6 +179,7 @@ impl Model {
                 CompiledCylinder {
                     ends: [end(c.base, &mut mode_table), end(c.rod, &mut mode_table)],
                     law: c.law,
+                    locked_stiffness: c.locked_stiffness,
                 }
             })
             .collect();
@@ -279,6 +282,7 @@ pub(crate) fn validate(arm: &Arm) -> Result<(), ModelError> {
         non_negative(f("damping"), c.law.damping)?;
         non_negative(f("piston_mass"), c.law.piston_mass)?;
         positive(f("free_length"), c.law.free_length)?;
+        positive(f("locked_stiffness"), c.locked_stiffness)?;
     }
     Ok(())
 }

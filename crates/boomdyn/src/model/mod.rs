@@ -10,7 +10,7 @@ mod error;
 mod mode;
 pub mod quadrature;
 
-pub use arm::{Arm, Attachment, Boom, Cylinder, PassiveLaw, Platform};
+pub use arm::{Arm, Attachment, Boom, Cylinder, PassiveLaw, Platform, DEFAULT_LOCKED_STIFFNESS};
 pub(crate) use compiled::validate;
 pub use compiled::{CompiledBoom, CompiledCylinder, CylinderEnd, MassPoint, Model};
 pub use error::ModelError;

@@ -1,0 +1,285 @@
+//! `modes`, `map` and `convergence`: natural modes at a pose, frequencies over the working
+//! range, and the convergence of the results with the number of modes.
+
+use crate::case::{create_dir, CaseArgs};
+use anyhow::{bail, Result};
+use boomdyn::analysis::{
+    convergence_study, frequency_map, linearize, natural_modes, static_equilibrium, CylinderModel,
+};
+use boomdyn::io::output::{write_atomically, write_json};
+use boomdyn::io::reports::{
+    convergence_csv, frequency_map_csv, modes_csv, relative_to_finest, write_convergence,
+    write_frequency_map, write_mode_shapes,
+};
+use boomdyn::model::{Formulation, Model};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+use std::time::Instant;
+
+#[derive(Serialize)]
+struct ModesReport<'a> {
+    scenario: &'a boomdyn::io::Scenario,
+    formulation: Formulation,
+    cylinders: CylinderModel,
+    equilibrium: &'a boomdyn::analysis::Equilibrium,
+    coordinates: &'a [String],
+    stiffness_asymmetry: f64,
+    modes: &'a [boomdyn::analysis::NaturalMode],
+}
+
+/// `boomdyn modes`.
+pub fn cmd_modes(
+    case: &CaseArgs,
+    formulation: Option<Formulation>,
+    pose: Option<&[f64]>,
+    cylinders: CylinderModel,
+    count: usize,
+) -> Result<()> {
+    let (mut scenario, origin) = case.scenario(formulation)?;
+    if let Some(p) = pose {
+        if p.len() != scenario.booms.len() {
+            bail!(
+                "--pose has {} angles: expected {} (one per boom, rad)",
+                p.len(),
+                scenario.booms.len()
+            );
+        }
+        scenario.initial.theta = p.to_vec();
+    }
+    let prepared = scenario.prepare(&origin)?;
+    let (held, eq) =
+        static_equilibrium(&prepared.arm, prepared.formulation, &scenario.initial.theta)?;
+    let model = Model::compile(&held, prepared.formulation)?;
+    let lin = linearize(&model, &eq.z, cylinders);
+    let modes = natural_modes(&lin, None)?;
+    println!(
+        "natural modes at theta = {:?} rad, {} formulation, cylinders {}:",
+        scenario.initial.theta,
+        prepared.formulation,
+        match cylinders {
+            CylinderModel::Locked => "locked",
+            CylinderModel::Passive => "passive",
+        }
+    );
+    println!(
+        "{:>4}  {:>12}  {:>13}  dominant coordinates (share of modal kinetic energy)",
+        "mode", "frequency Hz", "damping ratio"
+    );
+    for (i, m) in modes.iter().take(count).enumerate() {
+        let f = match (m.frequency_hz, m.growth_rate) {
+            (Some(f), _) => format!("{f:12.3}"),
+            (None, Some(g)) => format!("unstable {g:.3}/s"),
+            _ => "-".into(),
+        };
+        let dominant: Vec<String> = m
+            .dominant
+            .iter()
+            .map(|(n, s)| format!("{n} {:.0}%", 100.0 * s))
+            .collect();
+        println!(
+            "{:>4}  {f:>12}  {:>13.3e}  {}",
+            i + 1,
+            m.damping_ratio,
+            dominant.join(", ")
+        );
+    }
+    create_dir(&case.out)?;
+    write_atomically(
+        &case.out.join("modes.csv"),
+        modes_csv(&modes, &lin.names).as_bytes(),
+    )?;
+    write_json(
+        &case.out.join("modes.json"),
+        &ModesReport {
+            scenario: &scenario,
+            formulation: prepared.formulation,
+            cylinders,
+            equilibrium: &eq,
+            coordinates: &lin.names,
+            stiffness_asymmetry: lin.asymmetry,
+            modes: &modes,
+        },
+    )?;
+    write_mode_shapes(&case.out.join("mode_shapes"), &model, &eq.z, &modes, 4)?;
+    eprintln!(
+        "wrote modes.csv, modes.json and mode_shapes.png/.svg to {}",
+        case.out.display()
+    );
+    Ok(())
+}
+
+/// A range "a:b" of `n` points.
+pub fn grid(range: (f64, f64), n: usize) -> Vec<f64> {
+    (0..n)
+        .map(|i| range.0 + (range.1 - range.0) * i as f64 / (n.max(2) - 1) as f64)
+        .collect()
+}
+
+/// Parse "a:b" (rad).
+pub fn parse_range(s: &str) -> Result<(f64, f64), String> {
+    let (a, b) = s
+        .split_once(':')
+        .ok_or_else(|| format!("{s:?}: expected a range like 1.2:2.4"))?;
+    let a: f64 = a
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?}: {a:?} is not a number"))?;
+    let b: f64 = b
+        .trim()
+        .parse()
+        .map_err(|_| format!("{s:?}: {b:?} is not a number"))?;
+    if !(a.is_finite() && b.is_finite() && a < b) {
+        return Err(format!("{s:?}: expected finite bounds with lower < upper"));
+    }
+    Ok((a, b))
+}
+
+/// `boomdyn map`.
+pub fn cmd_map(
+    case: &CaseArgs,
+    formulation: Option<Formulation>,
+    cylinders: CylinderModel,
+    theta1: (f64, f64),
+    theta2: (f64, f64),
+    points: usize,
+) -> Result<()> {
+    if !(2..=201).contains(&points) {
+        bail!("--grid {points}: expected 2 to 201 points per angle");
+    }
+    let (scenario, origin) = case.scenario(formulation)?;
+    let prepared = scenario.prepare(&origin)?;
+    if prepared.arm.booms.len() < 2 {
+        bail!("map needs at least two booms: it varies theta1 and theta2");
+    }
+    let t1 = grid(theta1, points);
+    let t2 = grid(theta2, points);
+    let start = Instant::now();
+    let (f1, f2) = frequency_map(
+        &prepared.arm,
+        prepared.formulation,
+        cylinders,
+        &t1,
+        &t2,
+        &scenario.initial.theta,
+    );
+    let failed = f1.iter().filter(|v| !v.is_finite()).count();
+    eprintln!(
+        "{} poses in {:.2} s on {} threads; {failed} without a stable equilibrium",
+        f1.len(),
+        start.elapsed().as_secs_f64(),
+        rayon::current_num_threads()
+    );
+    create_dir(&case.out)?;
+    write_atomically(
+        &case.out.join("frequency_map.csv"),
+        frequency_map_csv(&t1, &t2, &f1, &f2).as_bytes(),
+    )?;
+    write_frequency_map(&case.out.join("frequency_map"), &t1, &t2, &f1, &f2)?;
+    let range = |v: &[f64]| {
+        let f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+        (
+            f.iter().copied().fold(f64::INFINITY, f64::min),
+            f.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        )
+    };
+    let (a, b) = (range(&f1), range(&f2));
+    println!(
+        "f1 from {:.2} to {:.2} Hz, f2 from {:.2} to {:.2} Hz",
+        a.0, a.1, b.0, b.1
+    );
+    eprintln!(
+        "wrote frequency_map.csv and frequency_map.png/.svg to {}",
+        case.out.display()
+    );
+    Ok(())
+}
+
+/// `boomdyn convergence`.
+pub fn cmd_convergence(
+    case: &CaseArgs,
+    formulation: Option<Formulation>,
+    modes: &[usize],
+) -> Result<()> {
+    if modes.is_empty() || modes.contains(&0) {
+        bail!("--modes: expected a list of mode counts >= 1, e.g. 1,2,4,8");
+    }
+    let (scenario, origin) = case.scenario(formulation)?;
+    if scenario.formulation == Formulation::Rigid {
+        bail!("formulation = \"rigid\": a convergence study needs \"full\" or \"paper\"");
+    }
+    let bar = ProgressBar::new(modes.len() as u64);
+    bar.set_style(
+        ProgressStyle::with_template("[{bar:30}] {msg} ({elapsed})").expect("static template"),
+    );
+    let rows = convergence_study(&scenario, &origin, modes, &mut |n| {
+        bar.set_message(format!("{n} modes per boom"));
+        bar.inc(1);
+    })?;
+    bar.finish_and_clear();
+    let dev: Vec<f64> = rows.iter().map(|r| r.max_platform_deviation_m).collect();
+    let f1: Vec<f64> = rows.iter().map(|r| r.frequencies_hz[0]).collect();
+    let f2: Vec<f64> = rows.iter().map(|r| r.frequencies_hz[1]).collect();
+    let (rd, r1, r2) = (
+        relative_to_finest(&dev),
+        relative_to_finest(&f1),
+        relative_to_finest(&f2),
+    );
+    println!(
+        "{:>5}  {:>10}  {:>10}  {:>10}  {:>10}  {:>14}  {:>14}  {:>9}",
+        "modes", "f1 Hz", "f2 Hz", "f3 Hz", "f4 Hz", "max dev P m", "max defl. m", "wall s"
+    );
+    for r in &rows {
+        let f = &r.frequencies_hz;
+        println!(
+            "{:>5}  {:>10.3}  {:>10.3}  {:>10.3}  {:>10.3}  {:>14.6e}  {:>14.6e}  {:>9.3}{}",
+            r.modes,
+            f[0],
+            f[1],
+            f[2],
+            f[3],
+            r.max_platform_deviation_m,
+            r.max_deflection_m,
+            r.wall_time_s,
+            r.failure
+                .as_ref()
+                .map(|e| format!("  FAILED: {e}"))
+                .unwrap_or_default()
+        );
+    }
+    let first_within = |rel: &[f64]| {
+        rows.iter()
+            .zip(rel)
+            .find(|(_, e)| **e <= 0.01)
+            .map(|(r, _)| r.modes)
+    };
+    let finest = rows.last().map_or(0, |r| r.modes);
+    for (what, rel) in [("platform deviation", &rd), ("f1", &r1), ("f2", &r2)] {
+        match first_within(rel) {
+            Some(n) => {
+                println!("{what}: within 1 % of the {finest}-mode value from {n} modes per boom")
+            }
+            None => println!("{what}: not within 1 % of the {finest}-mode value"),
+        }
+    }
+    create_dir(&case.out)?;
+    write_atomically(
+        &case.out.join("convergence.csv"),
+        convergence_csv(&rows).as_bytes(),
+    )?;
+    write_json(&case.out.join("convergence.json"), &rows)?;
+    if rows.len() >= 2 {
+        write_convergence(&case.out.join("convergence"), &rows)?;
+    }
+    eprintln!(
+        "wrote convergence.csv, convergence.json and convergence.png/.svg to {}",
+        case.out.display()
+    );
+    if let Some(r) = rows.iter().find(|r| r.failure.is_some()) {
+        bail!(
+            "the run with {} modes failed: {}",
+            r.modes,
+            r.failure.as_deref().unwrap_or("")
+        );
+    }
+    Ok(())
+}

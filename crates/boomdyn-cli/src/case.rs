@@ -1,0 +1,79 @@
+//! Arguments that select a case (scenario file or preset) and override its settings.
+
+use anyhow::{Context, Result};
+use boomdyn::io::{preset, Scenario};
+use boomdyn::model::Formulation;
+use boomdyn::solve::Method;
+use clap::Args;
+use std::path::{Path, PathBuf};
+
+#[derive(Args, Clone)]
+pub struct CaseArgs {
+    /// Scenario file (TOML); see `boomdyn config`.
+    pub scenario: Option<PathBuf>,
+    /// Preset to run instead of a file (default: hold).
+    #[arg(long, conflicts_with = "scenario")]
+    pub preset: Option<String>,
+    /// Ritz modes per boom, for every boom.
+    #[arg(long)]
+    pub modes: Option<usize>,
+    /// End time (s).
+    #[arg(long)]
+    pub t_end: Option<f64>,
+    /// Output interval (s).
+    #[arg(long)]
+    pub dt_out: Option<f64>,
+    /// Relative tolerance.
+    #[arg(long)]
+    pub rtol: Option<f64>,
+    /// Absolute tolerance.
+    #[arg(long)]
+    pub atol: Option<f64>,
+    /// Integration method: bdf, esdirk34, tr-bdf2 or tsit45.
+    #[arg(long)]
+    pub method: Option<Method>,
+    /// Output folder.
+    #[arg(long, default_value = "out")]
+    pub out: PathBuf,
+}
+
+impl CaseArgs {
+    /// The scenario with the command-line overrides applied, and its origin for messages.
+    pub fn scenario(&self, formulation: Option<Formulation>) -> Result<(Scenario, String)> {
+        let (mut s, origin) = match (&self.scenario, &self.preset) {
+            (Some(path), _) => (Scenario::from_file(path)?, path.display().to_string()),
+            (None, name) => {
+                let name = name.as_deref().unwrap_or("hold");
+                (preset(name)?, format!("preset \"{name}\""))
+            }
+        };
+        if let Some(f) = formulation {
+            s.formulation = f;
+        }
+        if let Some(n) = self.modes {
+            s.set_modes(n);
+        }
+        if let Some(t) = self.t_end {
+            s.time.t_end = t;
+        }
+        if let Some(dt) = self.dt_out {
+            s.time.dt_out = dt;
+        }
+        if let Some(r) = self.rtol {
+            s.solver.rtol = r;
+        }
+        if let Some(a) = self.atol {
+            s.solver.atol = a;
+        }
+        if let Some(m) = self.method {
+            s.solver.method = m;
+        }
+        Ok((s, origin))
+    }
+}
+
+/// Create the output folder (and its parents).
+pub fn create_dir(dir: &Path) -> Result<()> {
+    std::fs::create_dir_all(dir)
+        .with_context(|| format!("cannot create output folder {}", dir.display()))
+}

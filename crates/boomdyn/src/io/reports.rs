@@ -1,0 +1,272 @@
+//! Reports of the analyses: mode tables, mode-shape drawings, frequency maps, convergence
+//! studies (CSV, JSON, PNG and SVG).
+
+use super::figure::{
+    write_heatmaps, write_panels, Figure, FigureError, HeatMap, LineStyle, Series,
+};
+use crate::analysis::NaturalMode;
+use crate::model::Model;
+use std::path::Path;
+
+/// The modes as CSV: `mode,frequency_hz,damping_ratio,eigenvalue,growth_rate`, then the shape
+/// component of each coordinate (named `phi_<coordinate>`), mass-normalized.
+pub fn modes_csv(modes: &[NaturalMode], names: &[String]) -> String {
+    let mut out = String::from("mode,frequency_hz,damping_ratio,eigenvalue,growth_rate");
+    for n in names {
+        out.push_str(&format!(",phi_{n}"));
+    }
+    out.push('\n');
+    for (i, m) in modes.iter().enumerate() {
+        out.push_str(&format!(
+            "{},{},{},{},{}",
+            i + 1,
+            m.frequency_hz.map_or("".into(), |f| f.to_string()),
+            m.damping_ratio,
+            m.eigenvalue,
+            m.growth_rate.map_or("".into(), |g| g.to_string())
+        ));
+        for v in &m.shape {
+            out.push_str(&format!(",{v}"));
+        }
+        out.push('\n');
+    }
+    out
+}
+
+/// The first `count` mode shapes drawn on the arm: each panel shows the arm at rest (dashed)
+/// and displaced along the mode (solid), with the displacement scaled so that its largest
+/// point moves 6 % of the arm's reach.
+pub fn write_mode_shapes(
+    stem: &Path,
+    model: &Model,
+    z0: &[f64],
+    modes: &[NaturalMode],
+    count: usize,
+) -> Result<(), FigureError> {
+    let samples = 41;
+    let nb = model.boom_count();
+    let reach: f64 = model.booms.iter().map(|b| b.length).sum();
+    let rest: Vec<Vec<[f64; 2]>> = (0..nb).map(|k| model.boom_shape(z0, k, samples)).collect();
+    let mut titles = Vec::new();
+    let mut coordinates: Vec<Vec<(Vec<f64>, Vec<f64>)>> = Vec::new();
+    for (i, m) in modes.iter().take(count).enumerate() {
+        let displaced_by = |scale: f64| -> Vec<Vec<[f64; 2]>> {
+            let z: Vec<f64> = z0
+                .iter()
+                .zip(&m.shape)
+                .map(|(a, p)| a + scale * p)
+                .collect();
+            (0..nb).map(|k| model.boom_shape(&z, k, samples)).collect()
+        };
+        let unit = displaced_by(1.0);
+        let largest = unit
+            .iter()
+            .zip(&rest)
+            .flat_map(|(u, r)| {
+                u.iter()
+                    .zip(r)
+                    .map(|(a, b)| (a[0] - b[0]).hypot(a[1] - b[1]))
+            })
+            .fold(0.0, f64::max);
+        let scale = if largest > 0.0 {
+            0.06 * reach / largest
+        } else {
+            0.0
+        };
+        let shape = displaced_by(scale);
+        let label = match m.frequency_hz {
+            Some(f) => format!("mode {}: {:.2} Hz", i + 1, f),
+            None => format!(
+                "mode {}: unstable, growth {:.3} 1/s",
+                i + 1,
+                m.growth_rate.unwrap_or(0.0)
+            ),
+        };
+        titles.push(label);
+        let mut lines = Vec::new();
+        for k in 0..nb {
+            let split = |pts: &[[f64; 2]]| -> (Vec<f64>, Vec<f64>) {
+                (
+                    pts.iter().map(|p| p[0]).collect(),
+                    pts.iter().map(|p| p[1]).collect(),
+                )
+            };
+            lines.push(split(&rest[k]));
+            lines.push(split(&shape[k]));
+        }
+        coordinates.push(lines);
+    }
+    let panels: Vec<Figure> = coordinates
+        .iter()
+        .zip(&titles)
+        .map(|(lines, title)| Figure {
+            title,
+            x_label: "X [m]",
+            y_label: "Y [m]",
+            series: lines
+                .iter()
+                .enumerate()
+                .map(|(i, (x, y))| Series {
+                    label: match (i % 2, i / 2) {
+                        (0, 0) => "at rest",
+                        (1, 0) => "mode shape (scaled)",
+                        _ => "",
+                    },
+                    x,
+                    y,
+                    style: if i % 2 == 0 {
+                        LineStyle::dashed(7)
+                    } else {
+                        LineStyle::solid(0)
+                    },
+                })
+                .collect(),
+            zoom: None,
+        })
+        .collect();
+    let columns = if panels.len() > 2 {
+        2
+    } else {
+        panels.len().max(1)
+    };
+    write_panels(stem, &panels, columns, (800, 700), true)
+}
+
+/// The first two natural frequencies over a grid of poses, as CSV text:
+/// `theta1,theta2,f1_hz,f2_hz` (empty where the analysis failed or the mode is unstable).
+pub fn frequency_map_csv(theta1: &[f64], theta2: &[f64], f1: &[f64], f2: &[f64]) -> String {
+    let mut out = String::from("theta1,theta2,f1_hz,f2_hz\n");
+    let cell = |v: f64| {
+        if v.is_finite() {
+            v.to_string()
+        } else {
+            String::new()
+        }
+    };
+    for (j, t2) in theta2.iter().enumerate() {
+        for (i, t1) in theta1.iter().enumerate() {
+            let k = j * theta1.len() + i;
+            out.push_str(&format!("{t1},{t2},{},{}\n", cell(f1[k]), cell(f2[k])));
+        }
+    }
+    out
+}
+
+/// Heat maps of the first two natural frequencies over the (theta1, theta2) grid.
+pub fn write_frequency_map(
+    stem: &Path,
+    theta1: &[f64],
+    theta2: &[f64],
+    f1: &[f64],
+    f2: &[f64],
+) -> Result<(), FigureError> {
+    let maps = [
+        HeatMap {
+            title: "first natural frequency",
+            x_label: "θ₁ [rad]",
+            y_label: "θ₂ [rad]",
+            value_label: "f₁ [Hz]",
+            x: theta1,
+            y: theta2,
+            values: f1,
+        },
+        HeatMap {
+            title: "second natural frequency",
+            x_label: "θ₁ [rad]",
+            y_label: "θ₂ [rad]",
+            value_label: "f₂ [Hz]",
+            x: theta1,
+            y: theta2,
+            values: f2,
+        },
+    ];
+    write_heatmaps(stem, &maps)
+}
+
+/// The convergence study as CSV text: one row per mode count.
+pub fn convergence_csv(rows: &[crate::analysis::ConvergenceRow]) -> String {
+    let mut out = String::from(
+        "modes,f1_hz,f2_hz,f3_hz,f4_hz,max_platform_deviation_m,max_deflection_m,wall_time_s,steps\n",
+    );
+    for r in rows {
+        let f = |i: usize| r.frequencies_hz.get(i).copied().unwrap_or(f64::NAN);
+        out.push_str(&format!(
+            "{},{},{},{},{},{},{},{},{}\n",
+            r.modes,
+            f(0),
+            f(1),
+            f(2),
+            f(3),
+            r.max_platform_deviation_m,
+            r.max_deflection_m,
+            r.wall_time_s,
+            r.steps
+        ));
+    }
+    out
+}
+
+/// Relative difference of each row's value from the last row's (the finest model).
+pub fn relative_to_finest(values: &[f64]) -> Vec<f64> {
+    let reference = values.last().copied().unwrap_or(f64::NAN);
+    values
+        .iter()
+        .map(|v| ((v - reference) / reference).abs())
+        .collect()
+}
+
+/// Convergence plot: log10 of the relative difference from the finest model of f1, f2 and the
+/// platform deviation, over log2 of the mode count (the finest model itself is left out).
+pub fn write_convergence(
+    stem: &Path,
+    rows: &[crate::analysis::ConvergenceRow],
+) -> Result<(), FigureError> {
+    let n = rows.len().saturating_sub(1);
+    let x: Vec<f64> = rows[..n].iter().map(|r| (r.modes as f64).log2()).collect();
+    let column = |f: &dyn Fn(&crate::analysis::ConvergenceRow) -> f64| -> Vec<f64> {
+        let all: Vec<f64> = rows.iter().map(f).collect();
+        relative_to_finest(&all)[..n]
+            .iter()
+            .map(|v| if *v > 0.0 { v.log10() } else { f64::NAN })
+            .collect()
+    };
+    let f1 = column(&|r| r.frequencies_hz.first().copied().unwrap_or(f64::NAN));
+    let f2 = column(&|r| r.frequencies_hz.get(1).copied().unwrap_or(f64::NAN));
+    let dev = column(&|r| r.max_platform_deviation_m);
+    let finest = rows.last().map_or(0, |r| r.modes);
+    let title = format!("convergence with modes per boom (reference: {finest} modes)");
+    let one_percent = vec![-2.0; x.len()];
+    let figure = Figure {
+        title: &title,
+        x_label: "log₂ (modes per boom)",
+        y_label: "log₁₀ |relative difference|",
+        series: vec![
+            Series {
+                label: "f₁",
+                x: &x,
+                y: &f1,
+                style: LineStyle::solid(0),
+            },
+            Series {
+                label: "f₂",
+                x: &x,
+                y: &f2,
+                style: LineStyle::solid(1),
+            },
+            Series {
+                label: "max platform deviation",
+                x: &x,
+                y: &dev,
+                style: LineStyle::solid(2),
+            },
+            Series {
+                label: "1 %",
+                x: &x,
+                y: &one_percent,
+                style: LineStyle::dashed(7),
+            },
+        ],
+        zoom: None,
+    };
+    figure.write_png_and_svg(stem)
+}
