@@ -338,3 +338,41 @@ fn paper_gravity_loads_only_the_angles_and_full_loads_the_modes_too() {
     assert!((ff[2] - q11).abs() < 1e-9 * q11.abs(), "{} vs {q11}", ff[2]);
     assert!(ff[3].abs() < 1e-9 * q11.abs());
 }
+
+/// The fast assembly from inertia invariants equals the reference sum over mass points, for
+/// every formulation, two and three booms, and several mode counts: both compute the same
+/// quadrature sums, so they agree to rounding (1e-12 of the largest entry).
+#[test]
+fn invariant_assembly_equals_the_sum_over_mass_points() {
+    let mut arms = vec![three_boom_arm()];
+    for modes in [0, 1, 2, 5] {
+        arms.push(Arm::seed(modes, [2e4, 1.5e4]));
+    }
+    for arm in &arms {
+        for formulation in [Formulation::Full, Formulation::Paper, Formulation::Rigid] {
+            let model = Model::compile(arm, formulation).unwrap();
+            let nz = model.coordinates();
+            let mut ws = Workspace::new(&model);
+            let mut z: Vec<f64> = vec![2.09, 0.52, -0.3][..model.boom_count()].to_vec();
+            let mut zd: Vec<f64> = vec![0.3, -0.4, 0.5][..model.boom_count()].to_vec();
+            for i in z.len()..nz {
+                z.push(0.004 * ((i * 7) as f64).sin());
+                zd.push(0.2 * ((i * 3) as f64).cos());
+            }
+            model.assemble(&z, &zd, &mut ws);
+            let (m_fast, f_fast) = (ws.mass.clone(), ws.force.clone());
+            model.assemble_by_points(&z, &zd, &mut ws);
+            let (m_ref, f_ref) = (ws.mass.clone(), ws.force.clone());
+            let dm = (&m_fast - &m_ref).amax() / m_ref.amax();
+            let df = (&f_fast - &f_ref).amax() / f_ref.amax();
+            assert!(
+                dm < 1e-12,
+                "{formulation}, nz = {nz}: mass matrices differ by {dm:e}"
+            );
+            assert!(
+                df < 1e-12,
+                "{formulation}, nz = {nz}: forces differ by {df:e}"
+            );
+        }
+    }
+}

@@ -23,9 +23,11 @@ use crate::model::{CylinderEnd, Formulation, Model};
 use nalgebra::DMatrix;
 
 impl Model {
-    /// Assemble M(z) into `ws.mass` and f(z, z') into `ws.force`, and the cylinder states into
-    /// `ws.cylinders`. Time does not enter the passive model.
-    pub fn assemble(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) {
+    /// Reference assembly of M and f by summing over every mass point (quadrature points and
+    /// platform) with the point Jacobians of the kinematics module: slow (O(points n^2)), kept
+    /// as the independent check of [`Model::assemble`], which condenses the same sums into
+    /// inertia invariants.
+    pub fn assemble_by_points(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) {
         let nz = self.coordinates();
         debug_assert_eq!(z.len(), nz);
         debug_assert_eq!(zdot.len(), nz);
@@ -83,6 +85,143 @@ impl Model {
             }
         }
         ws.jacobian_a = jac;
+        self.add_strain_and_cylinders(z, zdot, ws);
+    }
+
+    /// Assemble M(z) into `ws.mass` and f(z, z') into `ws.force`, and the cylinder states into
+    /// `ws.cylinders`, from the inertia invariants C and mu ([`crate::model::invariants`]):
+    ///   M_ab = C_ab n_a.n_b - [b angle j] (C q)_a;j n_a.e_j - [a angle i] (C q)_b;i e_i.n_b
+    ///          + [a, b angles i, j] q_i^T C_ij q_j e_i.e_j          (`full`; `paper` keeps the first term)
+    /// with n_a the normal of the boom of coordinate a. Allocation-free, O(n^2). Time does not
+    /// enter the passive model.
+    pub fn assemble(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) {
+        let nz = self.coordinates();
+        let nb = self.boom_count();
+        debug_assert_eq!(z.len(), nz);
+        debug_assert_eq!(zdot.len(), nz);
+        self.update_frames(z, zdot, ws);
+        let inv = &self.invariants;
+        let c = &inv.coupling;
+        let (e, n) = (&ws.e, &ws.n);
+        let g = [0.0, -self.gravity];
+        // Unit-vector products of every boom pair.
+        for i in 0..nb {
+            for j in 0..nb {
+                ws.nn[(i, j)] = dot(n[i], n[j]);
+                ws.en[(i, j)] = dot(e[i], n[j]);
+                ws.ee[(i, j)] = dot(e[i], e[j]);
+            }
+        }
+        for a in 0..nz {
+            let ba = inv.boom_of[a];
+            for b in a..nz {
+                ws.mass[(a, b)] = c[(a, b)] * ws.nn[(ba, inv.boom_of[b])];
+            }
+        }
+        ws.force.fill(0.0);
+        if self.formulation == Formulation::Paper {
+            // Gravity on the rigid positions: angles only.
+            for (k, b) in self.booms.iter().enumerate() {
+                let a = b.theta_index;
+                ws.force[a] += inv.moments[a] * dot(n[k], g);
+            }
+            // c_a = -th'_a P_a + Q_a + [a = angle m] sum_{b on boom m} z'_b P_b, with
+            // P_a = sum_c C_ac sin(th_a - th_c) z'_c and Q_a = sum_c C_ac sin(th_a - th_c) th'_c z'_c.
+            for a in 0..nz {
+                let ba = inv.boom_of[a];
+                let (mut p, mut q) = (0.0, 0.0);
+                for cc in 0..nz {
+                    let bc = inv.boom_of[cc];
+                    let k = c[(a, cc)] * ws.en[(ba, bc)] * zdot[cc];
+                    p += k;
+                    q += k * ws.theta_rate[bc];
+                }
+                ws.scratch_p[a] = p;
+                ws.force[a] -= -ws.theta_rate[ba] * p + q;
+            }
+            for b in &self.booms {
+                let m = b.theta_index;
+                let mut extra = zdot[m] * ws.scratch_p[m];
+                for r in b.mode_offset..b.mode_offset + b.modes {
+                    extra += zdot[r] * ws.scratch_p[r];
+                }
+                ws.force[m] -= extra;
+            }
+        } else {
+            // (C q)_a;j for every coordinate a and boom j.
+            for a in 0..nz {
+                for (j, bj) in self.booms.iter().enumerate() {
+                    let r = bj.mode_offset..bj.mode_offset + bj.modes;
+                    ws.cq[(a, j)] = r.map(|r| c[(a, r)] * z[r]).sum();
+                }
+            }
+            for a in 0..nz {
+                let ba = inv.boom_of[a];
+                for b in a..nz {
+                    let bb = inv.boom_of[b];
+                    let mut m = 0.0;
+                    if inv.is_angle[b] {
+                        m -= ws.cq[(a, bb)] * ws.en[(bb, ba)];
+                    }
+                    if inv.is_angle[a] {
+                        m -= ws.cq[(b, ba)] * ws.en[(ba, bb)];
+                        if inv.is_angle[b] {
+                            let bi = &self.booms[ba];
+                            let qq: f64 = (0..bi.modes)
+                                .map(|p| z[bi.mode_offset + p] * ws.cq[(bi.mode_offset + p, bb)])
+                                .sum();
+                            m += qq * ws.ee[(ba, bb)];
+                        }
+                    }
+                    ws.mass[(a, b)] += m;
+                }
+            }
+            // Bias accelerations per column: alpha_d = -w^2 e (angle), -w^2 q n - 2 w q' e (mode).
+            for d in 0..nz {
+                let j = inv.boom_of[d];
+                let w = ws.theta_rate[j];
+                ws.alpha[d] = if inv.is_angle[d] {
+                    [-w * w * e[j][0], -w * w * e[j][1]]
+                } else {
+                    let (q, qd) = (z[d], zdot[d]);
+                    [
+                        -w * w * q * n[j][0] - 2.0 * w * qd * e[j][0],
+                        -w * w * q * n[j][1] - 2.0 * w * qd * e[j][1],
+                    ]
+                };
+            }
+            // sum_d C_ad alpha_d as a vector per coordinate.
+            for a in 0..nz {
+                let mut v = [0.0, 0.0];
+                for d in 0..nz {
+                    let k = c[(a, d)];
+                    v[0] += k * ws.alpha[d][0];
+                    v[1] += k * ws.alpha[d][1];
+                }
+                ws.column_bias[a] = v;
+            }
+            for a in 0..nz {
+                let ba = inv.boom_of[a];
+                // f_a = sum_points m W_a . (g - a_bias) with W_a = s_a n - [angle] b e.
+                let mut f = inv.moments[a] * dot(n[ba], g) - dot(n[ba], ws.column_bias[a]);
+                if inv.is_angle[a] {
+                    let bi = &self.booms[ba];
+                    for p in 0..bi.modes {
+                        let r = bi.mode_offset + p;
+                        f -=
+                            z[r] * (inv.moments[r] * dot(e[ba], g) - dot(e[ba], ws.column_bias[r]));
+                    }
+                }
+                ws.force[a] = f;
+            }
+        }
+        self.add_strain_and_cylinders(z, zdot, ws);
+    }
+
+    /// Add -K q and the cylinder forces J^T F* to `ws.force`, the piston masses m_y J^T J to
+    /// `ws.mass`, and mirror the upper triangle of `ws.mass`.
+    fn add_strain_and_cylinders(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) {
+        let nz = self.coordinates();
         for b in &self.booms {
             let r = b.mode_offset..b.mode_offset + b.modes;
             for p in 0..b.modes {

@@ -80,6 +80,13 @@ pub struct Workspace {
     /// f(z, z') after [`Model::assemble`].
     pub force: DVector<f64>,
     pub(crate) factor: DMatrix<f64>,
+    pub(crate) nn: DMatrix<f64>,
+    pub(crate) en: DMatrix<f64>,
+    pub(crate) ee: DMatrix<f64>,
+    pub(crate) cq: DMatrix<f64>,
+    pub(crate) alpha: Vec<[f64; 2]>,
+    pub(crate) column_bias: Vec<[f64; 2]>,
+    pub(crate) scratch_p: Vec<f64>,
     /// Cylinder states after [`Model::assemble`] (forces after [`Model::accelerations`]).
     pub cylinders: Vec<CylinderState>,
 }
@@ -100,6 +107,13 @@ impl Workspace {
             mass: DMatrix::zeros(nz, nz),
             force: DVector::zeros(nz),
             factor: DMatrix::zeros(nz, nz),
+            nn: DMatrix::zeros(nb, nb),
+            en: DMatrix::zeros(nb, nb),
+            ee: DMatrix::zeros(nb, nb),
+            cq: DMatrix::zeros(nz, nb),
+            alpha: vec![[0.0; 2]; nz],
+            column_bias: vec![[0.0; 2]; nz],
+            scratch_p: vec![0.0; nz],
             cylinders: vec![
                 CylinderState {
                     jacobian: vec![0.0; nz],

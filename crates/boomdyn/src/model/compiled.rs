@@ -89,6 +89,8 @@ pub struct Model {
     pub mode_table: Vec<f64>,
     /// The arm this model was compiled from (with the formulation's mode counts).
     pub arm: Arm,
+    /// Mass distribution condensed into constant tables.
+    pub invariants: super::invariants::Invariants,
     coordinates: usize,
 }
 
@@ -183,7 +185,10 @@ impl Model {
                 }
             })
             .collect();
+        let invariants =
+            super::invariants::Invariants::new(&booms, &mass_points, &mode_table, mode_offset);
         Ok(Model {
+            invariants,
             formulation,
             gravity: arm.gravity,
             booms,

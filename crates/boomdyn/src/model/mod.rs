@@ -7,6 +7,7 @@
 mod arm;
 mod compiled;
 mod error;
+pub mod invariants;
 mod mode;
 pub mod quadrature;
 
