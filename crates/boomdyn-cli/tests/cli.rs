@@ -171,3 +171,101 @@ fn presets_and_config_print_every_preset() {
         assert!(toml.contains(&format!("name = \"{name}\"")) && toml.contains("[[booms]]"));
     }
 }
+
+#[test]
+fn modes_prints_the_table_and_writes_csv_json_and_the_mode_shapes() {
+    let out = scratch("modes");
+    let o = boomdyn(&[
+        "modes",
+        "--formulation",
+        "full",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let table = String::from_utf8(o.stdout).unwrap();
+    assert!(
+        table.contains("frequency Hz") && table.contains("q1_1"),
+        "{table}"
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("modes.json")).unwrap()).unwrap();
+    let modes = json["modes"].as_array().unwrap();
+    assert_eq!(modes.len(), 6);
+    let f: Vec<f64> = modes
+        .iter()
+        .map(|m| m["frequency_hz"].as_f64().unwrap())
+        .collect();
+    assert!(f.windows(2).all(|w| w[0] <= w[1]), "sorted: {f:?}");
+    let (_, rows) = csv_header_and_rows(&out.join("modes.csv"));
+    assert_eq!(rows, 6);
+    for ext in ["png", "svg"] {
+        assert!(
+            std::fs::metadata(out.join(format!("mode_shapes.{ext}")))
+                .unwrap()
+                .len()
+                > 10_000
+        );
+    }
+    let o = boomdyn(&["modes", "--pose", "2.0", "--out", out.to_str().unwrap()]);
+    assert!(
+        stderr(&o).contains("--pose has 1 angles: expected 2"),
+        "{}",
+        stderr(&o)
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn map_writes_a_frequency_grid_and_its_heat_maps() {
+    let out = scratch("map");
+    let o = boomdyn(&["map", "--grid", "4", "--out", out.to_str().unwrap()]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (header, rows) = csv_header_and_rows(&out.join("frequency_map.csv"));
+    assert_eq!(header.join(","), "theta1,theta2,f1_hz,f2_hz");
+    assert_eq!(rows, 16);
+    assert!(
+        std::fs::metadata(out.join("frequency_map.png"))
+            .unwrap()
+            .len()
+            > 10_000
+    );
+    let o = boomdyn(&["map", "--theta1", "2:1", "--out", out.to_str().unwrap()]);
+    assert!(stderr(&o).contains("lower < upper"), "{}", stderr(&o));
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn convergence_tabulates_each_mode_count() {
+    let out = scratch("convergence");
+    let o = boomdyn(&[
+        "convergence",
+        "--modes",
+        "1,2,3",
+        "--t-end",
+        "0.2",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let (header, rows) = csv_header_and_rows(&out.join("convergence.csv"));
+    assert_eq!(header[0], "modes");
+    assert_eq!(rows, 3);
+    let json: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("convergence.json")).unwrap())
+            .unwrap();
+    let f1: Vec<f64> = json
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| r["frequencies_hz"][0].as_f64().unwrap())
+        .collect();
+    assert!(f1[0] >= f1[1] && f1[1] >= f1[2], "Rayleigh-Ritz: {f1:?}");
+    assert!(
+        std::fs::metadata(out.join("convergence.png"))
+            .unwrap()
+            .len()
+            > 10_000
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -1,0 +1,147 @@
+//! Modal analysis and convergence against independent facts: Rayleigh-Ritz bounds, the static
+//! equilibrium, and the rigid limit EI -> infinity.
+
+use boomdyn::analysis::{
+    hold_preloads, linearize, natural_modes, static_equilibrium, CylinderModel,
+};
+use boomdyn::io::preset;
+use boomdyn::model::{Arm, Formulation, Model};
+use boomdyn::simulation::simulate;
+use boomdyn::Workspace;
+
+fn frequencies(modes: &[boomdyn::analysis::NaturalMode]) -> Vec<f64> {
+    modes.iter().map(|m| m.frequency_hz.unwrap()).collect()
+}
+
+/// Rayleigh-Ritz: the sine modes of n booms span a subspace of those of n + 1, so at the same
+/// state M and K of n modes are principal submatrices of those of n + 1 and, by Cauchy's
+/// interlacing theorem, every natural frequency can only fall as modes are added.
+#[test]
+fn frequencies_converge_monotonically_from_above_as_modes_are_added() {
+    for formulation in [Formulation::Full, Formulation::Paper] {
+        let mut previous: Option<Vec<f64>> = None;
+        for n in 1..=6 {
+            let model = Model::compile(&Arm::seed(n, [7e3, 3.8e4]), formulation).unwrap();
+            let mut z = vec![0.0; model.coordinates()];
+            z[0] = 2.09;
+            z[1] = 0.52;
+            let lin = linearize(&model, &z, CylinderModel::Locked);
+            let f = frequencies(&natural_modes(&lin, None).unwrap());
+            if let Some(prev) = &previous {
+                for (k, (now, before)) in f.iter().zip(prev).enumerate() {
+                    // Equal up to the difference-quotient error of K (~1e-9 relative).
+                    assert!(
+                        *now <= before * (1.0 + 1e-9),
+                        "{formulation}: f{} rose from {before} to {now} Hz at n = {n}",
+                        k + 1
+                    );
+                }
+            }
+            previous = Some(f);
+        }
+    }
+}
+
+/// The static equilibrium leaves no generalized force, reproduces the rigid hold preloads for
+/// the rigid model, and its modal coordinates solve K q = Q_q of the flexible model.
+#[test]
+fn static_equilibrium_balances_every_coordinate() {
+    let arm = Arm::seed(2, [0.0, 0.0]);
+    let pose = [2.09, 0.52];
+    let (_, rigid) = static_equilibrium(&arm, Formulation::Rigid, &pose).unwrap();
+    let hold = hold_preloads(&arm, &pose).unwrap();
+    for (a, b) in rigid.preloads.iter().zip(&hold) {
+        assert!((a - b).abs() < 1e-9 * b.abs(), "{a} vs {b}");
+    }
+    for formulation in [Formulation::Full, Formulation::Paper] {
+        let (held, eq) = static_equilibrium(&arm, formulation, &pose).unwrap();
+        let model = Model::compile(&held, formulation).unwrap();
+        let mut ws = Workspace::new(&model);
+        model.assemble(&eq.z, &[0.0; 6], &mut ws);
+        let residual = ws.force.amax();
+        // Forces of ~4e4 N balance to 1e-10 of the gravity moment (~7e4 N m).
+        assert!(residual < 1e-5, "{formulation}: residual {residual}");
+        assert_eq!(&eq.z[..2], &pose);
+        assert!(
+            eq.z[2] > 1e-5,
+            "{formulation}: boom 1 sags, q1_1 = {}",
+            eq.z[2]
+        );
+    }
+}
+
+/// The seed's hold pose with the cylinders as the passive law is unstable in the rigid-body
+/// directions (model.md: growth ~ e^(t / 1 s)); locked, it is stable.
+#[test]
+fn passive_hold_is_unstable_and_locked_hold_is_stable() {
+    let arm = Arm::seed(2, [0.0, 0.0]);
+    let (held, eq) = static_equilibrium(&arm, Formulation::Full, &[2.09, 0.52]).unwrap();
+    let model = Model::compile(&held, Formulation::Full).unwrap();
+    let passive = natural_modes(&linearize(&model, &eq.z, CylinderModel::Passive), None).unwrap();
+    let growth = passive[0].growth_rate.expect("an unstable direction");
+    assert!((0.5..2.0).contains(&growth), "growth rate {growth} 1/s");
+    let locked = natural_modes(&linearize(&model, &eq.z, CylinderModel::Locked), None).unwrap();
+    assert!(locked.iter().all(|m| m.frequency_hz.is_some()));
+    // The bending modes barely notice how the cylinders are modelled (< 3 %).
+    for k in 2..6 {
+        let (a, b) = (
+            passive[k].frequency_hz.unwrap(),
+            locked[k].frequency_hz.unwrap(),
+        );
+        assert!((a - b).abs() < 0.03 * b, "mode {}: {a} vs {b} Hz", k + 1);
+    }
+}
+
+/// EI -> infinity: the flexible `collapse` converges to the rigid one. The deflection is
+/// quasi-static, q ~ load / EI, so the platform deviation from the rigid path falls in
+/// proportion to 1/EI: ten times stiffer booms, ten times smaller deviation.
+#[test]
+fn stiffer_booms_converge_to_the_rigid_trajectory_at_first_order() {
+    let mut scenario = preset("collapse").unwrap();
+    scenario.solver.rtol = 1e-9;
+    scenario.solver.atol = 1e-12;
+    scenario.time.dt_out = 1e-3;
+    let base = scenario.prepare("collapse").unwrap();
+    let rigid_model = Model::compile(&base.arm, Formulation::Rigid).unwrap();
+    let rigid = simulate(
+        &rigid_model,
+        &base.initial_state(&rigid_model),
+        base.grid,
+        &base.solver,
+        &mut |_| {},
+    );
+    let rigid_py = rigid.timeseries.column("py").unwrap().to_vec();
+    let mut deviations = Vec::new();
+    for factor in [1.0, 10.0, 100.0] {
+        let mut arm = base.arm.clone();
+        for b in &mut arm.booms {
+            b.bending_stiffness *= factor;
+        }
+        let model = Model::compile(&arm, Formulation::Full).unwrap();
+        let run = simulate(
+            &model,
+            &base.initial_state(&model),
+            base.grid,
+            &base.solver,
+            &mut |_| {},
+        );
+        assert!(run.failure.is_none());
+        let py = run.timeseries.column("py").unwrap();
+        let dev = py
+            .iter()
+            .zip(&rigid_py)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        println!("EI x {factor}: max |py - py_rigid| = {dev:.3e} m");
+        deviations.push(dev);
+    }
+    for w in deviations.windows(2) {
+        let ratio = w[0] / w[1];
+        // First order: ratio 10 (measured 10.5); the dynamic response and the solver error
+        // (~1e-9 m) shift it a little.
+        assert!(
+            (8.0..13.0).contains(&ratio),
+            "deviation ratio {ratio} for ten times EI"
+        );
+    }
+}
