@@ -7,8 +7,10 @@
 //! shortening steps.
 
 mod diffsol_backend;
+mod dop853_backend;
 
 pub use diffsol_backend::DiffsolIntegrator;
+pub use dop853_backend::Dop853Integrator;
 
 use serde::{Deserialize, Serialize};
 use std::rc::Rc;
@@ -39,6 +41,9 @@ pub enum Method {
     TrBdf2,
     /// Tsitouras 5(4) explicit Runge-Kutta: non-stiff.
     Tsit45,
+    /// Dormand-Prince 8(5,3) explicit Runge-Kutta (the `ode_solvers` crate): non-stiff,
+    /// high order, for tight tolerances on undamped vibrations.
+    Dop853,
 }
 
 impl Method {
@@ -49,15 +54,17 @@ impl Method {
             Method::Esdirk34 => "esdirk34",
             Method::TrBdf2 => "tr-bdf2",
             Method::Tsit45 => "tsit45",
+            Method::Dop853 => "dop853",
         }
     }
 
     /// All methods.
-    pub const ALL: [Method; 4] = [
+    pub const ALL: [Method; 5] = [
         Method::Bdf,
         Method::Esdirk34,
         Method::TrBdf2,
         Method::Tsit45,
+        Method::Dop853,
     ];
 }
 
@@ -68,7 +75,7 @@ impl std::str::FromStr for Method {
             .into_iter()
             .find(|m| m.name() == s)
             .ok_or_else(|| {
-                format!("method = \"{s}\": expected one of \"bdf\", \"esdirk34\", \"tr-bdf2\", \"tsit45\"")
+                format!("method = \"{s}\": expected one of \"bdf\", \"esdirk34\", \"tr-bdf2\", \"tsit45\", \"dop853\"")
             })
     }
 }
@@ -241,7 +248,10 @@ pub trait Integrator {
 
 /// The integrator for a method.
 pub fn integrator(method: Method) -> Box<dyn Integrator> {
-    Box::new(DiffsolIntegrator { method })
+    match method {
+        Method::Dop853 => Box::new(Dop853Integrator),
+        method => Box::new(DiffsolIntegrator { method }),
+    }
 }
 
 #[cfg(test)]
