@@ -32,6 +32,9 @@ pub struct CaseArgs {
     /// Integration method: bdf, esdirk34, tr-bdf2 or tsit45.
     #[arg(long)]
     pub method: Option<Method>,
+    /// Structural damping ratio of every mode of every boom (0 in the paper).
+    #[arg(long)]
+    pub damping_ratio: Option<f64>,
     /// Output folder.
     #[arg(long, default_value = "out")]
     pub out: PathBuf,
@@ -64,6 +67,11 @@ impl CaseArgs {
         }
         if let Some(a) = self.atol {
             s.solver.atol = a;
+        }
+        if let Some(z) = self.damping_ratio {
+            for b in &mut s.booms {
+                b.damping_ratio = z;
+            }
         }
         if let Some(m) = self.method {
             s.solver.method = m;

@@ -21,6 +21,7 @@ pub fn cmd_eval(
         rtol: None,
         atol: None,
         method: None,
+        damping_ratio: None,
         out: PathBuf::new(),
     };
     let (scenario, origin) = case.scenario(formulation)?;

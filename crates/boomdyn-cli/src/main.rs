@@ -173,6 +173,7 @@ fn main() -> ExitCode {
                 rtol: None,
                 atol: None,
                 method: None,
+                damping_ratio: None,
                 out: out.clone(),
             };
             analyze::cmd_convergence(&case, *formulation, modes)

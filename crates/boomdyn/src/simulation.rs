@@ -144,6 +144,16 @@ pub fn simulate(
     let mut series = Timeseries::for_model(model);
     let mut ws = Workspace::new(model);
     let mut acc = vec![0.0; nz];
+    let min_damping = model
+        .booms
+        .iter()
+        .zip(&model.arm.booms)
+        .filter(|(b, _)| b.modes > 0)
+        .map(|(_, a)| a.damping_ratio)
+        .reduce(f64::min);
+    let mut settings = *settings;
+    settings.method = settings.method.resolve(min_damping);
+    let settings = &settings;
     let method = integrator(settings.method);
     let start = Instant::now();
     let outcome = method.integrate(system, x0, grid, settings, &mut |t, x| {

@@ -243,6 +243,7 @@ fn three_boom_arm() -> Arm {
         bending_stiffness: 2e8,
         modes: 1,
         mode_family: ModeFamily::PinnedPinnedSine,
+        damping_ratio: 0.0,
     });
     let mut third = arm.cylinders[1];
     third.base = Attachment::Boom {

@@ -351,6 +351,30 @@ mod tests {
 
     /// A single uniform boom with its angle held: the pinned-pinned beam, whose frequencies are
     /// (p pi / l)^2 sqrt(EI / rho) / (2 pi) exactly for the sine modes.
+    /// Structural damping: the modal analysis finds back the damping ratio put into each mode.
+    #[test]
+    fn modal_damping_ratio_is_recovered_by_the_modal_analysis() {
+        let arm = Arm {
+            booms: vec![Boom {
+                length: 8.5,
+                mass: 550.0,
+                bending_stiffness: 5e8,
+                modes: 4,
+                mode_family: ModeFamily::PinnedPinnedSine,
+                damping_ratio: 0.02,
+            }],
+            cylinders: vec![],
+            platform: Platform { mass: 0.0 },
+            gravity: 0.0,
+        };
+        let model = Model::compile(&arm, Formulation::Full).unwrap();
+        let lin = linearize(&model, &[0.0; 5], CylinderModel::Locked);
+        let modes = natural_modes(&lin, Some(&[1, 2, 3, 4])).unwrap();
+        for m in &modes {
+            assert!((m.damping_ratio - 0.02).abs() < 1e-9, "{}", m.damping_ratio);
+        }
+    }
+
     #[test]
     fn single_boom_with_locked_angle_has_the_pinned_pinned_frequencies() {
         let (l, m, ei) = (7.5, 650.0, 6e8);
@@ -361,6 +385,7 @@ mod tests {
                 bending_stiffness: ei,
                 modes: 8,
                 mode_family: ModeFamily::PinnedPinnedSine,
+                damping_ratio: 0.0,
             }],
             cylinders: vec![],
             platform: Platform { mass: 0.0 },

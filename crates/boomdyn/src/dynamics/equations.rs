@@ -228,7 +228,7 @@ impl Model {
                 let kq: f64 = (0..b.modes)
                     .map(|q| b.stiffness_matrix[(p, q)] * z[r.start + q])
                     .sum();
-                ws.force[r.start + p] -= kq;
+                ws.force[r.start + p] -= kq + b.modal_damping[p] * zdot[r.start + p];
             }
         }
         for (index, cylinder) in self.cylinders.iter().enumerate() {

@@ -31,6 +31,7 @@ fn seed_scenario(name: &str, t_end: f64, preload: Option<Preload>) -> Scenario {
         bending_stiffness,
         modes: 2,
         mode_family: ModeFamily::PinnedPinnedSine,
+        damping_ratio: 0.0,
     };
     let cylinder = |base, rod, preload| CylinderSpec {
         base,
@@ -159,7 +160,7 @@ impl Scenario {
             num(self.time.dt_out)
         );
         let _ = writeln!(w, "[solver]");
-        let _ = writeln!(w, "method = \"{}\"   # \"bdf\" (stiff, default), \"esdirk34\", \"tr-bdf2\", \"tsit45\" (explicit)", self.solver.method.name());
+        let _ = writeln!(w, "method = \"{}\"   # \"auto\" (dop853 for lightly damped booms, else bdf), \"bdf\", \"esdirk34\", \"tr-bdf2\" (stiff), \"dop853\", \"tsit45\" (explicit)", self.solver.method.name());
         let _ = writeln!(
             w,
             "rtol = {}      # relative tolerance of the local error",
@@ -209,8 +210,13 @@ impl Scenario {
             );
             let _ = writeln!(
                 w,
-                "mode_family = \"{}\"   # optional: phi_p = sin(p pi x / l)\n",
+                "mode_family = \"{}\"   # optional: phi_p = sin(p pi x / l)",
                 b.mode_family.name()
+            );
+            let _ = writeln!(
+                w,
+                "damping_ratio = {}          # optional: structural damping ratio of every mode (0 in the paper)\n",
+                num(b.damping_ratio)
             );
         }
         if self.cylinders.is_empty() {

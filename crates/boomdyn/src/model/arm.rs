@@ -21,6 +21,11 @@ pub struct Boom {
     /// Mode shape family (the seed's pinned-pinned sines by default).
     #[serde(default)]
     pub mode_family: ModeFamily,
+    /// Structural damping ratio zeta of every mode of this boom (dimensionless, default 0 as in
+    /// the paper): a modal force -2 zeta sqrt(k_p m_p) dq_p/dt with the boom's own modal
+    /// stiffness k_p and modal mass m_p.
+    #[serde(default)]
+    pub damping_ratio: f64,
 }
 
 /// Where a cylinder end is fixed.
@@ -116,6 +121,7 @@ impl Arm {
             bending_stiffness,
             modes,
             mode_family: ModeFamily::PinnedPinnedSine,
+            damping_ratio: 0.0,
         };
         let (l1, a01, a11, a12, a21, a22) = (7.5, 0.9, 0.9, 1.8, 1.8, 0.9);
         let (th1, th2) = (2.09_f64, 0.52_f64);

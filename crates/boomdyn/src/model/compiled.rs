@@ -28,6 +28,8 @@ pub struct CompiledBoom {
     pub tip_modes: usize,
     /// Modal stiffness K_k (n_k x n_k, N/m): EI int phi_p'' phi_q'' dx (the seed's N block).
     pub stiffness_matrix: DMatrix<f64>,
+    /// Modal damping coefficients 2 zeta sqrt(k_p m_p) (N s/m), one per mode.
+    pub modal_damping: Vec<f64>,
 }
 
 /// A mass element of the kinetic energy: a quadrature point of a boom or the platform.
@@ -129,7 +131,7 @@ impl Model {
         for (k, b) in arm.booms.iter().enumerate() {
             let rho = b.mass / b.length;
             let rule = gauss_legendre(quadrature_order(b.modes), 0.0, b.length);
-            let mut stiffness = DMatrix::zeros(b.modes, b.modes);
+            let mut stiffness = DMatrix::<f64>::zeros(b.modes, b.modes);
             for &(x, w) in &rule {
                 let offset = push_modes(&mut mode_table, k, x);
                 mass_points.push(MassPoint {
@@ -147,6 +149,18 @@ impl Model {
                 }
             }
             let tip_modes = push_modes(&mut mode_table, k, b.length);
+            let modal_damping = (0..b.modes)
+                .map(|p| {
+                    let modal_mass: f64 = rule
+                        .iter()
+                        .map(|&(x, w)| {
+                            let phi = b.mode_family.evaluate(p + 1, x, b.length).value;
+                            rho * w * phi * phi
+                        })
+                        .sum();
+                    2.0 * b.damping_ratio * (stiffness[(p, p)] * modal_mass).sqrt()
+                })
+                .collect();
             booms.push(CompiledBoom {
                 length: b.length,
                 mass: b.mass,
@@ -156,6 +170,7 @@ impl Model {
                 mode_offset,
                 tip_modes,
                 stiffness_matrix: stiffness,
+                modal_damping,
             });
             mode_offset += b.modes;
         }
@@ -244,6 +259,7 @@ pub(crate) fn validate(arm: &Arm) -> Result<(), ModelError> {
         positive(f("length"), b.length)?;
         positive(f("mass"), b.mass)?;
         positive(f("bending_stiffness"), b.bending_stiffness)?;
+        non_negative(f("damping_ratio"), b.damping_ratio)?;
         if b.modes > 64 {
             return Err(ModelError::OutOfRange {
                 field: f("modes"),

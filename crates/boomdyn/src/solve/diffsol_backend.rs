@@ -216,7 +216,7 @@ impl Integrator for DiffsolIntegrator {
             Method::Esdirk34 => drive!(problem.esdirk34::<Lu>()),
             Method::TrBdf2 => drive!(problem.tr_bdf2::<Lu>()),
             Method::Tsit45 => drive!(problem.tsit45()),
-            Method::Dop853 => Err(fail(SolveError::Solver {
+            Method::Dop853 | Method::Auto => Err(fail(SolveError::Solver {
                 t: 0.0,
                 message: "dop853 is not a diffsol method; use solve::integrator".into(),
             })),

@@ -52,38 +52,54 @@ impl Integrator for Dop853Integrator {
     ) -> Result<SolverStatistics, SolveFailure> {
         let calls = Rc::new(Cell::new(0));
         let non_finite = Rc::new(Cell::new(None));
-        let adapter = Adapter {
-            system: system.clone(),
-            calls: calls.clone(),
-            non_finite: non_finite.clone(),
+        let make = |x_end: f64, dx: f64, y0: &[f64], t0: f64, out: OutputType| {
+            let adapter = Adapter {
+                system: system.clone(),
+                calls: calls.clone(),
+                non_finite: non_finite.clone(),
+            };
+            Dop853::from_param(
+                adapter,
+                t0,
+                x_end,
+                dx,
+                DVector::from_column_slice(y0),
+                settings.rtol,
+                settings.atol,
+                0.9,
+                0.0,
+                0.333,
+                6.0,
+                x_end - t0,
+                0.0,
+                u32::try_from(settings.max_steps).unwrap_or(u32::MAX),
+                // Stiffness is not tested: the run should not end because of it.
+                u32::MAX,
+                out,
+            )
         };
-        let mut solver = Dop853::from_param(
-            adapter,
-            0.0,
-            grid.t_end,
+        // The crate's dense sample at the very end of an integration is unreliable (it is
+        // interpolated with the clipped last step), so the dense run goes one interval past
+        // t_end and every grid time inside is an interior sample.
+        let mut solver = make(
+            grid.t_end + grid.dt_out,
             grid.dt_out,
-            DVector::from_column_slice(x0),
-            settings.rtol,
-            settings.atol,
-            0.9,
+            x0,
             0.0,
-            0.333,
-            6.0,
-            grid.t_end,
-            0.0,
-            u32::try_from(settings.max_steps).unwrap_or(u32::MAX),
-            // Stiffness is not tested: the run should not end because of it.
-            u32::MAX,
             OutputType::Dense,
         );
         let outcome = solver.integrate();
-        // The crate advances its sample times by repeated addition; snap them to the grid.
         let samples = grid.len();
+        let on_multiple = (grid.time(samples - 1) - (samples - 1) as f64 * grid.dt_out).abs()
+            <= 1e-9 * grid.dt_out;
+        let dense_samples = if on_multiple { samples } else { samples - 1 };
         let mut delivered = 0;
+        let mut last = (0.0, x0.to_vec());
         for (t, y) in solver.x_out().iter().zip(solver.y_out()) {
-            if delivered >= samples || y.iter().any(|v| !v.is_finite()) {
+            if delivered >= dense_samples || y.iter().any(|v| !v.is_finite()) {
                 break;
             }
+            // The crate advances its sample times by repeated addition; snap them to the grid.
             let tk = grid.time(delivered);
             let t = if (t - tk).abs() <= 1e-6 * grid.dt_out {
                 tk
@@ -91,7 +107,42 @@ impl Integrator for Dop853Integrator {
                 *t
             };
             observer(t, y.as_slice());
+            last = (t, y.as_slice().to_vec());
             delivered += 1;
+        }
+        let mut outcome = if delivered == dense_samples {
+            // Everything inside the grid is out: what happened beyond t_end does not matter.
+            Ok(outcome.unwrap_or(ode_solvers::dop_shared::Stats {
+                num_eval: 0,
+                accepted_steps: 0,
+                rejected_steps: 0,
+            }))
+        } else {
+            outcome
+        };
+        if delivered == dense_samples && !on_multiple {
+            // An end time off the sampling grid: integrate from the last sample to t_end and
+            // take the end point of the accepted steps.
+            let mut tail = make(
+                grid.t_end,
+                grid.t_end - last.0,
+                &last.1,
+                last.0,
+                OutputType::Sparse,
+            );
+            match tail.integrate() {
+                Ok(_) => {
+                    if let Some(y) = tail
+                        .y_out()
+                        .last()
+                        .filter(|y| y.iter().all(|v| v.is_finite()))
+                    {
+                        observer(grid.t_end, y.as_slice());
+                        delivered += 1;
+                    }
+                }
+                Err(e) => outcome = Err(e),
+            }
         }
         let statistics = |accepted: u32, rejected: u32| SolverStatistics {
             steps: accepted as usize,
@@ -99,11 +150,15 @@ impl Integrator for Dop853Integrator {
             rhs_evaluations: calls.get(),
             ..Default::default()
         };
-        let t_reached = solver.x_out().last().copied().unwrap_or(0.0);
+        let t_reached = if delivered > 0 {
+            grid.time(delivered - 1)
+        } else {
+            0.0
+        };
         match outcome {
             Ok(s) => {
                 let st = statistics(s.accepted_steps, s.rejected_steps);
-                if let Some(t) = non_finite.get() {
+                if let Some(t) = non_finite.get().filter(|_| delivered < samples) {
                     return Err(SolveFailure {
                         error: system
                             .failure()

@@ -33,7 +33,16 @@ pub trait OdeSystem {
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     /// Variable-order BDF (orders 1-5, NDF-style like ode15s), Newton with a dense LU: stiff.
+    /// Chosen per run by [`Method::resolve`]: `dop853` while any boom's modes are lightly
+    /// damped (damping ratio < 0.1, the paper's undamped booms included), whose vibrations
+    /// must be resolved anyway and where the explicit high-order method is cheapest; `bdf` when
+    /// the arm is rigid or every mode is damped at least 10 %, so that the bending vibrations
+    /// die out and a stiff method can take long steps over them. The choice is reported.
     #[default]
+    Auto,
+    /// Variable-order BDF (orders 1-5) from diffsol, Newton with a dense LU: stiff. Orders
+    /// above 2 are not stable near the imaginary axis, so lightly damped vibrations hold it
+    /// back.
     Bdf,
     /// ESDIRK 3(4), L-stable singly diagonally implicit Runge-Kutta: stiff.
     Esdirk34,
@@ -50,6 +59,7 @@ impl Method {
     /// Name used in files and on the command line.
     pub fn name(self) -> &'static str {
         match self {
+            Method::Auto => "auto",
             Method::Bdf => "bdf",
             Method::Esdirk34 => "esdirk34",
             Method::TrBdf2 => "tr-bdf2",
@@ -58,7 +68,18 @@ impl Method {
         }
     }
 
-    /// All methods.
+    /// The concrete method for a model whose smallest modal damping ratio among booms with
+    /// modes is `min_damping_ratio` (`None` for a rigid arm); see [`Method::Auto`].
+    pub fn resolve(self, min_damping_ratio: Option<f64>) -> Method {
+        match (self, min_damping_ratio) {
+            (Method::Auto, None) => Method::Bdf,
+            (Method::Auto, Some(z)) if z >= 0.1 => Method::Bdf,
+            (Method::Auto, Some(_)) => Method::Dop853,
+            (m, _) => m,
+        }
+    }
+
+    /// All concrete methods.
     pub const ALL: [Method; 5] = [
         Method::Bdf,
         Method::Esdirk34,
@@ -73,9 +94,10 @@ impl std::str::FromStr for Method {
     fn from_str(s: &str) -> Result<Self, Self::Err> {
         Method::ALL
             .into_iter()
+            .chain([Method::Auto])
             .find(|m| m.name() == s)
             .ok_or_else(|| {
-                format!("method = \"{s}\": expected one of \"bdf\", \"esdirk34\", \"tr-bdf2\", \"tsit45\", \"dop853\"")
+                format!("method = \"{s}\": expected one of \"auto\", \"bdf\", \"esdirk34\", \"tr-bdf2\", \"tsit45\", \"dop853\"")
             })
     }
 }
@@ -103,7 +125,7 @@ fn default_max_steps() -> usize {
 impl Default for SolverSettings {
     fn default() -> Self {
         SolverSettings {
-            method: Method::Bdf,
+            method: Method::Auto,
             rtol: 1e-6,
             atol: 1e-9,
             max_steps: default_max_steps(),
@@ -249,7 +271,7 @@ pub trait Integrator {
 /// The integrator for a method.
 pub fn integrator(method: Method) -> Box<dyn Integrator> {
     match method {
-        Method::Dop853 => Box::new(Dop853Integrator),
+        Method::Dop853 | Method::Auto => Box::new(Dop853Integrator),
         method => Box::new(DiffsolIntegrator { method }),
     }
 }
@@ -328,6 +350,47 @@ mod tests {
             assert!(max_err < 1e-4, "{method:?}: error {max_err}");
             assert_eq!(stats.rhs_evaluations, sys.calls.get(), "{method:?}");
             assert!(stats.steps > 10);
+        }
+    }
+
+    /// The last sample is as accurate as the others, on and off the sampling grid (the DOP853
+    /// crate's own last dense sample is not, which this guards against): a 40 Hz oscillator
+    /// whose final error may not exceed twice the largest error of the earlier samples.
+    #[test]
+    fn the_final_sample_is_as_accurate_as_the_others_for_every_method() {
+        let omega = 2.0 * std::f64::consts::PI * 40.0;
+        for method in Method::ALL {
+            for t_end in [1.0, 1.0037] {
+                let sys = Rc::new(Oscillator {
+                    omega,
+                    calls: Cell::new(0),
+                });
+                let settings = SolverSettings {
+                    method,
+                    rtol: 1e-10,
+                    atol: 1e-12,
+                    ..Default::default()
+                };
+                let mut errors = Vec::new();
+                let mut last_t = 0.0;
+                let grid = OutputGrid {
+                    t_end,
+                    dt_out: 0.01,
+                };
+                integrator(method)
+                    .integrate(sys, &[1.0, 0.0], grid, &settings, &mut |t, x| {
+                        last_t = t;
+                        errors.push((x[0] - (omega * t).cos()).abs());
+                    })
+                    .unwrap();
+                assert_eq!(last_t, t_end, "{method:?}");
+                let last = errors.pop().unwrap();
+                let interior = errors.iter().copied().fold(0.0, f64::max);
+                assert!(
+                    last <= 2.0 * interior + 1e-9,
+                    "{method:?}, t_end = {t_end}: final error {last:e}, earlier up to {interior:e}"
+                );
+            }
         }
     }
 
