@@ -283,3 +283,27 @@ pub fn cmd_convergence(
     }
     Ok(())
 }
+
+/// `boomdyn sweep`.
+pub fn cmd_sweep(path: &std::path::Path, out: &std::path::Path) -> Result<()> {
+    let study = boomdyn::sweep::Study::load(path)?;
+    let total = study.cases.len();
+    eprintln!("{total} cases on {} threads", rayon::current_num_threads());
+    let bar = ProgressBar::new(total as u64);
+    bar.set_style(
+        ProgressStyle::with_template("[{bar:40}] {pos}/{len} cases ({elapsed}, ETA {eta})")
+            .expect("static template")
+            .progress_chars("=> "),
+    );
+    let start = Instant::now();
+    let (ran, failed) =
+        boomdyn::sweep::run_study(&study, out, &|done, _| bar.set_position(done as u64))?;
+    bar.finish_and_clear();
+    eprintln!(
+        "{ran} cases run now ({} done before) in {:.2} s; {failed} failed; wrote {}",
+        total - ran,
+        start.elapsed().as_secs_f64(),
+        out.join("sweep.csv").display()
+    );
+    Ok(())
+}

@@ -119,6 +119,14 @@ enum Command {
         #[arg(long, default_value = "out")]
         out: PathBuf,
     },
+    /// A parameter study from a sweep file, in parallel on all cores; resumable.
+    Sweep {
+        /// Sweep file (TOML): base scenario, parameters, sampling.
+        sweep: PathBuf,
+        /// Output folder: sweep.csv and the journal sweep.journal.csv.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
     /// List the presets.
     Presets,
     /// Print a preset as a complete, commented TOML scenario.
@@ -178,6 +186,7 @@ fn main() -> ExitCode {
             };
             analyze::cmd_convergence(&case, *formulation, modes)
         }
+        Command::Sweep { sweep, out } => analyze::cmd_sweep(sweep, out),
         Command::Presets => {
             for (name, description) in PRESETS {
                 println!("{name:<9} {description}");

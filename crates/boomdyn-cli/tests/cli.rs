@@ -269,3 +269,72 @@ fn convergence_tabulates_each_mode_count() {
     );
     let _ = std::fs::remove_dir_all(&out);
 }
+
+#[test]
+fn sweep_runs_every_case_records_failures_and_resumes() {
+    let dir = scratch("sweep-in");
+    let out = scratch("sweep-out");
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = boomdyn(&["config", "--preset", "hold"]);
+    let text = String::from_utf8(config.stdout)
+        .unwrap()
+        .replacen("t_end = 5.0", "t_end = 0.1", 1)
+        .replacen("dt_out = 0.0005", "dt_out = 0.01", 1);
+    std::fs::write(dir.join("short.toml"), text).unwrap();
+    // The second mass is negative: that case fails and is recorded, the others run.
+    let sweep = "sampling = \"grid\"\nbase = { file = \"short.toml\" }\n\
+        [[parameters]]\nfield = \"platform.mass\"\nvalues = [150.0, -1.0]\n\
+        [[parameters]]\nfield = \"initial.theta[2]\"\nvalues = [0.5, 0.6]\n";
+    std::fs::write(dir.join("sweep.toml"), sweep).unwrap();
+    let file = dir.join("sweep.toml");
+    let o = boomdyn(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("4 cases run now (0 done before)"),
+        "{}",
+        stderr(&o)
+    );
+    let table = std::fs::read_to_string(out.join("sweep.csv")).unwrap();
+    let rows: Vec<&str> = table.lines().collect();
+    assert_eq!(rows.len(), 5);
+    assert!(rows[0].starts_with("case,platform.mass,initial.theta[2],t_reached_s"));
+    assert!(
+        rows[3].contains("platform.mass = -1") && rows[4].contains("platform.mass = -1"),
+        "{table}"
+    );
+    assert!(
+        rows[1].ends_with(','),
+        "successful cases have no error: {}",
+        rows[1]
+    );
+    // Interrupted after two cases: the journal keeps them and a torn third line.
+    let journal = out.join("sweep.journal.csv");
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let kept: Vec<&str> = text.lines().take(4).collect();
+    std::fs::write(&journal, format!("{}\n3,150,0.6,0.1,0.00", kept.join("\n"))).unwrap();
+    let o = boomdyn(&[
+        "sweep",
+        file.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(
+        stderr(&o).contains("2 cases run now (2 done before)"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(
+        std::fs::read_to_string(out.join("sweep.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        5
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&out);
+}

@@ -22,6 +22,7 @@ pub mod io;
 pub mod model;
 pub mod simulation;
 pub mod solve;
+pub mod sweep;
 
 pub use dynamics::{Energy, Workspace};
 pub use model::{Arm, Formulation, Model};

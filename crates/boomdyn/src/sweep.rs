@@ -1,0 +1,561 @@
+//! Parameter studies: many runs of one scenario with some fields varied, in parallel.
+//!
+//! A sweep file names a base scenario (a preset or a scenario file), the fields to vary (dotted
+//! paths of the scenario file with 1-based indices, e.g. `platform.mass`, `initial.theta[1]`,
+//! `booms[2].bending_stiffness`) and a sampling: `grid` (every combination), `list` (the i-th
+//! value of every parameter together) or `latin-hypercube` (`count` cases, stratified in every
+//! parameter). Every case runs the flexible model and the rigid one and yields one row of
+//! inputs and metrics; a failed case is recorded with its error and the study goes on. Finished
+//! cases are appended to a journal as they complete, so an interrupted study resumes where it
+//! stopped; the final table is written completely or not at all.
+
+use crate::analysis::compare;
+use crate::io::output::{write_atomically, OutputError};
+use crate::io::{preset, Scenario, ScenarioError};
+use crate::model::{Formulation, Model};
+use crate::simulation::simulate;
+use rayon::prelude::*;
+use serde::Deserialize;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// Why a sweep could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum SweepError {
+    /// The sweep file is malformed.
+    #[error("sweep {origin}: {message}")]
+    Parse {
+        /// File.
+        origin: String,
+        /// What is wrong.
+        message: String,
+    },
+    /// The base scenario is invalid.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// Output could not be written.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+    /// A journal from a different sweep is in the output folder.
+    #[error(
+        "{path} belongs to a different sweep definition: use another --out folder or delete it"
+    )]
+    ForeignJournal {
+        /// The journal.
+        path: PathBuf,
+    },
+}
+
+/// How cases are drawn.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Sampling {
+    /// Every combination of the parameters' values.
+    Grid,
+    /// Case i takes the i-th value of every parameter (equal lengths).
+    List,
+    /// `count` cases, each parameter's range cut in `count` strata, one sample per stratum,
+    /// strata paired at random.
+    LatinHypercube,
+}
+
+/// One varied field.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Parameter {
+    /// Dotted path in the scenario file, 1-based indices: `platform.mass`, `initial.theta[1]`.
+    pub field: String,
+    /// Values (grid, list).
+    #[serde(default)]
+    pub values: Vec<f64>,
+    /// Range [low, high] (latin-hypercube; for grid with `points`).
+    #[serde(default)]
+    pub range: Option<[f64; 2]>,
+    /// Points over `range` for a grid.
+    #[serde(default)]
+    pub points: Option<usize>,
+}
+
+/// Where the base scenario comes from.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Base {
+    /// A preset name.
+    #[serde(default)]
+    pub preset: Option<String>,
+    /// A scenario file, relative to the sweep file.
+    #[serde(default)]
+    pub file: Option<PathBuf>,
+}
+
+/// A sweep definition.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Sweep {
+    /// Base scenario.
+    pub base: Base,
+    /// Sampling.
+    pub sampling: Sampling,
+    /// Cases for latin-hypercube.
+    #[serde(default)]
+    pub count: Option<usize>,
+    /// Seed of the latin-hypercube pairing.
+    #[serde(default)]
+    pub seed: u64,
+    /// The varied fields.
+    pub parameters: Vec<Parameter>,
+}
+
+/// One case: the values of the parameters.
+pub type Case = Vec<f64>;
+
+/// A loaded sweep: its definition text (for the journal check), base scenario and cases.
+#[derive(Debug, Clone)]
+pub struct Study {
+    /// The base scenario.
+    pub base: Scenario,
+    /// Parameter fields.
+    pub fields: Vec<String>,
+    /// Cases.
+    pub cases: Vec<Case>,
+    /// A fingerprint of the definition.
+    pub fingerprint: u64,
+}
+
+fn fnv1a(text: &str) -> u64 {
+    text.bytes().fold(0xcbf29ce484222325u64, |h, b| {
+        (h ^ b as u64).wrapping_mul(0x100000001b3)
+    })
+}
+
+/// A small deterministic generator (xorshift64*), for the hypercube pairing.
+fn rng(seed: u64) -> impl FnMut() -> u64 {
+    let mut s = seed ^ 0x9e3779b97f4a7c15;
+    move || {
+        s ^= s >> 12;
+        s ^= s << 25;
+        s ^= s >> 27;
+        s.wrapping_mul(0x2545f4914f6cdd1d)
+    }
+}
+
+impl Study {
+    /// Read a sweep file.
+    pub fn load(path: &Path) -> Result<Study, SweepError> {
+        let origin = path.display().to_string();
+        let text = std::fs::read_to_string(path).map_err(|e| SweepError::Parse {
+            origin: origin.clone(),
+            message: e.to_string(),
+        })?;
+        let dir = path.parent().unwrap_or(Path::new("."));
+        Study::from_toml(&text, &origin, dir)
+    }
+
+    /// Parse a sweep definition; `dir` resolves a relative base file.
+    pub fn from_toml(text: &str, origin: &str, dir: &Path) -> Result<Study, SweepError> {
+        let err = |message: String| SweepError::Parse {
+            origin: origin.to_string(),
+            message,
+        };
+        let sweep: Sweep =
+            toml::from_str(text).map_err(|e| err(e.to_string().trim_end().into()))?;
+        let base = match (&sweep.base.preset, &sweep.base.file) {
+            (Some(name), None) => preset(name)?,
+            (None, Some(file)) => Scenario::from_file(&dir.join(file))?,
+            _ => {
+                return Err(err(
+                    "base: expected either preset = \"NAME\" or file = \"PATH\"".into(),
+                ))
+            }
+        };
+        if sweep.parameters.is_empty() {
+            return Err(err(
+                "parameters: expected at least one [[parameters]] table".into(),
+            ));
+        }
+        let mut axes = Vec::new();
+        for (i, p) in sweep.parameters.iter().enumerate() {
+            let values = match (sweep.sampling, p.range, p.points) {
+                (Sampling::LatinHypercube, Some(r), _) => vec![r[0], r[1]],
+                (Sampling::LatinHypercube, None, _) => {
+                    return Err(err(format!(
+                        "parameters[{}].range: latin-hypercube needs range = [low, high]",
+                        i + 1
+                    )))
+                }
+                (Sampling::Grid, Some(r), Some(n)) if n >= 2 => (0..n)
+                    .map(|k| r[0] + (r[1] - r[0]) * k as f64 / (n - 1) as f64)
+                    .collect(),
+                _ if !p.values.is_empty() => p.values.clone(),
+                _ => {
+                    return Err(err(format!(
+                    "parameters[{}]: expected values = [...] (or range and points >= 2 for a grid)",
+                    i + 1
+                )))
+                }
+            };
+            if let Some(v) = values.iter().find(|v| !v.is_finite()) {
+                return Err(err(format!(
+                    "parameters[{}] has the value {v}: expected finite numbers",
+                    i + 1
+                )));
+            }
+            // The field must exist in the base scenario.
+            set_field(&base, &p.field, values[0])
+                .map_err(|m| err(format!("parameters[{}].field: {m}", i + 1)))?;
+            axes.push(values);
+        }
+        let cases: Vec<Case> = match sweep.sampling {
+            Sampling::Grid => axes.iter().fold(vec![Vec::new()], |acc, axis| {
+                acc.iter()
+                    .flat_map(|prefix| {
+                        axis.iter().map(move |v| {
+                            let mut c = prefix.clone();
+                            c.push(*v);
+                            c
+                        })
+                    })
+                    .collect()
+            }),
+            Sampling::List => {
+                let n = axes[0].len();
+                if let Some(i) = axes.iter().position(|a| a.len() != n) {
+                    return Err(err(format!(
+                        "parameters[{}].values has {} entries: a list sweep needs {n}, like parameters[1]",
+                        i + 1,
+                        axes[i].len()
+                    )));
+                }
+                (0..n)
+                    .map(|k| axes.iter().map(|a| a[k]).collect())
+                    .collect()
+            }
+            Sampling::LatinHypercube => {
+                let n = sweep
+                    .count
+                    .filter(|&n| n >= 1)
+                    .ok_or_else(|| err("count: latin-hypercube needs count >= 1".into()))?;
+                let mut next = rng(sweep.seed);
+                let columns: Vec<Vec<f64>> = axes
+                    .iter()
+                    .map(|a| {
+                        let mut strata: Vec<usize> = (0..n).collect();
+                        for i in (1..n).rev() {
+                            let j = (next() % (i as u64 + 1)) as usize;
+                            strata.swap(i, j);
+                        }
+                        strata
+                            .iter()
+                            .map(|&s| {
+                                let u = (s as f64 + (next() >> 11) as f64 / (1u64 << 53) as f64)
+                                    / n as f64;
+                                a[0] + (a[1] - a[0]) * u
+                            })
+                            .collect()
+                    })
+                    .collect();
+                (0..n)
+                    .map(|k| columns.iter().map(|c| c[k]).collect())
+                    .collect()
+            }
+        };
+        Ok(Study {
+            base,
+            fields: sweep.parameters.iter().map(|p| p.field.clone()).collect(),
+            cases,
+            fingerprint: fnv1a(text),
+        })
+    }
+
+    /// The scenario of case `i`.
+    pub fn scenario(&self, i: usize) -> Result<Scenario, String> {
+        let mut s = self.base.clone();
+        for (field, value) in self.fields.iter().zip(&self.cases[i]) {
+            s = set_field(&s, field, *value)?;
+        }
+        Ok(s)
+    }
+}
+
+/// `scenario` with the field at `path` (dotted, 1-based indices) set to `value`.
+pub fn set_field(scenario: &Scenario, path: &str, value: f64) -> Result<Scenario, String> {
+    let mut tree = toml::Value::try_from(scenario).map_err(|e| e.to_string())?;
+    let mut node = &mut tree;
+    for part in path.split('.') {
+        let (key, index) = match part.split_once('[') {
+            Some((k, rest)) => {
+                let i: usize = rest
+                    .strip_suffix(']')
+                    .and_then(|n| n.parse().ok())
+                    .filter(|&i| i >= 1)
+                    .ok_or_else(|| {
+                        format!("{path:?}: bad index in {part:?} (indices start at 1)")
+                    })?;
+                (k, Some(i))
+            }
+            None => (part, None),
+        };
+        node = node
+            .get_mut(key)
+            .ok_or_else(|| format!("{path:?}: the scenario has no field {key:?}"))?;
+        if let Some(i) = index {
+            let len = node.as_array().map_or(0, Vec::len);
+            node = node
+                .get_mut(i - 1)
+                .ok_or_else(|| format!("{path:?}: {key} has {len} entries, no entry {i}"))?;
+        }
+    }
+    *node = match node {
+        toml::Value::Integer(_) if value.fract() == 0.0 => toml::Value::Integer(value as i64),
+        toml::Value::Float(_) | toml::Value::Integer(_) => toml::Value::Float(value),
+        other => return Err(format!("{path:?} is {}, not a number", other.type_str())),
+    };
+    tree.try_into()
+        .map_err(|e: toml::de::Error| format!("{path:?} = {value}: {e}"))
+}
+
+/// The metrics of one case, or its error.
+#[derive(Debug, Clone)]
+pub struct CaseResult {
+    /// Case index.
+    pub index: usize,
+    /// Parameter values.
+    pub inputs: Vec<f64>,
+    /// Metric values in the order of [`METRICS`], if the case ran.
+    pub metrics: Option<Vec<f64>>,
+    /// The error, if it failed.
+    pub error: Option<String>,
+}
+
+/// Names of the metric columns.
+pub const METRICS: [&str; 8] = [
+    "t_reached_s",
+    "max_theta2_deviation_rad",
+    "max_px_deviation_m",
+    "max_py_deviation_m",
+    "max_q1_1_m",
+    "steps",
+    "rhs_evaluations",
+    "wall_time_s",
+];
+
+/// Run one case: flexible and rigid, metrics from their comparison.
+pub fn run_case(study: &Study, index: usize) -> CaseResult {
+    let attempt = || -> Result<Vec<f64>, String> {
+        let scenario = study.scenario(index)?;
+        let prepared = scenario
+            .prepare(&format!("case {}", index + 1))
+            .map_err(|e| e.to_string())?;
+        let flexible =
+            Model::compile(&prepared.arm, prepared.formulation).map_err(|e| e.to_string())?;
+        let rigid = Model::compile(&prepared.arm, Formulation::Rigid).map_err(|e| e.to_string())?;
+        let f = simulate(
+            &flexible,
+            &prepared.initial_state(&flexible),
+            prepared.grid,
+            &prepared.solver,
+            &mut |_| {},
+        );
+        if let Some(e) = &f.failure {
+            return Err(e.to_string());
+        }
+        let r = simulate(
+            &rigid,
+            &prepared.initial_state(&rigid),
+            prepared.grid,
+            &prepared.solver,
+            &mut |_| {},
+        );
+        if let Some(e) = &r.failure {
+            return Err(format!("rigid run: {e}"));
+        }
+        let d = compare(&f.timeseries, &r.timeseries);
+        Ok(vec![
+            f.timeseries.columns[0].last().copied().unwrap_or(0.0),
+            d.max_theta2,
+            d.max_px,
+            d.max_py,
+            d.max_q1_1,
+            f.statistics.steps as f64,
+            f.statistics.rhs_evaluations as f64,
+            f.wall_time,
+        ])
+    };
+    let inputs = study.cases[index].clone();
+    match attempt() {
+        Ok(m) => CaseResult {
+            index,
+            inputs,
+            metrics: Some(m),
+            error: None,
+        },
+        Err(e) => CaseResult {
+            index,
+            inputs,
+            metrics: None,
+            error: Some(e),
+        },
+    }
+}
+
+fn csv_cell(text: &str) -> String {
+    if text.contains([',', '"', '\n']) {
+        format!("\"{}\"", text.replace('"', "\"\"").replace('\n', " "))
+    } else {
+        text.to_string()
+    }
+}
+
+fn row(r: &CaseResult) -> String {
+    let mut cells = vec![(r.index + 1).to_string()];
+    cells.extend(r.inputs.iter().map(|v| v.to_string()));
+    match &r.metrics {
+        Some(m) => cells.extend(m.iter().map(|v| v.to_string())),
+        None => cells.extend(std::iter::repeat_n(String::new(), METRICS.len())),
+    }
+    cells.push(csv_cell(r.error.as_deref().unwrap_or("")));
+    cells.join(",")
+}
+
+fn header(study: &Study) -> String {
+    let mut h = vec!["case".to_string()];
+    h.extend(study.fields.iter().map(|f| csv_cell(f)));
+    h.extend(METRICS.iter().map(|m| m.to_string()));
+    h.push("error".into());
+    h.join(",")
+}
+
+/// Run every case not yet in the journal `dir/sweep.journal.csv`, in parallel, appending each
+/// result as it finishes; then write `dir/sweep.csv` with all cases in order. `progress(done,
+/// total)` is called after each case. Returns (cases run now, cases failed overall).
+pub fn run_study(
+    study: &Study,
+    dir: &Path,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<(usize, usize), SweepError> {
+    std::fs::create_dir_all(dir).map_err(|source| OutputError {
+        path: dir.to_owned(),
+        source,
+    })?;
+    let journal_path = dir.join("sweep.journal.csv");
+    let signature = format!("# boomdyn sweep {:016x}", study.fingerprint);
+    let mut done: std::collections::BTreeMap<usize, String> = Default::default();
+    if let Ok(text) = std::fs::read_to_string(&journal_path) {
+        // Drop a line torn by an interruption, so that appends start on a fresh line.
+        if !text.is_empty() && !text.ends_with('\n') {
+            let keep = text.rfind('\n').map_or(0, |i| i + 1);
+            let f = std::fs::OpenOptions::new()
+                .write(true)
+                .open(&journal_path)
+                .map_err(|source| OutputError {
+                    path: journal_path.clone(),
+                    source,
+                })?;
+            f.set_len(keep as u64).map_err(|source| OutputError {
+                path: journal_path.clone(),
+                source,
+            })?;
+        }
+        let mut lines = text.lines();
+        if lines.next() != Some(signature.as_str()) {
+            return Err(SweepError::ForeignJournal { path: journal_path });
+        }
+        let _header = lines.next();
+        for line in lines {
+            // A line is complete only with its newline; a torn last line is redone.
+            if let Some(index) = line.split(',').next().and_then(|c| c.parse::<usize>().ok()) {
+                if index >= 1 && index <= study.cases.len() && text.contains(&format!("{line}\n")) {
+                    done.insert(index - 1, line.to_string());
+                }
+            }
+        }
+    }
+    let io_err = |source| OutputError {
+        path: journal_path.clone(),
+        source,
+    };
+    let mut file = std::fs::OpenOptions::new()
+        .create(true)
+        .append(true)
+        .open(&journal_path)
+        .map_err(io_err)?;
+    if file.metadata().map_err(io_err)?.len() == 0 {
+        writeln!(file, "{signature}\n{}", header(study)).map_err(io_err)?;
+    }
+    let journal = Mutex::new(file);
+    let todo: Vec<usize> = (0..study.cases.len())
+        .filter(|i| !done.contains_key(i))
+        .collect();
+    let total = study.cases.len();
+    let finished = std::sync::atomic::AtomicUsize::new(done.len());
+    let new_rows: Vec<Result<(usize, String), std::io::Error>> = todo
+        .par_iter()
+        .map(|&i| {
+            let line = row(&run_case(study, i));
+            {
+                let mut f = journal.lock().expect("journal lock");
+                writeln!(f, "{line}")?;
+                f.flush()?;
+            }
+            let n = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+            progress(n, total);
+            Ok((i, line))
+        })
+        .collect();
+    for r in new_rows {
+        let (i, line) = r.map_err(io_err)?;
+        done.insert(i, line);
+    }
+    let failed = done.values().filter(|l| !l.ends_with(',')).count();
+    let mut table = header(study);
+    table.push('\n');
+    for line in done.values() {
+        table.push_str(line);
+        table.push('\n');
+    }
+    write_atomically(&dir.join("sweep.csv"), table.as_bytes())?;
+    Ok((todo.len(), failed))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn study(text: &str) -> Study {
+        Study::from_toml(text, "test.toml", Path::new(".")).unwrap()
+    }
+
+    #[test]
+    fn grid_list_and_hypercube_draw_the_expected_cases() {
+        let g = study("sampling = \"grid\"\nbase = { preset = \"hold\" }\n[[parameters]]\nfield = \"platform.mass\"\nvalues = [100, 200]\n[[parameters]]\nfield = \"initial.theta[2]\"\nrange = [0.4, 0.6]\npoints = 3\n");
+        assert_eq!(g.cases.len(), 6);
+        assert_eq!(g.cases[5], vec![200.0, 0.6]);
+        let s = g.scenario(4).unwrap();
+        assert_eq!(s.platform.mass, 200.0);
+        assert!((s.initial.theta[1] - 0.5).abs() < 1e-15);
+        let l = study("sampling = \"list\"\nbase = { preset = \"hold\" }\n[[parameters]]\nfield = \"booms[2].bending_stiffness\"\nvalues = [1e8, 2e8, 3e8]\n");
+        assert_eq!(l.cases.len(), 3);
+        assert_eq!(l.scenario(2).unwrap().booms[1].bending_stiffness, 3e8);
+        let h = study("sampling = \"latin-hypercube\"\ncount = 10\nseed = 3\nbase = { preset = \"hold\" }\n[[parameters]]\nfield = \"platform.mass\"\nrange = [100, 200]\n[[parameters]]\nfield = \"initial.theta[1]\"\nrange = [2.0, 2.2]\n");
+        assert_eq!(h.cases.len(), 10);
+        // One sample in each tenth of every range.
+        for (p, (lo, hi)) in [(0, (100.0, 200.0)), (1, (2.0, 2.2))] {
+            let mut strata: Vec<usize> = h
+                .cases
+                .iter()
+                .map(|c| (((c[p] - lo) / (hi - lo)) * 10.0) as usize)
+                .collect();
+            strata.sort();
+            assert_eq!(strata, (0..10).collect::<Vec<_>>());
+        }
+    }
+
+    #[test]
+    fn unknown_fields_and_bad_indices_are_refused_naming_them() {
+        let e = Study::from_toml("sampling = \"grid\"\nbase = { preset = \"hold\" }\n[[parameters]]\nfield = \"platform.weight\"\nvalues = [1]\n", "t", Path::new(".")).unwrap_err().to_string();
+        assert!(e.contains("no field \"weight\""), "{e}");
+        let e = Study::from_toml("sampling = \"grid\"\nbase = { preset = \"hold\" }\n[[parameters]]\nfield = \"booms[3].mass\"\nvalues = [1]\n", "t", Path::new(".")).unwrap_err().to_string();
+        assert!(e.contains("booms has 2 entries, no entry 3"), "{e}");
+    }
+}
