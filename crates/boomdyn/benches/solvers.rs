@@ -1,65 +1,130 @@
-//! Benchmarks of the right-hand side and of every method on the `hold` case, side by side in one
-//! run so that ratios are meaningful on a shared machine.
+//! Benchmarks of the right-hand side and of every method, side by side in one run so that
+//! ratios are meaningful on a shared machine.
 //!
-//! `cargo bench -p boomdyn --bench solvers`
+//! `cargo bench -p boomdyn --bench solvers` (all), or with a filter, e.g.
+//! `cargo bench -p boomdyn --bench solvers -- hold_paper_10s`.
 
 use boomdyn::io::preset;
-use boomdyn::model::{Formulation, Model};
+use boomdyn::model::{Arm, Attachment, Boom, Cylinder, Formulation, ModeFamily, Model};
 use boomdyn::simulation::simulate;
 use boomdyn::solve::{Method, OutputGrid};
 use boomdyn::Workspace;
-use criterion::{criterion_group, criterion_main, Criterion};
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
 use std::time::Duration;
 
-fn rhs(c: &mut Criterion) {
-    let prepared = preset("hold").unwrap().prepare("hold").unwrap();
-    let mut group = c.benchmark_group("accelerations_n2_modes2");
-    for formulation in [Formulation::Paper, Formulation::Full] {
-        let model = Model::compile(&prepared.arm, formulation).unwrap();
-        let mut ws = Workspace::new(&model);
-        let nz = model.coordinates();
-        let mut x = prepared.initial_state(&model);
-        x[2] = 1e-4;
-        x[nz + 2] = 1e-2;
-        let mut acc = vec![0.0; nz];
-        group.bench_function(formulation.name(), |b| {
-            b.iter(|| {
-                model
-                    .accelerations(black_box(&x[..nz]), black_box(&x[nz..]), &mut ws, &mut acc)
-                    .unwrap();
-                black_box(&acc);
-            })
+/// A chain of `booms` booms of 8 m with `modes` modes each and one cylinder per boom.
+fn chain(booms: usize, modes: usize) -> (Arm, Vec<f64>) {
+    let mut arm = Arm::seed(modes, [2e4, 2e4]);
+    let law = arm.cylinders[1].law;
+    while arm.booms.len() < booms {
+        let k = arm.booms.len();
+        arm.booms.push(Boom {
+            length: 6.0,
+            mass: 400.0,
+            bending_stiffness: 3e8,
+            modes,
+            mode_family: ModeFamily::PinnedPinnedSine,
+            damping_ratio: 0.0,
         });
+        arm.cylinders.push(Cylinder {
+            base: Attachment::Boom {
+                boom: k - 1,
+                abscissa: arm.booms[k - 1].length - 1.5,
+            },
+            rod: Attachment::Boom {
+                boom: k,
+                abscissa: 0.8,
+            },
+            law,
+            locked_stiffness: 1.2e7,
+        });
+    }
+    let pose = (0..booms)
+        .map(|k| if k % 2 == 0 { 2.0 } else { 0.5 })
+        .collect();
+    (arm, pose)
+}
+
+fn accelerations(c: &mut Criterion) {
+    let mut group = c.benchmark_group("accelerations");
+    let mut cases: Vec<(String, usize, usize)> = vec![("n2_modes2".into(), 2, 2)];
+    for modes in [4, 8, 16, 32] {
+        cases.push((format!("n2_modes{modes}"), 2, modes));
+    }
+    for booms in [3, 4, 6] {
+        cases.push((format!("n{booms}_modes2"), booms, 2));
+    }
+    cases.push(("n6_modes32".into(), 6, 32));
+    for (name, booms, modes) in cases {
+        let (arm, pose) = chain(booms, modes);
+        for formulation in [Formulation::Paper, Formulation::Full] {
+            let model = Model::compile(&arm, formulation).unwrap();
+            let nz = model.coordinates();
+            let mut ws = Workspace::new(&model);
+            let mut z = vec![1e-4; nz];
+            z[..booms].copy_from_slice(&pose);
+            let zd = vec![1e-2; nz];
+            let mut acc = vec![0.0; nz];
+            group.bench_function(BenchmarkId::new(formulation.name(), &name), |b| {
+                b.iter(|| {
+                    model
+                        .accelerations(black_box(&z), black_box(&zd), &mut ws, &mut acc)
+                        .unwrap();
+                    black_box(&acc);
+                })
+            });
+        }
     }
     group.finish();
 }
 
-fn hold_one_second(c: &mut Criterion) {
-    let mut group = c.benchmark_group("hold_paper_1s_rtol1e-6");
+fn hold(c: &mut Criterion, name: &str, damping_ratio: f64) {
+    let mut group = c.benchmark_group(name);
     group
         .sample_size(10)
-        .measurement_time(Duration::from_secs(10));
-    let mut prepared = preset("hold").unwrap().prepare("hold").unwrap();
-    prepared.grid = OutputGrid {
-        t_end: 1.0,
-        dt_out: 1e-3,
-    };
+        .measurement_time(Duration::from_secs(5));
+    let mut scenario = preset("hold").unwrap();
+    for b in &mut scenario.booms {
+        b.damping_ratio = damping_ratio;
+    }
+    scenario.time.t_end = 10.0;
+    scenario.time.dt_out = 1e-3;
+    let prepared = scenario.prepare("hold").unwrap();
     let model = Model::compile(&prepared.arm, Formulation::Paper).unwrap();
     let x0 = prepared.initial_state(&model);
-    for method in Method::ALL {
-        let mut settings = prepared.solver;
-        settings.method = method;
-        group.bench_function(method.name(), |b| {
-            b.iter(|| {
-                let run = simulate(&model, &x0, prepared.grid, &settings, &mut |_| {});
-                assert!(run.failure.is_none());
-                black_box(run.statistics)
-            })
-        });
+    let grid = OutputGrid {
+        t_end: 10.0,
+        dt_out: 1e-3,
+    };
+    for rtol in [1e-4, 1e-6, 1e-8] {
+        for method in Method::ALL {
+            let mut settings = prepared.solver;
+            settings.method = method;
+            settings.rtol = rtol;
+            settings.atol = rtol * 1e-3;
+            group.bench_function(
+                BenchmarkId::new(method.name(), format!("rtol{rtol:e}")),
+                |b| {
+                    b.iter(|| {
+                        let run = simulate(&model, &x0, grid, &settings, &mut |_| {});
+                        assert!(run.failure.is_none(), "{:?}", run.failure);
+                        black_box(run.statistics)
+                    })
+                },
+            );
+        }
     }
     group.finish();
 }
 
-criterion_group!(benches, rhs, hold_one_second);
+fn hold_undamped(c: &mut Criterion) {
+    hold(c, "hold_paper_10s", 0.0);
+}
+
+fn hold_damped(c: &mut Criterion) {
+    hold(c, "hold_paper_10s_damping2pct", 0.02);
+}
+
+criterion_group!(benches, accelerations, hold_undamped, hold_damped);
 criterion_main!(benches);
