@@ -134,34 +134,51 @@ fn flexible_hold_vibrates_about_the_static_deflection() {
     }
 }
 
-/// Tolerance convergence: the hold case at rtol 1e-8 agrees with rtol 1e-10.
+/// Tolerance convergence: the hold case at rtol 1e-8 agrees with rtol 1e-10, for the stiff and
+/// the explicit default method.
 ///
-/// Measured (this test prints them): positions differ by ~1e-9 of their size, q1_1 by ~7e-6 of
-/// its amplitude, dtheta2 by ~1e-4 of its amplitude: the 79-296 Hz vibrations run through
-/// ~1500 periods in 5 s and the phase error of each step accumulates. The bounds are ten times
-/// the measured values, so that a regression in accuracy (not noise) fails the test.
+/// Measured (this test prints them), relative to each signal's size: bdf, positions ~1e-9,
+/// q1_1 ~7e-6, dtheta2 ~1e-4; dop853, positions ~4e-11, q1_1 ~2e-7, dtheta2 ~2e-6. The
+/// 79-296 Hz vibrations run through ~1500 periods in 5 s and the phase error of each step
+/// accumulates, most for the vibrating signals. The bounds are ten times the measured values,
+/// so that a regression in accuracy (not noise) fails the test.
 #[test]
 fn hold_at_rtol_1e_8_agrees_with_rtol_1e_10() {
-    let loose = run(&prepared("hold", 1e-8, 1e-11), Formulation::Paper).1;
-    let tight = run(&prepared("hold", 1e-10, 1e-13), Formulation::Paper).1;
-    for name in ["theta2", "px", "py", "q1_1", "dtheta2"] {
-        let a = loose.timeseries.column(name).unwrap();
-        let b = tight.timeseries.column(name).unwrap();
-        let diff = a
-            .iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max);
-        let size = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
-        println!("{name}: max diff {diff:.3e}, max size {size:.3e}");
-        let bound = match name {
-            "theta2" | "px" | "py" => 3e-8,
-            "q1_1" => 1e-4,
-            _ => 1e-3,
+    use boomdyn::solve::Method;
+    for (method, bounds) in [
+        (Method::Bdf, [3e-8, 1e-4, 1e-3]),
+        (Method::Dop853, [5e-10, 2e-6, 2e-5]),
+    ] {
+        let with = |rtol: f64, atol: f64| {
+            let mut p = prepared("hold", rtol, atol);
+            p.solver.method = method;
+            run(&p, Formulation::Paper).1
         };
-        assert!(
-            diff < bound * size,
-            "{name}: {diff:.3e} > {bound:e} x {size:.3e}"
-        );
+        let (loose, tight) = (with(1e-8, 1e-11), with(1e-10, 1e-13));
+        assert_eq!(loose.method, method.name());
+        for name in ["theta2", "px", "py", "q1_1", "dtheta2"] {
+            let a = loose.timeseries.column(name).unwrap();
+            let b = tight.timeseries.column(name).unwrap();
+            let diff = a
+                .iter()
+                .zip(b)
+                .map(|(x, y)| (x - y).abs())
+                .fold(0.0, f64::max);
+            let size = b.iter().map(|v| v.abs()).fold(0.0, f64::max);
+            println!(
+                "{}: {name}: max diff {diff:.3e}, max size {size:.3e}",
+                method.name()
+            );
+            let bound = match name {
+                "theta2" | "px" | "py" => bounds[0],
+                "q1_1" => bounds[1],
+                _ => bounds[2],
+            };
+            assert!(
+                diff < bound * size,
+                "{}: {name}: {diff:.3e} > {bound:e} x {size:.3e}",
+                method.name()
+            );
+        }
     }
 }
