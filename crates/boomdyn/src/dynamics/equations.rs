@@ -16,6 +16,15 @@
 //!   Gravity acts on the rigid positions only, so it loads the angles alone.
 //!
 //! Cylinders always use the exact y, J and J' z' of their attachment points (model.md).
+//! Structural damping adds -2 zeta sqrt(k_p m_p) q'_p per mode.
+//!
+//! Two implementations of the same sums: [`Model::assemble_by_points`] evaluates them point by
+//! point as written above (the reference); [`Model::assemble`] condenses them into the inertia
+//! invariants C_ab = sum m s_a s_b and mu_a = sum m s_a ([`crate::model::invariants`]), so that
+//! the paper's velocity terms become c_a = -th'_a P_a + Q_a + [a angle m] sum_{b on m} z'_b P_b
+//! with P_a = sum_c C_ac sin(th_a - th_c) z'_c, Q_a = sum_c C_ac sin(th_a - th_c) th'_c z'_c
+//! (the Christoffel symbols of M0_ab = C_ab cos(th_a - th_b)), and every evaluation costs O(n^2).
+//! A test checks that both agree to rounding.
 
 use super::kinematics::{dot, Jacobian};
 use super::{CylinderState, DynamicsError, Workspace};
