@@ -33,11 +33,13 @@ pub trait OdeSystem {
 #[serde(rename_all = "kebab-case")]
 pub enum Method {
     /// Variable-order BDF (orders 1-5, NDF-style like ode15s), Newton with a dense LU: stiff.
-    /// Chosen per run by [`Method::resolve`]: `dop853` while any boom's modes are lightly
-    /// damped (damping ratio < 0.1, the paper's undamped booms included), whose vibrations
-    /// must be resolved anyway and where the explicit high-order method is cheapest; `bdf` when
-    /// the arm is rigid or every mode is damped at least 10 %, so that the bending vibrations
-    /// die out and a stiff method can take long steps over them. The choice is reported.
+    /// Chosen per run by [`Method::resolve`] from the smallest structural damping ratio zeta of
+    /// the booms with modes: `dop853` below 1 % (the paper's undamped booms: the vibrations
+    /// persist and must be resolved, and the explicit 8th-order method needs the fewest
+    /// evaluations), `esdirk34` from 1 % (L-stable, steps over the decaying high modes; BDF of
+    /// order > 2 is unstable near the imaginary axis where lightly damped modes sit), `bdf`
+    /// from 10 % and for a rigid arm (smooth motion, long steps). Measured in `docs/solver.md`;
+    /// the choice is reported.
     #[default]
     Auto,
     /// Variable-order BDF (orders 1-5) from diffsol, Newton with a dense LU: stiff. Orders
@@ -74,6 +76,7 @@ impl Method {
         match (self, min_damping_ratio) {
             (Method::Auto, None) => Method::Bdf,
             (Method::Auto, Some(z)) if z >= 0.1 => Method::Bdf,
+            (Method::Auto, Some(z)) if z >= 0.01 => Method::Esdirk34,
             (Method::Auto, Some(_)) => Method::Dop853,
             (m, _) => m,
         }
@@ -294,6 +297,23 @@ mod tests {
             dxdt[0] = x[1];
             dxdt[1] = -self.omega * self.omega * x[0];
         }
+    }
+
+    #[test]
+    fn auto_picks_by_the_smallest_damping_ratio_and_concrete_methods_stay() {
+        assert_eq!(Method::Auto.resolve(None), Method::Bdf);
+        assert_eq!(Method::Auto.resolve(Some(0.0)), Method::Dop853);
+        assert_eq!(Method::Auto.resolve(Some(0.02)), Method::Esdirk34);
+        assert_eq!(Method::Auto.resolve(Some(0.3)), Method::Bdf);
+        for m in Method::ALL {
+            assert_eq!(m.resolve(Some(0.0)), m);
+            assert_eq!(m.name().parse::<Method>(), Ok(m));
+        }
+        assert_eq!("auto".parse::<Method>(), Ok(Method::Auto));
+        assert!("rk4"
+            .parse::<Method>()
+            .unwrap_err()
+            .contains("expected one of"));
     }
 
     #[test]
