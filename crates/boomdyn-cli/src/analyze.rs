@@ -47,6 +47,13 @@ pub fn cmd_modes(
         scenario.initial.theta = p.to_vec();
     }
     let prepared = scenario.prepare(&origin)?;
+    if prepared.arm.cylinders.len() != prepared.arm.booms.len() {
+        bail!(
+            "modes needs one cylinder per boom to hold the pose: the scenario has {} cylinders for {} booms",
+            prepared.arm.cylinders.len(),
+            prepared.arm.booms.len()
+        );
+    }
     let (held, eq) =
         static_equilibrium(&prepared.arm, prepared.formulation, &scenario.initial.theta)?;
     let model = Model::compile(&held, prepared.formulation)?;
@@ -148,6 +155,13 @@ pub fn cmd_map(
     }
     let (scenario, origin) = case.scenario(formulation)?;
     let prepared = scenario.prepare(&origin)?;
+    if prepared.arm.cylinders.len() != prepared.arm.booms.len() {
+        bail!(
+            "map needs one cylinder per boom to hold each pose: the scenario has {} cylinders for {} booms",
+            prepared.arm.cylinders.len(),
+            prepared.arm.booms.len()
+        );
+    }
     if prepared.arm.booms.len() < 2 {
         bail!("map needs at least two booms: it varies theta1 and theta2");
     }
@@ -200,9 +214,13 @@ pub fn cmd_convergence(
     formulation: Option<Formulation>,
     modes: &[usize],
 ) -> Result<()> {
-    if modes.is_empty() || modes.contains(&0) {
-        bail!("--modes: expected a list of mode counts >= 1, e.g. 1,2,4,8");
+    if modes.len() < 2 || modes.contains(&0) {
+        bail!("--modes: expected at least two mode counts >= 1, e.g. 1,2,4,8");
     }
+    let mut modes = modes.to_vec();
+    modes.sort_unstable();
+    modes.dedup();
+    let modes = &modes[..];
     let (scenario, origin) = case.scenario(formulation)?;
     if scenario.formulation == Formulation::Rigid {
         bail!("formulation = \"rigid\": a convergence study needs \"full\" or \"paper\"");
@@ -246,9 +264,11 @@ pub fn cmd_convergence(
                 .unwrap_or_default()
         );
     }
+    // The finest row is the reference itself: it does not count.
     let first_within = |rel: &[f64]| {
         rows.iter()
             .zip(rel)
+            .take(rows.len() - 1)
             .find(|(_, e)| **e <= 0.01)
             .map(|(r, _)| r.modes)
     };

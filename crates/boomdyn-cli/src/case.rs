@@ -18,22 +18,22 @@ pub struct CaseArgs {
     #[arg(long)]
     pub modes: Option<usize>,
     /// End time (s).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub t_end: Option<f64>,
     /// Output interval (s).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub dt_out: Option<f64>,
     /// Relative tolerance.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub rtol: Option<f64>,
     /// Absolute tolerance.
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub atol: Option<f64>,
-    /// Integration method: bdf, esdirk34, tr-bdf2 or tsit45.
+    /// Integration method: auto (default), bdf, esdirk34, tr-bdf2, dop853 or tsit45.
     #[arg(long)]
     pub method: Option<Method>,
     /// Structural damping ratio of every mode of every boom (0 in the paper).
-    #[arg(long)]
+    #[arg(long, allow_hyphen_values = true)]
     pub damping_ratio: Option<f64>,
     /// Output folder.
     #[arg(long, default_value = "out")]

@@ -86,6 +86,9 @@ pub fn cmd_compare(case: &CaseArgs, formulation: Option<Formulation>) -> Result<
             "formulation = \"rigid\": compare needs a flexible formulation, \"full\" or \"paper\""
         );
     }
+    if scenario.booms.iter().all(|b| b.modes == 0) {
+        bail!("every boom has modes = 0: compare needs a flexible model, with modes >= 1 on at least one boom");
+    }
     let prepared = scenario.prepare(&origin)?;
     create_dir(&case.out)?;
     let name = prepared.formulation.name();

@@ -156,6 +156,12 @@ fn a_solver_failure_reports_the_time_reached_and_keeps_the_samples() {
         serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
     let failure = summary["run"]["failure"].as_str().unwrap();
     assert!(failure.contains("300 steps"), "{failure}");
+    let steps = summary["run"]["statistics"]["steps"].as_u64().unwrap();
+    // The budget counts attempted steps; the accepted ones are reported.
+    assert!(
+        (100..=300).contains(&steps),
+        "the work before the failure is reported: {steps} steps"
+    );
     let _ = std::fs::remove_dir_all(&out);
 }
 

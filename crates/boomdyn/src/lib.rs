@@ -6,7 +6,9 @@
 //!
 //! - [`model`]: booms, modes, cylinders, platform as data, compiled once into a [`Model`].
 //! - [`dynamics`]: mass matrix, generalized forces, energy (the equations of motion).
-//! - [`analysis`]: static hold forces.
+//! - [`analysis`]: static hold forces and equilibria, linearization and natural modes,
+//!   flexible-vs-rigid deviations, frequency maps and convergence studies.
+//! - [`sweep`]: parameter studies over scenario fields, parallel and resumable.
 //! - [`solve`]: the integrator trait and its implementations.
 //! - [`simulation`]: one run from a scenario to samples and statistics.
 //! - [`io`]: scenario files, CSV and JSON output, figures.

@@ -260,11 +260,16 @@ impl Study {
                     .collect()
             }
         };
+        // The sweep text and the resolved base scenario: editing either starts a new study.
+        let fingerprint = fnv1a(&format!(
+            "{text}\n{}",
+            toml::to_string(&base).unwrap_or_default()
+        ));
         Ok(Study {
             base,
             fields: sweep.parameters.iter().map(|p| p.field.clone()).collect(),
             cases,
-            fingerprint: fnv1a(text),
+            fingerprint,
         })
     }
 
@@ -442,8 +447,12 @@ pub fn run_study(
     let signature = format!("# boomdyn sweep {:016x}", study.fingerprint);
     let mut done: std::collections::BTreeMap<usize, String> = Default::default();
     if let Ok(text) = std::fs::read_to_string(&journal_path) {
+        let mut lines = text.lines();
+        if lines.next() != Some(signature.as_str()) {
+            return Err(SweepError::ForeignJournal { path: journal_path });
+        }
         // Drop a line torn by an interruption, so that appends start on a fresh line.
-        if !text.is_empty() && !text.ends_with('\n') {
+        if !text.ends_with('\n') {
             let keep = text.rfind('\n').map_or(0, |i| i + 1);
             let f = std::fs::OpenOptions::new()
                 .write(true)
@@ -456,10 +465,6 @@ pub fn run_study(
                 path: journal_path.clone(),
                 source,
             })?;
-        }
-        let mut lines = text.lines();
-        if lines.next() != Some(signature.as_str()) {
-            return Err(SweepError::ForeignJournal { path: journal_path });
         }
         let _header = lines.next();
         for line in lines {

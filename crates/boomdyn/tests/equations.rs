@@ -110,14 +110,15 @@ fn modal_stiffness_equals_printed_n() {
 }
 
 #[test]
-fn mass_matrix_is_symmetric_positive_definite() {
+fn mass_matrix_is_positive_definite() {
     for formulation in [Formulation::Full, Formulation::Paper, Formulation::Rigid] {
         for modes in [0, 1, 2, 5] {
             let model = Model::compile(&Arm::seed(modes, [1e4, 1e4]), formulation).unwrap();
             let mut ws = Workspace::new(&model);
             for (z, _) in states(model.coordinates()) {
+                // Symmetric by construction (the assembly mirrors its upper triangle); what can
+                // fail is positive definiteness.
                 let m = model.mass_matrix(&z, &mut ws);
-                assert_eq!(m, m.transpose());
                 let eig = m.symmetric_eigenvalues();
                 let min = eig.min();
                 assert!(

@@ -145,3 +145,33 @@ fn stiffer_booms_converge_to_the_rigid_trajectory_at_first_order() {
         );
     }
 }
+
+/// Regression: the natural frequencies of the `hold` pose that the README tabulates (paper
+/// formulation, two modes per boom), locked and passive. Relative 1e-4: four digits as printed.
+#[test]
+fn hold_pose_frequencies_match_the_documented_table() {
+    let arm = Arm::seed(2, [0.0, 0.0]);
+    let (held, eq) = static_equilibrium(&arm, Formulation::Paper, &[2.09, 0.52]).unwrap();
+    let model = Model::compile(&held, Formulation::Paper).unwrap();
+    let locked = natural_modes(&linearize(&model, &eq.z, CylinderModel::Locked), None).unwrap();
+    let documented = [1.6302, 3.6821, 74.3267, 80.2261, 256.8964, 296.7864];
+    for (m, f) in locked.iter().zip(documented) {
+        let got = m.frequency_hz.unwrap();
+        assert!((got - f).abs() < 1e-4 * f, "locked: {got} vs {f} Hz");
+    }
+    let passive = natural_modes(&linearize(&model, &eq.z, CylinderModel::Passive), None).unwrap();
+    for (m, g) in passive.iter().zip([1.0432, 0.2809]) {
+        let got = m.growth_rate.unwrap();
+        assert!(
+            (got - g).abs() < 1e-3 * g,
+            "passive growth {got} vs {g} 1/s"
+        );
+    }
+    for (m, f) in passive[2..]
+        .iter()
+        .zip([73.6498, 78.8078, 256.2385, 296.0958])
+    {
+        let got = m.frequency_hz.unwrap();
+        assert!((got - f).abs() < 1e-4 * f, "passive: {got} vs {f} Hz");
+    }
+}

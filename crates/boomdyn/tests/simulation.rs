@@ -119,16 +119,18 @@ fn flexible_hold_vibrates_about_the_static_deflection() {
         let min = first.iter().fold(f64::MAX, |a, b| a.min(*b));
         println!("{formulation}: q1_1 static {q_static:.4e}, mean {mean:.4e}, min {min:.4e}, max {max:.4e}");
         assert!(q_static.abs() > 1e-6, "the held arm must deflect");
+        // Measured: mean within 0.2 % of q_s, peak within 0.1 % of 2 q_s, trough 0 (the start);
+        // the bounds leave room for the beat with the other modes and the slow drift of the pose.
         assert!(
-            (mean - q_static).abs() < 0.05 * q_static.abs(),
+            (mean - q_static).abs() < 0.005 * q_static.abs(),
             "{formulation}: mean {mean} vs static {q_static}"
         );
         assert!(
-            (max / q_static - 2.0).abs() < 0.2,
+            (max / q_static - 2.0).abs() < 0.01,
             "{formulation}: peak {max} vs 2 x static {q_static}"
         );
         assert!(
-            min.abs() < 0.2 * q_static.abs(),
+            min.abs() < 0.01 * q_static.abs(),
             "{formulation}: trough {min}"
         );
     }

@@ -6,7 +6,7 @@ use serde::Serialize;
 /// Largest differences between a flexible and a rigid run sampled on the same grid.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Deviations {
-    /// max |theta2_flex - theta2_rigid| (rad); theta of the last boom when N != 2.
+    /// max |theta2_flex - theta2_rigid| (rad); theta1 for a single boom.
     pub max_theta2: f64,
     /// max |px_flex - px_rigid| (m).
     pub max_px: f64,

@@ -1,17 +1,27 @@
 //! Static hold forces: the cylinder preloads f0 that hold the rigid arm at rest in a pose.
 //!
-//! At rest (z' = 0, z'' = 0) and with the springs relaxed at the pose, the angle equations of the
-//! rigid model read Q_g,theta + J_theta^T f0 = 0 (eqs. 11-13 with theta'' = 0): N equations for
-//! the preloads of N cylinders. They are solved with the model's own gravity load and cylinder
-//! Jacobians, so nothing is typed in by hand.
+//! At rest (z' = 0, z'' = 0) the angle equations of the rigid model read
+//!   f_theta(pose; f0) = Q_g,theta + J_theta^T F = 0,  F_j = f0_j - c_j (y_j - y_free,j)
+//! (eqs. 11-13 with theta'' = 0, the cylinder law of eq. 10 at rest). The preloads of the
+//! cylinders marked "hold" are the unknowns; the other cylinders keep their given preloads and
+//! every spring keeps its free length, so their forces move to the right-hand side. With as many
+//! hold cylinders as booms this is a square linear system, solved with the model's own gravity
+//! load and cylinder Jacobians: nothing is typed in by hand.
 
 use crate::dynamics::Workspace;
 use crate::model::{Arm, Formulation, Model, ModelError};
 use nalgebra::{DMatrix, DVector};
 
 /// Preloads f0 (N), one per cylinder, that hold the rigid `arm` at rest at the angles `pose`
-/// (rad). Requires as many cylinders as booms and a pose where the cylinders can hold the arm.
+/// (rad), solving for every cylinder. Requires as many cylinders as booms.
 pub fn hold_preloads(arm: &Arm, pose: &[f64]) -> Result<Vec<f64>, ModelError> {
+    hold_preloads_for(arm, pose, &vec![true; arm.cylinders.len()])
+}
+
+/// Preloads f0 (N), one per cylinder, that hold the rigid `arm` at rest at `pose` (rad): the
+/// cylinders with `hold[j]` get the solved preload, the others keep the preload in `arm`.
+/// Requires as many hold cylinders as booms and a pose where they can hold the arm.
+pub fn hold_preloads_for(arm: &Arm, pose: &[f64], hold: &[bool]) -> Result<Vec<f64>, ModelError> {
     let nb = arm.booms.len();
     if pose.len() != nb {
         return Err(ModelError::WrongLength {
@@ -21,46 +31,99 @@ pub fn hold_preloads(arm: &Arm, pose: &[f64]) -> Result<Vec<f64>, ModelError> {
             why: "one angle per boom",
         });
     }
-    if arm.cylinders.len() != nb {
+    let held: Vec<usize> = (0..arm.cylinders.len())
+        .filter(|&j| hold.get(j) == Some(&true))
+        .collect();
+    if held.len() != nb {
         return Err(ModelError::HoldUnsolvable {
             reason: format!(
-                "{} cylinders for {} booms: the hold preloads need one cylinder per boom",
-                arm.cylinders.len(),
+                "{} cylinders with preload = \"hold\" for {} booms: the hold preloads need exactly one per boom",
+                held.len(),
                 nb
             ),
         });
     }
-    let mut unloaded = arm.clone();
-    for c in &mut unloaded.cylinders {
-        c.law.preload = 0.0;
+    let mut known = arm.clone();
+    for &j in &held {
+        known.cylinders[j].law.preload = 0.0;
     }
-    let model = Model::compile(&unloaded, Formulation::Rigid)?;
+    let model = Model::compile(&known, Formulation::Rigid)?;
     let mut ws = Workspace::new(&model);
     let zdot = vec![0.0; nb];
-    let states = model.cylinder_states(pose, &zdot, &mut ws);
-    // Relax the springs at the pose so that only gravity and f0 remain.
-    for (c, s) in unloaded.cylinders.iter_mut().zip(&states) {
-        c.law.free_length = s.length;
-    }
-    let model = Model::compile(&unloaded, Formulation::Rigid)?;
+    // Everything but the unknown preloads: gravity, springs, the given preloads.
     model.assemble(pose, &zdot, &mut ws);
-    let gravity = DVector::from_column_slice(ws.force.as_slice());
+    let rest = DVector::from_column_slice(ws.force.as_slice());
     let mut jt = DMatrix::zeros(nb, nb);
-    for (j, s) in ws.cylinders.iter().enumerate() {
+    for (col, &j) in held.iter().enumerate() {
         for i in 0..nb {
-            jt[(i, j)] = s.jacobian[i];
+            jt[(i, col)] = ws.cylinders[j].jacobian[i];
         }
     }
-    let lu = jt.lu();
-    let preload = lu
-        .solve(&(-gravity))
-        .ok_or_else(|| ModelError::HoldUnsolvable {
-            reason: "the cylinder Jacobian J_theta is singular at this pose".into(),
-        })?;
-    if preload.iter().any(|f| !f.is_finite()) {
-        return Err(ModelError::HoldUnsolvable {
-            reason: "the cylinder Jacobian J_theta is singular at this pose".into(),
-        });
+    let singular = || ModelError::HoldUnsolvable {
+        reason: "the Jacobian of the hold cylinders J_theta is singular at this pose".into(),
+    };
+    let solved = jt.lu().solve(&(-rest)).ok_or_else(singular)?;
+    if solved.iter().any(|f| !f.is_finite()) {
+        return Err(singular());
     }
-    Ok(preload.iter().copied().collect())
+    let mut preloads: Vec<f64> = arm.cylinders.iter().map(|c| c.law.preload).collect();
+    for (col, &j) in held.iter().enumerate() {
+        preloads[j] = solved[col];
+    }
+    Ok(preloads)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::simulation::simulate;
+    use crate::solve::{OutputGrid, SolverSettings};
+
+    /// The rigid arm stays at rest with the solved preloads, also with a stiff spring whose
+    /// free length differs from the pose's length and with one cylinder's preload given.
+    #[test]
+    fn hold_keeps_the_rigid_arm_at_rest_with_springs_and_fixed_preloads() {
+        let pose = [2.09, 0.52];
+        for (stiffness, hold) in [
+            (0.03, [true, true]),
+            (1e5, [true, true]),
+            (1e5, [true, false]),
+        ] {
+            let mut arm = Arm::seed(0, [0.0, 30e3]);
+            for c in &mut arm.cylinders {
+                c.law.stiffness = stiffness;
+                c.law.free_length -= 0.2;
+            }
+            let f0 = hold_preloads_for(&arm, &pose[..], &hold);
+            if hold == [true, false] {
+                // One hold cylinder for two booms cannot hold the arm.
+                assert!(f0.unwrap_err().to_string().contains("exactly one per boom"));
+                continue;
+            }
+            let f0 = f0.unwrap();
+            for (c, f) in arm.cylinders.iter_mut().zip(&f0) {
+                c.law.preload = *f;
+            }
+            let model = Model::compile(&arm, Formulation::Rigid).unwrap();
+            let grid = OutputGrid {
+                t_end: 1.0,
+                dt_out: 0.1,
+            };
+            let run = simulate(
+                &model,
+                &[2.09, 0.52, 0.0, 0.0],
+                grid,
+                &SolverSettings::default(),
+                &mut |_| {},
+            );
+            let moved = run
+                .timeseries
+                .column("theta1")
+                .unwrap()
+                .iter()
+                .map(|t| (t - 2.09).abs())
+                .fold(0.0, f64::max);
+            assert!(moved < 1e-10, "c = {stiffness}: theta1 moved by {moved}");
+        }
+    }
 }

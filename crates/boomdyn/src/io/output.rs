@@ -207,6 +207,10 @@ pub fn write_paper_figures(
     let mut written = Vec::new();
     for (stem, title, y_label, column, with_rigid) in specs {
         let yf = col(flexible, column);
+        if yf.is_empty() {
+            // q1_1 does not exist when boom 1 has no modes: that figure is left out.
+            continue;
+        }
         let yr = col(rigid, column);
         let mut series = vec![Series {
             label: &flex_label,

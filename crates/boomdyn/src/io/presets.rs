@@ -265,7 +265,7 @@ impl Scenario {
                 .unwrap_or(crate::model::DEFAULT_LOCKED_STIFFNESS);
             let _ = writeln!(
                 w,
-                "{}locked_stiffness = {}   # optional: oil-column stiffness (N/m) when the valve is closed, for `modes --locked`",
+                "{}locked_stiffness = {}   # optional: oil-column stiffness (N/m) when the valve is closed, for `modes --cylinders locked`",
                 if c.locked_stiffness.is_some() { "" } else { "# " },
                 num(locked)
             );

@@ -5,7 +5,7 @@
 //! into a [`PreparedRun`]: the [`Arm`] with its hold preloads solved, x(0), the output grid and the
 //! solver settings. Field names in errors are those of the file, with 1-based indices.
 
-use crate::analysis::hold_preloads;
+use crate::analysis::statics::hold_preloads_for;
 use crate::model::{
     finite, positive, Arm, Attachment, Boom, Cylinder, Formulation, Model, ModelError, PassiveLaw,
     Platform,
@@ -291,6 +291,13 @@ impl Scenario {
             }));
         }
         positive("solver.rtol", self.solver.rtol).map_err(&err)?;
+        if self.solver.rtol >= 1.0 {
+            return Err(err(ModelError::OutOfRange {
+                field: "solver.rtol".into(),
+                value: self.solver.rtol,
+                expected: "a relative tolerance below 1",
+            }));
+        }
         positive("solver.atol", self.solver.atol).map_err(&err)?;
         if self.solver.max_steps == 0 {
             return Err(err(ModelError::OutOfRange {
@@ -431,15 +438,14 @@ impl Scenario {
             }
         }
         if self.cylinders.iter().any(|c| c.preload == Preload::Hold) {
-            let hold = hold_preloads(&arm, &self.initial.theta).map_err(&err)?;
-            for (c, (spec, f0)) in arm
+            let hold: Vec<bool> = self
                 .cylinders
-                .iter_mut()
-                .zip(self.cylinders.iter().zip(hold))
-            {
-                if spec.preload == Preload::Hold {
-                    c.law.preload = f0;
-                }
+                .iter()
+                .map(|c| c.preload == Preload::Hold)
+                .collect();
+            let preloads = hold_preloads_for(&arm, &self.initial.theta, &hold).map_err(&err)?;
+            for (c, f0) in arm.cylinders.iter_mut().zip(preloads) {
+                c.law.preload = f0;
             }
         }
         Ok(PreparedRun {

@@ -297,6 +297,15 @@ pub(crate) fn validate(arm: &Arm) -> Result<(), ModelError> {
                 }
             }
         }
+        if matches!(
+            (c.base, c.rod),
+            (Attachment::Ground { .. }, Attachment::Ground { .. })
+        ) {
+            return Err(ModelError::Invalid {
+                field: format!("cylinders[{}]", j + 1),
+                message: "both ends are on the ground: expected at least one end on a boom".into(),
+            });
+        }
         let f = |name: &str| format!("cylinders[{}].{name}", j + 1);
         finite(f("preload"), c.law.preload)?;
         non_negative(f("stiffness"), c.law.stiffness)?;

@@ -18,6 +18,7 @@ pub struct Dop853Integrator;
 struct Adapter {
     system: Rc<dyn OdeSystem>,
     calls: Rc<Cell<usize>>,
+    accepted: Rc<Cell<usize>>,
     non_finite: Rc<Cell<Option<f64>>>,
 }
 
@@ -25,14 +26,16 @@ impl System<f64, DVector<f64>> for Adapter {
     fn system(&self, t: f64, y: &DVector<f64>, dy: &mut DVector<f64>) {
         self.calls.set(self.calls.get() + 1);
         self.system.rhs(t, y.as_slice(), dy.as_mut_slice());
+        // Remember where the equations first failed (the crate then rejects steps until the
+        // step size underflows; the error reported is this one).
+        if self.non_finite.get().is_none() && dy.iter().any(|v| !v.is_finite()) {
+            self.non_finite.set(Some(t));
+        }
     }
 
-    fn solout(&mut self, t: f64, y: &DVector<f64>, _dy: &DVector<f64>) -> bool {
-        // Stop at the first non-finite state instead of stepping on with NaN.
-        if y.iter().any(|v| !v.is_finite()) {
-            self.non_finite.set(Some(t));
-            return true;
-        }
+    /// Called once per accepted step.
+    fn solout(&mut self, _t: f64, _y: &DVector<f64>, _dy: &DVector<f64>) -> bool {
+        self.accepted.set(self.accepted.get() + 1);
         false
     }
 }
@@ -51,11 +54,13 @@ impl Integrator for Dop853Integrator {
         observer: &mut dyn FnMut(f64, &[f64]),
     ) -> Result<SolverStatistics, SolveFailure> {
         let calls = Rc::new(Cell::new(0));
+        let accepted = Rc::new(Cell::new(0));
         let non_finite = Rc::new(Cell::new(None));
         let make = |x_end: f64, dx: f64, y0: &[f64], t0: f64, out: OutputType| {
             let adapter = Adapter {
                 system: system.clone(),
                 calls: calls.clone(),
+                accepted: accepted.clone(),
                 non_finite: non_finite.clone(),
             };
             Dop853::from_param(
@@ -144,8 +149,9 @@ impl Integrator for Dop853Integrator {
                 Err(e) => outcome = Err(e),
             }
         }
-        let statistics = |accepted: u32, rejected: u32| SolverStatistics {
-            steps: accepted as usize,
+        // Steps and evaluations include the run past t_end (at most one output interval).
+        let statistics = |rejected: u32| SolverStatistics {
+            steps: accepted.get(),
             rejected_steps: rejected as usize,
             rhs_evaluations: calls.get(),
             ..Default::default()
@@ -157,7 +163,7 @@ impl Integrator for Dop853Integrator {
         };
         match outcome {
             Ok(s) => {
-                let st = statistics(s.accepted_steps, s.rejected_steps);
+                let st = statistics(s.rejected_steps);
                 if let Some(t) = non_finite.get().filter(|_| delivered < samples) {
                     return Err(SolveFailure {
                         error: system
@@ -180,8 +186,17 @@ impl Integrator for Dop853Integrator {
                 Ok(st)
             }
             Err(e) => {
-                let st = statistics(0, 0);
+                let st = statistics(0);
+                let failed_at = non_finite.get();
                 let error = match e {
+                    // A step size underflow after a non-finite evaluation: report the cause.
+                    IntegrationError::StepSizeUnderflow { x } if failed_at.is_some() => {
+                        let t = failed_at.unwrap_or(x);
+                        system
+                            .failure()
+                            .map(|reason| SolveError::System { t, reason })
+                            .unwrap_or(SolveError::NonFinite { t })
+                    }
                     IntegrationError::MaxNumStepReached { x, n_step } => SolveError::TooManySteps {
                         t: x,
                         steps: n_step as usize,

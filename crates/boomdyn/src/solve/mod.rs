@@ -426,9 +426,15 @@ mod tests {
 
     #[test]
     fn a_blow_up_reports_the_time_reached_and_keeps_earlier_samples() {
+        for method in [Method::Bdf, Method::Dop853] {
+            blow_up_with(method);
+        }
+    }
+
+    fn blow_up_with(method: Method) {
         // x' = x^2, x(0) = 1: x = 1 / (1 - t), singular at t = 1.
         let mut last = 0.0;
-        let err = integrator(Method::Bdf)
+        let err = integrator(method)
             .integrate(
                 Rc::new(BlowUp),
                 &[1.0],
@@ -446,7 +452,15 @@ mod tests {
             )
             .unwrap_err();
         let t = err.error.time_reached();
-        assert!((0.99..=1.01).contains(&t), "{err:?}");
-        assert!(last >= 0.9 && last <= t, "last sample at {last}");
+        assert!((0.99..=1.01).contains(&t), "{method:?}: {err:?}");
+        assert!(
+            last >= 0.9 && last <= t,
+            "{method:?}: last sample at {last}"
+        );
+        assert!(
+            err.statistics.steps > 10,
+            "{method:?}: steps counted: {err:?}"
+        );
+        assert!(err.statistics.rhs_evaluations > err.statistics.steps);
     }
 }
