@@ -12,8 +12,7 @@
 use crate::analysis::compare;
 use crate::io::output::{write_atomically, OutputError};
 use crate::io::{preset, Scenario, ScenarioError};
-use crate::model::{Formulation, Model};
-use crate::simulation::simulate;
+use crate::model::Formulation;
 use rayon::prelude::*;
 use serde::Deserialize;
 use std::io::Write;
@@ -352,26 +351,15 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
         let prepared = scenario
             .prepare(&format!("case {}", index + 1))
             .map_err(|e| e.to_string())?;
-        let flexible =
-            Model::compile(&prepared.arm, prepared.formulation).map_err(|e| e.to_string())?;
-        let rigid = Model::compile(&prepared.arm, Formulation::Rigid).map_err(|e| e.to_string())?;
-        let f = simulate(
-            &flexible,
-            &prepared.initial_state(&flexible),
-            prepared.grid,
-            &prepared.solver,
-            &mut |_| {},
-        );
+        let (_, f) = prepared
+            .simulate(prepared.formulation, &mut |_| {})
+            .map_err(|e| e.to_string())?;
         if let Some(e) = &f.failure {
             return Err(e.to_string());
         }
-        let r = simulate(
-            &rigid,
-            &prepared.initial_state(&rigid),
-            prepared.grid,
-            &prepared.solver,
-            &mut |_| {},
-        );
+        let (_, r) = prepared
+            .simulate(Formulation::Rigid, &mut |_| {})
+            .map_err(|e| e.to_string())?;
         if let Some(e) = &r.failure {
             return Err(format!("rigid run: {e}"));
         }

@@ -178,6 +178,48 @@ fn cylinder_jacobian_matches_finite_differences_of_length() {
     }
 }
 
+/// Check f(z, z') against the Lagrange equations of T = 1/2 z'^T M z' and of the potential
+/// V = E_gravity + E_strain + E_cylinders (dampers off):
+///   f = -dV/dz - (M' z' - 1/2 d(z'^T M z')/dz),
+/// with the right side formed by central differences of the mass matrix and of the energy.
+fn assert_lagrange(model: &Model, z: &[f64], zd: &[f64]) {
+    let nz = model.coordinates();
+    let formulation = model.formulation;
+    let ws = std::cell::RefCell::new(Workspace::new(model));
+    model.assemble(z, zd, &mut ws.borrow_mut());
+    let f = ws.borrow().force.clone();
+    let zero = vec![0.0; nz];
+    let potential = |z: &[f64]| {
+        let e = model.energy(z, &zero, &mut ws.borrow_mut());
+        e.gravity + e.strain + e.cylinders
+    };
+    let kinetic_metric = |z: &[f64]| {
+        let m = model.mass_matrix(z, &mut ws.borrow_mut());
+        (0..nz)
+            .map(|i| (0..nz).map(|j| zd[i] * m[(i, j)] * zd[j]).sum::<f64>())
+            .sum::<f64>()
+    };
+    let h = 1e-6;
+    let zp: Vec<f64> = z.iter().zip(zd).map(|(a, d)| a + h * d).collect();
+    let zm: Vec<f64> = z.iter().zip(zd).map(|(a, d)| a - h * d).collect();
+    let m_plus = model.mass_matrix(&zp, &mut ws.borrow_mut());
+    let m_minus = model.mass_matrix(&zm, &mut ws.borrow_mut());
+    let mdot_zd = (m_plus - m_minus) / (2.0 * h) * nalgebra::DVector::from_column_slice(zd);
+    let scale = f.amax().max(1.0);
+    for i in 0..nz {
+        let dv = directional(&potential, z, &unit(nz, i), h);
+        let dt = directional(&kinetic_metric, z, &unit(nz, i), h);
+        let expected = -dv - (mdot_zd[i] - 0.5 * dt);
+        // Central differences of quantities of size ~1e6 with h = 1e-6: ~1e-4 absolute from
+        // rounding, a relative 1e-8 of the largest force.
+        assert!(
+            (f[i] - expected).abs() < 1e-8 * scale + 1e-3,
+            "{formulation}: f[{i}] = {} vs Lagrange {expected}",
+            f[i]
+        );
+    }
+}
+
 /// The right-hand side f must be the Lagrange equations of T = 1/2 z'^T M z' and of the
 /// potential V = E_gravity + E_strain + E_cylinders (dampers off):
 ///   f(z, z') = -dV/dz - (M' z' - 1/2 d(z'^T M z')/dz).
@@ -192,42 +234,8 @@ fn right_hand_side_is_the_lagrange_equation_of_mass_matrix_and_potential() {
             c.law.stiffness = 5e3;
         }
         let model = Model::compile(&arm, formulation).unwrap();
-        let nz = model.coordinates();
-        let ws = std::cell::RefCell::new(Workspace::new(&model));
-        for (z, zd) in states(nz) {
-            model.assemble(&z, &zd, &mut ws.borrow_mut());
-            let f = ws.borrow().force.clone();
-            let zero = vec![0.0; nz];
-            let potential = |z: &[f64]| {
-                let e = model.energy(z, &zero, &mut ws.borrow_mut());
-                e.gravity + e.strain + e.cylinders
-            };
-            let kinetic_metric = |z: &[f64]| {
-                let m = model.mass_matrix(z, &mut ws.borrow_mut());
-                (0..nz)
-                    .map(|i| (0..nz).map(|j| zd[i] * m[(i, j)] * zd[j]).sum::<f64>())
-                    .sum::<f64>()
-            };
-            let h = 1e-6;
-            let zp: Vec<f64> = z.iter().zip(&zd).map(|(a, d)| a + h * d).collect();
-            let zm: Vec<f64> = z.iter().zip(&zd).map(|(a, d)| a - h * d).collect();
-            let m_plus = model.mass_matrix(&zp, &mut ws.borrow_mut());
-            let m_minus = model.mass_matrix(&zm, &mut ws.borrow_mut());
-            let mdot = (m_plus - m_minus) / (2.0 * h);
-            let mdot_zd = &mdot * nalgebra::DVector::from_column_slice(&zd);
-            let scale = f.amax().max(1.0);
-            for i in 0..nz {
-                let dv = directional(&potential, &z, &unit(nz, i), h);
-                let dt = directional(&kinetic_metric, &z, &unit(nz, i), h);
-                let expected = -dv - (mdot_zd[i] - 0.5 * dt);
-                // Central differences of quantities of size ~1e6 with h = 1e-6: ~1e-4 absolute
-                // from rounding, a relative 1e-8 of the largest force.
-                assert!(
-                    (f[i] - expected).abs() < 1e-8 * scale + 1e-3,
-                    "{formulation}: f[{i}] = {} vs Lagrange {expected}",
-                    f[i]
-                );
-            }
+        for (z, zd) in states(model.coordinates()) {
+            assert_lagrange(&model, &z, &zd);
         }
     }
 }
@@ -277,37 +285,7 @@ fn three_booms_with_unequal_modes_satisfy_the_lagrange_equations() {
             z.push(0.003 * i as f64);
             zd.push(0.05 * (i as f64).sin());
         }
-        model.assemble(&z, &zd, &mut ws.borrow_mut());
-        let f = ws.borrow().force.clone();
-        let zero = vec![0.0; nz];
-        let potential = |z: &[f64]| {
-            let e = model.energy(z, &zero, &mut ws.borrow_mut());
-            e.gravity + e.strain + e.cylinders
-        };
-        let metric = |z: &[f64]| {
-            let m = model.mass_matrix(z, &mut ws.borrow_mut());
-            (0..nz)
-                .map(|i| (0..nz).map(|j| zd[i] * m[(i, j)] * zd[j]).sum::<f64>())
-                .sum::<f64>()
-        };
-        let h = 1e-6;
-        let zp: Vec<f64> = z.iter().zip(&zd).map(|(a, d)| a + h * d).collect();
-        let zm: Vec<f64> = z.iter().zip(&zd).map(|(a, d)| a - h * d).collect();
-        let m_plus = model.mass_matrix(&zp, &mut ws.borrow_mut());
-        let m_minus = model.mass_matrix(&zm, &mut ws.borrow_mut());
-        let mdot_zd = (m_plus - m_minus) / (2.0 * h) * nalgebra::DVector::from_column_slice(&zd);
-        let scale = f.amax().max(1.0);
-        for i in 0..nz {
-            let e = unit(nz, i);
-            let expected = -directional(&potential, &z, &e, h)
-                - (mdot_zd[i] - 0.5 * directional(&metric, &z, &e, h));
-            // Same error budget as the two-boom test above.
-            assert!(
-                (f[i] - expected).abs() < 1e-8 * scale + 1e-3,
-                "{formulation}: f[{i}] = {} vs Lagrange {expected}",
-                f[i]
-            );
-        }
+        assert_lagrange(&model, &z, &zd);
         let m = model.mass_matrix(&z, &mut ws.borrow_mut());
         assert!(m.symmetric_eigenvalues().min() > 0.0);
     }

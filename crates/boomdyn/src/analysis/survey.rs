@@ -4,7 +4,6 @@
 use super::modal::{linearize, natural_modes, static_equilibrium, CylinderModel};
 use crate::io::{Scenario, ScenarioError};
 use crate::model::{Arm, Formulation, Model};
-use crate::simulation::simulate;
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
@@ -101,18 +100,13 @@ pub fn convergence_study(
     progress: &mut dyn FnMut(usize),
 ) -> Result<Vec<ConvergenceRow>, ScenarioError> {
     let base = scenario.prepare(origin)?;
-    let rigid_model =
-        Model::compile(&base.arm, Formulation::Rigid).map_err(|source| ScenarioError::Invalid {
-            origin: origin.to_string(),
-            source,
-        })?;
-    let rigid = simulate(
-        &rigid_model,
-        &base.initial_state(&rigid_model),
-        base.grid,
-        &base.solver,
-        &mut |_| {},
-    );
+    let invalid = |source| ScenarioError::Invalid {
+        origin: origin.to_string(),
+        source,
+    };
+    let (_, rigid) = base
+        .simulate(Formulation::Rigid, &mut |_| {})
+        .map_err(invalid)?;
     let rigid_p = (
         rigid.timeseries.column("px").unwrap_or(&[]).to_vec(),
         rigid.timeseries.column("py").unwrap_or(&[]).to_vec(),
@@ -123,12 +117,6 @@ pub fn convergence_study(
         let mut s = scenario.clone();
         s.set_modes(n);
         let prepared = s.prepare(origin)?;
-        let model = Model::compile(&prepared.arm, prepared.formulation).map_err(|source| {
-            ScenarioError::Invalid {
-                origin: origin.to_string(),
-                source,
-            }
-        })?;
         let frequencies_hz = frequencies_at(
             &prepared.arm,
             prepared.formulation,
@@ -137,16 +125,12 @@ pub fn convergence_study(
             4,
         );
         let start = Instant::now();
+        let (model, run) = prepared
+            .simulate(prepared.formulation, &mut |_| {})
+            .map_err(invalid)?;
+        let wall_time_s = start.elapsed().as_secs_f64();
         let nz = model.coordinates();
         let mut max_deflection: f64 = 0.0;
-        let run = simulate(
-            &model,
-            &prepared.initial_state(&model),
-            prepared.grid,
-            &prepared.solver,
-            &mut |_| {},
-        );
-        let wall_time_s = start.elapsed().as_secs_f64();
         let ts = &run.timeseries;
         for i in 0..ts.len() {
             let z: Vec<f64> = (1..=nz).map(|c| ts.columns[c][i]).collect();

@@ -461,3 +461,23 @@ impl Scenario {
         })
     }
 }
+
+impl PreparedRun {
+    /// Compile the arm for `formulation` and simulate it from the scenario's initial state over
+    /// its grid with its solver settings; `progress(t)` is called at every sample.
+    pub fn simulate(
+        &self,
+        formulation: Formulation,
+        progress: &mut dyn FnMut(f64),
+    ) -> Result<(Model, crate::simulation::RunResult), ModelError> {
+        let model = Model::compile(&self.arm, formulation)?;
+        let run = crate::simulation::simulate(
+            &model,
+            &self.initial_state(&model),
+            self.grid,
+            &self.solver,
+            progress,
+        );
+        Ok((model, run))
+    }
+}
