@@ -48,7 +48,7 @@ T_END = 10.0
 DT = 0.01
 TGRID = np.round(np.arange(0, int(round(T_END / DT)) + 1) * DT, 12)
 CHECK_TOL = 1e-10
-BOOMDYN_METHODS = ["bdf", "tsit45", "esdirk34", "tr-bdf2"]
+BOOMDYN_METHODS = ["bdf", "tsit45", "esdirk34", "tr-bdf2", "dop853"]
 SCIPY_METHODS = ["DOP853", "LSODA", "RK45", "Radau", "BDF"]   # cheap ones first
 PYDIFFSOL_METHODS = ["bdf", "tsit45", "esdirk34", "tr_bdf2"]
 REF_RTOL, REF_ATOL = 1e-13, 1e-15
@@ -122,7 +122,7 @@ def check_model(m, binary, nstates, seed):
             e = rel(r[key], js[bkey])
             worst[key] = max(worst[key], e)
             if not e < CHECK_TOL:
-                failures.append(f"state {si} {key}: rel err {e:.3e} (x = {list(x)})")
+                failures.append(f"state {si} {key}: rel err {e:.3e} (x = {[float(v) for v in x]})")
         # the first-order right-hand side the solvers see
         xd = m.rhs(0.0, x)
         e = rel(xd[6:], js["accelerations"])
@@ -142,6 +142,13 @@ def _alarm(signum, frame):
     raise Timeout()
 
 
+I5 = int(np.argmin(np.abs(TGRID - 5.0)))   # last sample with t <= 5 s
+
+
+def upto5(e):
+    return float(np.max(e[:I5 + 1]))
+
+
 def errors_of(theta1, theta2, q11, ref, l1, l2):
     px = l1 * np.cos(theta1) + l2 * np.cos(theta2)
     py = l1 * np.sin(theta1) + l2 * np.sin(theta2)
@@ -150,7 +157,7 @@ def errors_of(theta1, theta2, q11, ref, l1, l2):
     return float(np.max(eP)), float(np.max(eq)), eP, eq
 
 
-def scipy_solve(m, method, rtol, atol, t_end=T_END, t_eval=TGRID, hard_s=None):
+def scipy_solve(m, method, rtol, atol, t_end=T_END, t_eval=TGRID, hard_s=None, x0=None):
     from scipy.integrate import solve_ivp
     kw = {"jac": m.jac} if method in ("BDF", "Radau", "LSODA") else {}
     if hard_s:
@@ -158,7 +165,7 @@ def scipy_solve(m, method, rtol, atol, t_end=T_END, t_eval=TGRID, hard_s=None):
         signal.alarm(int(math.ceil(hard_s)))
     try:
         t0 = time.perf_counter()
-        sol = solve_ivp(m.rhs, (0.0, t_end), m.x0, method=method, rtol=rtol, atol=atol,
+        sol = solve_ivp(m.rhs, (0.0, t_end), m.x0 if x0 is None else x0, method=method, rtol=rtol, atol=atol,
                         t_eval=t_eval, **kw)
         wall = time.perf_counter() - t0
     finally:
@@ -357,10 +364,25 @@ def main():
                header="t,theta1,theta2,q1_1,q1_2,q2_1,q2_2,dtheta1,dtheta2,dq1_1,dq1_2,"
                       "dq2_1,dq2_2,px,py", comments="", fmt="%.17g")
     s2, w2 = scipy_solve(m, "DOP853", SELF_RTOL, SELF_ATOL)
-    eP, eq, _, _ = errors_of(s2.y[0], s2.y[1], s2.y[2], ref, m.l1, m.l2)
+    eP, eq, ePt, _ = errors_of(s2.y[0], s2.y[1], s2.y[2], ref, m.l1, m.l2)
     meta["reference"]["self_check"] = {"rtol": SELF_RTOL, "atol": SELF_ATOL,
-                                       "diff_P_m": eP, "diff_q11_m": eq, "wall_s": w2}
+                                       "diff_P_m": eP, "diff_q11_m": eq,
+                                       "diff_P_5s_m": upto5(ePt), "wall_s": w2}
     log(f"  self-check DOP853 rtol {SELF_RTOL:g}: max |dP| {eP:.2e} m, |dq11| {eq:.2e} m")
+    # round-off floor: the same reference from an initial angle moved by one ulp. The
+    # equilibrium is unstable, so such a perturbation grows ~e^t: errors at t = 10 s below
+    # this floor are round-off, not truncation, and cannot be resolved by any tolerance.
+    floor = {"diff_P_m": 0.0, "diff_q11_m": 0.0, "diff_P_5s_m": 0.0}
+    for i in (0, 1):
+        xp = m.x0.copy()
+        xp[i] = np.nextafter(xp[i], np.inf)
+        sp_ = scipy_solve(m, "DOP853", REF_RTOL, REF_ATOL, x0=xp)[0]
+        a, b, c, _ = errors_of(sp_.y[0], sp_.y[1], sp_.y[2], ref, m.l1, m.l2)
+        floor = {"diff_P_m": max(floor["diff_P_m"], a), "diff_q11_m": max(floor["diff_q11_m"], b),
+                 "diff_P_5s_m": max(floor["diff_P_5s_m"], upto5(c))}
+    meta["reference"]["roundoff_floor"] = floor
+    log(f"  round-off floor (theta1(0) or theta2(0) + 1 ulp): max |dP| {floor['diff_P_m']:.2e} m "
+        f"(up to 5 s {floor['diff_P_5s_m']:.2e}), |dq11| {floor['diff_q11_m']:.2e} m")
     summ, data, pw = boomdyn_run(binary, "bdf", XREF_RTOL, XREF_ATOL,
                                  os.path.join(work, "xref"), timeout=600)
     assert np.allclose(data["t"], TGRID, atol=1e-9), "boomdyn samples are not the 0.01 s grid"
@@ -368,11 +390,10 @@ def main():
     eP_csv = float(np.max(np.hypot(data["px"] - ref["px"], data["py"] - ref["py"])))
     pcons = float(np.max(np.hypot(*(np.array(m.platform(data["theta1"], data["theta2"]))
                                     - np.array([data["px"], data["py"]])))))
-    i5 = int(np.argmin(np.abs(TGRID - 5.0)))
     meta["reference"]["boomdyn_check"] = {
         "method": "bdf", "rtol": XREF_RTOL, "atol": XREF_ATOL,
         "diff_P_m": eP_csv, "diff_P_m_from_theta": eP, "diff_q11_m": eq,
-        "diff_P_m_up_to_5s": float(np.max(ePt[:i5 + 1])),
+        "diff_P_m_up_to_5s": upto5(np.hypot(data["px"] - ref["px"], data["py"] - ref["py"])),
         "wall_s": summ["run"]["wall_time_s"], "steps": summ["run"]["statistics"]["steps"],
         "px_py_vs_theta_m": pcons}
     log(f"  boomdyn bdf rtol {XREF_RTOL:g} atol {XREF_ATOL:g}: max |dP| {eP_csv:.2e} m "
@@ -430,8 +451,10 @@ def main():
                                         "why": "a looser tolerance was already dropped"})
                 continue
             if history:
-                fac = (history[-1] / history[-2]) if len(history) >= 2 else 3.2
-                fac = min(max(fac, 1.0), 10.0)
+                # growth per tolerance step: the larger of the last two ratios, + 20 %
+                ratios = [b / a for a, b in zip(history[:-1], history[1:])][-2:]
+                fac = max(ratios) if ratios else 3.2
+                fac = min(max(fac, 1.0), 10.0) * 1.2
                 pred = history[-1] * fac
                 elapsed = time.perf_counter() - t_study
                 # a best-of-3 run costs up to 3 x 2 s more
@@ -450,7 +473,7 @@ def main():
                     continue
             row = {"solver": name, "kind": "boomdyn" if kind == "boomdyn" else "peer",
                    "rtol": rtol, "atol": atol, "wall_s": None, "proc_wall_s": None,
-                   "reps": 0, "error_P_m": None, "error_q11_m": None, "steps": None,
+                   "reps": 0, "error_P_m": None, "error_q11_m": None, "error_P_5s_m": None, "steps": None,
                    "nfev": None, "njev": None, "status": "ok", "note": ""}
             try:
                 if kind == "boomdyn":
@@ -475,10 +498,10 @@ def main():
                         row["note"] = f"failure {run0.get('failure')} at t {run0['t_reached']}"
                     k = min(len(data0["t"]), len(TGRID))
                     sub = {kk: v[:k] for kk, v in ref.items()}
-                    eP = float(np.max(np.hypot(data0["px"][:k] - sub["px"],
-                                               data0["py"][:k] - sub["py"])))
+                    ePt = np.hypot(data0["px"][:k] - sub["px"], data0["py"][:k] - sub["py"])
+                    eP = float(np.max(ePt))
                     eq = float(np.max(np.abs(data0["q1_1"][:k] - sub["q11"])))
-                    row.update(error_P_m=eP, error_q11_m=eq)
+                    row.update(error_P_m=eP, error_q11_m=eq, error_P_5s_m=upto5(ePt))
                 elif kind == "pydiffsol":
                     walls = []
                     for rep in range(reps):
@@ -494,9 +517,9 @@ def main():
                         row["note"] = f"returned {ys0.shape[1]} samples"
                     k = min(ys0.shape[1], len(TGRID))
                     sub = {kk: v[:k] for kk, v in ref.items()}
-                    eP, eq, _, _ = errors_of(ys0[0, :k], ys0[1, :k], ys0[2, :k], sub,
+                    eP, eq, ePt, _ = errors_of(ys0[0, :k], ys0[1, :k], ys0[2, :k], sub,
                                              m.l1, m.l2)
-                    row.update(error_P_m=eP, error_q11_m=eq)
+                    row.update(error_P_m=eP, error_q11_m=eq, error_P_5s_m=upto5(ePt))
                 elif kind == "scikits":
                     sol, w = scikits_cvode_solve(m, rtol, atol)
                     yv = np.asarray(sol.values.y)
@@ -506,8 +529,8 @@ def main():
                         row["note"] = f"flag {sol.flag}, {yv.shape[0]} samples"
                     k = min(yv.shape[0], len(TGRID))
                     sub = {kk: v[:k] for kk, v in ref.items()}
-                    eP, eq, _, _ = errors_of(yv[:k, 0], yv[:k, 1], yv[:k, 2], sub, m.l1, m.l2)
-                    row.update(error_P_m=eP, error_q11_m=eq)
+                    eP, eq, ePt, _ = errors_of(yv[:k, 0], yv[:k, 1], yv[:k, 2], sub, m.l1, m.l2)
+                    row.update(error_P_m=eP, error_q11_m=eq, error_P_5s_m=upto5(ePt))
                 else:  # scipy
                     walls = []
                     for rep in range(reps):
@@ -524,9 +547,9 @@ def main():
                         row["note"] = sol0.message
                     k = min(len(sol0.t), len(TGRID))
                     sub = {kk: v[:k] for kk, v in ref.items()}
-                    eP, eq, _, _ = errors_of(sol0.y[0, :k], sol0.y[1, :k], sol0.y[2, :k], sub,
+                    eP, eq, ePt, _ = errors_of(sol0.y[0, :k], sol0.y[1, :k], sol0.y[2, :k], sub,
                                              m.l1, m.l2)
-                    row.update(error_P_m=eP, error_q11_m=eq)
+                    row.update(error_P_m=eP, error_q11_m=eq, error_P_5s_m=upto5(ePt))
             except (Timeout, subprocess.TimeoutExpired):
                 row.update(status="timeout", note=f"aborted after {args.hard_limit_s:.0f} s",
                            wall_s=args.hard_limit_s)
@@ -585,7 +608,7 @@ def equal_error(rows):
 
 
 COLUMNS = ["solver", "kind", "rtol", "atol", "wall_s", "proc_wall_s", "reps", "error_P_m",
-           "error_q11_m", "steps", "nfev", "njev", "status", "note"]
+           "error_q11_m", "error_P_5s_m", "steps", "nfev", "njev", "status", "note"]
 
 
 def write_outputs(outdir, rows, meta):
@@ -598,19 +621,19 @@ def write_outputs(outdir, rows, meta):
                         for k in COLUMNS})
     with open(os.path.join(outdir, "results.json"), "w") as fh:
         json.dump({"meta": meta, "rows": rows}, fh, indent=1)
-    plot(outdir, rows)
+    plot(outdir, rows, meta["reference"].get("roundoff_floor", {}).get("diff_P_m"))
     summary_md(outdir, rows, meta)
 
 
 STYLE = {  # same colour for the same algorithm in boomdyn and pydiffsol
     "bdf": ("tab:blue", "o"), "tsit45": ("tab:orange", "s"), "esdirk34": ("tab:green", "^"),
-    "tr-bdf2": ("tab:red", "D"), "tr_bdf2": ("tab:red", "D"),
+    "tr-bdf2": ("tab:red", "D"), "tr_bdf2": ("tab:red", "D"), "dop853": ("tab:purple", "v"),
     "DOP853": ("tab:purple", "v"), "LSODA": ("tab:brown", "P"), "RK45": ("tab:pink", "X"),
     "Radau": ("tab:gray", "*"), "BDF": ("tab:olive", "h"), "cvode": ("tab:cyan", "p"),
 }
 
 
-def plot(outdir, rows):
+def plot(outdir, rows, floor=None):
     import matplotlib
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -643,6 +666,10 @@ def plot(outdir, rows):
         if key == "error_P_m":
             for lev in ERROR_LEVELS:
                 ax.axvline(lev, color="0.6", lw=0.8, ls=":")
+            if floor:
+                ax.axvspan(floor / 10, floor, color="0.85", zorder=0)
+                ax.text(floor, ax.get_ylim()[0] * 1.15, " round-off\n floor", fontsize=7,
+                        color="0.4", ha="right", va="bottom")
         ax.set_xlabel(label)
         ax.grid(True, which="major", alpha=0.3)
     axes[0].set_ylabel("wall time of the 10 s integration (s)")
@@ -687,6 +714,14 @@ def summary_md(outdir, rows, meta):
              f"model.py ({ref['wall_s']:.1f} s, {ref['nfev']} rhs evaluations).")
     L.append(f"- reference self-check, DOP853 rtol {sc['rtol']:g}: max |dP| "
              f"{sc['diff_P_m']:.2e} m, max |dq1_1| {sc['diff_q11_m']:.2e} m.")
+    fl = ref.get("roundoff_floor")
+    if fl:
+        L.append(f"- round-off floor: the reference restarted with theta1(0) or theta2(0) moved "
+                 f"by one ulp (4e-16 rad) differs from it by up to {fl['diff_P_m']:.2e} m in P "
+                 f"(up to t = 5 s: {fl['diff_P_5s_m']:.2e} m) and {fl['diff_q11_m']:.2e} m in "
+                 "q1_1. The rigid equilibrium is unstable (growth ~e^t), so P errors at 10 s "
+                 "below a few times this are round-off, not truncation, and no tolerance "
+                 "removes them; a solver taking millions of steps sits higher on that floor.")
     L.append(f"- reference vs boomdyn bdf rtol {bc['rtol']:g} atol {bc['atol']:g} "
              f"(independent code): max |dP| {bc['diff_P_m']:.2e} m (up to t = 5 s: "
              f"{bc['diff_P_m_up_to_5s']:.2e} m), max |dq1_1| {bc['diff_q11_m']:.2e} m; "
@@ -706,13 +741,13 @@ def summary_md(outdir, rows, meta):
     L.append("")
     L.append("## Results\n")
     L.append("| solver | rtol | atol | wall (s) | process (s) | reps | error P (m) | "
-             "error q1_1 (m) | steps | nfev | status |")
-    L.append("|---|---|---|---|---|---|---|---|---|---|---|")
+             "error q1_1 (m) | error P, t <= 5 s (m) | steps | nfev | status |")
+    L.append("|---|---|---|---|---|---|---|---|---|---|---|---|")
     for r in rows:
         L.append(f"| {r['solver']} | {r['rtol']:.0e} | {r['atol']:.0e} | "
                  f"{fmt(r['wall_s'], '.4g')} | {fmt(r['proc_wall_s'], '.4g')} | {r['reps']} | "
                  f"{fmt(r['error_P_m'], '.2e')} | {fmt(r['error_q11_m'], '.2e')} | "
-                 f"{r['steps'] if r['steps'] is not None else '-'} | "
+                 f"{fmt(r.get('error_P_5s_m'), '.2e')} | {r['steps'] if r['steps'] is not None else '-'} | "
                  f"{r['nfev'] if r['nfev'] is not None else '-'} | "
                  f"{r['status']}{(' ' + r['note']) if r['note'] else ''} |")
     if meta["skipped"]:
@@ -723,7 +758,9 @@ def summary_md(outdir, rows, meta):
     L.append("Each solver's wall time is interpolated log-log between its runs at the given "
              "error (`<=` marks a bound: every run of that solver was already more accurate, "
              "so the loosest run's time bounds it from above). Speed-up = fastest peer's "
-             "time / fastest boomdyn method's time.\n")
+             "time / fastest boomdyn method's time (> 1: boomdyn is faster). Levels within "
+             "10x of the round-off floor are marked (*): there the ratio is indicative only."
+             "\n")
     L.append("| error (m) | fastest boomdyn | wall (s) | fastest peer | wall (s) | speed-up | "
              "fastest scipy | wall (s) | speed-up vs scipy |")
     L.append("|---|---|---|---|---|---|---|---|---|")
@@ -739,7 +776,8 @@ def summary_md(outdir, rows, meta):
                 return "-"
             flag = " (bound)" if "bound" in (e["kind"].get(a), e["kind"].get(b)) else ""
             return f"{x:.2f}x{flag}"
-        L.append(f"| {e['error_m']:.0e} | {e['boomdyn'] or '-'} | {wv(e['boomdyn'])} | "
+        star = " (*)" if fl and e["error_m"] < 10 * fl["diff_P_m"] else ""
+        L.append(f"| {e['error_m']:.0e}{star} | {e['boomdyn'] or '-'} | {wv(e['boomdyn'])} | "
                  f"{e['peer'] or '-'} | {wv(e['peer'])} | "
                  f"{sp_(e['speedup_vs_fastest_peer'], e['boomdyn'], e['peer'])} | "
                  f"{e['python_peer'] or '-'} | {wv(e['python_peer'])} | "
