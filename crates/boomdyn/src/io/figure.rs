@@ -850,7 +850,7 @@ mod tests {
 
     fn scratch_dir(name: &str) -> PathBuf {
         let dir = std::env::temp_dir().join(format!(
-            "plot-proto-{}-{}-{}",
+            "boomdyn-figure-{}-{}-{}",
             name,
             std::process::id(),
             COUNTER.fetch_add(1, Ordering::Relaxed)
