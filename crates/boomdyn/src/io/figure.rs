@@ -168,8 +168,6 @@ impl Figure<'_> {
     /// file is touched; invalid data (length mismatch, no finite point)
     /// returns an error without creating any file.
     pub fn write_png_and_svg(&self, stem: &Path) -> Result<(), FigureError> {
-        let png_path = append_extension(stem, "png");
-        let svg_path = append_extension(stem, "svg");
         let data = self.prepare(stem, None)?;
         // A zoom window without data is left out rather than failing the figure.
         let zoom = self.zoom.and_then(|(x0, x1, title)| {
@@ -177,17 +175,17 @@ impl Figure<'_> {
                 .ok()
                 .map(|d| (title.to_string(), d))
         });
-
-        if !ensure_font_registered() {
-            return Err(FigureError::Font { path: png_path });
-        }
-
-        let png = self.render_png(&data, zoom.as_ref(), &png_path)?;
-        let svg = self.render_svg(&data, zoom.as_ref(), &svg_path)?;
-
-        write_atomically(&png_path, &png)?;
-        write_atomically(&svg_path, svg.as_bytes())?;
-        Ok(())
+        let height = if zoom.is_some() {
+            HEIGHT_WITH_ZOOM
+        } else {
+            HEIGHT
+        };
+        let scene = FigureScene {
+            figure: self,
+            data,
+            zoom,
+        };
+        render_and_write(stem, (WIDTH, height), &scene)
     }
 
     fn prepare(&self, stem: &Path, window: Option<(f64, f64)>) -> Result<Prepared, FigureError> {
@@ -240,70 +238,6 @@ impl Figure<'_> {
             x,
             y,
         })
-    }
-
-    fn height(zoom: Option<&(String, Prepared)>) -> u32 {
-        if zoom.is_some() {
-            HEIGHT_WITH_ZOOM
-        } else {
-            HEIGHT
-        }
-    }
-
-    fn draw_all<DB: DrawingBackend>(
-        &self,
-        root: &DrawingArea<DB, Shift>,
-        data: &Prepared,
-        zoom: Option<&(String, Prepared)>,
-        legend_dy: i32,
-    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
-        root.fill(&WHITE)?;
-        match zoom {
-            None => self.draw(root, data, self.title, legend_dy)?,
-            Some((title, zoomed)) => {
-                let (top, bottom) = root.split_vertically(HEIGHT);
-                self.draw(&top, data, self.title, legend_dy)?;
-                self.draw(&bottom, zoomed, title, legend_dy)?;
-            }
-        }
-        root.present()
-    }
-
-    fn render_png(
-        &self,
-        data: &Prepared,
-        zoom: Option<&(String, Prepared)>,
-        path: &Path,
-    ) -> Result<Vec<u8>, FigureError> {
-        let height = Self::height(zoom);
-        let mut rgb = vec![0u8; (WIDTH * height * 3) as usize];
-        {
-            // `with_buffer` keeps plotters from touching the file system
-            // (a file-backed BitMapBackend also saves itself on drop).
-            let root = BitMapBackend::with_buffer(&mut rgb, (WIDTH, height)).into_drawing_area();
-            self.draw_all(&root, data, zoom, bitmap_legend_dy(LEGEND_SIZE))
-                .map_err(|e| render_error(path, e))?;
-        }
-        encode_png(&rgb, height).map_err(|e| FigureError::Render {
-            path: path.to_owned(),
-            message: format!("PNG encoding failed: {e}"),
-        })
-    }
-
-    fn render_svg(
-        &self,
-        data: &Prepared,
-        zoom: Option<&(String, Prepared)>,
-        path: &Path,
-    ) -> Result<String, FigureError> {
-        let mut svg = String::new();
-        {
-            let root =
-                SVGBackend::with_string(&mut svg, (WIDTH, Self::height(zoom))).into_drawing_area();
-            self.draw_all(&root, data, zoom, 0)
-                .map_err(|e| render_error(path, e))?;
-        }
-        Ok(svg)
     }
 
     fn draw<DB: DrawingBackend>(
@@ -424,8 +358,6 @@ pub fn write_panels(
     panel: (u32, u32),
     equal_aspect: bool,
 ) -> Result<(), FigureError> {
-    let png_path = append_extension(stem, "png");
-    let svg_path = append_extension(stem, "svg");
     let columns = columns.max(1);
     let rows = panels.len().div_ceil(columns).max(1);
     let size = (panel.0 * columns as u32, panel.1 * rows as u32);
@@ -449,50 +381,36 @@ pub fn write_panels(
         }
         data.push(d);
     }
-    if !ensure_font_registered() {
-        return Err(FigureError::Font { path: png_path });
-    }
-    fn draw_grid<DB: DrawingBackend>(
+    let scene = PanelGrid {
+        panels,
+        data,
+        rows,
+        columns,
+    };
+    render_and_write(stem, size, &scene)
+}
+
+/// Line charts in a grid, each in its own sub-area.
+struct PanelGrid<'f, 'a> {
+    panels: &'f [Figure<'a>],
+    data: Vec<Prepared>,
+    rows: usize,
+    columns: usize,
+}
+
+impl Scene for PanelGrid<'_, '_> {
+    fn draw_on<DB: DrawingBackend>(
+        &self,
         root: &DrawingArea<DB, Shift>,
-        panels: &[Figure<'_>],
-        data: &[Prepared],
-        rows: usize,
-        columns: usize,
         legend_dy: i32,
     ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
         root.fill(&WHITE)?;
-        let areas = root.split_evenly((rows, columns));
-        for ((f, d), area) in panels.iter().zip(data).zip(areas.iter()) {
+        let areas = root.split_evenly((self.rows, self.columns));
+        for ((f, d), area) in self.panels.iter().zip(&self.data).zip(areas.iter()) {
             f.draw(area, d, f.title, legend_dy)?;
         }
         root.present()
     }
-    let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
-        draw_grid(
-            &root,
-            panels,
-            &data,
-            rows,
-            columns,
-            bitmap_legend_dy(LEGEND_SIZE),
-        )
-        .map_err(|e| render_error(&png_path, e))?;
-    }
-    let png = encode_png_sized(&rgb, size).map_err(|e| FigureError::Render {
-        path: png_path.clone(),
-        message: format!("PNG encoding failed: {e}"),
-    })?;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        draw_grid(&root, panels, &data, rows, columns, 0)
-            .map_err(|e| render_error(&svg_path, e))?;
-    }
-    write_atomically(&png_path, &png)?;
-    write_atomically(&svg_path, svg.as_bytes())?;
-    Ok(())
 }
 
 /// A colour map of values on a regular grid.
@@ -548,8 +466,6 @@ fn edges(c: &[f64]) -> Vec<f64> {
 
 /// Heat maps side by side, each with its colour bar, as `<stem>.png` and `<stem>.svg`.
 pub fn write_heatmaps(stem: &Path, maps: &[HeatMap<'_>]) -> Result<(), FigureError> {
-    let png_path = append_extension(stem, "png");
-    let svg_path = append_extension(stem, "svg");
     for m in maps {
         if m.x.is_empty() || m.y.is_empty() || m.values.len() != m.x.len() * m.y.len() {
             return Err(FigureError::LengthMismatch {
@@ -565,14 +481,20 @@ pub fn write_heatmaps(stem: &Path, maps: &[HeatMap<'_>]) -> Result<(), FigureErr
             });
         }
     }
-    if !ensure_font_registered() {
-        return Err(FigureError::Font { path: png_path });
-    }
     let size = (900 * maps.len().max(1) as u32, 800);
-    fn draw_maps<DB: DrawingBackend>(
+    render_and_write(stem, size, &HeatMaps(maps))
+}
+
+/// Heat maps side by side.
+struct HeatMaps<'f, 'a>(&'f [HeatMap<'a>]);
+
+impl Scene for HeatMaps<'_, '_> {
+    fn draw_on<DB: DrawingBackend>(
+        &self,
         root: &DrawingArea<DB, Shift>,
-        maps: &[HeatMap<'_>],
+        _legend_dy: i32,
     ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        let maps = self.0;
         root.fill(&WHITE)?;
         let areas = root.split_evenly((1, maps.len().max(1)));
         for (m, area) in maps.iter().zip(areas.iter()) {
@@ -637,23 +559,77 @@ pub fn write_heatmaps(stem: &Path, maps: &[HeatMap<'_>]) -> Result<(), FigureErr
         }
         root.present()
     }
+}
+
+/// Something that draws itself on any plotters backend (bitmap or SVG).
+trait Scene {
+    /// Draw everything on `root`, background and `present` included; `legend_dy` corrects the
+    /// legend samples of the bitmap backend.
+    fn draw_on<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        legend_dy: i32,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>>;
+}
+
+/// Render `scene` at `size` pixels and write `<stem>.png` and `<stem>.svg`: both images are
+/// rendered in memory first, then each file goes to a temporary name and is renamed.
+fn render_and_write(stem: &Path, size: (u32, u32), scene: &impl Scene) -> Result<(), FigureError> {
+    let png_path = append_extension(stem, "png");
+    let svg_path = append_extension(stem, "svg");
+    if !ensure_font_registered() {
+        return Err(FigureError::Font { path: png_path });
+    }
     let mut rgb = vec![0u8; (size.0 * size.1 * 3) as usize];
     {
+        // `with_buffer` keeps plotters from touching the file system
+        // (a file-backed BitMapBackend also saves itself on drop).
         let root = BitMapBackend::with_buffer(&mut rgb, size).into_drawing_area();
-        draw_maps(&root, maps).map_err(|e| render_error(&png_path, e))?;
+        scene
+            .draw_on(&root, bitmap_legend_dy(LEGEND_SIZE))
+            .map_err(|e| render_error(&png_path, e))?;
     }
-    let png = encode_png_sized(&rgb, size).map_err(|e| FigureError::Render {
+    let png = encode_png(&rgb, size).map_err(|e| FigureError::Render {
         path: png_path.clone(),
         message: format!("PNG encoding failed: {e}"),
     })?;
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        draw_maps(&root, maps).map_err(|e| render_error(&svg_path, e))?;
+        scene
+            .draw_on(&root, 0)
+            .map_err(|e| render_error(&svg_path, e))?;
     }
     write_atomically(&png_path, &png)?;
     write_atomically(&svg_path, svg.as_bytes())?;
     Ok(())
+}
+
+/// A line chart with its optional zoom panel below.
+struct FigureScene<'f, 'a> {
+    figure: &'f Figure<'a>,
+    data: Prepared,
+    zoom: Option<(String, Prepared)>,
+}
+
+impl Scene for FigureScene<'_, '_> {
+    fn draw_on<DB: DrawingBackend>(
+        &self,
+        root: &DrawingArea<DB, Shift>,
+        legend_dy: i32,
+    ) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+        let f = self.figure;
+        root.fill(&WHITE)?;
+        match &self.zoom {
+            None => f.draw(root, &self.data, f.title, legend_dy)?,
+            Some((title, zoomed)) => {
+                let (top, bottom) = root.split_vertically(HEIGHT);
+                f.draw(&top, &self.data, f.title, legend_dy)?;
+                f.draw(&bottom, zoomed, title, legend_dy)?;
+            }
+        }
+        root.present()
+    }
 }
 
 struct Prepared {
@@ -808,14 +784,7 @@ fn render_error<E: std::error::Error + Send + Sync>(
     }
 }
 
-fn encode_png(rgb: &[u8], height: u32) -> Result<Vec<u8>, png::EncodingError> {
-    encode_png_sized(rgb, (WIDTH, height))
-}
-
-fn encode_png_sized(
-    rgb: &[u8],
-    (width, height): (u32, u32),
-) -> Result<Vec<u8>, png::EncodingError> {
+fn encode_png(rgb: &[u8], (width, height): (u32, u32)) -> Result<Vec<u8>, png::EncodingError> {
     let mut out = Vec::with_capacity(256 * 1024);
     let mut encoder = png::Encoder::new(&mut out, width, height);
     encoder.set_color(png::ColorType::Rgb);
