@@ -3,15 +3,13 @@
 
 use crate::case::{create_dir, CaseArgs};
 use anyhow::{bail, Result};
-use boomdyn::analysis::{
-    convergence_study, frequency_map, linearize, natural_modes, static_equilibrium, CylinderModel,
-};
+use boomdyn::analysis::{convergence_study, frequency_map, modal_analysis, CylinderModel};
 use boomdyn::io::output::{write_atomically, write_json};
 use boomdyn::io::reports::{
     convergence_csv, frequency_map_csv, modes_csv, relative_to_finest, write_convergence,
     write_frequency_map, write_mode_shapes,
 };
-use boomdyn::model::{Formulation, Model};
+use boomdyn::model::Formulation;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::time::Instant;
@@ -54,11 +52,18 @@ pub fn cmd_modes(
             prepared.arm.booms.len()
         );
     }
-    let (held, eq) =
-        static_equilibrium(&prepared.arm, prepared.formulation, &scenario.initial.theta)?;
-    let model = Model::compile(&held, prepared.formulation)?;
-    let lin = linearize(&model, &eq.z, cylinders);
-    let modes = natural_modes(&lin, None)?;
+    let analysis = modal_analysis(
+        &prepared.arm,
+        prepared.formulation,
+        &scenario.initial.theta,
+        cylinders,
+    )?;
+    let (model, eq, lin, modes) = (
+        &analysis.model,
+        &analysis.equilibrium,
+        &analysis.linearization,
+        &analysis.modes,
+    );
     println!(
         "natural modes at theta = {:?} rad, {} formulation, cylinders {}:",
         scenario.initial.theta,
@@ -93,7 +98,7 @@ pub fn cmd_modes(
     create_dir(&case.out)?;
     write_atomically(
         &case.out.join("modes.csv"),
-        modes_csv(&modes, &lin.names).as_bytes(),
+        modes_csv(modes, &lin.names).as_bytes(),
     )?;
     write_json(
         &case.out.join("modes.json"),
@@ -101,13 +106,13 @@ pub fn cmd_modes(
             scenario: &scenario,
             formulation: prepared.formulation,
             cylinders,
-            equilibrium: &eq,
+            equilibrium: eq,
             coordinates: &lin.names,
             stiffness_asymmetry: lin.asymmetry,
-            modes: &modes,
+            modes,
         },
     )?;
-    write_mode_shapes(&case.out.join("mode_shapes"), &model, &eq.z, &modes, 4)?;
+    write_mode_shapes(&case.out.join("mode_shapes"), model, &eq.z, modes, 4)?;
     eprintln!(
         "wrote modes.csv, modes.json and mode_shapes.png/.svg to {}",
         case.out.display()

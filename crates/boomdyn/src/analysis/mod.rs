@@ -8,8 +8,8 @@ pub mod survey;
 
 pub use metrics::{compare, Deviations};
 pub use modal::{
-    linearize, natural_modes, static_equilibrium, AnalysisError, CylinderModel, Equilibrium,
-    Linearization, NaturalMode,
+    linearize, modal_analysis, natural_modes, static_equilibrium, AnalysisError, CylinderModel,
+    Equilibrium, Linearization, ModalAnalysis, NaturalMode,
 };
 pub use statics::hold_preloads;
 pub use survey::{convergence_study, frequencies_at, frequency_map, ConvergenceRow};

@@ -135,13 +135,11 @@ pub fn static_equilibrium(
                     residual: norm,
                 });
             }
+            for (c, f0) in arm.cylinders.iter_mut().zip(&preloads) {
+                c.law.preload = *f0;
+            }
             return Ok((
-                {
-                    for (c, f0) in arm.cylinders.iter_mut().zip(&preloads) {
-                        c.law.preload = *f0;
-                    }
-                    arm
-                },
+                arm,
                 Equilibrium {
                     z,
                     preloads,
@@ -342,6 +340,39 @@ pub fn natural_modes(
         });
     }
     Ok(modes)
+}
+
+/// The whole modal analysis of a pose: the arm held there, its linearization and its modes.
+#[derive(Debug, Clone)]
+pub struct ModalAnalysis {
+    /// The model compiled with the equilibrium preloads.
+    pub model: Model,
+    /// The static equilibrium.
+    pub equilibrium: Equilibrium,
+    /// The linearization about it.
+    pub linearization: Linearization,
+    /// Natural modes, lowest first.
+    pub modes: Vec<NaturalMode>,
+}
+
+/// Static equilibrium of `arm` at `pose` (rad), linearization there with `cylinders`, and the
+/// natural modes of all coordinates.
+pub fn modal_analysis(
+    arm: &Arm,
+    formulation: Formulation,
+    pose: &[f64],
+    cylinders: CylinderModel,
+) -> Result<ModalAnalysis, AnalysisError> {
+    let (held, equilibrium) = static_equilibrium(arm, formulation, pose)?;
+    let model = Model::compile(&held, formulation)?;
+    let linearization = linearize(&model, &equilibrium.z, cylinders);
+    let modes = natural_modes(&linearization, None)?;
+    Ok(ModalAnalysis {
+        model,
+        equilibrium,
+        linearization,
+        modes,
+    })
 }
 
 #[cfg(test)]

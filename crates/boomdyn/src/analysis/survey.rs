@@ -1,9 +1,9 @@
 //! Studies made of many analyses or runs: the frequency map over the working range, and the
 //! convergence of the results with the number of modes.
 
-use super::modal::{linearize, natural_modes, static_equilibrium, CylinderModel};
+use super::modal::{modal_analysis, CylinderModel};
 use crate::io::{Scenario, ScenarioError};
-use crate::model::{Arm, Formulation, Model};
+use crate::model::{Arm, Formulation};
 use rayon::prelude::*;
 use serde::Serialize;
 use std::time::Instant;
@@ -18,10 +18,9 @@ pub fn frequencies_at(
     count: usize,
 ) -> Vec<f64> {
     let attempt = || -> Option<Vec<f64>> {
-        let (held, eq) = static_equilibrium(arm, formulation, pose).ok()?;
-        let model = Model::compile(&held, formulation).ok()?;
-        let lin = linearize(&model, &eq.z, cylinders);
-        let modes = natural_modes(&lin, None).ok()?;
+        let modes = modal_analysis(arm, formulation, pose, cylinders)
+            .ok()?
+            .modes;
         Some(
             (0..count)
                 .map(|i| {
