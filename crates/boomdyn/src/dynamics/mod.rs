@@ -87,6 +87,7 @@ pub struct Workspace {
     pub(crate) alpha: Vec<[f64; 2]>,
     pub(crate) column_bias: Vec<[f64; 2]>,
     pub(crate) scratch_p: Vec<f64>,
+    pub(crate) zero_rates: Vec<f64>,
     /// Cylinder states after [`Model::assemble`] (forces after [`Model::accelerations`]).
     pub cylinders: Vec<CylinderState>,
 }
@@ -114,6 +115,7 @@ impl Workspace {
             alpha: vec![[0.0; 2]; nz],
             column_bias: vec![[0.0; 2]; nz],
             scratch_p: vec![0.0; nz],
+            zero_rates: vec![0.0; nz],
             cylinders: vec![
                 CylinderState {
                     jacobian: vec![0.0; nz],
@@ -128,7 +130,9 @@ impl Workspace {
 impl Model {
     /// Position of the platform, the tip P of the last boom (m); eq. 6 for sine modes.
     pub fn platform_position(&self, z: &[f64], ws: &mut Workspace) -> [f64; 2] {
-        let zero = vec![0.0; z.len()];
+        // Positions do not depend on velocities: a zero z' from the workspace, no allocation
+        // (this runs at every output sample).
+        let zero = std::mem::take(&mut ws.zero_rates);
         self.update_frames(z, &zero, ws);
         let p = self
             .mass_points
@@ -146,6 +150,7 @@ impl Model {
             &mut jac,
         );
         ws.jacobian_a = jac;
+        ws.zero_rates = zero;
         m.position
     }
 
