@@ -491,48 +491,59 @@ impl Model {
 /// step sizes, so the constraint stays at the solver's tolerance without making it stiffer.
 pub const STROKE_STABILIZATION: f64 = 20.0;
 
-/// Lower Cholesky factor L L^T = A in place (the strict upper part is left untouched).
-/// Written out because nalgebra's `Cholesky::new` takes its matrix by value (an allocation per
-/// right-hand side); returns false if A is not positive definite.
+/// Square-root-free Cholesky factor A = U^T D U (U unit upper triangular) in place, in the
+/// upper triangle of `a` (column-major, so that every inner loop is a contiguous dot product),
+/// with 1 / D_j on the diagonal so that the solves multiply instead of divide. These systems are
+/// small (n = 6 for the seed) and latency-bound: a square root and a division per column, and a
+/// division per entry of the solves, sat on the critical path; now there is one division per
+/// column. Reads only the upper triangle of A; the strict lower part is left untouched. Returns
+/// false if A is not positive definite (some D_j <= 0). Written out because nalgebra's
+/// `Cholesky::new` takes its matrix by value (an allocation per right-hand side).
 fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
     let n = a.nrows();
+    let s = a.as_mut_slice();
     for j in 0..n {
-        let mut d = a[(j, j)];
+        let (before, rest) = s.split_at_mut(j * n);
+        let column = &mut rest[..n];
+        // g_i = D_i U_ij = a_ij - sum_{k<i} U_ki g_k.
+        for i in 0..j {
+            let ci = &before[i * n..i * n + n];
+            let dot: f64 = ci[..i].iter().zip(&column[..i]).map(|(u, g)| u * g).sum();
+            column[i] -= dot;
+        }
+        // D_j = a_jj - sum_k g_k^2 / D_k, and U_kj = g_k / D_k.
+        let mut d = column[j];
         for k in 0..j {
-            d -= a[(j, k)] * a[(j, k)];
+            let u = column[k] * before[k * n + k];
+            d -= column[k] * u;
+            column[k] = u;
         }
         if d.is_nan() || d <= 0.0 || d.is_infinite() {
             return false;
         }
-        let d = d.sqrt();
-        a[(j, j)] = d;
-        for i in j + 1..n {
-            let mut s = a[(i, j)];
-            for k in 0..j {
-                s -= a[(i, k)] * a[(j, k)];
-            }
-            a[(i, j)] = s / d;
-        }
+        column[j] = 1.0 / d;
     }
     true
 }
 
-/// Solve L L^T x = b in place with the factor from [`cholesky_in_place`].
-fn cholesky_solve_in_place(l: &DMatrix<f64>, b: &mut [f64]) {
-    let n = l.nrows();
+/// Solve U^T D U x = b in place with the factor from [`cholesky_in_place`].
+fn cholesky_solve_in_place(u: &DMatrix<f64>, b: &mut [f64]) {
+    let n = u.nrows();
+    let s = u.as_slice();
     for i in 0..n {
-        let mut s = b[i];
-        for k in 0..i {
-            s -= l[(i, k)] * b[k];
-        }
-        b[i] = s / l[(i, i)];
+        let ci = &s[i * n..i * n + n];
+        let dot: f64 = ci[..i].iter().zip(&b[..i]).map(|(x, y)| x * y).sum();
+        b[i] -= dot;
+    }
+    for i in 0..n {
+        b[i] *= s[i * n + i];
     }
     for i in (0..n).rev() {
-        let mut s = b[i];
-        for k in i + 1..n {
-            s -= l[(k, i)] * b[k];
+        let ci = &s[i * n..i * n + n];
+        let x = b[i];
+        for (bk, u) in b[..i].iter_mut().zip(&ci[..i]) {
+            *bk -= u * x;
         }
-        b[i] = s / l[(i, i)];
     }
 }
 
