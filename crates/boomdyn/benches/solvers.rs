@@ -4,10 +4,11 @@
 //! `cargo bench -p boomdyn --bench solvers` (all), or with a filter, e.g.
 //! `cargo bench -p boomdyn --bench solvers -- hold_paper_10s`.
 
+use boomdyn::case::Drives;
 use boomdyn::io::preset;
 use boomdyn::model::{Arm, Attachment, Boom, Cylinder, Formulation, ModeFamily, Model};
-use boomdyn::simulation::simulate;
-use boomdyn::solve::{Method, OutputGrid};
+use boomdyn::simulation::{simulate, RunResult};
+use boomdyn::solve::{Method, OutputGrid, SolverSettings};
 use boomdyn::Workspace;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
@@ -80,11 +81,44 @@ fn accelerations(c: &mut Criterion) {
     group.finish();
 }
 
-fn hold(c: &mut Criterion, name: &str, damping_ratio: f64) {
+/// Time `run` for every method at every rtol (atol = rtol * 1e-3), in one group of `c`.
+fn methods_at_tolerances(
+    c: &mut Criterion,
+    name: &str,
+    base: SolverSettings,
+    methods: &[Method],
+    rtols: &[f64],
+    run: impl Fn(&SolverSettings) -> RunResult,
+) {
     let mut group = c.benchmark_group(name);
     group
         .sample_size(10)
         .measurement_time(Duration::from_secs(5));
+    for &rtol in rtols {
+        for &method in methods {
+            let settings = SolverSettings {
+                method,
+                rtol,
+                atol: rtol * 1e-3,
+                ..base
+            };
+            group.bench_function(
+                BenchmarkId::new(method.name(), format!("rtol{rtol:e}")),
+                |b| {
+                    b.iter(|| {
+                        let result = run(&settings);
+                        assert!(result.failure.is_none(), "{:?}", result.failure);
+                        black_box(result.statistics)
+                    })
+                },
+            );
+        }
+    }
+    group.finish();
+}
+
+/// The `hold` case, 10 s, paper formulation, dense output every 1 ms.
+fn hold(c: &mut Criterion, name: &str, damping_ratio: f64) {
     let mut scenario = preset("hold").unwrap();
     for b in &mut scenario.booms {
         b.damping_ratio = damping_ratio;
@@ -98,25 +132,33 @@ fn hold(c: &mut Criterion, name: &str, damping_ratio: f64) {
         t_end: 10.0,
         dt_out: 1e-3,
     };
-    for rtol in [1e-4, 1e-6, 1e-8] {
-        for method in Method::ALL {
-            let mut settings = prepared.solver;
-            settings.method = method;
-            settings.rtol = rtol;
-            settings.atol = rtol * 1e-3;
-            group.bench_function(
-                BenchmarkId::new(method.name(), format!("rtol{rtol:e}")),
-                |b| {
-                    b.iter(|| {
-                        let run = simulate(&model, &x0, grid, &settings, &mut |_| {});
-                        assert!(run.failure.is_none(), "{:?}", run.failure);
-                        black_box(run.statistics)
-                    })
-                },
-            );
-        }
-    }
-    group.finish();
+    methods_at_tolerances(
+        c,
+        name,
+        prepared.solver,
+        &Method::ALL,
+        &[1e-4, 1e-6, 1e-8],
+        |settings| simulate(&model, &x0, grid, settings, &mut |_| {}),
+    );
+}
+
+/// The hydraulic `luffing` manoeuvre (full formulation, 2 % damping, 12.5 s): a stable, damped
+/// arm where the explicit method's step is bounded by stability, so the stiff one should win.
+fn luffing(c: &mut Criterion) {
+    let prepared = preset("luffing").unwrap().prepare("luffing").unwrap();
+    let case = prepared.case(Formulation::Full, Drives::AsGiven).unwrap();
+    let grid = OutputGrid {
+        t_end: prepared.grid.t_end,
+        dt_out: 1e-2,
+    };
+    methods_at_tolerances(
+        c,
+        "luffing_full_damping2pct",
+        prepared.solver,
+        &[Method::Dop853, Method::Esdirk34],
+        &[1e-4, 1e-6],
+        |settings| case.simulate(grid, settings, &mut |_| {}),
+    );
 }
 
 fn hold_undamped(c: &mut Criterion) {
@@ -127,5 +169,5 @@ fn hold_damped(c: &mut Criterion) {
     hold(c, "hold_paper_10s_damping2pct", 0.02);
 }
 
-criterion_group!(benches, accelerations, hold_undamped, hold_damped);
+criterion_group!(benches, accelerations, hold_undamped, hold_damped, luffing);
 criterion_main!(benches);
