@@ -9,11 +9,12 @@
 //! the cylinder lengths and forces, and the references and pressures of the driven cylinders.
 
 use crate::control::{Actuation, PRESSURE_SCALE};
-use crate::dynamics::{hydraulics, DynamicsError, Workspace};
+use crate::dynamics::{hydraulics, DynamicsError, Scalar, Workspace};
 use crate::model::{Drive, Model};
 use crate::solve::{
     integrator, OdeSystem, OutputGrid, SolveError, SolverSettings, SolverStatistics,
 };
+use num_dual::Dual64;
 use serde::Serialize;
 use std::cell::{Cell, RefCell};
 use std::rc::Rc;
@@ -24,17 +25,33 @@ pub struct ArmSystem {
     model: Model,
     actuation: Actuation,
     workspace: RefCell<Workspace>,
+    tangent: RefCell<TangentScratch>,
     failure: Cell<Option<DynamicsError>>,
+}
+
+/// Dual-number scratch of [`OdeSystem::jacobian_vector_product`]: x + eps v, g(x + eps v) and
+/// the workspace, allocated once with the system.
+struct TangentScratch {
+    workspace: Workspace<Dual64>,
+    x: Vec<Dual64>,
+    dxdt: Vec<Dual64>,
 }
 
 impl ArmSystem {
     /// Wrap a model and its actuation.
     pub fn driven(model: Model, actuation: Actuation) -> ArmSystem {
         let workspace = RefCell::new(Workspace::new(&model));
+        let n = 2 * model.coordinates() + actuation.states();
+        let tangent = RefCell::new(TangentScratch {
+            workspace: Workspace::for_scalar(&model),
+            x: vec![Dual64::from_re(0.0); n],
+            dxdt: vec![Dual64::from_re(0.0); n],
+        });
         ArmSystem {
             model,
             actuation,
             workspace,
+            tangent,
             failure: Cell::new(None),
         }
     }
@@ -45,13 +62,13 @@ impl ArmSystem {
     }
 
     /// x' = g(t, x) into `dxdt`, using `ws`; afterwards `ws.cylinders` holds the cylinder
-    /// states and forces of this instant.
-    pub fn derivative(
+    /// states and forces of this instant. Over dual numbers x + eps v it gives g + eps J v.
+    pub fn derivative<T: Scalar>(
         &self,
         t: f64,
-        x: &[f64],
-        ws: &mut Workspace,
-        dxdt: &mut [f64],
+        x: &[T],
+        ws: &mut Workspace<T>,
+        dxdt: &mut [T],
     ) -> Result<(), DynamicsError> {
         let nz = self.model.coordinates();
         let (z, rest) = x.split_at(nz);
@@ -86,7 +103,7 @@ impl ArmSystem {
             dw[o + 2] = (command - spool) / h.valve_time_constant;
             dw[o + 3] = match &act.active_damping {
                 Some(a) => highpassed / a.highpass_time,
-                None => 0.0,
+                None => T::zero(),
             };
         }
         Ok(())
@@ -111,6 +128,33 @@ impl OdeSystem for ArmSystem {
                 dxdt.fill(f64::NAN);
             }
         }
+    }
+
+    /// One evaluation of g on the dual numbers x + eps v: its dual part is J v, exact to
+    /// rounding. A failed evaluation fills `jv` with NaN, like [`OdeSystem::rhs`].
+    fn jacobian_vector_product(&self, t: f64, x: &[f64], v: &[f64], jv: &mut [f64]) -> bool {
+        if x.iter().chain(v).any(|v| !v.is_finite()) {
+            jv.fill(f64::NAN);
+            return true;
+        }
+        let mut scratch = self.tangent.borrow_mut();
+        let s = &mut *scratch;
+        for ((d, &xi), &vi) in s.x.iter_mut().zip(x).zip(v) {
+            *d = Dual64::new(xi, vi);
+        }
+        match self.derivative(t, &s.x, &mut s.workspace, &mut s.dxdt) {
+            Ok(()) => {
+                self.failure.set(None);
+                for (j, d) in jv.iter_mut().zip(&s.dxdt) {
+                    *j = d.eps;
+                }
+            }
+            Err(e) => {
+                self.failure.set(Some(e));
+                jv.fill(f64::NAN);
+            }
+        }
+        true
     }
 
     fn failure(&self) -> Option<String> {

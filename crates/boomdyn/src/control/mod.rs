@@ -21,6 +21,7 @@ pub use manoeuvre::{CylinderPlan, JointGeometry, Manoeuvre, Reference, Segment};
 pub use profile::Profile;
 pub use shaping::{Shaper, ShaperKind};
 
+use crate::dynamics::Scalar;
 use crate::model::{HydraulicCylinder, Model};
 use serde::{Deserialize, Serialize};
 
@@ -238,39 +239,39 @@ impl Actuation {
     }
 
     /// The damping signal of cylinder `cylinder` at pressures (Pa) and coordinates z.
-    pub fn damping_signal(
+    pub fn damping_signal<T: Scalar>(
         &self,
         cylinder: usize,
         h: &HydraulicCylinder,
-        p: [f64; 2],
-        z: &[f64],
-    ) -> f64 {
+        p: [T; 2],
+        z: &[T],
+    ) -> T {
         match self.active_damping.as_ref().map(|a| a.signal) {
             Some(DampingSignal::Pressure) => {
                 crate::dynamics::hydraulics::pressure_force(h, p[0], p[1])
             }
             Some(DampingSignal::Strain) => self.strain_coefficients[cylinder]
                 .iter()
-                .map(|&(i, c)| c * z[i])
+                .map(|&(i, c)| z[i] * c)
                 .sum(),
-            None => 0.0,
+            None => T::zero(),
         }
     }
 
     /// Valve command u in [-1, 1] of hydraulic cylinder `cylinder` at time `t` (s), length
     /// `length` (m), chamber pressures `p` (Pa) and high-passed damping signal `highpassed`.
-    pub fn valve_command(
+    pub fn valve_command<T: Scalar>(
         &self,
         cylinder: usize,
         h: &HydraulicCylinder,
         t: f64,
-        length: f64,
-        p: [f64; 2],
-        highpassed: f64,
-    ) -> f64 {
+        length: T,
+        p: [T; 2],
+        highpassed: T,
+    ) -> T {
         let r = &self.references[cylinder];
         if r.stopped(t) {
-            return 0.0;
+            return T::zero();
         }
         let [y_ref, rate_ref, acc_ref] = r.sample(t);
         let feedforward = if h.flow_feedforward {
@@ -278,19 +279,22 @@ impl Actuation {
             let rate_ref = rate_ref + h.valve_time_constant * acc_ref;
             let kv = crate::dynamics::hydraulics::flow_coefficient(h);
             let floor = 1e5;
-            if rate_ref >= 0.0 {
-                h.piston_area * rate_ref / (kv * (h.supply_pressure - p[0]).max(floor).sqrt())
+            let supply = T::from(h.supply_pressure);
+            let (area, p_in) = if rate_ref >= 0.0 {
+                (h.piston_area, p[0])
             } else {
-                h.rod_side_area * rate_ref / (kv * (h.supply_pressure - p[1]).max(floor).sqrt())
-            }
+                (h.rod_side_area, p[1])
+            };
+            T::from(area * rate_ref) / ((supply - p_in).max_real(floor).sqrt() * kv)
         } else {
-            h.velocity_feedforward * rate_ref
+            T::from(h.velocity_feedforward * rate_ref)
         };
         let gain = self
             .active_damping
             .as_ref()
             .and_then(|a| a.gains.get(cylinder).copied())
             .unwrap_or(0.0);
-        (h.position_gain * (y_ref - length) + feedforward - gain * highpassed).clamp(-1.0, 1.0)
+        ((T::from(y_ref) - length) * h.position_gain + feedforward - highpassed * gain)
+            .clamp_real(-1.0, 1.0)
     }
 }

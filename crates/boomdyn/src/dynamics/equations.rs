@@ -26,7 +26,8 @@
 //! (the Christoffel symbols of M0_ab = C_ab cos(th_a - th_b)), and every evaluation costs O(n^2).
 //! A test checks that both agree to rounding.
 
-use super::kinematics::{dot, Jacobian};
+use super::kinematics::Jacobian;
+use super::scalar::{dot, dot_f64, sum, Scalar};
 use super::{CylinderState, DynamicsError, Workspace};
 use crate::model::{CylinderEnd, Drive, Formulation, Model};
 use nalgebra::DMatrix;
@@ -103,7 +104,7 @@ impl Model {
     ///          + [a, b angles i, j] q_i^T C_ij q_j e_i.e_j          (`full`; `paper` keeps the first term)
     /// with n_a the normal of the boom of coordinate a. Allocation-free, O(n^2). Time does not
     /// enter the passive model.
-    pub fn assemble(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) {
+    pub fn assemble<T: Scalar>(&self, z: &[T], zdot: &[T], ws: &mut Workspace<T>) {
         let nz = self.coordinates();
         let nb = self.boom_count();
         debug_assert_eq!(z.len(), nz);
@@ -124,24 +125,24 @@ impl Model {
         for a in 0..nz {
             let ba = inv.boom_of[a];
             for b in a..nz {
-                ws.mass[(a, b)] = c[(a, b)] * ws.nn[(ba, inv.boom_of[b])];
+                ws.mass[(a, b)] = ws.nn[(ba, inv.boom_of[b])] * c[(a, b)];
             }
         }
-        ws.force.fill(0.0);
+        ws.force.fill(T::zero());
         if self.formulation == Formulation::Paper {
             // Gravity on the rigid positions: angles only.
             for (k, b) in self.booms.iter().enumerate() {
                 let a = b.theta_index;
-                ws.force[a] += inv.moments[a] * dot(n[k], g);
+                ws.force[a] += dot_f64(n[k], g) * inv.moments[a];
             }
             // c_a = -th'_a P_a + Q_a + [a = angle m] sum_{b on boom m} z'_b P_b, with
             // P_a = sum_c C_ac sin(th_a - th_c) z'_c and Q_a = sum_c C_ac sin(th_a - th_c) th'_c z'_c.
             for a in 0..nz {
                 let ba = inv.boom_of[a];
-                let (mut p, mut q) = (0.0, 0.0);
+                let (mut p, mut q) = (T::zero(), T::zero());
                 for cc in 0..nz {
                     let bc = inv.boom_of[cc];
-                    let k = c[(a, cc)] * ws.en[(ba, bc)] * zdot[cc];
+                    let k = ws.en[(ba, bc)] * c[(a, cc)] * zdot[cc];
                     p += k;
                     q += k * ws.theta_rate[bc];
                 }
@@ -161,14 +162,14 @@ impl Model {
             for a in 0..nz {
                 for (j, bj) in self.booms.iter().enumerate() {
                     let r = bj.mode_offset..bj.mode_offset + bj.modes;
-                    ws.cq[(a, j)] = r.map(|r| c[(a, r)] * z[r]).sum();
+                    ws.cq[(a, j)] = sum(r.map(|r| z[r] * c[(a, r)]));
                 }
             }
             for a in 0..nz {
                 let ba = inv.boom_of[a];
                 for b in a..nz {
                     let bb = inv.boom_of[b];
-                    let mut m = 0.0;
+                    let mut m = T::zero();
                     if inv.is_angle[b] {
                         m -= ws.cq[(a, bb)] * ws.en[(bb, ba)];
                     }
@@ -176,9 +177,8 @@ impl Model {
                         m -= ws.cq[(b, ba)] * ws.en[(ba, bb)];
                         if inv.is_angle[b] {
                             let bi = &self.booms[ba];
-                            let qq: f64 = (0..bi.modes)
-                                .map(|p| z[bi.mode_offset + p] * ws.cq[(bi.mode_offset + p, bb)])
-                                .sum();
+                            let qq = sum((0..bi.modes)
+                                .map(|p| z[bi.mode_offset + p] * ws.cq[(bi.mode_offset + p, bb)]));
                             m += qq * ws.ee[(ba, bb)];
                         }
                     }
@@ -194,31 +194,31 @@ impl Model {
                 } else {
                     let (q, qd) = (z[d], zdot[d]);
                     [
-                        -w * w * q * n[j][0] - 2.0 * w * qd * e[j][0],
-                        -w * w * q * n[j][1] - 2.0 * w * qd * e[j][1],
+                        -w * w * q * n[j][0] - w * 2.0 * qd * e[j][0],
+                        -w * w * q * n[j][1] - w * 2.0 * qd * e[j][1],
                     ]
                 };
             }
             // sum_d C_ad alpha_d as a vector per coordinate.
             for a in 0..nz {
-                let mut v = [0.0, 0.0];
+                let mut v = [T::zero(); 2];
                 for d in 0..nz {
                     let k = c[(a, d)];
-                    v[0] += k * ws.alpha[d][0];
-                    v[1] += k * ws.alpha[d][1];
+                    v[0] += ws.alpha[d][0] * k;
+                    v[1] += ws.alpha[d][1] * k;
                 }
                 ws.column_bias[a] = v;
             }
             for a in 0..nz {
                 let ba = inv.boom_of[a];
                 // f_a = sum_points m W_a . (g - a_bias) with W_a = s_a n - [angle] b e.
-                let mut f = inv.moments[a] * dot(n[ba], g) - dot(n[ba], ws.column_bias[a]);
+                let mut f = dot_f64(n[ba], g) * inv.moments[a] - dot(n[ba], ws.column_bias[a]);
                 if inv.is_angle[a] {
                     let bi = &self.booms[ba];
                     for p in 0..bi.modes {
                         let r = bi.mode_offset + p;
-                        f -=
-                            z[r] * (inv.moments[r] * dot(e[ba], g) - dot(e[ba], ws.column_bias[r]));
+                        f -= z[r]
+                            * (dot_f64(e[ba], g) * inv.moments[r] - dot(e[ba], ws.column_bias[r]));
                     }
                 }
                 ws.force[a] = f;
@@ -229,15 +229,13 @@ impl Model {
 
     /// Add -K q and the cylinder forces J^T F* to `ws.force`, the piston masses m_y J^T J to
     /// `ws.mass`, and mirror the upper triangle of `ws.mass`.
-    fn add_strain_and_cylinders(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) {
+    fn add_strain_and_cylinders<T: Scalar>(&self, z: &[T], zdot: &[T], ws: &mut Workspace<T>) {
         let nz = self.coordinates();
         for b in &self.booms {
             let r = b.mode_offset..b.mode_offset + b.modes;
             for p in 0..b.modes {
-                let kq: f64 = (0..b.modes)
-                    .map(|q| b.stiffness_matrix[(p, q)] * z[r.start + q])
-                    .sum();
-                ws.force[r.start + p] -= kq + b.modal_damping[p] * zdot[r.start + p];
+                let kq = sum((0..b.modes).map(|q| z[r.start + q] * b.stiffness_matrix[(p, q)]));
+                ws.force[r.start + p] -= kq + zdot[r.start + p] * b.modal_damping[p];
             }
         }
         for (index, cylinder) in self.cylinders.iter().enumerate() {
@@ -245,24 +243,24 @@ impl Model {
             let law = &cylinder.law;
             let drive_force = match &cylinder.drive {
                 Drive::Passive {} => {
-                    law.preload
-                        - law.stiffness * (state.length - law.free_length)
-                        - law.damping * state.rate
+                    T::from(law.preload)
+                        - (state.length - law.free_length) * law.stiffness
+                        - state.rate * law.damping
                 }
                 // The constraint force is added by `accelerations`.
-                Drive::Stroke {} => 0.0,
+                Drive::Stroke {} => T::zero(),
                 Drive::Hydraulic(h) => {
                     let [pa, pb] = ws.chamber_pressures[index];
                     super::hydraulics::drive_force(h, pa, pb, state.length, state.rate)
                 }
             };
-            let force = drive_force - law.piston_mass * state.bias_acceleration;
+            let force = drive_force - state.bias_acceleration * law.piston_mass;
             for i in 0..nz {
                 let ji = state.jacobian[i];
-                if ji != 0.0 {
+                if !ji.is_exact_zero() {
                     ws.force[i] += ji * force;
                     for j in i..nz {
-                        ws.mass[(i, j)] += law.piston_mass * ji * state.jacobian[j];
+                        ws.mass[(i, j)] += ji * law.piston_mass * state.jacobian[j];
                     }
                 }
             }
@@ -331,19 +329,20 @@ impl Model {
     }
 
     /// Exact length, rate, Jacobian and bias acceleration of cylinder `index` (frames current).
-    pub(crate) fn cylinder_state(
+    pub(crate) fn cylinder_state<T: Scalar>(
         &self,
         index: usize,
-        z: &[f64],
-        zdot: &[f64],
-        ws: &mut Workspace,
-    ) -> CylinderState {
+        z: &[T],
+        zdot: &[T],
+        ws: &mut Workspace<T>,
+    ) -> CylinderState<T> {
         let nz = self.coordinates();
         let mut ja = std::mem::take(&mut ws.jacobian_a);
         let mut jb = std::mem::take(&mut ws.jacobian_b);
-        let end = |e: CylinderEnd, jac: &mut [[f64; 2]]| match e {
+        let end = |e: CylinderEnd, jac: &mut [[T; 2]]| match e {
             CylinderEnd::Ground(p) => {
-                jac.fill([0.0, 0.0]);
+                jac.fill([T::zero(); 2]);
+                let p = [T::from(p[0]), T::from(p[1])];
                 super::kinematics::PointMotion {
                     position: p,
                     rigid_position: p,
@@ -375,7 +374,7 @@ impl Model {
         let axis = [d[0] / length, d[1] / length];
         let rate = dot(axis, v);
         let mut state = std::mem::take(&mut ws.cylinders[index]);
-        state.jacobian.resize(nz, 0.0);
+        state.jacobian.resize(nz, T::zero());
         for i in 0..nz {
             state.jacobian[i] = dot(axis, [jb[i][0] - ja[i][0], jb[i][1] - ja[i][1]]);
         }
@@ -404,12 +403,12 @@ impl Model {
     /// W = M^-1 J^T the multipliers solve the Schur system (J W) lambda = rhs - J z0'' - J' z'
     /// and z'' = z0'' + W lambda; lambda_c is the force the servo applies (pushing positive).
     /// Also stores the cylinder forces F = F* - m_y J z'' in `ws.cylinders`.
-    pub fn accelerations(
+    pub fn accelerations<T: Scalar>(
         &self,
-        z: &[f64],
-        zdot: &[f64],
-        ws: &mut Workspace,
-        out: &mut [f64],
+        z: &[T],
+        zdot: &[T],
+        ws: &mut Workspace<T>,
+        out: &mut [T],
     ) -> Result<(), DynamicsError> {
         self.assemble(z, zdot, ws);
         ws.factor.copy_from(&ws.mass);
@@ -423,25 +422,25 @@ impl Model {
         if constrained > 0 {
             self.add_stroke_constraints(constrained, ws, out)?;
         }
-        if out.iter().any(|a| !a.is_finite()) {
+        if out.iter().any(|a| !a.re().is_finite()) {
             return Err(DynamicsError::NonFinite);
         }
         for c in 0..self.cylinders.len() {
             let s = &mut ws.cylinders[c];
-            let jz: f64 = s.jacobian.iter().zip(out.iter()).map(|(j, a)| j * a).sum();
+            let jz = sum(s.jacobian.iter().zip(out.iter()).map(|(&j, &a)| j * a));
             s.acceleration = jz + s.bias_acceleration;
-            s.force = s.force_without_inertia - self.cylinders[c].law.piston_mass * jz;
+            s.force = s.force_without_inertia - jz * self.cylinders[c].law.piston_mass;
         }
         Ok(())
     }
 
     /// The stroke constraints of [`Model::accelerations`]: `out` holds M^-1 f on entry and z''
     /// on return; the multipliers go into the cylinder forces.
-    fn add_stroke_constraints(
+    fn add_stroke_constraints<T: Scalar>(
         &self,
         constrained: usize,
-        ws: &mut Workspace,
-        out: &mut [f64],
+        ws: &mut Workspace<T>,
+        out: &mut [T],
     ) -> Result<(), DynamicsError> {
         let a = STROKE_STABILIZATION;
         let indices = (0..self.cylinders.len()).filter(|&c| self.cylinders[c].drive.is_stroke());
@@ -451,22 +450,21 @@ impl Model {
             cholesky_solve_in_place(&ws.factor, column);
             let s = &ws.cylinders[c];
             let [y_ref, rate_ref, acc_ref] = ws.stroke_references[c];
-            let target = acc_ref
-                - 2.0 * a * (s.rate - rate_ref)
-                - a * a * (s.length - y_ref)
+            let target = T::from(acc_ref)
+                - (s.rate - rate_ref) * (2.0 * a)
+                - (s.length - y_ref) * (a * a)
                 - s.bias_acceleration;
-            let free: f64 = s.jacobian.iter().zip(out.iter()).map(|(j, x)| j * x).sum();
+            let free = sum(s.jacobian.iter().zip(out.iter()).map(|(&j, &x)| j * x));
             ws.multipliers[k] = target - free;
         }
         let schur = &mut ws.schur;
         for (row, r) in indices.clone().enumerate() {
             for col in 0..constrained {
-                schur[(row, col)] = ws.cylinders[r]
+                schur[(row, col)] = sum(ws.cylinders[r]
                     .jacobian
                     .iter()
                     .zip(&ws.constraint_columns[col])
-                    .map(|(j, w)| j * w)
-                    .sum();
+                    .map(|(&j, &w)| j * w));
             }
         }
         if !cholesky_in_place(schur) {
@@ -475,7 +473,7 @@ impl Model {
         cholesky_solve_in_place(schur, &mut ws.multipliers);
         for (k, c) in indices.enumerate() {
             let lambda = ws.multipliers[k];
-            for (x, w) in out.iter_mut().zip(&ws.constraint_columns[k]) {
+            for (x, &w) in out.iter_mut().zip(&ws.constraint_columns[k]) {
                 *x += lambda * w;
             }
             let s = &mut ws.cylinders[c];
@@ -497,9 +495,10 @@ pub const STROKE_STABILIZATION: f64 = 20.0;
 /// small (n = 6 for the seed) and latency-bound: a square root and a division per column, and a
 /// division per entry of the solves, sat on the critical path; now there is one division per
 /// column. Reads only the upper triangle of A; the strict lower part is left untouched. Returns
-/// false if A is not positive definite (some D_j <= 0). Written out because nalgebra's
-/// `Cholesky::new` takes its matrix by value (an allocation per right-hand side).
-fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
+/// false if A is not positive definite (some D_j <= 0, on the real part). Written out because
+/// nalgebra's `Cholesky::new` takes its matrix by value (an allocation per right-hand side), and
+/// generic so that dual numbers pass through it.
+fn cholesky_in_place<T: Scalar>(a: &mut DMatrix<T>) -> bool {
     let n = a.nrows();
     let s = a.as_mut_slice();
     for j in 0..n {
@@ -508,7 +507,7 @@ fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
         // g_i = D_i U_ij = a_ij - sum_{k<i} U_ki g_k.
         for i in 0..j {
             let ci = &before[i * n..i * n + n];
-            let dot: f64 = ci[..i].iter().zip(&column[..i]).map(|(u, g)| u * g).sum();
+            let dot = sum(ci[..i].iter().zip(&column[..i]).map(|(&u, &g)| u * g));
             column[i] -= dot;
         }
         // D_j = a_jj - sum_k g_k^2 / D_k, and U_kj = g_k / D_k.
@@ -518,21 +517,22 @@ fn cholesky_in_place(a: &mut DMatrix<f64>) -> bool {
             d -= column[k] * u;
             column[k] = u;
         }
-        if d.is_nan() || d <= 0.0 || d.is_infinite() {
+        let dr = d.re();
+        if dr.is_nan() || dr <= 0.0 || dr.is_infinite() {
             return false;
         }
-        column[j] = 1.0 / d;
+        column[j] = d.recip();
     }
     true
 }
 
 /// Solve U^T D U x = b in place with the factor from [`cholesky_in_place`].
-fn cholesky_solve_in_place(u: &DMatrix<f64>, b: &mut [f64]) {
+fn cholesky_solve_in_place<T: Scalar>(u: &DMatrix<T>, b: &mut [T]) {
     let n = u.nrows();
     let s = u.as_slice();
     for i in 0..n {
         let ci = &s[i * n..i * n + n];
-        let dot: f64 = ci[..i].iter().zip(&b[..i]).map(|(x, y)| x * y).sum();
+        let dot = sum(ci[..i].iter().zip(&b[..i]).map(|(&x, &y)| x * y));
         b[i] -= dot;
     }
     for i in 0..n {
@@ -541,7 +541,7 @@ fn cholesky_solve_in_place(u: &DMatrix<f64>, b: &mut [f64]) {
     for i in (0..n).rev() {
         let ci = &s[i * n..i * n + n];
         let x = b[i];
-        for (bk, u) in b[..i].iter_mut().zip(&ci[..i]) {
+        for (bk, &u) in b[..i].iter_mut().zip(&ci[..i]) {
             *bk -= u * x;
         }
     }

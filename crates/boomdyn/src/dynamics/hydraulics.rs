@@ -16,13 +16,14 @@
 //! where F_stop is a one-sided contact spring-damper at s < 0 and s > h. The piston's inertia is
 //! in the mass matrix, as for every drive.
 
+use super::scalar::Scalar;
 use crate::model::HydraulicCylinder;
 
 /// Thickness of the contact layer over which the end-stop damping fades in (m).
 const STOP_DAMPING_DEPTH: f64 = 1e-4;
 
 /// sign(dp) sqrt(|dp|), made linear for |dp| below `regularization` (sqrt(Pa)).
-pub fn orifice_root(dp: f64, regularization: f64) -> f64 {
+pub fn orifice_root<T: Scalar>(dp: T, regularization: f64) -> T {
     dp / (dp * dp + regularization * regularization).sqrt().sqrt()
 }
 
@@ -32,90 +33,91 @@ pub fn flow_coefficient(c: &HydraulicCylinder) -> f64 {
 }
 
 /// Valve flows into chambers A and B (m^3/s) at spool position `spool` and pressures (Pa).
-pub fn valve_flows(c: &HydraulicCylinder, spool: f64, pa: f64, pb: f64) -> (f64, f64) {
+pub fn valve_flows<T: Scalar>(c: &HydraulicCylinder, spool: T, pa: T, pb: T) -> (T, T) {
     let kv = flow_coefficient(c);
     let r = |dp| orifice_root(dp, c.regularization_pressure);
-    let (xp, xn) = (spool.max(0.0), (-spool).max(0.0));
-    let (ps, pt) = (c.supply_pressure, c.tank_pressure);
+    let (xp, xn) = (spool.max_real(0.0), (-spool).max_real(0.0));
+    let (ps, pt) = (T::from(c.supply_pressure), c.tank_pressure);
     (
-        kv * (xp * r(ps - pa) - xn * r(pa - pt)),
-        kv * (xn * r(ps - pb) - xp * r(pb - pt)),
+        (xp * r(ps - pa) - xn * r(pa - pt)) * kv,
+        (xn * r(ps - pb) - xp * r(pb - pt)) * kv,
     )
 }
 
 /// Seal friction on the arm along the axis (N): viscous plus tanh-regularized Coulomb.
-pub fn friction_force(c: &HydraulicCylinder, rate: f64) -> f64 {
-    -c.viscous_friction * rate - c.coulomb_friction * (rate / c.friction_velocity).tanh()
+pub fn friction_force<T: Scalar>(c: &HydraulicCylinder, rate: T) -> T {
+    -(rate * c.viscous_friction) - (rate / c.friction_velocity).tanh() * c.coulomb_friction
 }
 
 /// End-stop contact force (N, pushing positive): a spring with damping faded in over
 /// 0.1 mm (`STOP_DAMPING_DEPTH`) of penetration, which can push but never pull.
-pub fn end_stop_force(c: &HydraulicCylinder, length: f64, rate: f64) -> f64 {
+pub fn end_stop_force<T: Scalar>(c: &HydraulicCylinder, length: T, rate: T) -> T {
     let s = length - c.closed_length;
-    let contact = |depth: f64, closing_rate: f64| {
+    let contact = |depth: T, closing_rate: T| {
         let fade = depth / (depth + STOP_DAMPING_DEPTH);
-        (c.end_stop_stiffness * depth + c.end_stop_damping * fade * closing_rate).max(0.0)
+        (depth * c.end_stop_stiffness + fade * c.end_stop_damping * closing_rate).max_real(0.0)
     };
     if s < 0.0 {
         contact(-s, -rate)
     } else if s > c.stroke {
         -contact(s - c.stroke, rate)
     } else {
-        0.0
+        T::zero()
     }
 }
 
 /// p_A A_A - p_B A_B (N).
-pub fn pressure_force(c: &HydraulicCylinder, pa: f64, pb: f64) -> f64 {
+pub fn pressure_force<T: Scalar>(c: &HydraulicCylinder, pa: T, pb: T) -> T {
     pa * c.piston_area - pb * c.rod_side_area
 }
 
 /// The force the cylinder applies to the arm along its axis, without the piston's inertia (N).
-pub fn drive_force(c: &HydraulicCylinder, pa: f64, pb: f64, length: f64, rate: f64) -> f64 {
+pub fn drive_force<T: Scalar>(c: &HydraulicCylinder, pa: T, pb: T, length: T, rate: T) -> T {
     pressure_force(c, pa, pb) + friction_force(c, rate) + end_stop_force(c, length, rate)
 }
 
 /// Flows of one instant (m^3/s), for the pressure equations and for reports.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct Flows {
+pub struct Flows<T = f64> {
     /// Valve flow into A.
-    pub valve_piston: f64,
+    pub valve_piston: T,
     /// Valve flow into B.
-    pub valve_rod: f64,
+    pub valve_rod: T,
     /// Leakage from A to B.
-    pub leakage: f64,
+    pub leakage: T,
     /// Relief flow out of A.
-    pub relief_piston: f64,
+    pub relief_piston: T,
     /// Relief flow out of B.
-    pub relief_rod: f64,
+    pub relief_rod: T,
 }
 
 /// The flows at spool position `spool` and pressures `pa`, `pb` (Pa).
-pub fn flows(c: &HydraulicCylinder, spool: f64, pa: f64, pb: f64) -> Flows {
+pub fn flows<T: Scalar>(c: &HydraulicCylinder, spool: T, pa: T, pb: T) -> Flows<T> {
     let (valve_piston, valve_rod) = valve_flows(c, spool, pa, pb);
     Flows {
         valve_piston,
         valve_rod,
-        leakage: c.leakage * (pa - pb),
-        relief_piston: c.relief_gain * (pa - c.relief_pressure).max(0.0),
-        relief_rod: c.relief_gain * (pb - c.relief_pressure).max(0.0),
+        leakage: (pa - pb) * c.leakage,
+        relief_piston: (pa - c.relief_pressure).max_real(0.0) * c.relief_gain,
+        relief_rod: (pb - c.relief_pressure).max_real(0.0) * c.relief_gain,
     }
 }
 
 /// (p_A', p_B') (Pa/s) at spool position `spool`, pressures (Pa), length (m) and rate (m/s).
-pub fn pressure_rates(
+pub fn pressure_rates<T: Scalar>(
     c: &HydraulicCylinder,
-    spool: f64,
-    pa: f64,
-    pb: f64,
-    length: f64,
-    rate: f64,
-) -> (f64, f64) {
+    spool: T,
+    pa: T,
+    pb: T,
+    length: T,
+    rate: T,
+) -> (T, T) {
     let (va, vb) = c.volumes(length);
     let q = flows(c, spool, pa, pb);
+    let beta = T::from(c.bulk_modulus);
     (
-        c.bulk_modulus / va * (q.valve_piston - c.piston_area * rate - q.leakage - q.relief_piston),
-        c.bulk_modulus / vb * (q.valve_rod + c.rod_side_area * rate + q.leakage - q.relief_rod),
+        beta / va * (q.valve_piston - rate * c.piston_area - q.leakage - q.relief_piston),
+        beta / vb * (q.valve_rod + rate * c.rod_side_area + q.leakage - q.relief_rod),
     )
 }
 

@@ -10,20 +10,33 @@
 //!   a_bias = sum_j [ -th_j'^2 (a_j e_j + b_j n_j) - 2 th_j' b_j' e_j ].
 //! The frozen Jacobian W0 of the `paper` formulation is W at q = 0: dR/dth_j = a_j n_j.
 
+use super::scalar::{sum, Scalar};
 use super::Workspace;
 use crate::model::Model;
 
 /// Position, velocity and bias acceleration of one point; its Jacobian is in the buffer given.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct PointMotion {
+#[derive(Debug, Clone, Copy)]
+pub struct PointMotion<T = f64> {
     /// R (m).
-    pub position: [f64; 2],
+    pub position: [T; 2],
     /// dR/dt (m/s).
-    pub velocity: [f64; 2],
+    pub velocity: [T; 2],
     /// d2R/dt2 with z'' = 0 (m/s^2); only filled by exact kinematics.
-    pub bias_acceleration: [f64; 2],
+    pub bias_acceleration: [T; 2],
     /// The part of R without deflection, sum l_j e_j + x e_k (m): where gravity acts in `paper`.
-    pub rigid_position: [f64; 2],
+    pub rigid_position: [T; 2],
+}
+
+impl<T: Scalar> Default for PointMotion<T> {
+    fn default() -> Self {
+        let zero = [T::zero(); 2];
+        PointMotion {
+            position: zero,
+            velocity: zero,
+            bias_acceleration: zero,
+            rigid_position: zero,
+        }
+    }
 }
 
 /// Which Jacobian to build.
@@ -35,14 +48,15 @@ pub enum Jacobian {
     Frozen,
 }
 
+/// sum_p phi_p q_p: a deflection (m) or its rate (m/s) from mode values and modal coordinates.
 #[inline]
-pub(crate) fn dot(a: [f64; 2], b: [f64; 2]) -> f64 {
-    a[0] * b[0] + a[1] * b[1]
+fn modal_sum<T: Scalar>(phi: &[f64], q: &[T]) -> T {
+    sum(phi.iter().zip(q).map(|(&p, &q)| q * p))
 }
 
 impl Model {
     /// Fill the per-boom frames of `ws` (e_k, n_k, th_k', tip deflections and their rates).
-    pub(crate) fn update_frames(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) {
+    pub(crate) fn update_frames<T: Scalar>(&self, z: &[T], zdot: &[T], ws: &mut Workspace<T>) {
         for (k, b) in self.booms.iter().enumerate() {
             let (s, c) = z[b.theta_index].sin_cos();
             ws.e[k] = [c, s];
@@ -51,26 +65,26 @@ impl Model {
             let phi = self.modes_at(k, b.tip_modes);
             let q = &z[b.mode_offset..b.mode_offset + b.modes];
             let qd = &zdot[b.mode_offset..b.mode_offset + b.modes];
-            ws.tip_deflection[k] = phi.iter().zip(q).map(|(p, q)| p * q).sum();
-            ws.tip_deflection_rate[k] = phi.iter().zip(qd).map(|(p, q)| p * q).sum();
+            ws.tip_deflection[k] = modal_sum(phi, q);
+            ws.tip_deflection_rate[k] = modal_sum(phi, qd);
         }
     }
 
     /// Kinematics of the point at `abscissa` (m) of boom `boom` with mode values at table offset
     /// `modes`; writes dR/dz into `jacobian` (length = coordinates). Frames must be current.
     #[allow(clippy::too_many_arguments)] // the inner loop of the assembly: plain arguments, no packing
-    pub(crate) fn point_motion(
+    pub(crate) fn point_motion<T: Scalar>(
         &self,
         boom: usize,
         abscissa: f64,
         modes: usize,
-        z: &[f64],
-        zdot: &[f64],
-        ws: &Workspace,
+        z: &[T],
+        zdot: &[T],
+        ws: &Workspace<T>,
         kind: Jacobian,
-        jacobian: &mut [[f64; 2]],
-    ) -> PointMotion {
-        jacobian.fill([0.0, 0.0]);
+        jacobian: &mut [[T; 2]],
+    ) -> PointMotion<T> {
+        jacobian.fill([T::zero(); 2]);
         let mut m = PointMotion::default();
         for j in 0..=boom {
             let b = &self.booms[j];
@@ -86,22 +100,20 @@ impl Model {
                 let phi = self.modes_at(j, modes);
                 let q = &z[b.mode_offset..b.mode_offset + b.modes];
                 let qd = &zdot[b.mode_offset..b.mode_offset + b.modes];
-                let defl: f64 = phi.iter().zip(q).map(|(p, q)| p * q).sum();
-                let rate: f64 = phi.iter().zip(qd).map(|(p, q)| p * q).sum();
-                (abscissa, phi, defl, rate)
+                (abscissa, phi, modal_sum(phi, q), modal_sum(phi, qd))
             };
             for i in 0..2 {
-                m.position[i] += a * e[i] + defl * n[i];
-                m.rigid_position[i] += a * e[i];
-                m.velocity[i] += w * (a * n[i] - defl * e[i]) + rate * n[i];
-                m.bias_acceleration[i] += -w * w * (a * e[i] + defl * n[i]) - 2.0 * w * rate * e[i];
+                m.position[i] += e[i] * a + defl * n[i];
+                m.rigid_position[i] += e[i] * a;
+                m.velocity[i] += w * (n[i] * a - defl * e[i]) + rate * n[i];
+                m.bias_acceleration[i] += -w * w * (e[i] * a + defl * n[i]) - w * 2.0 * rate * e[i];
             }
             jacobian[b.theta_index] = match kind {
-                Jacobian::Exact => [a * n[0] - defl * e[0], a * n[1] - defl * e[1]],
-                Jacobian::Frozen => [a * n[0], a * n[1]],
+                Jacobian::Exact => [n[0] * a - defl * e[0], n[1] * a - defl * e[1]],
+                Jacobian::Frozen => [n[0] * a, n[1] * a],
             };
             for (p, &ph) in phi.iter().enumerate() {
-                jacobian[b.mode_offset + p] = [ph * n[0], ph * n[1]];
+                jacobian[b.mode_offset + p] = [n[0] * ph, n[1] * ph];
             }
         }
         m

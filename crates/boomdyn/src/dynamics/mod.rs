@@ -10,10 +10,12 @@
 pub mod equations;
 pub mod hydraulics;
 pub mod kinematics;
+pub mod scalar;
 
 use crate::model::{Formulation, Model};
 use kinematics::Jacobian;
 use nalgebra::{DMatrix, DVector};
+pub use scalar::Scalar;
 
 /// Why z'' could not be computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
@@ -30,26 +32,42 @@ pub enum DynamicsError {
 }
 
 /// Kinematics and forces of one cylinder at the current state.
-#[derive(Debug, Clone, Default, PartialEq)]
-pub struct CylinderState {
+#[derive(Debug, Clone, PartialEq)]
+pub struct CylinderState<T = f64> {
     /// Length y (m).
-    pub length: f64,
+    pub length: T,
     /// dy/dt (m/s).
-    pub rate: f64,
+    pub rate: T,
     /// d2y/dt2 (m/s^2), after [`Model::accelerations`].
-    pub acceleration: f64,
+    pub acceleration: T,
     /// J = dy/dz, one entry per coordinate.
-    pub jacobian: Vec<f64>,
+    pub jacobian: Vec<T>,
     /// J' z' (m/s^2): the part of y'' that does not depend on z''.
-    pub bias_acceleration: f64,
+    pub bias_acceleration: T,
     /// The drive's force on the arm without the piston inertia (N): f0 - c (y - y_free) - d y'
     /// (passive), the pressure, friction and end-stop force (hydraulic), or the constraint
     /// force (stroke, after [`Model::accelerations`]).
-    pub drive_force: f64,
+    pub drive_force: T,
     /// drive_force - m_y J' z' (N); without the constraint force for stroke drives.
-    pub force_without_inertia: f64,
+    pub force_without_inertia: T,
     /// F = f0 - c (y - y_free) - d y' - m_y y'' (N), pushing positive, after accelerations.
-    pub force: f64,
+    pub force: T,
+}
+
+impl<T: Scalar> Default for CylinderState<T> {
+    fn default() -> Self {
+        let zero = T::zero();
+        CylinderState {
+            length: zero,
+            rate: zero,
+            acceleration: zero,
+            jacobian: Vec::new(),
+            bias_acceleration: zero,
+            drive_force: zero,
+            force_without_inertia: zero,
+            force: zero,
+        }
+    }
 }
 
 /// Energy split of the current state (J).
@@ -73,45 +91,53 @@ impl Energy {
     }
 }
 
-/// Scratch space reused by every evaluation, so that the right-hand side does not allocate.
+/// Scratch space reused by every evaluation, so that the right-hand side does not allocate;
+/// over f64 for values, over [`num_dual::Dual64`] for exact Jacobian-vector products.
 #[derive(Debug, Clone)]
-pub struct Workspace {
-    pub(crate) e: Vec<[f64; 2]>,
-    pub(crate) n: Vec<[f64; 2]>,
-    pub(crate) theta_rate: Vec<f64>,
-    pub(crate) tip_deflection: Vec<f64>,
-    pub(crate) tip_deflection_rate: Vec<f64>,
-    pub(crate) jacobian_a: Vec<[f64; 2]>,
-    pub(crate) jacobian_b: Vec<[f64; 2]>,
+pub struct Workspace<T: Scalar = f64> {
+    pub(crate) e: Vec<[T; 2]>,
+    pub(crate) n: Vec<[T; 2]>,
+    pub(crate) theta_rate: Vec<T>,
+    pub(crate) tip_deflection: Vec<T>,
+    pub(crate) tip_deflection_rate: Vec<T>,
+    pub(crate) jacobian_a: Vec<[T; 2]>,
+    pub(crate) jacobian_b: Vec<[T; 2]>,
     /// M(z) after [`Model::assemble`].
-    pub mass: DMatrix<f64>,
+    pub mass: DMatrix<T>,
     /// f(z, z') after [`Model::assemble`].
-    pub force: DVector<f64>,
-    pub(crate) factor: DMatrix<f64>,
-    pub(crate) nn: DMatrix<f64>,
-    pub(crate) en: DMatrix<f64>,
-    pub(crate) ee: DMatrix<f64>,
-    pub(crate) cq: DMatrix<f64>,
-    pub(crate) alpha: Vec<[f64; 2]>,
-    pub(crate) column_bias: Vec<[f64; 2]>,
-    pub(crate) scratch_p: Vec<f64>,
-    pub(crate) zero_rates: Vec<f64>,
+    pub force: DVector<T>,
+    pub(crate) factor: DMatrix<T>,
+    pub(crate) nn: DMatrix<T>,
+    pub(crate) en: DMatrix<T>,
+    pub(crate) ee: DMatrix<T>,
+    pub(crate) cq: DMatrix<T>,
+    pub(crate) alpha: Vec<[T; 2]>,
+    pub(crate) column_bias: Vec<[T; 2]>,
+    pub(crate) scratch_p: Vec<T>,
+    pub(crate) zero_rates: Vec<T>,
     /// Cylinder states after [`Model::assemble`] (forces after [`Model::accelerations`]).
-    pub cylinders: Vec<CylinderState>,
+    pub cylinders: Vec<CylinderState<T>>,
     /// Chamber pressures (p_A, p_B) of each hydraulic cylinder (Pa), set by the caller before
     /// [`Model::assemble`]; ignored for other drives.
-    pub chamber_pressures: Vec<[f64; 2]>,
+    pub chamber_pressures: Vec<[T; 2]>,
     /// Stroke references (y_ref, y_ref', y_ref'') of each stroke-driven cylinder (m, m/s,
     /// m/s^2), set by the caller before [`Model::accelerations`]; ignored for other drives.
     pub stroke_references: Vec<[f64; 3]>,
-    pub(crate) constraint_columns: Vec<Vec<f64>>,
-    pub(crate) schur: DMatrix<f64>,
-    pub(crate) multipliers: Vec<f64>,
+    pub(crate) constraint_columns: Vec<Vec<T>>,
+    pub(crate) schur: DMatrix<T>,
+    pub(crate) multipliers: Vec<T>,
 }
 
 impl Workspace {
     /// Scratch space sized for `model`.
     pub fn new(model: &Model) -> Workspace {
+        Workspace::for_scalar(model)
+    }
+}
+
+impl<T: Scalar> Workspace<T> {
+    /// Scratch space of number type `T` sized for `model`.
+    pub fn for_scalar(model: &Model) -> Workspace<T> {
         let nb = model.boom_count();
         let nz = model.coordinates();
         let strokes = model
@@ -119,14 +145,15 @@ impl Workspace {
             .iter()
             .filter(|c| c.drive.is_stroke())
             .count();
+        let (zero, one) = (T::zero(), T::one());
         Workspace {
-            e: vec![[1.0, 0.0]; nb],
-            n: vec![[0.0, 1.0]; nb],
-            theta_rate: vec![0.0; nb],
-            tip_deflection: vec![0.0; nb],
-            tip_deflection_rate: vec![0.0; nb],
-            jacobian_a: vec![[0.0; 2]; nz],
-            jacobian_b: vec![[0.0; 2]; nz],
+            e: vec![[one, zero]; nb],
+            n: vec![[zero, one]; nb],
+            theta_rate: vec![zero; nb],
+            tip_deflection: vec![zero; nb],
+            tip_deflection_rate: vec![zero; nb],
+            jacobian_a: vec![[zero; 2]; nz],
+            jacobian_b: vec![[zero; 2]; nz],
             mass: DMatrix::zeros(nz, nz),
             force: DVector::zeros(nz),
             factor: DMatrix::zeros(nz, nz),
@@ -134,22 +161,22 @@ impl Workspace {
             en: DMatrix::zeros(nb, nb),
             ee: DMatrix::zeros(nb, nb),
             cq: DMatrix::zeros(nz, nb),
-            alpha: vec![[0.0; 2]; nz],
-            column_bias: vec![[0.0; 2]; nz],
-            scratch_p: vec![0.0; nz],
-            zero_rates: vec![0.0; nz],
+            alpha: vec![[zero; 2]; nz],
+            column_bias: vec![[zero; 2]; nz],
+            scratch_p: vec![zero; nz],
+            zero_rates: vec![zero; nz],
             cylinders: vec![
                 CylinderState {
-                    jacobian: vec![0.0; nz],
+                    jacobian: vec![zero; nz],
                     ..Default::default()
                 };
                 model.cylinders.len()
             ],
-            chamber_pressures: vec![[0.0; 2]; model.cylinders.len()],
+            chamber_pressures: vec![[zero; 2]; model.cylinders.len()],
             stroke_references: vec![[0.0; 3]; model.cylinders.len()],
-            constraint_columns: vec![vec![0.0; nz]; strokes],
+            constraint_columns: vec![vec![zero; nz]; strokes],
             schur: DMatrix::zeros(strokes, strokes),
-            multipliers: vec![0.0; strokes],
+            multipliers: vec![zero; strokes],
         }
     }
 }

@@ -259,13 +259,13 @@ impl HydraulicCylinder {
 
     /// Chamber volumes (V_A, V_B) at cylinder length `length` (m^3). Outside the stroke the
     /// volumes are those at the nearest end stop plus the (tiny) stop compression, kept positive.
-    pub fn volumes(&self, length: f64) -> (f64, f64) {
+    pub fn volumes<T: crate::dynamics::Scalar>(&self, length: T) -> (T, T) {
         let s = length - self.closed_length;
-        let va = self.dead_volume_piston + self.piston_area * s;
-        let vb = self.dead_volume_rod + self.rod_side_area * (self.stroke - s);
+        let va = s * self.piston_area + self.dead_volume_piston;
+        let vb = (-s + self.stroke) * self.rod_side_area + self.dead_volume_rod;
         (
-            va.max(0.01 * self.dead_volume_piston),
-            vb.max(0.01 * self.dead_volume_rod),
+            va.max_real(0.01 * self.dead_volume_piston),
+            vb.max_real(0.01 * self.dead_volume_rod),
         )
     }
 

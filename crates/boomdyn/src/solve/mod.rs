@@ -22,6 +22,13 @@ pub trait OdeSystem {
     /// Evaluate g(t, x) into `dxdt`. A failure (singular mass matrix, say) fills `dxdt` with NaN
     /// and is kept for [`OdeSystem::failure`].
     fn rhs(&self, t: f64, x: &[f64], dxdt: &mut [f64]);
+    /// The product J v of the Jacobian J = dg/dx at (t, x) with `v`, exact, into `jv`; false
+    /// if the system does not provide it, and the caller falls back to differences of g. A
+    /// failed evaluation fills `jv` with NaN and is kept for [`OdeSystem::failure`].
+    fn jacobian_vector_product(&self, t: f64, x: &[f64], v: &[f64], jv: &mut [f64]) -> bool {
+        let _ = (t, x, v, jv);
+        false
+    }
     /// Why the last evaluation failed, if it did.
     fn failure(&self) -> Option<String> {
         None

@@ -1,0 +1,112 @@
+//! The number type of the right-hand side: f64 for values, [`Dual64`] for exact directional
+//! derivatives by forward-mode automatic differentiation.
+//!
+//! Evaluating g(x) with the dual inputs x + eps v (eps^2 = 0) gives g(x) + eps J(x) v: the
+//! Jacobian-vector product exactly, in one evaluation. Model data (lengths, masses, invariants,
+//! mode tables, laws) stay f64; states and everything computed from them are [`Scalar`]s.
+//! Branches (max, clamp, comparisons, finiteness and definiteness tests) look at real parts, so
+//! the derivative is that of the active branch; exactly at a kink of max or clamp it is the mean
+//! of the two one-sided derivatives, what a central difference gives there.
+
+use num_dual::{Dual64, DualNum};
+
+/// A real number or a dual number over f64: what the right-hand side is generic over.
+pub trait Scalar: DualNum<Primitive = f64> + Copy + nalgebra::Scalar {
+    /// max(self, floor), as [`f64::max`] on the real part (a NaN gives `floor`).
+    fn max_real(self, floor: f64) -> Self;
+    /// self clamped to [lo, hi], as [`f64::clamp`] on the real part.
+    fn clamp_real(self, lo: f64, hi: f64) -> Self;
+    /// Whether the number is exactly zero, derivative part included (a structural zero).
+    fn is_exact_zero(self) -> bool;
+}
+
+impl Scalar for f64 {
+    #[inline]
+    fn max_real(self, floor: f64) -> f64 {
+        self.max(floor)
+    }
+    #[inline]
+    fn clamp_real(self, lo: f64, hi: f64) -> f64 {
+        self.clamp(lo, hi)
+    }
+    #[inline]
+    fn is_exact_zero(self) -> bool {
+        self == 0.0
+    }
+}
+
+impl Scalar for Dual64 {
+    #[inline]
+    fn max_real(self, floor: f64) -> Dual64 {
+        if self.re > floor {
+            self
+        } else if self.re == floor {
+            Dual64::new(floor, 0.5 * self.eps)
+        } else {
+            Dual64::from_re(floor)
+        }
+    }
+    #[inline]
+    fn clamp_real(self, lo: f64, hi: f64) -> Dual64 {
+        if self.re < lo {
+            Dual64::from_re(lo)
+        } else if self.re > hi {
+            Dual64::from_re(hi)
+        } else if self.re == lo || self.re == hi {
+            Dual64::new(self.re, 0.5 * self.eps)
+        } else {
+            self
+        }
+    }
+    #[inline]
+    fn is_exact_zero(self) -> bool {
+        self.re == 0.0 && self.eps == 0.0
+    }
+}
+
+/// The sum of `items` as f64's `Sum` forms it (from -0.0, the exact identity, so that the bits
+/// agree), as a plain loop: the iterator's `fold` is a separate generic function that the
+/// compiler did not inline into the generic callers (measured: 7-9 % on the right-hand side).
+#[inline(always)]
+pub(crate) fn sum<T: Scalar>(items: impl Iterator<Item = T>) -> T {
+    let mut total = T::from(-0.0);
+    for x in items {
+        total += x;
+    }
+    total
+}
+
+/// a . b for two plane vectors.
+#[inline]
+pub(crate) fn dot<T: Scalar>(a: [T; 2], b: [T; 2]) -> T {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+/// a . b with a constant vector b (gravity, say).
+#[inline]
+pub(crate) fn dot_f64<T: Scalar>(a: [T; 2], b: [f64; 2]) -> T {
+    a[0] * b[0] + a[1] * b[1]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Dual branches carry the derivative of the active branch, the mean at a tie, and agree
+    /// with f64 on the value, NaN included.
+    #[test]
+    fn branches_follow_the_real_part() {
+        let x = Dual64::new(2.0, 3.0);
+        assert_eq!(x.max_real(1.0).eps, 3.0);
+        assert_eq!(x.max_real(5.0).eps, 0.0);
+        assert_eq!(x.max_real(2.0).eps, 1.5);
+        assert_eq!(Dual64::new(f64::NAN, 1.0).max_real(0.0).re, 0.0);
+        assert_eq!(x.clamp_real(-1.0, 1.0).re, 1.0);
+        assert_eq!(x.clamp_real(-1.0, 1.0).eps, 0.0);
+        assert_eq!(x.clamp_real(-3.0, 3.0).eps, 3.0);
+        assert_eq!(x.clamp_real(2.0, 3.0).eps, 1.5);
+        assert!(!Dual64::new(0.0, 1.0).is_exact_zero());
+        assert!(Dual64::new(0.0, 0.0).is_exact_zero());
+        assert!(0.0_f64.is_exact_zero() && (-0.0_f64).is_exact_zero());
+    }
+}
