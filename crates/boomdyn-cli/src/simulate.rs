@@ -42,9 +42,9 @@ pub fn run_case(
 fn print_run(label: &str, report: &RunReport) {
     let s = &report.statistics;
     eprintln!(
-        "{label}: {:.3} s simulated in {:.3} s ({:.0}x real time), {} steps, {} rejected, {} rhs evaluations, {} Jacobians, {} factorizations",
+        "{label}: {:.3} s simulated in {:.3} s ({:.0}x real time), {} steps, {} rejected, {} rhs evaluations, {} Jacobians ({} exact J v products), {} factorizations",
         report.t_reached, report.wall_time_s, report.real_time_factor, s.steps, s.rejected_steps,
-        s.rhs_evaluations, s.jacobians, s.factorizations
+        s.rhs_evaluations, s.jacobians, s.jacobian_products, s.factorizations
     );
 }
 

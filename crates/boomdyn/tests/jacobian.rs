@@ -1,14 +1,14 @@
 //! The exact Jacobian-vector products of forward-mode automatic differentiation against central
 //! differences of the f64 right-hand side, for every kind of drive: passive cylinders (`hold`,
 //! `paper` and `full`), stroke servos (the rigid ideal twin and a flexible arm) and valve-
-//! controlled hydraulics with active damping (`luffing`).
+//! controlled hydraulics with active damping (`luffing`); and their use by the implicit solvers.
 
 use boomdyn::case::Drives;
 use boomdyn::control::study::default_active_damping;
 use boomdyn::io::preset;
 use boomdyn::model::{Drive, Formulation};
 use boomdyn::simulation::ArmSystem;
-use boomdyn::solve::OdeSystem;
+use boomdyn::solve::{Method, OdeSystem, OutputGrid, SolverSettings};
 
 /// xorshift64*: reproducible directions without a random-number crate; uniform in [-1, 1).
 struct Random(u64);
@@ -154,4 +154,32 @@ fn a_failed_product_is_nan() {
     let mut jv = vec![0.0; n];
     assert!(system.jacobian_vector_product(t, &x0, &vec![1.0; n], &mut jv));
     assert!(jv.iter().all(|v| v.is_nan()));
+}
+
+/// The implicit methods form every Jacobian from exact products, one per column, and need no
+/// evaluations of g for it; the explicit method forms none.
+#[test]
+fn implicit_solvers_form_jacobians_from_exact_products() {
+    let prepared = preset("hold").unwrap().prepare("test").unwrap();
+    let case = prepared.case(Formulation::Paper, Drives::AsGiven).unwrap();
+    let n = case.x0.len();
+    let grid = OutputGrid {
+        t_end: 0.5,
+        dt_out: 0.01,
+    };
+    for method in [Method::Esdirk34, Method::Bdf, Method::Dop853] {
+        let settings = SolverSettings {
+            method,
+            ..prepared.solver
+        };
+        let run = case.simulate(grid, &settings, &mut |_| {});
+        assert!(run.failure.is_none(), "{method:?}: {:?}", run.failure);
+        let s = run.statistics;
+        assert_eq!(s.jacobian_products, s.jacobians * n, "{method:?}: {s:?}");
+        if method == Method::Dop853 {
+            assert_eq!(s.jacobians, 0);
+        } else {
+            assert!(s.jacobians > 0, "{method:?}: {s:?}");
+        }
+    }
 }

@@ -1,8 +1,10 @@
 //! The [`Integrator`] on top of the diffsol crate (BDF, ESDIRK34, TR-BDF2, Tsit45).
 //!
-//! diffsol forms the dense Newton Jacobian by calling a Jacobian-vector product once per column;
-//! the product here is a forward difference of g with g(t, x) cached per Jacobian, so one
-//! Jacobian costs n + 1 evaluations of g.
+//! diffsol forms the dense Newton Jacobian by calling a Jacobian-vector product once per column.
+//! The product is the system's exact one ([`OdeSystem::jacobian_vector_product`]: one dual-number
+//! evaluation of g per column for the arm) when it has one, else a forward difference
+//!   J v ~ (g(t, x + eps v) - g(t, x)) / eps,   eps = sqrt(macheps) (1 + max |x_i|) / max |v_i|,
+//! with g(t, x) cached per Jacobian, so that one Jacobian costs n + 1 evaluations of g.
 
 use super::{
     Integrator, Method, OdeSystem, OutputGrid, SolveError, SolveFailure, SolverSettings,
@@ -47,16 +49,23 @@ struct JacobianCache {
     shifted: Vec<f64>,
 }
 
+/// Evaluations of g (`calls`) and exact Jacobian-vector products (`products`) so far.
+#[derive(Default)]
+struct Counters {
+    calls: Cell<usize>,
+    products: Cell<usize>,
+}
+
 fn build(
     system: Rc<dyn OdeSystem>,
     x0: &[f64],
     settings: &SolverSettings,
-    calls: Rc<Cell<usize>>,
+    counters: Rc<Counters>,
 ) -> Result<OdeSolverProblem<Equations>, DiffsolError> {
     let n = system.dimension();
-    let (sys, counter) = (system.clone(), calls.clone());
+    let (sys, counter) = (system.clone(), counters.clone());
     let rhs: RhsFn = Box::new(move |x, _p, t, y| {
-        counter.set(counter.get() + 1);
+        counter.calls.set(counter.calls.get() + 1);
         sys.rhs(t, x, y)
     });
     let cache = RefCell::new(JacobianCache {
@@ -71,6 +80,11 @@ fn build(
             jv.fill(0.0);
             return;
         }
+        if system.jacobian_vector_product(t, x, v, jv) {
+            counters.products.set(counters.products.get() + 1);
+            return;
+        }
+        let calls = &counters.calls;
         let mut c = cache.borrow_mut();
         let c = &mut *c;
         if c.t != t || c.x.as_slice() != x {
@@ -179,12 +193,12 @@ impl Integrator for DiffsolIntegrator {
         settings: &SolverSettings,
         observer: &mut dyn FnMut(f64, &[f64]),
     ) -> Result<SolverStatistics, SolveFailure> {
-        let calls = Rc::new(Cell::new(0));
+        let counters = Rc::new(Counters::default());
         let fail = |error: SolveError| SolveFailure {
             error,
             statistics: SolverStatistics::default(),
         };
-        let problem = build(system.clone(), x0, settings, calls.clone()).map_err(|e| {
+        let problem = build(system.clone(), x0, settings, counters.clone()).map_err(|e| {
             fail(SolveError::Solver {
                 t: 0.0,
                 message: e.to_string(),
@@ -199,7 +213,8 @@ impl Integrator for DiffsolIntegrator {
                 let statistics = SolverStatistics {
                     steps: s.number_of_steps,
                     rejected_steps: s.number_of_error_test_failures,
-                    rhs_evaluations: calls.get(),
+                    rhs_evaluations: counters.calls.get(),
+                    jacobian_products: counters.products.get(),
                     jacobians: op.number_of_matrix_evals,
                     factorizations: s.number_of_linear_solver_setups,
                     nonlinear_iterations: s.number_of_nonlinear_solver_iterations,

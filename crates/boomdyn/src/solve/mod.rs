@@ -152,6 +152,10 @@ pub struct SolverStatistics {
     pub rejected_steps: usize,
     /// Evaluations of g(t, x), including those that form Jacobians by differences.
     pub rhs_evaluations: usize,
+    /// Exact Jacobian-vector products J v (one dual-number evaluation of g each), which form the
+    /// Jacobians when the system provides them ([`OdeSystem::jacobian_vector_product`]).
+    #[serde(default)]
+    pub jacobian_products: usize,
     /// Jacobian evaluations.
     pub jacobians: usize,
     /// LU factorizations of the Newton matrix.
@@ -290,6 +294,15 @@ pub fn integrator(method: Method) -> Box<dyn Integrator> {
 mod tests {
     use super::*;
     use std::cell::Cell;
+
+    /// Statistics written before `jacobian_products` existed still read, with none counted.
+    #[test]
+    fn statistics_without_jacobian_products_still_parse() {
+        let old = r#"{"steps": 3, "rejected_steps": 0, "rhs_evaluations": 40, "jacobians": 1,
+            "factorizations": 2, "nonlinear_iterations": 5, "nonlinear_failures": 0}"#;
+        let s: SolverStatistics = serde_json::from_str(old).unwrap();
+        assert_eq!((s.steps, s.jacobians, s.jacobian_products), (3, 1, 0));
+    }
 
     struct Oscillator {
         omega: f64,
