@@ -33,7 +33,7 @@ const SERVO_STIFFNESS: f64 = 1e11;
 pub const LIGHTLY_DAMPED: f64 = 0.2;
 
 /// A real eigenvalue above this (1/s) counts as a divergence of the closed loop: well above
-/// the ~1e-8 /s that the difference quotients leave on the exactly zero ones.
+/// the rounding (macheps times the norm of the Jacobian) on the exactly zero ones.
 const UNSTABLE_RATE: f64 = 1e-6;
 
 /// Why a case could not be set up.

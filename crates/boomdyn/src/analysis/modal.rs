@@ -462,8 +462,8 @@ pub struct ClosedLoop {
 
 /// The modes of the whole driven system x' = g(t, x) (arm, oil columns, valves and
 /// controllers) about the state `x` at time `t`: the eigenvalues of the Jacobian dg/dx, formed
-/// by central differences of the right-hand side with steps 1e-6 (1 + |x_i|) (truncation
-/// ~1e-12 relative against rounding of ~1e-10).
+/// column by column from the exact products J e_i of forward-mode automatic differentiation
+/// ([`crate::solve::OdeSystem::jacobian_vector_product`]), exact to rounding.
 pub fn closed_loop_modes(
     system: &crate::simulation::ArmSystem,
     t: f64,
@@ -471,24 +471,17 @@ pub fn closed_loop_modes(
 ) -> Result<ClosedLoop, AnalysisError> {
     use crate::solve::OdeSystem;
     let n = system.dimension();
-    let mut ws = system.workspace();
     let mut jacobian = DMatrix::zeros(n, n);
-    let (mut plus, mut minus) = (vec![0.0; n], vec![0.0; n]);
-    let mut xp = x.to_vec();
+    let (mut unit, mut column) = (vec![0.0; n], vec![0.0; n]);
     for i in 0..n {
-        let h = 1e-6 * (1.0 + x[i].abs());
-        xp[i] = x[i] + h;
-        system
-            .derivative(t, &xp, &mut ws, &mut plus)
-            .map_err(|_| AnalysisError::MassMatrix)?;
-        xp[i] = x[i] - h;
-        system
-            .derivative(t, &xp, &mut ws, &mut minus)
-            .map_err(|_| AnalysisError::MassMatrix)?;
-        xp[i] = x[i];
-        for r in 0..n {
-            jacobian[(r, i)] = (plus[r] - minus[r]) / (2.0 * h);
+        unit[i] = 1.0;
+        let provided = system.jacobian_vector_product(t, x, &unit, &mut column);
+        unit[i] = 0.0;
+        debug_assert!(provided, "the arm provides exact Jacobian-vector products");
+        if column.iter().any(|c| !c.is_finite()) {
+            return Err(AnalysisError::MassMatrix);
         }
+        jacobian.set_column(i, &DVector::from_column_slice(&column));
     }
     let eigenvalues = jacobian.complex_eigenvalues();
     let largest_real_part = eigenvalues
