@@ -130,10 +130,11 @@ impl Model {
         }
         ws.force.fill(T::zero());
         if self.formulation == Formulation::Paper {
-            // Gravity on the rigid positions: angles only.
+            // Gravity on the rigid positions: angles only. (f is indexed as a slice here and
+            // below: DVector's linear index kept a row-count test inside the generic loops.)
             for (k, b) in self.booms.iter().enumerate() {
                 let a = b.theta_index;
-                ws.force[a] += dot_f64(n[k], g) * inv.moments[a];
+                ws.force.as_mut_slice()[a] += dot_f64(n[k], g) * inv.moments[a];
             }
             // c_a = -th'_a P_a + Q_a + [a = angle m] sum_{b on boom m} z'_b P_b, with
             // P_a = sum_c C_ac sin(th_a - th_c) z'_c and Q_a = sum_c C_ac sin(th_a - th_c) th'_c z'_c.
@@ -147,7 +148,7 @@ impl Model {
                     q += k * ws.theta_rate[bc];
                 }
                 ws.scratch_p[a] = p;
-                ws.force[a] -= -ws.theta_rate[ba] * p + q;
+                ws.force.as_mut_slice()[a] -= -ws.theta_rate[ba] * p + q;
             }
             for b in &self.booms {
                 let m = b.theta_index;
@@ -155,7 +156,7 @@ impl Model {
                 for r in b.mode_offset..b.mode_offset + b.modes {
                     extra += zdot[r] * ws.scratch_p[r];
                 }
-                ws.force[m] -= extra;
+                ws.force.as_mut_slice()[m] -= extra;
             }
         } else {
             // (C q)_a;j for every coordinate a and boom j.
@@ -221,7 +222,7 @@ impl Model {
                             * (dot_f64(e[ba], g) * inv.moments[r] - dot(e[ba], ws.column_bias[r]));
                     }
                 }
-                ws.force[a] = f;
+                ws.force.as_mut_slice()[a] = f;
             }
         }
         self.add_strain_and_cylinders(z, zdot, ws);
@@ -235,7 +236,7 @@ impl Model {
             let r = b.mode_offset..b.mode_offset + b.modes;
             for p in 0..b.modes {
                 let kq = sum((0..b.modes).map(|q| z[r.start + q] * b.stiffness_matrix[(p, q)]));
-                ws.force[r.start + p] -= kq + zdot[r.start + p] * b.modal_damping[p];
+                ws.force.as_mut_slice()[r.start + p] -= kq + zdot[r.start + p] * b.modal_damping[p];
             }
         }
         for (index, cylinder) in self.cylinders.iter().enumerate() {
@@ -258,7 +259,7 @@ impl Model {
             for i in 0..nz {
                 let ji = state.jacobian[i];
                 if !ji.is_exact_zero() {
-                    ws.force[i] += ji * force;
+                    ws.force.as_mut_slice()[i] += ji * force;
                     for j in i..nz {
                         ws.mass[(i, j)] += ji * law.piston_mass * state.jacobian[j];
                     }
