@@ -22,6 +22,13 @@ pub trait OdeSystem {
     /// Evaluate g(t, x) into `dxdt`. A failure (singular mass matrix, say) fills `dxdt` with NaN
     /// and is kept for [`OdeSystem::failure`].
     fn rhs(&self, t: f64, x: &[f64], dxdt: &mut [f64]);
+    /// The product J v of the Jacobian J = dg/dx at (t, x) with `v`, exact, into `jv`; false
+    /// if the system does not provide it, and the caller falls back to differences of g. A
+    /// failed evaluation fills `jv` with NaN and is kept for [`OdeSystem::failure`].
+    fn jacobian_vector_product(&self, t: f64, x: &[f64], v: &[f64], jv: &mut [f64]) -> bool {
+        let _ = (t, x, v, jv);
+        false
+    }
     /// Why the last evaluation failed, if it did.
     fn failure(&self) -> Option<String> {
         None
@@ -145,6 +152,10 @@ pub struct SolverStatistics {
     pub rejected_steps: usize,
     /// Evaluations of g(t, x), including those that form Jacobians by differences.
     pub rhs_evaluations: usize,
+    /// Exact Jacobian-vector products J v (one dual-number evaluation of g each), which form the
+    /// Jacobians when the system provides them ([`OdeSystem::jacobian_vector_product`]).
+    #[serde(default)]
+    pub jacobian_products: usize,
     /// Jacobian evaluations.
     pub jacobians: usize,
     /// LU factorizations of the Newton matrix.
@@ -283,6 +294,15 @@ pub fn integrator(method: Method) -> Box<dyn Integrator> {
 mod tests {
     use super::*;
     use std::cell::Cell;
+
+    /// Statistics written before `jacobian_products` existed still read, with none counted.
+    #[test]
+    fn statistics_without_jacobian_products_still_parse() {
+        let old = r#"{"steps": 3, "rejected_steps": 0, "rhs_evaluations": 40, "jacobians": 1,
+            "factorizations": 2, "nonlinear_iterations": 5, "nonlinear_failures": 0}"#;
+        let s: SolverStatistics = serde_json::from_str(old).unwrap();
+        assert_eq!((s.steps, s.jacobians, s.jacobian_products), (3, 1, 0));
+    }
 
     struct Oscillator {
         omega: f64,
