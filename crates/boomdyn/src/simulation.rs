@@ -131,9 +131,11 @@ impl OdeSystem for ArmSystem {
     }
 
     /// One evaluation of g on the dual numbers x + eps v: its dual part is J v, exact to
-    /// rounding. A failed evaluation fills `jv` with NaN, like [`OdeSystem::rhs`].
+    /// rounding. A failed evaluation, a non-finite x or v, or a non-finite product fills `jv`
+    /// with NaN and records why for [`OdeSystem::failure`].
     fn jacobian_vector_product(&self, t: f64, x: &[f64], v: &[f64], jv: &mut [f64]) -> bool {
         if x.iter().chain(v).any(|v| !v.is_finite()) {
+            self.failure.set(Some(DynamicsError::NonFinite));
             jv.fill(f64::NAN);
             return true;
         }
@@ -144,9 +146,14 @@ impl OdeSystem for ArmSystem {
         }
         match self.derivative(t, &s.x, &mut s.workspace, &mut s.dxdt) {
             Ok(()) => {
-                self.failure.set(None);
                 for (j, d) in jv.iter_mut().zip(&s.dxdt) {
                     *j = d.eps;
+                }
+                if jv.iter().all(|j| j.is_finite()) {
+                    self.failure.set(None);
+                } else {
+                    self.failure.set(Some(DynamicsError::NonFinite));
+                    jv.fill(f64::NAN);
                 }
             }
             Err(e) => {

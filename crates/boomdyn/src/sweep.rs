@@ -337,7 +337,7 @@ pub struct CaseResult {
 /// Names of the metric columns: the deviations from the rigid arm of `compare`, the motion
 /// metrics of `run` (against the rigid, ideally tracked twin; see
 /// [`crate::analysis::metrics::MotionMetrics`]), and the solver's work.
-pub const METRICS: [&str; 14] = [
+pub const METRICS: [&str; 15] = [
     "t_reached_s",
     "max_theta2_deviation_rad",
     "max_px_deviation_m",
@@ -351,6 +351,7 @@ pub const METRICS: [&str; 14] = [
     "residual_rms_acceleration_m_s2",
     "steps",
     "rhs_evaluations",
+    "jacobian_products",
     "wall_time_s",
 ];
 
@@ -395,6 +396,7 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
             m.residual_rms_acceleration_m_s2,
             f.statistics.steps as f64,
             f.statistics.rhs_evaluations as f64,
+            f.statistics.jacobian_products as f64,
             f.wall_time,
         ])
     };

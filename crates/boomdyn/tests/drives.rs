@@ -342,8 +342,8 @@ fn shaped_references_reduce_the_residual_vibration_of_the_presets() {
 }
 
 /// The closed-loop linearization of the closed-valve boom finds the analytic oil-column mode:
-/// its eigenvalue pair sits at the frequency of the free-vibration test to 1e-6 (central
-/// differences, ~1e-8) with zero damping (nothing dissipates; |zeta| < 1e-6), and no eigenvalue
+/// its eigenvalue pair sits at the frequency of the free-vibration test to 1e-6 (the Jacobian
+/// is exact, by automatic differentiation) with zero damping (nothing dissipates; |zeta| < 1e-6), and no eigenvalue
 /// has a positive real part.
 #[test]
 fn closed_loop_modes_find_the_oil_column_frequency() {

@@ -144,16 +144,31 @@ fn exact_products_match_central_differences_with_hydraulic_drives_and_active_dam
     assert_exact("hydraulic luffing, active damping", &system, &x0, t, 31);
 }
 
-/// A failed evaluation (a non-finite state) gives NaN products and reports why, like the
-/// right-hand side.
+/// A non-finite state, and an evaluation that fails inside (a modal coordinate so large that
+/// the strain force overflows), give NaN products and record why; a good product clears it.
 #[test]
-fn a_failed_product_is_nan() {
-    let (system, mut x0, t) = case("hold", Formulation::Full, Drives::AsGiven, |_| {});
-    x0[0] = f64::NAN;
+fn a_failed_product_is_nan_and_reports_why() {
+    let (system, x0, t) = case("hold", Formulation::Full, Drives::AsGiven, |_| {});
     let n = system.dimension();
+    let ones = vec![1.0; n];
     let mut jv = vec![0.0; n];
-    assert!(system.jacobian_vector_product(t, &x0, &vec![1.0; n], &mut jv));
+    let mut nan_state = x0.clone();
+    nan_state[0] = f64::NAN;
+    assert!(system.jacobian_vector_product(t, &nan_state, &ones, &mut jv));
     assert!(jv.iter().all(|v| v.is_nan()));
+    assert!(system.failure().is_some());
+    assert!(system.jacobian_vector_product(t, &x0, &ones, &mut jv));
+    assert!(jv.iter().all(|v| v.is_finite()) && system.failure().is_none());
+    let mut overflowing = x0.clone();
+    overflowing[2] = 1e300; // q1_1 (m): K q overflows to infinity
+    assert!(system.jacobian_vector_product(t, &overflowing, &ones, &mut jv));
+    assert!(jv.iter().all(|v| v.is_nan()));
+    // In `full` the mass matrix overflows first: either reason will do, as long as one is kept.
+    let reason = system.failure().expect("the failure is recorded");
+    assert!(
+        reason.contains("non-finite") || reason.contains("positive definite"),
+        "{reason}"
+    );
 }
 
 /// The implicit methods form every Jacobian from exact products, one per column, and need no

@@ -477,11 +477,11 @@ pub fn closed_loop_modes(
         unit[i] = 1.0;
         let provided = system.jacobian_vector_product(t, x, &unit, &mut column);
         unit[i] = 0.0;
-        debug_assert!(provided, "the arm provides exact Jacobian-vector products");
+        assert!(provided, "the arm provides exact Jacobian-vector products");
         if column.iter().any(|c| !c.is_finite()) {
             return Err(AnalysisError::MassMatrix);
         }
-        jacobian.set_column(i, &DVector::from_column_slice(&column));
+        jacobian.column_mut(i).copy_from_slice(&column);
     }
     let eigenvalues = jacobian.complex_eigenvalues();
     let largest_real_part = eigenvalues

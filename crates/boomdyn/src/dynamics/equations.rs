@@ -400,7 +400,7 @@ impl Model {
     /// Every stroke-driven cylinder c adds the rheonomic constraint y_c(z) = y_ref(t), imposed at
     /// acceleration level with Baumgarte stabilization at rate [`STROKE_STABILIZATION`] a:
     ///   J_c z'' = y_ref'' - J_c' z' - 2 a (y_c' - y_ref') - a^2 (y_c - y_ref),
-    /// with the references from `ws.stroke_references`. With M = L L^T, z0'' = M^-1 f and
+    /// with the references from `ws.stroke_references`. With M = U^T D U, z0'' = M^-1 f and
     /// W = M^-1 J^T the multipliers solve the Schur system (J W) lambda = rhs - J z0'' - J' z'
     /// and z'' = z0'' + W lambda; lambda_c is the force the servo applies (pushing positive).
     /// Also stores the cylinder forces F = F* - m_y J z'' in `ws.cylinders`.
@@ -496,7 +496,11 @@ pub const STROKE_STABILIZATION: f64 = 20.0;
 /// small (n = 6 for the seed) and latency-bound: a square root and a division per column, and a
 /// division per entry of the solves, sat on the critical path; now there is one division per
 /// column. Reads only the upper triangle of A; the strict lower part is left untouched. Returns
-/// false if A is not positive definite (some D_j <= 0, on the real part). Written out because
+/// false if A is not positive definite to working precision: some pivot D_j <= 16 n macheps
+/// a_jj (on the real part), a few times the rounding of the factor, so that a singular matrix
+/// that rounding leaves barely positive (two stroke drives fixing the same motion, say) is
+/// refused rather than solved with huge multipliers; this refuses local condition numbers
+/// above about 3e14 / n. Written out because
 /// nalgebra's `Cholesky::new` takes its matrix by value (an allocation per right-hand side), and
 /// generic so that dual numbers pass through it.
 fn cholesky_in_place<T: Scalar>(a: &mut DMatrix<T>) -> bool {
@@ -512,6 +516,7 @@ fn cholesky_in_place<T: Scalar>(a: &mut DMatrix<T>) -> bool {
             column[i] -= dot;
         }
         // D_j = a_jj - sum_k g_k^2 / D_k, and U_kj = g_k / D_k.
+        let floor = 16.0 * n as f64 * f64::EPSILON * column[j].re().abs();
         let mut d = column[j];
         for k in 0..j {
             let u = column[k] * before[k * n + k];
@@ -519,7 +524,7 @@ fn cholesky_in_place<T: Scalar>(a: &mut DMatrix<T>) -> bool {
             column[k] = u;
         }
         let dr = d.re();
-        if dr.is_nan() || dr <= 0.0 || dr.is_infinite() {
+        if dr.is_nan() || dr <= floor || dr.is_infinite() {
             return false;
         }
         column[j] = d.recip();
@@ -559,14 +564,26 @@ mod tests {
         let b: Vec<f64> = (0..3)
             .map(|i| (0..3).map(|j| a[(i, j)] * x[j]).sum())
             .collect();
+        // Only the upper triangle is read: garbage below the diagonal changes nothing.
         let mut l = a.clone();
+        for (i, j) in [(1, 0), (2, 0), (2, 1)] {
+            l[(i, j)] = f64::NAN;
+        }
         assert!(cholesky_in_place(&mut l));
         let mut sol = b.clone();
         cholesky_solve_in_place(&l, &mut sol);
         for i in 0..3 {
             assert!((sol[i] - x[i]).abs() < 1e-14);
         }
-        let mut bad = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
-        assert!(!cholesky_in_place(&mut bad));
+        let mut indefinite = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
+        assert!(!cholesky_in_place(&mut indefinite));
+        // Singular to working precision (a pivot of 1e-15 against a diagonal of 1, below the
+        // floor 16 n macheps = 7e-15) is refused; a pivot of 1e-12 is kept.
+        let mut singular = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 1.0, 1.0 + 1e-15]);
+        assert!(!cholesky_in_place(&mut singular));
+        let mut ill = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 1.0, 1.0 + 1e-12]);
+        assert!(cholesky_in_place(&mut ill));
+        let mut nan = DMatrix::from_row_slice(2, 2, &[f64::NAN, 0.0, 0.0, 1.0]);
+        assert!(!cholesky_in_place(&mut nan));
     }
 }

@@ -130,9 +130,97 @@ pub fn chamber_energy(beta: f64, v0: f64, p0: f64, v: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use num_dual::Dual64;
 
     fn cylinder() -> HydraulicCylinder {
         HydraulicCylinder::typical(7.854e-3, 5.391e-3, 2.0, 1.0)
+    }
+
+    /// Relative difference of the dual derivative of `f` at `x` and its central difference
+    /// with step 1e-6 (1 + |x|).
+    fn derivative_error(f: impl Fn(Dual64) -> Dual64, x: f64) -> f64 {
+        let exact = f(Dual64::new(x, 1.0)).eps;
+        let h = 1e-6 * (1.0 + x.abs());
+        let difference = (f(Dual64::from_re(x + h)).re - f(Dual64::from_re(x - h)).re) / (2.0 * h);
+        assert!(
+            exact.is_finite() && difference != 0.0,
+            "{exact} {difference}"
+        );
+        (exact - difference).abs() / difference.abs()
+    }
+
+    /// Each branch of the hydraulics carries its own derivative through the dual numbers: the
+    /// end stops below and above the stroke (penetration and damping), the relief valve open,
+    /// the valve on both spool signs and in the pressure, the orifice root at zero drop, the
+    /// regularized friction, the volumes and the pressure rates. The central difference is
+    /// exact to h^2 f''' / 6 plus rounding, below 1e-6 relative at these points (the sharpest,
+    /// friction at 1e-4 m/s against its 1e-3 m/s scale, has (h / v_c)^2 ~ 1e-6 (1 + |x|)^2).
+    #[test]
+    fn dual_derivatives_follow_every_branch() {
+        let c = cylinder();
+        let d = Dual64::from_re;
+        let low = c.closed_length - 1e-3;
+        let high = c.closed_length + c.stroke + 1e-3;
+        type Case<'a> = (&'a str, Box<dyn Fn(Dual64) -> Dual64 + 'a>, f64);
+        let cases: Vec<Case> = vec![
+            (
+                "stop below, length",
+                Box::new(|y| end_stop_force(&c, y, d(-0.05))),
+                low,
+            ),
+            (
+                "stop below, rate",
+                Box::new(|r| end_stop_force(&c, d(low), r)),
+                -0.05,
+            ),
+            (
+                "stop above, length",
+                Box::new(|y| end_stop_force(&c, y, d(0.05))),
+                high,
+            ),
+            (
+                "stop above, rate",
+                Box::new(|r| end_stop_force(&c, d(high), r)),
+                0.05,
+            ),
+            (
+                "relief open",
+                Box::new(|p| flows(&c, d(0.0), p, d(0.0)).relief_piston),
+                c.relief_pressure + 1e5,
+            ),
+            (
+                "orifice at zero",
+                Box::new(|p| orifice_root(p, c.regularization_pressure)),
+                0.0,
+            ),
+            (
+                "valve, spool +",
+                Box::new(|x| valve_flows(&c, x, d(5e6), d(2e6)).0),
+                0.3,
+            ),
+            (
+                "valve, spool -",
+                Box::new(|x| valve_flows(&c, x, d(5e6), d(2e6)).0),
+                -0.3,
+            ),
+            (
+                "valve, pressure",
+                Box::new(|p| valve_flows(&c, d(0.3), p, d(2e6)).0),
+                5e6,
+            ),
+            ("friction", Box::new(|r| friction_force(&c, r)), 1e-4),
+            ("volume A", Box::new(|y| c.volumes(y).0), 2.5),
+            ("volume B", Box::new(|y| c.volumes(y).1), 2.5),
+            (
+                "pressure rate",
+                Box::new(|y| pressure_rates(&c, d(0.2), d(5e6), d(2e6), y, d(0.1)).0),
+                2.5,
+            ),
+        ];
+        for (label, f, x) in cases {
+            let error = derivative_error(f, x);
+            assert!(error < 1e-6, "{label}: {error:e}");
+        }
     }
 
     /// The regularized root is odd, linear near zero and sqrt far away: relative error

@@ -3,7 +3,8 @@
 //! diffsol forms the dense Newton Jacobian by calling a Jacobian-vector product once per column.
 //! The product is the system's exact one ([`OdeSystem::jacobian_vector_product`]: one dual-number
 //! evaluation of g per column for the arm) when it has one, else a forward difference
-//!   J v ~ (g(t, x + eps v) - g(t, x)) / eps,   eps = sqrt(macheps) (1 + max |x_i|) / max |v_i|,
+//!   J v ~ (g(t, x + eps v) - g(t, x)) / eps,   eps = sqrt(macheps) (1 + max |x_i|) / max |v_i|
+//! (the first maximum over the i with v_i != 0),
 //! with g(t, x) cached per Jacobian, so that one Jacobian costs n + 1 evaluations of g.
 
 use super::{

@@ -150,7 +150,8 @@ pub struct SolverStatistics {
     pub steps: usize,
     /// Steps rejected by the error test.
     pub rejected_steps: usize,
-    /// Evaluations of g(t, x), including those that form Jacobians by differences.
+    /// Evaluations of g(t, x), including those that form Jacobians by differences (not the
+    /// exact products of `jacobian_products`, which cost about 1.5 evaluations each).
     pub rhs_evaluations: usize,
     /// Exact Jacobian-vector products J v (one dual-number evaluation of g each), which form the
     /// Jacobians when the system provides them ([`OdeSystem::jacobian_vector_product`]).
