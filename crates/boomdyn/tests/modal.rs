@@ -77,7 +77,17 @@ fn passive_hold_is_unstable_and_locked_hold_is_stable() {
     let arm = Arm::seed(2, [0.0, 0.0]);
     let (held, eq) = static_equilibrium(&arm, Formulation::Full, &[2.09, 0.52]).unwrap();
     let model = Model::compile(&held, Formulation::Full).unwrap();
-    let passive = natural_modes(&linearize(&model, &eq.z, CylinderModel::Passive), None).unwrap();
+    let linearization = linearize(&model, &eq.z, CylinderModel::Passive);
+    // K = -df/dz is the Hessian of the potential (gravity, strain, cylinder laws), so it must be
+    // symmetric; exact by automatic differentiation, it is so to rounding (measured 9e-18; the
+    // former central differences gave 5e-15). A position-dependent force that
+    // is not the gradient of a potential would show here.
+    assert!(
+        linearization.asymmetry < 1e-12,
+        "asymmetry {:e}",
+        linearization.asymmetry
+    );
+    let passive = natural_modes(&linearization, None).unwrap();
     let growth = passive[0].growth_rate.expect("an unstable direction");
     assert!((0.5..2.0).contains(&growth), "growth rate {growth} 1/s");
     let locked = natural_modes(&linearize(&model, &eq.z, CylinderModel::Locked), None).unwrap();

@@ -14,6 +14,7 @@
 use crate::dynamics::Workspace;
 use crate::model::{Arm, Formulation, Model, ModelError};
 use nalgebra::{DMatrix, DVector};
+use num_dual::Dual64;
 use serde::Serialize;
 
 /// Why an analysis failed.
@@ -199,7 +200,8 @@ pub struct Linearization {
     /// C = -df/dz'.
     pub damping: DMatrix<f64>,
     /// Largest |K - K^T| / max |K| before symmetrization: a check that z0 is an equilibrium of
-    /// a conservative system (the difference-quotient error is ~1e-8).
+    /// a conservative system (K is exact, by automatic differentiation, so rounding alone
+    /// leaves 1e-15 or less there).
     pub asymmetry: f64,
 }
 
@@ -211,27 +213,24 @@ pub fn linearize(model: &Model, z0: &[f64], cylinders: CylinderModel) -> Lineari
     let mass = model.mass_matrix(z0, &mut ws);
     let mut stiffness = DMatrix::zeros(nz, nz);
     let mut damping = DMatrix::zeros(nz, nz);
-    // Central differences: f is smooth; a step of 1e-6 (rad or m) balances the h^2 truncation
-    // against rounding of forces of ~1e5 N.
-    let h = 1e-6;
+    // Exact columns -df/dz_i and -df/dz'_i by forward-mode automatic differentiation: one
+    // assembly on dual numbers seeded with the unit direction e_i in z, and one in z'.
+    let mut dual = Workspace::<Dual64>::for_scalar(model);
+    let mut z = z0.iter().map(|&v| Dual64::from_re(v)).collect::<Vec<_>>();
+    let mut zdot = vec![Dual64::from_re(0.0); nz];
     for i in 0..nz {
-        let mut zp = z0.to_vec();
-        zp[i] += h;
-        model.assemble(&zp, &zero, &mut ws);
-        let fp = ws.force.clone();
-        zp[i] -= 2.0 * h;
-        model.assemble(&zp, &zero, &mut ws);
-        let fm = ws.force.clone();
-        let column = -(fp - fm) / (2.0 * h);
-        stiffness.set_column(i, &column);
-        let mut vp = zero.clone();
-        vp[i] = h;
-        model.assemble(z0, &vp, &mut ws);
-        let gp = ws.force.clone();
-        vp[i] = -h;
-        model.assemble(z0, &vp, &mut ws);
-        let gm = ws.force.clone();
-        damping.set_column(i, &(-(gp - gm) / (2.0 * h)));
+        z[i].eps = 1.0;
+        model.assemble(&z, &zdot, &mut dual);
+        z[i].eps = 0.0;
+        for k in 0..nz {
+            stiffness[(k, i)] = -dual.force[k].eps;
+        }
+        zdot[i].eps = 1.0;
+        model.assemble(&z, &zdot, &mut dual);
+        zdot[i].eps = 0.0;
+        for k in 0..nz {
+            damping[(k, i)] = -dual.force[k].eps;
+        }
     }
     let scale = stiffness.amax().max(f64::MIN_POSITIVE);
     let asymmetry = (&stiffness - stiffness.transpose()).amax() / scale;
