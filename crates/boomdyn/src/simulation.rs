@@ -56,6 +56,25 @@ impl ArmSystem {
         }
     }
 
+    /// The Jacobian dg/dx at (t, x), column by column from the exact products J e_i of
+    /// [`OdeSystem::jacobian_vector_product`]; `None` if an evaluation fails (the reason is in
+    /// [`OdeSystem::failure`]).
+    pub fn jacobian(&self, t: f64, x: &[f64]) -> Option<nalgebra::DMatrix<f64>> {
+        let n = self.dimension();
+        let mut jacobian = nalgebra::DMatrix::zeros(n, n);
+        let (mut unit, mut column) = (vec![0.0; n], vec![0.0; n]);
+        for i in 0..n {
+            unit[i] = 1.0;
+            self.jacobian_vector_product(t, x, &unit, &mut column);
+            unit[i] = 0.0;
+            if column.iter().any(|c| !c.is_finite()) {
+                return None;
+            }
+            jacobian.column_mut(i).copy_from_slice(&column);
+        }
+        Some(jacobian)
+    }
+
     /// Scratch space for [`ArmSystem::derivative`].
     pub fn workspace(&self) -> Workspace {
         Workspace::new(&self.model)

@@ -57,13 +57,7 @@ fn worst_relative_error(system: &ArmSystem, x0: &[f64], t: f64, seed: u64, h: f6
             .map(|&xi| xi + 0.01 * random.next() * (1.0 + xi.abs()))
             .collect();
         // The exact Jacobian, column by column, for the term scales.
-        let mut columns = vec![vec![0.0; n]; n];
-        let mut unit = vec![0.0; n];
-        for (j, column) in columns.iter_mut().enumerate() {
-            unit[j] = 1.0;
-            assert!(system.jacobian_vector_product(t, &x, &unit, column));
-            unit[j] = 0.0;
-        }
+        let jacobian = system.jacobian(t, &x).expect("a finite Jacobian");
         for _direction in 0..4 {
             let v: Vec<f64> = x
                 .iter()
@@ -81,7 +75,7 @@ fn worst_relative_error(system: &ArmSystem, x0: &[f64], t: f64, seed: u64, h: f6
             for i in 0..n {
                 let difference = (plus[i] - minus[i]) / (2.0 * h);
                 let scale = (0..n)
-                    .map(|j| (columns[j][i] * v[j]).abs())
+                    .map(|j| (jacobian[(i, j)] * v[j]).abs())
                     .fold(0.0, f64::max);
                 assert!(exact[i].is_finite() && difference.is_finite());
                 if scale > 0.0 {

@@ -462,26 +462,13 @@ pub struct ClosedLoop {
 /// The modes of the whole driven system x' = g(t, x) (arm, oil columns, valves and
 /// controllers) about the state `x` at time `t`: the eigenvalues of the Jacobian dg/dx, formed
 /// column by column from the exact products J e_i of forward-mode automatic differentiation
-/// ([`crate::solve::OdeSystem::jacobian_vector_product`]), exact to rounding.
+/// ([`crate::simulation::ArmSystem::jacobian`]), exact to rounding.
 pub fn closed_loop_modes(
     system: &crate::simulation::ArmSystem,
     t: f64,
     x: &[f64],
 ) -> Result<ClosedLoop, AnalysisError> {
-    use crate::solve::OdeSystem;
-    let n = system.dimension();
-    let mut jacobian = DMatrix::zeros(n, n);
-    let (mut unit, mut column) = (vec![0.0; n], vec![0.0; n]);
-    for i in 0..n {
-        unit[i] = 1.0;
-        let provided = system.jacobian_vector_product(t, x, &unit, &mut column);
-        unit[i] = 0.0;
-        assert!(provided, "the arm provides exact Jacobian-vector products");
-        if column.iter().any(|c| !c.is_finite()) {
-            return Err(AnalysisError::MassMatrix);
-        }
-        jacobian.column_mut(i).copy_from_slice(&column);
-    }
+    let jacobian = system.jacobian(t, x).ok_or(AnalysisError::MassMatrix)?;
     let eigenvalues = jacobian.complex_eigenvalues();
     let largest_real_part = eigenvalues
         .iter()
