@@ -28,6 +28,7 @@
 
 use super::kinematics::Jacobian;
 use super::scalar::{dot, dot_f64, sum, Scalar};
+use super::size::{Dynamic, Size};
 use super::{CylinderState, DynamicsError, Workspace};
 use crate::model::{CylinderEnd, Drive, Formulation, Model};
 use nalgebra::DMatrix;
@@ -54,6 +55,7 @@ impl Model {
         let mut jac = std::mem::take(&mut ws.jacobian_a);
         for point in &self.mass_points {
             let motion = self.point_motion(
+                Dynamic(self.coordinates()),
                 point.boom,
                 point.abscissa,
                 point.modes,
@@ -95,7 +97,7 @@ impl Model {
             }
         }
         ws.jacobian_a = jac;
-        self.add_strain_and_cylinders(z, zdot, ws);
+        self.add_strain_and_cylinders(Dynamic(nz), z, zdot, ws);
     }
 
     /// Assemble M(z) into `ws.mass` and f(z, z') into `ws.force`, and the cylinder states into
@@ -105,13 +107,26 @@ impl Model {
     /// with n_a the normal of the boom of coordinate a. Allocation-free, O(n^2). Time does not
     /// enter the passive model.
     pub fn assemble<T: Scalar>(&self, z: &[T], zdot: &[T], ws: &mut Workspace<T>) {
-        let nz = self.coordinates();
+        crate::with_size!(self.coordinates(), size => self.assemble_sized(size, z, zdot, ws))
+    }
+
+    /// [`Model::assemble`] for `size` coordinates (see [`super::size`]). Matrices are indexed
+    /// through their column-major slices, [a + nz b], so that a fixed size removes the checks.
+    fn assemble_sized<T: Scalar, S: Size>(
+        &self,
+        size: S,
+        z: &[T],
+        zdot: &[T],
+        ws: &mut Workspace<T>,
+    ) {
+        let nz = size.get();
         let nb = self.boom_count();
-        debug_assert_eq!(z.len(), nz);
-        debug_assert_eq!(zdot.len(), nz);
+        debug_assert_eq!(self.coordinates(), nz);
+        let (z, zdot) = (&z[..nz], &zdot[..nz]);
         self.update_frames(z, zdot, ws);
         let inv = &self.invariants;
-        let c = &inv.coupling;
+        let c = &inv.coupling.as_slice()[..nz * nz];
+        let (boom_of, is_angle) = (&inv.boom_of[..nz], &inv.is_angle[..nz]);
         let (e, n) = (&ws.e, &ws.n);
         let g = [0.0, -self.gravity];
         // Unit-vector products of every boom pair.
@@ -122,75 +137,78 @@ impl Model {
                 ws.ee[(i, j)] = dot(e[i], e[j]);
             }
         }
+        let mass = &mut ws.mass.as_mut_slice()[..nz * nz];
         for a in 0..nz {
-            let ba = inv.boom_of[a];
+            let ba = boom_of[a];
             for b in a..nz {
-                ws.mass[(a, b)] = ws.nn[(ba, inv.boom_of[b])] * c[(a, b)];
+                mass[a + nz * b] = ws.nn[(ba, boom_of[b])] * c[a + nz * b];
             }
         }
-        ws.force.fill(T::zero());
+        let force = &mut ws.force.as_mut_slice()[..nz];
+        force.fill(T::zero());
         if self.formulation == Formulation::Paper {
-            // Gravity on the rigid positions: angles only. (f is indexed as a slice here and
-            // below: DVector's linear index kept a row-count test inside the generic loops.)
+            // Gravity on the rigid positions: angles only.
             for (k, b) in self.booms.iter().enumerate() {
                 let a = b.theta_index;
-                ws.force.as_mut_slice()[a] += dot_f64(n[k], g) * inv.moments[a];
+                force[a] += dot_f64(n[k], g) * inv.moments[a];
             }
             // c_a = -th'_a P_a + Q_a + [a = angle m] sum_{b on boom m} z'_b P_b, with
             // P_a = sum_c C_ac sin(th_a - th_c) z'_c and Q_a = sum_c C_ac sin(th_a - th_c) th'_c z'_c.
+            let scratch_p = &mut ws.scratch_p[..nz];
             for a in 0..nz {
-                let ba = inv.boom_of[a];
+                let ba = boom_of[a];
                 let (mut p, mut q) = (T::zero(), T::zero());
                 for cc in 0..nz {
-                    let bc = inv.boom_of[cc];
-                    let k = ws.en[(ba, bc)] * c[(a, cc)] * zdot[cc];
+                    let bc = boom_of[cc];
+                    let k = ws.en[(ba, bc)] * c[a + nz * cc] * zdot[cc];
                     p += k;
                     q += k * ws.theta_rate[bc];
                 }
-                ws.scratch_p[a] = p;
-                ws.force.as_mut_slice()[a] -= -ws.theta_rate[ba] * p + q;
+                scratch_p[a] = p;
+                force[a] -= -ws.theta_rate[ba] * p + q;
             }
             for b in &self.booms {
                 let m = b.theta_index;
-                let mut extra = zdot[m] * ws.scratch_p[m];
+                let mut extra = zdot[m] * scratch_p[m];
                 for r in b.mode_offset..b.mode_offset + b.modes {
-                    extra += zdot[r] * ws.scratch_p[r];
+                    extra += zdot[r] * scratch_p[r];
                 }
-                ws.force.as_mut_slice()[m] -= extra;
+                force[m] -= extra;
             }
         } else {
             // (C q)_a;j for every coordinate a and boom j.
             for a in 0..nz {
                 for (j, bj) in self.booms.iter().enumerate() {
                     let r = bj.mode_offset..bj.mode_offset + bj.modes;
-                    ws.cq[(a, j)] = sum(r.map(|r| z[r] * c[(a, r)]));
+                    ws.cq[(a, j)] = sum(r.map(|r| z[r] * c[a + nz * r]));
                 }
             }
             for a in 0..nz {
-                let ba = inv.boom_of[a];
+                let ba = boom_of[a];
                 for b in a..nz {
-                    let bb = inv.boom_of[b];
+                    let bb = boom_of[b];
                     let mut m = T::zero();
-                    if inv.is_angle[b] {
+                    if is_angle[b] {
                         m -= ws.cq[(a, bb)] * ws.en[(bb, ba)];
                     }
-                    if inv.is_angle[a] {
+                    if is_angle[a] {
                         m -= ws.cq[(b, ba)] * ws.en[(ba, bb)];
-                        if inv.is_angle[b] {
+                        if is_angle[b] {
                             let bi = &self.booms[ba];
                             let qq = sum((0..bi.modes)
                                 .map(|p| z[bi.mode_offset + p] * ws.cq[(bi.mode_offset + p, bb)]));
                             m += qq * ws.ee[(ba, bb)];
                         }
                     }
-                    ws.mass[(a, b)] += m;
+                    mass[a + nz * b] += m;
                 }
             }
             // Bias accelerations per column: alpha_d = -w^2 e (angle), -w^2 q n - 2 w q' e (mode).
+            let alpha = &mut ws.alpha[..nz];
             for d in 0..nz {
-                let j = inv.boom_of[d];
+                let j = boom_of[d];
                 let w = ws.theta_rate[j];
-                ws.alpha[d] = if inv.is_angle[d] {
+                alpha[d] = if is_angle[d] {
                     [-w * w * e[j][0], -w * w * e[j][1]]
                 } else {
                     let (q, qd) = (z[d], zdot[d]);
@@ -201,37 +219,45 @@ impl Model {
                 };
             }
             // sum_d C_ad alpha_d as a vector per coordinate.
+            let column_bias = &mut ws.column_bias[..nz];
             for a in 0..nz {
                 let mut v = [T::zero(); 2];
                 for d in 0..nz {
-                    let k = c[(a, d)];
-                    v[0] += ws.alpha[d][0] * k;
-                    v[1] += ws.alpha[d][1] * k;
+                    let k = c[a + nz * d];
+                    v[0] += alpha[d][0] * k;
+                    v[1] += alpha[d][1] * k;
                 }
-                ws.column_bias[a] = v;
+                column_bias[a] = v;
             }
             for a in 0..nz {
-                let ba = inv.boom_of[a];
+                let ba = boom_of[a];
                 // f_a = sum_points m W_a . (g - a_bias) with W_a = s_a n - [angle] b e.
-                let mut f = dot_f64(n[ba], g) * inv.moments[a] - dot(n[ba], ws.column_bias[a]);
-                if inv.is_angle[a] {
+                let mut f = dot_f64(n[ba], g) * inv.moments[a] - dot(n[ba], column_bias[a]);
+                if is_angle[a] {
                     let bi = &self.booms[ba];
                     for p in 0..bi.modes {
                         let r = bi.mode_offset + p;
                         f -= z[r]
-                            * (dot_f64(e[ba], g) * inv.moments[r] - dot(e[ba], ws.column_bias[r]));
+                            * (dot_f64(e[ba], g) * inv.moments[r] - dot(e[ba], column_bias[r]));
                     }
                 }
-                ws.force.as_mut_slice()[a] = f;
+                force[a] = f;
             }
         }
-        self.add_strain_and_cylinders(z, zdot, ws);
+        self.add_strain_and_cylinders(size, z, zdot, ws);
     }
 
     /// Add -K q and the cylinder forces J^T F* to `ws.force`, the piston masses m_y J^T J to
     /// `ws.mass`, and mirror the upper triangle of `ws.mass`.
-    fn add_strain_and_cylinders<T: Scalar>(&self, z: &[T], zdot: &[T], ws: &mut Workspace<T>) {
-        let nz = self.coordinates();
+    fn add_strain_and_cylinders<T: Scalar, S: Size>(
+        &self,
+        size: S,
+        z: &[T],
+        zdot: &[T],
+        ws: &mut Workspace<T>,
+    ) {
+        let nz = size.get();
+        let (z, zdot) = (&z[..nz], &zdot[..nz]);
         for b in &self.booms {
             let r = b.mode_offset..b.mode_offset + b.modes;
             for p in 0..b.modes {
@@ -240,7 +266,7 @@ impl Model {
             }
         }
         for (index, cylinder) in self.cylinders.iter().enumerate() {
-            let state = self.cylinder_state(index, z, zdot, ws);
+            let state = self.cylinder_state_sized(size, index, z, zdot, ws);
             let law = &cylinder.law;
             let drive_force = match &cylinder.drive {
                 Drive::Passive {} => {
@@ -256,12 +282,15 @@ impl Model {
                 }
             };
             let force = drive_force - state.bias_acceleration * law.piston_mass;
+            let jacobian = &state.jacobian[..nz];
+            let mass = &mut ws.mass.as_mut_slice()[..nz * nz];
+            let f = &mut ws.force.as_mut_slice()[..nz];
             for i in 0..nz {
-                let ji = state.jacobian[i];
+                let ji = jacobian[i];
                 if !ji.is_exact_zero() {
-                    ws.force.as_mut_slice()[i] += ji * force;
+                    f[i] += ji * force;
                     for j in i..nz {
-                        ws.mass[(i, j)] += ji * law.piston_mass * state.jacobian[j];
+                        mass[i + nz * j] += ji * law.piston_mass * jacobian[j];
                     }
                 }
             }
@@ -271,9 +300,10 @@ impl Model {
                 ..state
             };
         }
+        let mass = &mut ws.mass.as_mut_slice()[..nz * nz];
         for i in 0..nz {
             for j in 0..i {
-                ws.mass[(i, j)] = ws.mass[(j, i)];
+                mass[i + nz * j] = mass[j + nz * i];
             }
         }
     }
@@ -337,12 +367,24 @@ impl Model {
         zdot: &[T],
         ws: &mut Workspace<T>,
     ) -> CylinderState<T> {
-        let nz = self.coordinates();
+        self.cylinder_state_sized(Dynamic(self.coordinates()), index, z, zdot, ws)
+    }
+
+    /// [`Model::cylinder_state`] for `size` coordinates.
+    fn cylinder_state_sized<T: Scalar, S: Size>(
+        &self,
+        size: S,
+        index: usize,
+        z: &[T],
+        zdot: &[T],
+        ws: &mut Workspace<T>,
+    ) -> CylinderState<T> {
+        let nz = size.get();
         let mut ja = std::mem::take(&mut ws.jacobian_a);
         let mut jb = std::mem::take(&mut ws.jacobian_b);
         let end = |e: CylinderEnd, jac: &mut [[T; 2]]| match e {
             CylinderEnd::Ground(p) => {
-                jac.fill([T::zero(); 2]);
+                jac[..nz].fill([T::zero(); 2]);
                 let p = [T::from(p[0]), T::from(p[1])];
                 super::kinematics::PointMotion {
                     position: p,
@@ -354,7 +396,17 @@ impl Model {
                 boom,
                 abscissa,
                 modes,
-            } => self.point_motion(boom, abscissa, modes, z, zdot, ws, Jacobian::Exact, jac),
+            } => self.point_motion(
+                size,
+                boom,
+                abscissa,
+                modes,
+                z,
+                zdot,
+                ws,
+                Jacobian::Exact,
+                jac,
+            ),
         };
         let cyl = &self.cylinders[index];
         let base = end(cyl.ends[0], &mut ja);
@@ -376,8 +428,9 @@ impl Model {
         let rate = dot(axis, v);
         let mut state = std::mem::take(&mut ws.cylinders[index]);
         state.jacobian.resize(nz, T::zero());
+        let (jacobian, ja_, jb_) = (&mut state.jacobian[..nz], &ja[..nz], &jb[..nz]);
         for i in 0..nz {
-            state.jacobian[i] = dot(axis, [jb[i][0] - ja[i][0], jb[i][1] - ja[i][1]]);
+            jacobian[i] = dot(axis, [jb_[i][0] - ja_[i][0], jb_[i][1] - ja_[i][1]]);
         }
         state.length = length;
         state.rate = rate;
@@ -411,13 +464,30 @@ impl Model {
         ws: &mut Workspace<T>,
         out: &mut [T],
     ) -> Result<(), DynamicsError> {
-        self.assemble(z, zdot, ws);
-        ws.factor.copy_from(&ws.mass);
-        if !cholesky_in_place(&mut ws.factor) {
+        crate::with_size!(self.coordinates(), size => {
+            self.accelerations_sized(size, z, zdot, ws, out)
+        })
+    }
+
+    /// [`Model::accelerations`] for `size` coordinates.
+    fn accelerations_sized<T: Scalar, S: Size>(
+        &self,
+        size: S,
+        z: &[T],
+        zdot: &[T],
+        ws: &mut Workspace<T>,
+        out: &mut [T],
+    ) -> Result<(), DynamicsError> {
+        let nz = size.get();
+        let out = &mut out[..nz];
+        self.assemble_sized(size, z, zdot, ws);
+        let factor = &mut ws.factor.as_mut_slice()[..nz * nz];
+        factor.copy_from_slice(&ws.mass.as_slice()[..nz * nz]);
+        if !cholesky_in_place(size, factor) {
             return Err(DynamicsError::MassMatrixNotPositiveDefinite);
         }
-        out.copy_from_slice(ws.force.as_slice());
-        cholesky_solve_in_place(&ws.factor, out);
+        out.copy_from_slice(&ws.force.as_slice()[..nz]);
+        cholesky_solve_in_place(size, &ws.factor.as_slice()[..nz * nz], out);
         // The workspace holds one multiplier per stroke drive (counted once, at its creation).
         let constrained = ws.multipliers.len();
         if constrained > 0 {
@@ -428,7 +498,10 @@ impl Model {
         }
         for c in 0..self.cylinders.len() {
             let s = &mut ws.cylinders[c];
-            let jz = sum(s.jacobian.iter().zip(out.iter()).map(|(&j, &a)| j * a));
+            let jz = sum(s.jacobian[..nz]
+                .iter()
+                .zip(out.iter())
+                .map(|(&j, &a)| j * a));
             s.acceleration = jz + s.bias_acceleration;
             s.force = s.force_without_inertia - jz * self.cylinders[c].law.piston_mass;
         }
@@ -448,7 +521,7 @@ impl Model {
         for (k, c) in indices.clone().enumerate() {
             let column = &mut ws.constraint_columns[k];
             column.copy_from_slice(&ws.cylinders[c].jacobian);
-            cholesky_solve_in_place(&ws.factor, column);
+            cholesky_solve_in_place(Dynamic(column.len()), ws.factor.as_slice(), column);
             let s = &ws.cylinders[c];
             let [y_ref, rate_ref, acc_ref] = ws.stroke_references[c];
             let target = T::from(acc_ref)
@@ -468,10 +541,10 @@ impl Model {
                     .map(|(&j, &w)| j * w));
             }
         }
-        if !cholesky_in_place(schur) {
+        if !cholesky_in_place(Dynamic(constrained), schur.as_mut_slice()) {
             return Err(DynamicsError::SingularConstraints);
         }
-        cholesky_solve_in_place(schur, &mut ws.multipliers);
+        cholesky_solve_in_place(Dynamic(constrained), schur.as_slice(), &mut ws.multipliers);
         for (k, c) in indices.enumerate() {
             let lambda = ws.multipliers[k];
             for (x, &w) in out.iter_mut().zip(&ws.constraint_columns[k]) {
@@ -491,7 +564,8 @@ impl Model {
 pub const STROKE_STABILIZATION: f64 = 20.0;
 
 /// Square-root-free Cholesky factor A = U^T D U (U unit upper triangular) in place, in the
-/// upper triangle of `a` (column-major, so that every inner loop is a contiguous dot product),
+/// upper triangle of the `size` x `size` column-major matrix `a` (so that every inner loop is a
+/// contiguous dot product),
 /// with 1 / D_j on the diagonal so that the solves multiply instead of divide. These systems are
 /// small (n = 6 for the seed) and latency-bound: a square root and a division per column, and a
 /// division per entry of the solves, sat on the critical path; now there is one division per
@@ -503,9 +577,9 @@ pub const STROKE_STABILIZATION: f64 = 20.0;
 /// above about 3e14 / n. Written out because
 /// nalgebra's `Cholesky::new` takes its matrix by value (an allocation per right-hand side), and
 /// generic so that dual numbers pass through it.
-fn cholesky_in_place<T: Scalar>(a: &mut DMatrix<T>) -> bool {
-    let n = a.nrows();
-    let s = a.as_mut_slice();
+fn cholesky_in_place<T: Scalar, S: Size>(size: S, a: &mut [T]) -> bool {
+    let n = size.get();
+    let s = &mut a[..n * n];
     for j in 0..n {
         let (before, rest) = s.split_at_mut(j * n);
         let column = &mut rest[..n];
@@ -532,10 +606,11 @@ fn cholesky_in_place<T: Scalar>(a: &mut DMatrix<T>) -> bool {
     true
 }
 
-/// Solve U^T D U x = b in place with the factor from [`cholesky_in_place`].
-fn cholesky_solve_in_place<T: Scalar>(u: &DMatrix<T>, b: &mut [T]) {
-    let n = u.nrows();
-    let s = u.as_slice();
+/// Solve U^T D U x = b in place with the `size` x `size` factor from [`cholesky_in_place`].
+fn cholesky_solve_in_place<T: Scalar, S: Size>(size: S, u: &[T], b: &mut [T]) {
+    let n = size.get();
+    let s = &u[..n * n];
+    let b = &mut b[..n];
     for i in 0..n {
         let ci = &s[i * n..i * n + n];
         let dot = sum(ci[..i].iter().zip(&b[..i]).map(|(&x, &y)| x * y));
@@ -556,6 +631,56 @@ fn cholesky_solve_in_place<T: Scalar>(u: &DMatrix<T>, b: &mut [T]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::dynamics::size::Fixed;
+    use crate::model::Arm;
+    use num_dual::Dual64;
+
+    /// The fixed-size copies compute the same bits as the run-time size, for values and for
+    /// dual numbers, in both formulations: the dispatch changes speed, never results.
+    #[test]
+    fn fixed_and_dynamic_sizes_agree_bit_for_bit() {
+        for formulation in [Formulation::Paper, Formulation::Full] {
+            let model = Model::compile(&Arm::seed(2, [2e4, 1e4]), formulation).unwrap();
+            assert_eq!(model.coordinates(), 6);
+            let z = [2.09, 0.52, 3e-3, -1e-3, 2e-3, 5e-4];
+            let zdot = [0.3, -0.7, 0.1, 0.05, -0.2, 0.02];
+            let run = |fixed: bool| {
+                let mut ws = Workspace::new(&model);
+                let mut out = [0.0; 6];
+                if fixed {
+                    model.accelerations_sized(Fixed::<6>, &z, &zdot, &mut ws, &mut out)
+                } else {
+                    model.accelerations_sized(Dynamic(6), &z, &zdot, &mut ws, &mut out)
+                }
+                .unwrap();
+                (out, ws.mass.clone(), ws.cylinders.clone())
+            };
+            let (fixed, dynamic) = (run(true), run(false));
+            assert!(fixed.0.iter().any(|&a| a != 0.0));
+            assert_eq!(fixed.0.map(f64::to_bits), dynamic.0.map(f64::to_bits));
+            assert_eq!(fixed.1, dynamic.1);
+            assert_eq!(fixed.2, dynamic.2);
+            let dual = |fixed: bool| {
+                let mut ws = Workspace::<Dual64>::for_scalar(&model);
+                let zd: Vec<Dual64> = z.iter().map(|&x| Dual64::new(x, 1.0)).collect();
+                let vd: Vec<Dual64> = zdot.iter().map(|&x| Dual64::new(x, -0.5)).collect();
+                let mut out = [Dual64::from_re(0.0); 6];
+                if fixed {
+                    model.accelerations_sized(Fixed::<6>, &zd, &vd, &mut ws, &mut out)
+                } else {
+                    model.accelerations_sized(Dynamic(6), &zd, &vd, &mut ws, &mut out)
+                }
+                .unwrap();
+                out.map(|a| (a.re.to_bits(), a.eps.to_bits()))
+            };
+            assert_eq!(dual(true), dual(false));
+        }
+    }
+
+    /// The factor at the matrix's run-time size.
+    fn factor(a: &mut DMatrix<f64>) -> bool {
+        cholesky_in_place(Dynamic(a.nrows()), a.as_mut_slice())
+    }
 
     #[test]
     fn cholesky_solves_a_known_system() {
@@ -569,21 +694,21 @@ mod tests {
         for (i, j) in [(1, 0), (2, 0), (2, 1)] {
             l[(i, j)] = f64::NAN;
         }
-        assert!(cholesky_in_place(&mut l));
+        assert!(factor(&mut l));
         let mut sol = b.clone();
-        cholesky_solve_in_place(&l, &mut sol);
+        cholesky_solve_in_place(Dynamic(3), l.as_slice(), &mut sol);
         for i in 0..3 {
             assert!((sol[i] - x[i]).abs() < 1e-14);
         }
         let mut indefinite = DMatrix::from_row_slice(2, 2, &[1.0, 2.0, 2.0, 1.0]);
-        assert!(!cholesky_in_place(&mut indefinite));
+        assert!(!factor(&mut indefinite));
         // Singular to working precision (a pivot of 1e-15 against a diagonal of 1, below the
         // floor 16 n macheps = 7e-15) is refused; a pivot of 1e-12 is kept.
         let mut singular = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 1.0, 1.0 + 1e-15]);
-        assert!(!cholesky_in_place(&mut singular));
+        assert!(!factor(&mut singular));
         let mut ill = DMatrix::from_row_slice(2, 2, &[1.0, 1.0, 1.0, 1.0 + 1e-12]);
-        assert!(cholesky_in_place(&mut ill));
+        assert!(factor(&mut ill));
         let mut nan = DMatrix::from_row_slice(2, 2, &[f64::NAN, 0.0, 0.0, 1.0]);
-        assert!(!cholesky_in_place(&mut nan));
+        assert!(!factor(&mut nan));
     }
 }

@@ -11,6 +11,7 @@
 //! The frozen Jacobian W0 of the `paper` formulation is W at q = 0: dR/dth_j = a_j n_j.
 
 use super::scalar::{sum, Scalar};
+use super::size::Size;
 use super::Workspace;
 use crate::model::Model;
 
@@ -71,10 +72,12 @@ impl Model {
     }
 
     /// Kinematics of the point at `abscissa` (m) of boom `boom` with mode values at table offset
-    /// `modes`; writes dR/dz into `jacobian` (length = coordinates). Frames must be current.
+    /// `modes`; writes dR/dz into `jacobian` (its first `size` entries, one per coordinate). Frames
+    /// must be current.
     #[allow(clippy::too_many_arguments)] // the inner loop of the assembly: plain arguments, no packing
-    pub(crate) fn point_motion<T: Scalar>(
+    pub(crate) fn point_motion<T: Scalar, S: Size>(
         &self,
+        size: S,
         boom: usize,
         abscissa: f64,
         modes: usize,
@@ -84,7 +87,7 @@ impl Model {
         kind: Jacobian,
         jacobian: &mut [[T; 2]],
     ) -> PointMotion<T> {
-        jacobian.fill([T::zero(); 2]);
+        jacobian[..size.get()].fill([T::zero(); 2]);
         let mut m = PointMotion::default();
         for j in 0..=boom {
             let b = &self.booms[j];

@@ -11,6 +11,7 @@ pub mod equations;
 pub mod hydraulics;
 pub mod kinematics;
 pub mod scalar;
+pub mod size;
 
 use crate::model::{Formulation, Model};
 use kinematics::Jacobian;
@@ -196,6 +197,7 @@ impl Model {
             .expect("the platform is always a mass point");
         let mut jac = std::mem::take(&mut ws.jacobian_a);
         let m = self.point_motion(
+            size::Dynamic(self.coordinates()),
             p.boom,
             p.abscissa,
             p.modes,
@@ -269,6 +271,7 @@ impl Model {
         let mut jac = std::mem::take(&mut ws.jacobian_a);
         for p in &self.mass_points {
             let m = self.point_motion(
+                size::Dynamic(self.coordinates()),
                 p.boom,
                 p.abscissa,
                 p.modes,
