@@ -129,19 +129,31 @@ impl Model {
         let (boom_of, is_angle) = (&inv.boom_of[..nz], &inv.is_angle[..nz]);
         let (e, n) = (&ws.e, &ws.n);
         let g = [0.0, -self.gravity];
-        // Unit-vector products of every boom pair.
-        for i in 0..nb {
-            for j in 0..nb {
-                ws.nn[(i, j)] = dot(n[i], n[j]);
-                ws.en[(i, j)] = dot(e[i], n[j]);
-                ws.ee[(i, j)] = dot(e[i], e[j]);
+        // Unit-vector products of every boom k with the boom of every coordinate b, at
+        // [k nz + b], and the angular rate of the boom of every coordinate: flat tables, so
+        // that the loops over coordinates below index nothing through boom_of.
+        let (nn, en, ee) = (
+            &mut ws.nn[..nb * nz],
+            &mut ws.en[..nb * nz],
+            &mut ws.ee[..nb * nz],
+        );
+        for k in 0..nb {
+            for b in 0..nz {
+                let j = boom_of[b];
+                nn[k * nz + b] = dot(n[k], n[j]);
+                en[k * nz + b] = dot(e[k], n[j]);
+                ee[k * nz + b] = dot(e[k], e[j]);
             }
+        }
+        let rate = &mut ws.rate_of_coordinate[..nz];
+        for b in 0..nz {
+            rate[b] = ws.theta_rate[boom_of[b]];
         }
         let mass = &mut ws.mass.as_mut_slice()[..nz * nz];
         for a in 0..nz {
-            let ba = boom_of[a];
+            let nn = &nn[boom_of[a] * nz..][..nz];
             for b in a..nz {
-                mass[a + nz * b] = ws.nn[(ba, boom_of[b])] * c[a + nz * b];
+                mass[a + nz * b] = nn[b] * c[a + nz * b];
             }
         }
         let force = &mut ws.force.as_mut_slice()[..nz];
@@ -156,16 +168,15 @@ impl Model {
             // P_a = sum_c C_ac sin(th_a - th_c) z'_c and Q_a = sum_c C_ac sin(th_a - th_c) th'_c z'_c.
             let scratch_p = &mut ws.scratch_p[..nz];
             for a in 0..nz {
-                let ba = boom_of[a];
+                let en = &en[boom_of[a] * nz..][..nz];
                 let (mut p, mut q) = (T::zero(), T::zero());
                 for cc in 0..nz {
-                    let bc = boom_of[cc];
-                    let k = ws.en[(ba, bc)] * c[a + nz * cc] * zdot[cc];
+                    let k = en[cc] * c[a + nz * cc] * zdot[cc];
                     p += k;
-                    q += k * ws.theta_rate[bc];
+                    q += k * rate[cc];
                 }
                 scratch_p[a] = p;
-                force[a] -= -ws.theta_rate[ba] * p + q;
+                force[a] -= -rate[a] * p + q;
             }
             for b in &self.booms {
                 let m = b.theta_index;
@@ -189,15 +200,15 @@ impl Model {
                     let bb = boom_of[b];
                     let mut m = T::zero();
                     if is_angle[b] {
-                        m -= ws.cq[(a, bb)] * ws.en[(bb, ba)];
+                        m -= ws.cq[(a, bb)] * en[bb * nz + a];
                     }
                     if is_angle[a] {
-                        m -= ws.cq[(b, ba)] * ws.en[(ba, bb)];
+                        m -= ws.cq[(b, ba)] * en[ba * nz + b];
                         if is_angle[b] {
                             let bi = &self.booms[ba];
                             let qq = sum((0..bi.modes)
                                 .map(|p| z[bi.mode_offset + p] * ws.cq[(bi.mode_offset + p, bb)]));
-                            m += qq * ws.ee[(ba, bb)];
+                            m += qq * ee[ba * nz + b];
                         }
                     }
                     mass[a + nz * b] += m;

@@ -108,9 +108,13 @@ pub struct Workspace<T: Scalar = f64> {
     /// f(z, z') after [`Model::assemble`].
     pub force: DVector<T>,
     pub(crate) factor: DMatrix<T>,
-    pub(crate) nn: DMatrix<T>,
-    pub(crate) en: DMatrix<T>,
-    pub(crate) ee: DMatrix<T>,
+    /// n_k . n_j, e_k . n_j and e_k . e_j of boom k and the boom j of coordinate b, at
+    /// [k nz + b].
+    pub(crate) nn: Vec<T>,
+    pub(crate) en: Vec<T>,
+    pub(crate) ee: Vec<T>,
+    /// th_j' of the boom j of every coordinate.
+    pub(crate) rate_of_coordinate: Vec<T>,
     pub(crate) cq: DMatrix<T>,
     pub(crate) alpha: Vec<[T; 2]>,
     pub(crate) column_bias: Vec<[T; 2]>,
@@ -158,9 +162,10 @@ impl<T: Scalar> Workspace<T> {
             mass: DMatrix::zeros(nz, nz),
             force: DVector::zeros(nz),
             factor: DMatrix::zeros(nz, nz),
-            nn: DMatrix::zeros(nb, nb),
-            en: DMatrix::zeros(nb, nb),
-            ee: DMatrix::zeros(nb, nb),
+            nn: vec![zero; nb * nz],
+            en: vec![zero; nb * nz],
+            ee: vec![zero; nb * nz],
+            rate_of_coordinate: vec![zero; nz],
             cq: DMatrix::zeros(nz, nb),
             alpha: vec![[zero; 2]; nz],
             column_bias: vec![[zero; 2]; nz],

@@ -280,13 +280,13 @@ impl Work {
 
     /// stage = y + h sum_j a[row][j] k_j over the stages before `row`.
     fn combine(&mut self, row: usize, h: f64) {
-        let n = self.y.len();
         self.stage.copy_from_slice(&self.y);
-        for (j, &a) in A[row].iter().enumerate().take(row) {
+        for (&a, k) in A[row].iter().zip(&self.k).take(row) {
             if a != 0.0 {
-                let k = &self.k[j];
-                for i in 0..n {
-                    self.stage[i] += h * a * k[i];
+                // (h a) k_i, as h * a * k[i] associates: zipped so that it vectorizes.
+                let ha = h * a;
+                for (s, &k) in self.stage.iter_mut().zip(k) {
+                    *s += ha * k;
                 }
             }
         }
