@@ -309,6 +309,11 @@ pub fn simulate_driven(
         "x0 must hold z, z' and the actuator states"
     );
     let mut series = Timeseries::for_model(model);
+    // Every column holds grid.len() samples at the end: reserved once rather than grown by
+    // copies (up to 2^20 samples, 8 MiB a column; beyond that the columns grow as they fill).
+    for column in &mut series.columns {
+        column.reserve_exact(grid.len().min(1 << 20));
+    }
     let mut ws = Workspace::new(model);
     let mut dx = vec![0.0; x0.len()];
     let min_damping = model

@@ -277,7 +277,8 @@ impl Model {
             }
         }
         for (index, cylinder) in self.cylinders.iter().enumerate() {
-            let state = self.cylinder_state_sized(size, index, z, zdot, ws);
+            self.update_cylinder_state(size, index, z, zdot, ws);
+            let state = &ws.cylinders[index];
             let law = &cylinder.law;
             let drive_force = match &cylinder.drive {
                 Drive::Passive {} => {
@@ -305,11 +306,9 @@ impl Model {
                     }
                 }
             }
-            ws.cylinders[index] = CylinderState {
-                drive_force,
-                force_without_inertia: force,
-                ..state
-            };
+            let state = &mut ws.cylinders[index];
+            state.drive_force = drive_force;
+            state.force_without_inertia = force;
         }
         let mass = &mut ws.mass.as_mut_slice()[..nz * nz];
         for i in 0..nz {
@@ -378,18 +377,20 @@ impl Model {
         zdot: &[T],
         ws: &mut Workspace<T>,
     ) -> CylinderState<T> {
-        self.cylinder_state_sized(Dynamic(self.coordinates()), index, z, zdot, ws)
+        self.update_cylinder_state(Dynamic(self.coordinates()), index, z, zdot, ws);
+        ws.cylinders[index].clone()
     }
 
-    /// [`Model::cylinder_state`] for `size` coordinates.
-    fn cylinder_state_sized<T: Scalar, S: Size>(
+    /// The kinematics of [`Model::cylinder_state`] for `size` coordinates, written in place into
+    /// `ws.cylinders[index]` (its forces are left as they were).
+    fn update_cylinder_state<T: Scalar, S: Size>(
         &self,
         size: S,
         index: usize,
         z: &[T],
         zdot: &[T],
         ws: &mut Workspace<T>,
-    ) -> CylinderState<T> {
+    ) {
         let nz = size.get();
         let mut ja = std::mem::take(&mut ws.jacobian_a);
         let mut jb = std::mem::take(&mut ws.jacobian_b);
@@ -437,7 +438,7 @@ impl Model {
         let length = dot(d, d).sqrt();
         let axis = [d[0] / length, d[1] / length];
         let rate = dot(axis, v);
-        let mut state = std::mem::take(&mut ws.cylinders[index]);
+        let state = &mut ws.cylinders[index];
         state.jacobian.resize(nz, T::zero());
         let (jacobian, ja_, jb_) = (&mut state.jacobian[..nz], &ja[..nz], &jb[..nz]);
         for i in 0..nz {
@@ -449,7 +450,6 @@ impl Model {
         state.bias_acceleration = dot(axis, a) + (dot(v, v) - rate * rate) / length;
         ws.jacobian_a = ja;
         ws.jacobian_b = jb;
-        state
     }
 
     /// M(z) of this formulation (piston masses included). Allocates; for tests and analysis.
