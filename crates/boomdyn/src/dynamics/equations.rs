@@ -642,49 +642,68 @@ fn cholesky_solve_in_place<T: Scalar, S: Size>(size: S, u: &[T], b: &mut [T]) {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::dynamics::size::Fixed;
     use crate::model::Arm;
     use num_dual::Dual64;
 
     /// The fixed-size copies compute the same bits as the run-time size, for values and for
-    /// dual numbers, in both formulations: the dispatch changes speed, never results.
+    /// dual numbers, in both formulations, with and without a stroke constraint, at every
+    /// dispatched size (2 to 12 coordinates) and one beyond (14): the dispatch changes speed,
+    /// never results.
     #[test]
     fn fixed_and_dynamic_sizes_agree_bit_for_bit() {
-        for formulation in [Formulation::Paper, Formulation::Full] {
-            let model = Model::compile(&Arm::seed(2, [2e4, 1e4]), formulation).unwrap();
-            assert_eq!(model.coordinates(), 6);
-            let z = [2.09, 0.52, 3e-3, -1e-3, 2e-3, 5e-4];
-            let zdot = [0.3, -0.7, 0.1, 0.05, -0.2, 0.02];
-            let run = |fixed: bool| {
-                let mut ws = Workspace::new(&model);
-                let mut out = [0.0; 6];
-                if fixed {
-                    model.accelerations_sized(Fixed::<6>, &z, &zdot, &mut ws, &mut out)
-                } else {
-                    model.accelerations_sized(Dynamic(6), &z, &zdot, &mut ws, &mut out)
+        for modes in 0..=6 {
+            for formulation in [Formulation::Paper, Formulation::Full] {
+                for stroke in [false, true] {
+                    let mut arm = Arm::seed(modes, [2e4, 1e4]);
+                    if stroke {
+                        arm.cylinders[1].drive = crate::model::Drive::Stroke {};
+                    }
+                    let model = Model::compile(&arm, formulation).unwrap();
+                    let nz = model.coordinates();
+                    assert_eq!(nz, 2 + 2 * modes);
+                    let case = format!("{modes} modes, {formulation:?}, stroke {stroke}");
+                    let mut z: Vec<f64> = (0..nz).map(|i| 1e-3 * (i as f64 - 2.5)).collect();
+                    z[..2].copy_from_slice(&[2.09, 0.52]);
+                    let zdot: Vec<f64> =
+                        (0..nz).map(|i| 0.1 * ((i * 7 % 5) as f64 - 2.0)).collect();
+                    let run = |dispatched: bool| {
+                        let mut ws = Workspace::new(&model);
+                        ws.stroke_references[1] = [3.1, 0.05, -0.2];
+                        let mut out = vec![0.0; nz];
+                        if dispatched {
+                            model.accelerations(&z, &zdot, &mut ws, &mut out)
+                        } else {
+                            model.accelerations_sized(Dynamic(nz), &z, &zdot, &mut ws, &mut out)
+                        }
+                        .unwrap();
+                        let bits: Vec<u64> = out.iter().map(|a| a.to_bits()).collect();
+                        (bits, ws.mass.clone(), ws.cylinders.clone())
+                    };
+                    let (dispatched, dynamic) = (run(true), run(false));
+                    assert!(
+                        dispatched.0.iter().any(|&a| f64::from_bits(a) != 0.0),
+                        "{case}"
+                    );
+                    assert_eq!(dispatched, dynamic, "{case}");
+                    let dual = |dispatched: bool| {
+                        let mut ws = Workspace::<Dual64>::for_scalar(&model);
+                        ws.stroke_references[1] = [3.1, 0.05, -0.2];
+                        let zd: Vec<Dual64> = z.iter().map(|&x| Dual64::new(x, 1.0)).collect();
+                        let vd: Vec<Dual64> = zdot.iter().map(|&x| Dual64::new(x, -0.5)).collect();
+                        let mut out = vec![Dual64::from_re(0.0); nz];
+                        if dispatched {
+                            model.accelerations(&zd, &vd, &mut ws, &mut out)
+                        } else {
+                            model.accelerations_sized(Dynamic(nz), &zd, &vd, &mut ws, &mut out)
+                        }
+                        .unwrap();
+                        out.iter()
+                            .map(|a| (a.re.to_bits(), a.eps.to_bits()))
+                            .collect::<Vec<_>>()
+                    };
+                    assert_eq!(dual(true), dual(false), "{case}");
                 }
-                .unwrap();
-                (out, ws.mass.clone(), ws.cylinders.clone())
-            };
-            let (fixed, dynamic) = (run(true), run(false));
-            assert!(fixed.0.iter().any(|&a| a != 0.0));
-            assert_eq!(fixed.0.map(f64::to_bits), dynamic.0.map(f64::to_bits));
-            assert_eq!(fixed.1, dynamic.1);
-            assert_eq!(fixed.2, dynamic.2);
-            let dual = |fixed: bool| {
-                let mut ws = Workspace::<Dual64>::for_scalar(&model);
-                let zd: Vec<Dual64> = z.iter().map(|&x| Dual64::new(x, 1.0)).collect();
-                let vd: Vec<Dual64> = zdot.iter().map(|&x| Dual64::new(x, -0.5)).collect();
-                let mut out = [Dual64::from_re(0.0); 6];
-                if fixed {
-                    model.accelerations_sized(Fixed::<6>, &zd, &vd, &mut ws, &mut out)
-                } else {
-                    model.accelerations_sized(Dynamic(6), &zd, &vd, &mut ws, &mut out)
-                }
-                .unwrap();
-                out.map(|a| (a.re.to_bits(), a.eps.to_bits()))
-            };
-            assert_eq!(dual(true), dual(false));
+            }
         }
     }
 
