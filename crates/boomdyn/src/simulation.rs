@@ -337,12 +337,11 @@ pub fn simulate_driven(
             cols[1 + i].push(*v);
         }
         let mut c = 1 + 2 * nz;
-        let p = model.platform_position(z, &mut ws);
         let ok = sampler.derivative(t, x, &mut ws, &mut dx).is_ok();
-        let a = if ok {
-            model.platform_acceleration(z, &x[nz..2 * nz], &dx[nz..2 * nz], &mut ws)
+        let (p, a) = if ok {
+            model.platform_position_and_acceleration(z, &x[nz..2 * nz], &dx[nz..2 * nz], &mut ws)
         } else {
-            [f64::NAN; 2]
+            (model.platform_position(z, &mut ws), [f64::NAN; 2])
         };
         for v in [p[0], p[1], a[0], a[1]] {
             cols[c].push(v);

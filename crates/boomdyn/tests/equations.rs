@@ -372,6 +372,10 @@ fn platform_acceleration_is_the_derivative_of_its_velocity() {
         let mut zdd = vec![0.0; 6];
         model.accelerations(&z, &zd, &mut ws, &mut zdd).unwrap();
         let a = model.platform_acceleration(&z, &zd, &zdd, &mut ws);
+        // The sampler's combined call gives the same position and acceleration.
+        let (p, a_combined) = model.platform_position_and_acceleration(&z, &zd, &zdd, &mut ws);
+        assert_eq!(p, model.platform_position(&z, &mut ws));
+        assert_eq!(a_combined, a);
         let h = 1e-5;
         let shifted = |s: f64| {
             let zs: Vec<f64> = (0..6)

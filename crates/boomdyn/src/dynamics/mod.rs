@@ -235,12 +235,27 @@ impl Model {
         zddot: &[f64],
         ws: &mut Workspace,
     ) -> [f64; 2] {
-        let mut a = self.platform_motion(z, zdot, ws).bias_acceleration;
+        self.platform_position_and_acceleration(z, zdot, zddot, ws)
+            .1
+    }
+
+    /// Position (m) and acceleration (m/s^2) of the platform from one evaluation of its
+    /// kinematics: [`Model::platform_position`] and [`Model::platform_acceleration`] together,
+    /// for the output samples.
+    pub fn platform_position_and_acceleration(
+        &self,
+        z: &[f64],
+        zdot: &[f64],
+        zddot: &[f64],
+        ws: &mut Workspace,
+    ) -> ([f64; 2], [f64; 2]) {
+        let m = self.platform_motion(z, zdot, ws);
+        let mut a = m.bias_acceleration;
         for (w, zdd) in ws.jacobian_a.iter().zip(zddot) {
             a[0] += w[0] * zdd;
             a[1] += w[1] * zdd;
         }
-        a
+        (m.position, a)
     }
 
     /// Velocity of the platform (m/s) at (z, z').
