@@ -122,6 +122,8 @@ impl Model {
         let nz = size.get();
         let nb = self.boom_count();
         debug_assert_eq!(self.coordinates(), nz);
+        debug_assert_eq!(z.len(), nz);
+        debug_assert_eq!(zdot.len(), nz);
         let (z, zdot) = (&z[..nz], &zdot[..nz]);
         self.update_frames(z, zdot, ws);
         let inv = &self.invariants;
@@ -490,6 +492,7 @@ impl Model {
         out: &mut [T],
     ) -> Result<(), DynamicsError> {
         let nz = size.get();
+        debug_assert_eq!(out.len(), nz);
         let out = &mut out[..nz];
         self.assemble_sized(size, z, zdot, ws);
         let factor = &mut ws.factor.as_mut_slice()[..nz * nz];
