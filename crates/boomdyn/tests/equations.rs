@@ -399,3 +399,116 @@ fn platform_acceleration_is_the_derivative_of_its_velocity() {
         }
     }
 }
+
+/// z'' and the cylinder forces at one fixed state of four arms (paper and full, passive and
+/// with a stroke constraint, equal and unequal mode counts), recorded with the code of e554516,
+/// before the right-hand side was compiled per size: the faster code does the same arithmetic
+/// in the same order. The libm of x86-64 glibc gives the same bits, so there they must match
+/// exactly; elsewhere sin and cos may round differently, and the check is to 1e-12 relative.
+/// Re-record these values only for a deliberate change of the arithmetic.
+#[test]
+fn accelerations_match_the_values_recorded_before_the_fixed_size_code() {
+    use boomdyn::model::Drive;
+    type Recorded = (usize, usize, Formulation, bool, &'static [f64], [f64; 2]);
+    let recorded: [Recorded; 4] = [
+        (
+            2,
+            2,
+            Formulation::Paper,
+            false,
+            &[
+                -38.805780709085724,
+                -282.358992122437,
+                343.19592724955305,
+                -1881.5231036185953,
+                1373.782419209192,
+                -6415.542590023355,
+            ],
+            [2922.3829586355714, 57880.03887209135],
+        ),
+        (
+            2,
+            2,
+            Formulation::Full,
+            false,
+            &[
+                -39.00679115603986,
+                -281.1934466051421,
+                350.30725560694555,
+                -1882.0571397785054,
+                1356.632372927622,
+                -6412.398535421759,
+            ],
+            [2962.000166859383, 57875.31493696534],
+        ),
+        (
+            2,
+            2,
+            Formulation::Full,
+            true,
+            &[
+                -123.94828560581755,
+                -225.80769331370297,
+                1780.349086439176,
+                -3552.7724104781028,
+                2205.0909481288813,
+                -4093.310627211729,
+            ],
+            [-5427.7790019253225, 1138244.7846828946],
+        ),
+        (
+            1,
+            2,
+            Formulation::Paper,
+            true,
+            &[
+                -70.22321513204531,
+                -110.46036701613838,
+                1653.9388644826452,
+                1930.1082953503421,
+                -1106.3011564923045,
+            ],
+            [30032.424637087148, 1321710.9134360175],
+        ),
+    ];
+    let exact = cfg!(all(
+        target_arch = "x86_64",
+        target_os = "linux",
+        target_env = "gnu"
+    ));
+    for (m1, m2, formulation, stroke, acc, forces) in recorded {
+        let mut arm = Arm::seed(2, [2e4, 1e4]);
+        arm.booms[0].modes = m1;
+        arm.booms[1].modes = m2;
+        if stroke {
+            arm.cylinders[1].drive = Drive::Stroke {};
+        }
+        let model = Model::compile(&arm, formulation).unwrap();
+        let nz = model.coordinates();
+        let mut z: Vec<f64> = (0..nz).map(|i| 1e-3 * (i as f64 - 2.5)).collect();
+        z[..2].copy_from_slice(&[2.09, 0.52]);
+        let zdot: Vec<f64> = (0..nz).map(|i| 0.1 * ((i * 7 % 5) as f64 - 2.0)).collect();
+        let mut ws = Workspace::new(&model);
+        ws.stroke_references[1] = [3.1, 0.05, -0.2];
+        let mut out = vec![0.0; nz];
+        model.accelerations(&z, &zdot, &mut ws, &mut out).unwrap();
+        let got: Vec<f64> = out
+            .iter()
+            .copied()
+            .chain(ws.cylinders.iter().map(|c| c.force))
+            .collect();
+        let want: Vec<f64> = acc.iter().copied().chain(forces).collect();
+        assert_eq!(got.len(), want.len());
+        let case = format!("({m1}, {m2}) modes, {formulation}, stroke {stroke}");
+        for (g, w) in got.iter().zip(&want) {
+            if exact {
+                assert_eq!(g.to_bits(), w.to_bits(), "{case}: {g:?} against {w:?}");
+            } else {
+                assert!(
+                    (g - w).abs() <= 1e-12 * w.abs(),
+                    "{case}: {g:?} against {w:?}"
+                );
+            }
+        }
+    }
+}

@@ -28,7 +28,7 @@
 
 use super::kinematics::Jacobian;
 use super::scalar::{dot, dot_f64, sum, Scalar};
-use super::size::{Dynamic, Size};
+use super::size::{with_size, Dynamic, Size};
 use super::{CylinderState, DynamicsError, Workspace};
 use crate::model::{CylinderEnd, Drive, Formulation, Model};
 use nalgebra::DMatrix;
@@ -107,7 +107,7 @@ impl Model {
     /// with n_a the normal of the boom of coordinate a. Allocation-free, O(n^2). Time does not
     /// enter the passive model.
     pub fn assemble<T: Scalar>(&self, z: &[T], zdot: &[T], ws: &mut Workspace<T>) {
-        crate::with_size!(self.coordinates(), size => self.assemble_sized(size, z, zdot, ws))
+        with_size!(self.coordinates(), size => self.assemble_sized(size, z, zdot, ws))
     }
 
     /// [`Model::assemble`] for `size` coordinates (see [`super::size`]). Matrices are indexed
@@ -133,7 +133,9 @@ impl Model {
         let g = [0.0, -self.gravity];
         // Unit-vector products of every boom k with the boom of every coordinate b, at
         // [k nz + b], and the angular rate of the boom of every coordinate: flat tables, so
-        // that the loops over coordinates below index nothing through boom_of.
+        // that the loops over coordinates below index nothing through boom_of. (e . e enters
+        // only the `full` mass matrix, the rates only the `paper` velocity terms.)
+        let paper = self.formulation == Formulation::Paper;
         let (nn, en, ee) = (
             &mut ws.nn[..nb * nz],
             &mut ws.en[..nb * nz],
@@ -144,12 +146,16 @@ impl Model {
                 let j = boom_of[b];
                 nn[k * nz + b] = dot(n[k], n[j]);
                 en[k * nz + b] = dot(e[k], n[j]);
-                ee[k * nz + b] = dot(e[k], e[j]);
+                if !paper {
+                    ee[k * nz + b] = dot(e[k], e[j]);
+                }
             }
         }
         let rate = &mut ws.rate_of_coordinate[..nz];
-        for b in 0..nz {
-            rate[b] = ws.theta_rate[boom_of[b]];
+        if paper {
+            for b in 0..nz {
+                rate[b] = ws.theta_rate[boom_of[b]];
+            }
         }
         let mass = &mut ws.mass.as_mut_slice()[..nz * nz];
         for a in 0..nz {
@@ -160,7 +166,7 @@ impl Model {
         }
         let force = &mut ws.force.as_mut_slice()[..nz];
         force.fill(T::zero());
-        if self.formulation == Formulation::Paper {
+        if paper {
             // Gravity on the rigid positions: angles only.
             for (k, b) in self.booms.iter().enumerate() {
                 let a = b.theta_index;
@@ -371,7 +377,9 @@ impl Model {
         }
     }
 
-    /// Exact length, rate, Jacobian and bias acceleration of cylinder `index` (frames current).
+    /// Exact length, rate, Jacobian and bias acceleration of cylinder `index` (frames current),
+    /// also written into `ws.cylinders[index]`; the copy returned allocates its Jacobian, so
+    /// this is for set-up and outputs, not the right-hand side.
     pub(crate) fn cylinder_state<T: Scalar>(
         &self,
         index: usize,
@@ -477,7 +485,7 @@ impl Model {
         ws: &mut Workspace<T>,
         out: &mut [T],
     ) -> Result<(), DynamicsError> {
-        crate::with_size!(self.coordinates(), size => {
+        with_size!(self.coordinates(), size => {
             self.accelerations_sized(size, z, zdot, ws, out)
         })
     }
@@ -650,21 +658,25 @@ mod tests {
 
     /// The fixed-size copies compute the same bits as the run-time size, for values and for
     /// dual numbers, in both formulations, with and without a stroke constraint, at every
-    /// dispatched size (2 to 12 coordinates) and one beyond (14): the dispatch changes speed,
-    /// never results.
+    /// dispatched size from 2 to 12 coordinates (equal and unequal mode counts of the two
+    /// booms): the dispatch changes speed, never results. Both sides run the same generic body,
+    /// so this guards against size-dependent code; that the body does the arithmetic of the
+    /// code before it is the recorded-values test in tests/equations.rs.
     #[test]
     fn fixed_and_dynamic_sizes_agree_bit_for_bit() {
-        for modes in 0..=6 {
+        for nz in 2..=12 {
+            let (first, second) = ((nz - 2) / 2, (nz - 1) / 2);
             for formulation in [Formulation::Paper, Formulation::Full] {
                 for stroke in [false, true] {
-                    let mut arm = Arm::seed(modes, [2e4, 1e4]);
+                    let mut arm = Arm::seed(0, [2e4, 1e4]);
+                    arm.booms[0].modes = first;
+                    arm.booms[1].modes = second;
                     if stroke {
                         arm.cylinders[1].drive = crate::model::Drive::Stroke {};
                     }
                     let model = Model::compile(&arm, formulation).unwrap();
-                    let nz = model.coordinates();
-                    assert_eq!(nz, 2 + 2 * modes);
-                    let case = format!("{modes} modes, {formulation:?}, stroke {stroke}");
+                    assert_eq!(model.coordinates(), nz);
+                    let case = format!("{nz} coordinates, {formulation:?}, stroke {stroke}");
                     let mut z: Vec<f64> = (0..nz).map(|i| 1e-3 * (i as f64 - 2.5)).collect();
                     z[..2].copy_from_slice(&[2.09, 0.52]);
                     let zdot: Vec<f64> =

@@ -219,7 +219,7 @@ impl Model {
     /// Position of the platform, the tip P of the last boom (m); eq. 6 for sine modes.
     pub fn platform_position(&self, z: &[f64], ws: &mut Workspace) -> [f64; 2] {
         // Positions do not depend on velocities: a zero z' from the workspace, no allocation
-        // (this runs at every output sample).
+        // (it runs for every output sample whose accelerations failed).
         let zero = std::mem::take(&mut ws.zero_rates);
         let m = self.platform_motion(z, &zero, ws);
         ws.zero_rates = zero;

@@ -3,11 +3,11 @@
 //!
 //! The assembly, the factor and the solves loop over the coordinates (n = N + sum n_k, 6 for
 //! the seed). For a run-time n those loops are short and their index arithmetic and bounds
-//! checks are most of the instructions; compiled for a constant n (`Fixed<N>`), the compiler
-//! unrolls them and removes the checks, which is what a generated closed form would give.
-//! [`with_size!`](crate::with_size) picks `Fixed<n>` for the common small sizes and [`Dynamic`]
-//! beyond them; both run the same code, so the arithmetic (and every result bit) is the same.
-//! Measured on `hold` (N = 2, n = 2): see docs/solver.md.
+//! checks are most of the instructions. Compiled for a constant n (`Fixed<N>`), the compiler
+//! unrolls them and removes the checks. `with_size!` picks `Fixed<n>` for the common small sizes
+//! and [`Dynamic`] beyond them; both run the same code, so the arithmetic (and every result bit)
+//! is the same. Measured (8 200 against 4 600 instructions per `hold` evaluation, 1.1-1.5 times
+//! faster by size): see docs/solver.md.
 
 /// A number of coordinates.
 pub trait Size: Copy {
@@ -40,8 +40,6 @@ impl Size for Dynamic {
 /// Evaluate `$body` with `$size` bound to `Fixed<n>` for the dispatched sizes (2 to 12
 /// coordinates: up to six rigid booms, or two or three booms with a few modes each) and to
 /// `Dynamic(n)` otherwise. Each dispatched size compiles its own copy of the body.
-#[macro_export]
-#[doc(hidden)]
 macro_rules! with_size {
     ($n:expr, $size:ident => $body:expr) => {{
         use $crate::dynamics::size::{Dynamic, Fixed};
@@ -97,3 +95,4 @@ macro_rules! with_size {
         }
     }};
 }
+pub(crate) use with_size;
