@@ -133,22 +133,16 @@ impl Model {
         let g = [0.0, -self.gravity];
         // Unit-vector products of every boom k with the boom of every coordinate b, at
         // [k nz + b], and the angular rate of the boom of every coordinate: flat tables, so
-        // that the loops over coordinates below index nothing through boom_of. (e . e enters
-        // only the `full` mass matrix, the rates only the `paper` velocity terms.)
+        // that the loops over coordinates below index nothing through boom_of. e_k . e_j is
+        // n_k . n_j (n is e turned by 90 degrees), to the bit: s s + c c and c c + s s round
+        // alike, so the `full` mass matrix uses nn for it. (The rates enter only `paper`.)
         let paper = self.formulation == Formulation::Paper;
-        let (nn, en, ee) = (
-            &mut ws.nn[..nb * nz],
-            &mut ws.en[..nb * nz],
-            &mut ws.ee[..nb * nz],
-        );
+        let (nn, en) = (&mut ws.nn[..nb * nz], &mut ws.en[..nb * nz]);
         for k in 0..nb {
             for b in 0..nz {
                 let j = boom_of[b];
                 nn[k * nz + b] = dot(n[k], n[j]);
                 en[k * nz + b] = dot(e[k], n[j]);
-                if !paper {
-                    ee[k * nz + b] = dot(e[k], e[j]);
-                }
             }
         }
         let rate = &mut ws.rate_of_coordinate[..nz];
@@ -216,7 +210,7 @@ impl Model {
                             let bi = &self.booms[ba];
                             let qq = sum((0..bi.modes)
                                 .map(|p| z[bi.mode_offset + p] * ws.cq[(bi.mode_offset + p, bb)]));
-                            m += qq * ee[ba * nz + b];
+                            m += qq * nn[ba * nz + b];
                         }
                     }
                     mass[a + nz * b] += m;

@@ -108,11 +108,10 @@ pub struct Workspace<T: Scalar = f64> {
     /// f(z, z') after [`Model::assemble`].
     pub force: DVector<T>,
     pub(crate) factor: DMatrix<T>,
-    /// n_k . n_j, e_k . n_j and e_k . e_j of boom k and the boom j of coordinate b, at
+    /// n_k . n_j (= e_k . e_j) and e_k . n_j of boom k and the boom j of coordinate b, at
     /// [k nz + b].
     pub(crate) nn: Vec<T>,
     pub(crate) en: Vec<T>,
-    pub(crate) ee: Vec<T>,
     /// th_j' of the boom j of every coordinate.
     pub(crate) rate_of_coordinate: Vec<T>,
     pub(crate) cq: DMatrix<T>,
@@ -164,7 +163,6 @@ impl<T: Scalar> Workspace<T> {
             factor: DMatrix::zeros(nz, nz),
             nn: vec![zero; nb * nz],
             en: vec![zero; nb * nz],
-            ee: vec![zero; nb * nz],
             rate_of_coordinate: vec![zero; nz],
             cq: DMatrix::zeros(nz, nb),
             alpha: vec![[zero; 2]; nz],
