@@ -30,7 +30,7 @@ pub struct CaseArgs {
     /// Absolute tolerance.
     #[arg(long, allow_hyphen_values = true)]
     pub atol: Option<f64>,
-    /// Integration method: auto (default), bdf, esdirk34, tr-bdf2, dop853 or tsit45.
+    /// Integration method: auto (default), bdf, esdirk34, esdirk547, tr-bdf2, dop853 or tsit45.
     #[arg(long)]
     pub method: Option<Method>,
     /// Structural damping ratio of every mode of every boom (0 in the paper).

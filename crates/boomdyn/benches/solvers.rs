@@ -155,8 +155,8 @@ fn luffing(c: &mut Criterion) {
         c,
         "luffing_full_damping2pct",
         prepared.solver,
-        &[Method::Dop853, Method::Esdirk34],
-        &[1e-4, 1e-6],
+        &[Method::Dop853, Method::Esdirk34, Method::Esdirk547],
+        &[1e-4, 1e-5, 1e-6],
         |settings| case.simulate(grid, settings, &mut |_| {}),
     );
 }

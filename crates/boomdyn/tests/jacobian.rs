@@ -176,7 +176,12 @@ fn implicit_solvers_form_jacobians_from_exact_products() {
         t_end: 0.5,
         dt_out: 0.01,
     };
-    for method in [Method::Esdirk34, Method::Bdf, Method::Dop853] {
+    for method in [
+        Method::Esdirk34,
+        Method::Esdirk547,
+        Method::Bdf,
+        Method::Dop853,
+    ] {
         let settings = SolverSettings {
             method,
             ..prepared.solver

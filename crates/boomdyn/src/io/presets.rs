@@ -262,7 +262,7 @@ impl Scenario {
             num(self.time.dt_out)
         );
         let _ = writeln!(w, "[solver]");
-        let _ = writeln!(w, "method = \"{}\"   # \"auto\" (dop853 undamped, esdirk34 from 1 % damping, bdf from 10 % or rigid), \"bdf\", \"esdirk34\", \"tr-bdf2\" (stiff), \"dop853\", \"tsit45\" (explicit)", self.solver.method.name());
+        let _ = writeln!(w, "method = \"{}\"   # \"auto\" (dop853 undamped, esdirk547 from 1 % damping, bdf from 10 % or rigid), \"bdf\", \"esdirk547\", \"esdirk34\", \"tr-bdf2\" (stiff), \"dop853\", \"tsit45\" (explicit)", self.solver.method.name());
         let _ = writeln!(
             w,
             "rtol = {}      # relative tolerance of the local error",

@@ -1,4 +1,5 @@
-//! The [`Integrator`] on top of the diffsol crate (BDF, ESDIRK34, TR-BDF2, Tsit45).
+//! The [`Integrator`] on top of the diffsol crate (BDF, ESDIRK34, ESDIRK5(4)7L[2]SA with our
+//! tableau, TR-BDF2, Tsit45).
 //!
 //! diffsol forms the dense Newton Jacobian by calling a Jacobian-vector product once per column.
 //! The product is the system's exact one ([`OdeSystem::jacobian_vector_product`]: one dual-number
@@ -230,6 +231,12 @@ impl Integrator for DiffsolIntegrator {
         match self.method {
             Method::Bdf => drive!(problem.bdf::<Lu>()),
             Method::Esdirk34 => drive!(problem.esdirk34::<Lu>()),
+            Method::Esdirk547 => {
+                let tableau = super::esdirk547::tableau();
+                drive!(problem
+                    .rk_state_and_consistent::<Lu>(&tableau)
+                    .and_then(|state| problem.sdirk_solver::<Lu, _>(state, tableau)))
+            }
             Method::TrBdf2 => drive!(problem.tr_bdf2::<Lu>()),
             Method::Tsit45 => drive!(problem.tsit45()),
             Method::Dop853 | Method::Auto => Err(fail(SolveError::Solver {

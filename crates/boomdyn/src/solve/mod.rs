@@ -8,6 +8,7 @@
 
 mod diffsol_backend;
 mod dop853_backend;
+mod esdirk547;
 
 pub use diffsol_backend::DiffsolIntegrator;
 pub use dop853_backend::Dop853Integrator;
@@ -43,10 +44,10 @@ pub enum Method {
     /// Chosen per run by [`Method::resolve`] from the smallest structural damping ratio zeta of
     /// the booms with modes: `dop853` below 1 % (the paper's undamped booms: the vibrations
     /// persist and must be resolved, and the explicit 8th-order method needs the fewest
-    /// evaluations), `esdirk34` from 1 % (L-stable, steps over the decaying high modes; BDF of
-    /// order > 2 is unstable near the imaginary axis where lightly damped modes sit), `bdf`
-    /// from 10 % and for a rigid arm (smooth motion, long steps). Measured in `docs/solver.md`;
-    /// the choice is reported.
+    /// evaluations), `esdirk547` from 1 % (L-stable and fifth order, steps over the decaying
+    /// high modes; BDF of order > 2 is unstable near the imaginary axis where lightly damped
+    /// modes sit), `bdf` from 10 % and for a rigid arm (smooth motion, long steps). Measured in
+    /// `docs/solver.md`; the choice is reported.
     #[default]
     Auto,
     /// Variable-order BDF (orders 1-5) from diffsol, Newton with a dense LU: stiff. Orders
@@ -55,6 +56,9 @@ pub enum Method {
     Bdf,
     /// ESDIRK 3(4), L-stable singly diagonally implicit Runge-Kutta: stiff.
     Esdirk34,
+    /// ESDIRK5(4)7L[2]SA (Kennedy & Carpenter 2016), fifth order, L-stable, stiffly accurate,
+    /// with a fourth-order dense output: stiff, for tight errors on damped booms.
+    Esdirk547,
     /// TR-BDF2, second order, L-stable: stiff.
     TrBdf2,
     /// Tsitouras 5(4) explicit Runge-Kutta: non-stiff.
@@ -71,6 +75,7 @@ impl Method {
             Method::Auto => "auto",
             Method::Bdf => "bdf",
             Method::Esdirk34 => "esdirk34",
+            Method::Esdirk547 => "esdirk547",
             Method::TrBdf2 => "tr-bdf2",
             Method::Tsit45 => "tsit45",
             Method::Dop853 => "dop853",
@@ -83,16 +88,17 @@ impl Method {
         match (self, min_damping_ratio) {
             (Method::Auto, None) => Method::Bdf,
             (Method::Auto, Some(z)) if z >= 0.1 => Method::Bdf,
-            (Method::Auto, Some(z)) if z >= 0.01 => Method::Esdirk34,
+            (Method::Auto, Some(z)) if z >= 0.01 => Method::Esdirk547,
             (Method::Auto, Some(_)) => Method::Dop853,
             (m, _) => m,
         }
     }
 
     /// All concrete methods.
-    pub const ALL: [Method; 5] = [
+    pub const ALL: [Method; 6] = [
         Method::Bdf,
         Method::Esdirk34,
+        Method::Esdirk547,
         Method::TrBdf2,
         Method::Tsit45,
         Method::Dop853,
@@ -107,7 +113,7 @@ impl std::str::FromStr for Method {
             .chain([Method::Auto])
             .find(|m| m.name() == s)
             .ok_or_else(|| {
-                format!("method = \"{s}\": expected one of \"auto\", \"bdf\", \"esdirk34\", \"tr-bdf2\", \"tsit45\", \"dop853\"")
+                format!("method = \"{s}\": expected one of \"auto\", \"bdf\", \"esdirk34\", \"esdirk547\", \"tr-bdf2\", \"tsit45\", \"dop853\"")
             })
     }
 }
@@ -324,7 +330,7 @@ mod tests {
     fn auto_picks_by_the_smallest_damping_ratio_and_concrete_methods_stay() {
         assert_eq!(Method::Auto.resolve(None), Method::Bdf);
         assert_eq!(Method::Auto.resolve(Some(0.0)), Method::Dop853);
-        assert_eq!(Method::Auto.resolve(Some(0.02)), Method::Esdirk34);
+        assert_eq!(Method::Auto.resolve(Some(0.02)), Method::Esdirk547);
         assert_eq!(Method::Auto.resolve(Some(0.3)), Method::Bdf);
         for m in Method::ALL {
             assert_eq!(m.resolve(Some(0.0)), m);
@@ -354,43 +360,76 @@ mod tests {
         assert!((g.time(10) - 1.0).abs() < 1e-15);
     }
 
+    /// Run `method` on the 5 Hz oscillator x = cos(w t) from 0 to `grid.t_end`: the statistics,
+    /// the largest sample error, the number of samples and the evaluations the system counted.
+    fn oscillator_run(
+        method: Method,
+        rtol: f64,
+        atol: f64,
+        grid: OutputGrid,
+    ) -> (SolverStatistics, f64, usize, usize) {
+        let omega = 2.0 * std::f64::consts::PI * 5.0;
+        let sys = Rc::new(Oscillator {
+            omega,
+            calls: Cell::new(0),
+        });
+        let settings = SolverSettings {
+            method,
+            rtol,
+            atol,
+            ..Default::default()
+        };
+        let mut max_err: f64 = 0.0;
+        let mut samples = 0;
+        let stats = integrator(method)
+            .integrate(sys.clone(), &[1.0, 0.0], grid, &settings, &mut |t, x| {
+                samples += 1;
+                max_err = max_err.max((x[0] - (omega * t).cos()).abs());
+            })
+            .unwrap();
+        (stats, max_err, samples, sys.calls.get())
+    }
+
     /// Every method reproduces x = cos(w t) of a 5 Hz oscillator over 10 periods; the global
     /// error bound is 1e4 rtol: a per-step tolerance accumulates over the ~1e2..1e3 steps taken.
     #[test]
     fn every_method_integrates_a_harmonic_oscillator() {
         for method in Method::ALL {
-            let omega = 2.0 * std::f64::consts::PI * 5.0;
-            let sys = Rc::new(Oscillator {
-                omega,
-                calls: Cell::new(0),
-            });
-            let settings = SolverSettings {
-                method,
-                rtol: 1e-8,
-                atol: 1e-10,
-                ..Default::default()
+            let grid = OutputGrid {
+                t_end: 2.0,
+                dt_out: 0.01,
             };
-            let mut max_err: f64 = 0.0;
-            let mut samples = 0;
-            let stats = integrator(method)
-                .integrate(
-                    sys.clone(),
-                    &[1.0, 0.0],
-                    OutputGrid {
-                        t_end: 2.0,
-                        dt_out: 0.01,
-                    },
-                    &settings,
-                    &mut |t, x| {
-                        samples += 1;
-                        max_err = max_err.max((x[0] - (omega * t).cos()).abs());
-                    },
-                )
-                .unwrap();
+            let (stats, max_err, samples, calls) = oscillator_run(method, 1e-8, 1e-10, grid);
             assert_eq!(samples, 201, "{method:?}");
             assert!(max_err < 1e-4, "{method:?}: error {max_err}");
-            assert_eq!(stats.rhs_evaluations, sys.calls.get(), "{method:?}");
+            assert_eq!(stats.rhs_evaluations, calls, "{method:?}");
             assert!(stats.steps > 10);
+        }
+    }
+
+    /// Steps and largest sample error of `method` on the 5 Hz oscillator over 1 s at `rtol`,
+    /// sampled off any step's end (every 3.7 ms), so that the dense output is in the error.
+    fn oscillator_work(method: Method, rtol: f64) -> (f64, f64) {
+        let grid = OutputGrid {
+            t_end: 1.0,
+            dt_out: 0.0037,
+        };
+        let (stats, max_err, _, _) = oscillator_run(method, rtol, rtol * 1e-3, grid);
+        (stats.steps as f64, max_err)
+    }
+
+    /// The orders seen in use: the slope of log(error) over log(steps) across rtol 1e-5 to
+    /// 1e-9, samples (dense output) included. ESDIRK5(4)7L[2]SA must show about -5 and
+    /// ESDIRK34 about -3, so the test tells the orders apart. Measured -4.94 (123 to 651 steps)
+    /// and -3.18 (404 to 4267); the bound 0.7 allows such pre-asymptotic drift of an adaptive
+    /// run and still keeps the two orders, 2 apart, distinct.
+    #[test]
+    fn the_implicit_methods_converge_at_their_orders() {
+        for (method, expected) in [(Method::Esdirk547, 5.0), (Method::Esdirk34, 3.0)] {
+            let (n1, e1) = oscillator_work(method, 1e-5);
+            let (n2, e2) = oscillator_work(method, 1e-9);
+            let slope = (e2 / e1).ln() / (n2 / n1).ln();
+            assert!((slope + expected).abs() < 0.7, "{method:?}: slope {slope}");
         }
     }
 
