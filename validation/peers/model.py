@@ -153,6 +153,16 @@ def build_program(arm):
         f"{_num(B)} * {s12} * {w1} * ({w1} - {w2}) - {_num(kq[2])} * {q21}",
         f"-{_num(kq[3])} * {q22}",
     ]
+    # structural damping (docs/model.md): -2 zeta sqrt(k_p m_p) q_p' per mode, with the boom's
+    # own modal mass m_p = m / 2 of a sine mode (the platform is not in it)
+    zeta = [float(b.get("damping_ratio", 0.0)) for b in booms]
+    modal_mass = [m1 / 2, m1 / 2, m2 / 2, m2 / 2]
+    for k, rate in enumerate([r11, r12, r21, r22]):
+        z_k = zeta[k // 2]
+        if z_k != 0.0:
+            c_k = 2 * z_k * math.sqrt(kq[k] * modal_mass[k])
+            farm[2 + k] += f" - {_num(c_k)} * {rate}"
+
 
     # --- points of the arm, their partial derivatives and velocity-quadratic accelerations
     def point(spec, tag):
@@ -385,8 +395,8 @@ class Model:
         self._evaluate(self.x0)
 
     @classmethod
-    def from_boomdyn(cls, binary, preset="hold", use_numba=None):
-        js = boomdyn_eval(binary, preset)
+    def from_boomdyn(cls, binary, preset="hold", use_numba=None, damping_ratio=0.0):
+        js = boomdyn_eval(binary, preset, damping_ratio=damping_ratio)
         assert js.get("formulation") == "paper", js.get("formulation")
         return cls(js, use_numba=use_numba)
 
@@ -401,8 +411,9 @@ class Model:
                 self.l1 * np.sin(theta1) + self.l2 * np.sin(theta2))
 
 
-def boomdyn_eval(binary, preset="hold", state=None):
-    cmd = [binary, "eval", "--preset", preset, "--formulation", "paper"]
+def boomdyn_eval(binary, preset="hold", state=None, damping_ratio=0.0):
+    cmd = [binary, "eval", "--preset", preset, "--formulation", "paper",
+           f"--damping-ratio={damping_ratio!r}"]
     if state is not None:
         cmd += ["--state", ",".join(repr(float(v)) for v in state)]
     proc = subprocess.run(cmd, capture_output=True, text=True)

@@ -3,21 +3,13 @@
 use crate::case::CaseArgs;
 use anyhow::{bail, Result};
 use boomdyn::model::{Formulation, Model};
-use std::path::PathBuf;
 
+/// `case` selects the scenario and its overrides (file or preset, modes, damping ratio).
 pub fn cmd_eval(
-    scenario: &Option<PathBuf>,
-    preset_name: &Option<String>,
+    case: CaseArgs,
     formulation: Option<Formulation>,
-    modes: Option<usize>,
     state: Option<&[f64]>,
 ) -> Result<()> {
-    let case = CaseArgs {
-        scenario: scenario.clone(),
-        preset: preset_name.clone(),
-        modes,
-        ..Default::default()
-    };
     let (scenario, origin) = case.scenario(formulation)?;
     let prepared = scenario.prepare(&origin)?;
     let model = Model::compile(&prepared.analysis_arm(), prepared.formulation)?;

@@ -58,6 +58,9 @@ enum Command {
         /// Ritz modes per boom, for every boom.
         #[arg(long)]
         modes: Option<usize>,
+        /// Structural damping ratio of every mode of every boom (0 in the paper).
+        #[arg(long, allow_hyphen_values = true)]
+        damping_ratio: Option<f64>,
         /// The state [z, z'] as comma-separated numbers (default: the scenario's initial state).
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         state: Option<Vec<f64>>,
@@ -155,8 +158,19 @@ fn main() -> ExitCode {
             preset,
             formulation,
             modes,
+            damping_ratio,
             state,
-        } => inspect::cmd_eval(scenario, preset, *formulation, *modes, state.as_deref()),
+        } => inspect::cmd_eval(
+            CaseArgs {
+                scenario: scenario.clone(),
+                preset: preset.clone(),
+                modes: *modes,
+                damping_ratio: *damping_ratio,
+                ..Default::default()
+            },
+            *formulation,
+            state.as_deref(),
+        ),
         Command::Modes {
             case,
             formulation,

@@ -98,6 +98,54 @@ fn run_writes_timeseries_and_summary_with_overrides() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// `eval --damping-ratio` adds the modal damping force -2 zeta sqrt(k_p m_p) q_p' and nothing
+/// else: against the undamped evaluation at the same state, each mode's force differs by that,
+/// with k_p = EI (p pi / l)^4 l / 2 and m_p = m / 2 of a sine mode written out here, and the
+/// angles' forces and the mass matrix are unchanged.
+#[test]
+fn eval_applies_the_damping_ratio_to_the_modal_forces() {
+    let state = "2.0,0.5,1e-3,-2e-4,5e-4,1e-4,0.3,-0.2,0.7,-1.1,0.4,0.9";
+    let eval = |extra: &[&str]| -> serde_json::Value {
+        let mut args = vec!["eval", "--preset", "hold", "--state", state];
+        args.extend_from_slice(extra);
+        let o = boomdyn(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        serde_json::from_slice(&o.stdout).unwrap()
+    };
+    let zeta = 0.02;
+    let plain = eval(&[]);
+    let damped = eval(&["--damping-ratio", "0.02"]);
+    assert_eq!(plain["mass_matrix"], damped["mass_matrix"]);
+    let force = |v: &serde_json::Value, i: usize| v["force"][i].as_f64().unwrap();
+    let rates: Vec<f64> = state
+        .split(',')
+        .skip(6)
+        .map(|x| x.parse().unwrap())
+        .collect();
+    for i in 0..2 {
+        assert_eq!(force(&plain, i), force(&damped, i), "angle {i}");
+    }
+    let booms = plain["arm"]["booms"].as_array().unwrap();
+    for (k, boom) in booms.iter().enumerate() {
+        let l = boom["length"].as_f64().unwrap();
+        let m = boom["mass"].as_f64().unwrap();
+        let ei = boom["bending_stiffness"].as_f64().unwrap();
+        for p in 1..=2 {
+            let i = 2 + 2 * k + (p - 1);
+            let stiffness = ei * (p as f64 * std::f64::consts::PI / l).powi(4) * l / 2.0;
+            let expected = -2.0 * zeta * (stiffness * m / 2.0).sqrt() * rates[i];
+            let got = force(&damped, i) - force(&plain, i);
+            // boomdyn integrates the modal mass and stiffness (sin^2 integrands) by Gauss
+            // quadrature, far past 1e-9 relative at its rule's order; a wrong factor (2, pi,
+            // a missing square root) would be off by far more.
+            assert!(
+                (got - expected).abs() <= 1e-9 * expected.abs(),
+                "boom {k} mode {p}: {got} against {expected}"
+            );
+        }
+    }
+}
+
 /// Print `preset` with `boomdyn config`, replace the line starting with `key` by `line`, save
 /// it as `name`.toml in a scratch folder and run it into `out`.
 fn run_edited(preset: &str, key: &str, line: &str, name: &str, out: &Path) -> Output {
