@@ -422,7 +422,9 @@ mod tests {
     /// 1e-9, samples (dense output) included. ESDIRK5(4)7L[2]SA must show about -5 and
     /// ESDIRK34 about -3, so the test tells the orders apart. Measured -4.94 (123 to 651 steps)
     /// and -3.18 (404 to 4267); the bound 0.7 allows such pre-asymptotic drift of an adaptive
-    /// run and still keeps the two orders, 2 apart, distinct.
+    /// run and still keeps the two orders, 2 apart, distinct. It also guards the dense output:
+    /// with diffsol's cubic Hermite fallback instead of the derived one, esdirk547 shows -4.15
+    /// (and 17 times the error at rtol 1e-5) and fails.
     #[test]
     fn the_implicit_methods_converge_at_their_orders() {
         for (method, expected) in [(Method::Esdirk547, 5.0), (Method::Esdirk34, 3.0)] {
