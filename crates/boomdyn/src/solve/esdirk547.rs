@@ -9,8 +9,8 @@
 //! order needs far fewer (measured in `docs/solver.md`).
 //!
 //! The tableau (a, b, c, embedded b^) is the published one, with all the digits SUNDIALS
-//! carries. The paper gives no dense output, so a continuous extension of order 4 is derived
-//! here from the tableau: weights b_i(theta) = sum_{k=1..4} beta_ik theta^k with, for each of
+//! carries. The tableau as SUNDIALS carries it has no dense-output coefficients, so a
+//! continuous extension of order 4 is derived here from the tableau: weights b_i(theta) = sum_{k=1..4} beta_ik theta^k with, for each of
 //! the eight rooted trees t of order <= 4,
 //!   sum_i b_i(theta) Phi_i(t) = theta^|t| / gamma(t)      (Hairer, Norsett, Wanner II.6),
 //! and b_i(1) = b_i, so that the interpolant meets the step's end. The conditions are linear in
