@@ -13,10 +13,11 @@
 //! continuous extension of order 4 is derived here from the tableau: weights b_i(theta) = sum_{k=1..4} beta_ik theta^k with, for each of
 //! the eight rooted trees t of order <= 4,
 //!   sum_i b_i(theta) Phi_i(t) = theta^|t| / gamma(t)      (Hairer, Norsett, Wanner II.6),
-//! and b_i(1) = b_i, so that the interpolant meets the step's end. The conditions are linear in
-//! beta and consistent (b satisfies them at theta = 1); of the solutions the one of least norm
-//! is taken (SVD). The interpolant y0 + h sum_i b_i(theta) k_i then has local error O(h^5),
-//! where diffsol's fallback (cubic Hermite) has O(h^4).
+//! and b_i(1) = b_i, so that the interpolant meets the step's end, and b_1(theta) = b_2(theta),
+//! so that it stays bounded on stiff components (see [`derive_dense_output`]). The conditions are
+//! linear in beta and consistent (b satisfies them at theta = 1); of the solutions the one of
+//! least norm is taken (SVD). The interpolant y0 + h sum_i b_i(theta) k_i then has local error
+//! O(h^5), where diffsol's fallback (cubic Hermite) has O(h^4).
 
 // The coefficients keep the 17 digits SUNDIALS prints, so that they can be checked against it
 // digit by digit; they parse to the same doubles as clippy's shorter forms.
@@ -24,6 +25,7 @@
 
 use diffsol::{Tableau, TableauMat, TableauVec};
 use nalgebra::{DMatrix, DVector};
+use std::sync::OnceLock;
 
 /// Number of stages.
 const STAGES: usize = 7;
@@ -150,13 +152,22 @@ fn trees() -> Vec<(usize, f64, [f64; STAGES])> {
     ]
 }
 
-/// The continuous extension's coefficients beta_ik (stage i, power theta^(k+1)), derived from
-/// the order conditions as the module comment says.
-fn dense_output() -> [[f64; DENSE_ORDER]; STAGES] {
+/// The continuous extension's coefficients beta_ik (stage i, power theta^(k+1)), derived once
+/// per process (an SVD of a 43 x 28 system) and kept.
+fn dense_output() -> &'static [[f64; DENSE_ORDER]; STAGES] {
+    static BETA: OnceLock<[[f64; DENSE_ORDER]; STAGES]> = OnceLock::new();
+    BETA.get_or_init(derive_dense_output)
+}
+
+/// The continuous extension's coefficients as the module comment says, and one more condition:
+/// b_1(theta) = b_2(theta). As h lambda -> -inf the second stage tends to -y0 and the later
+/// ones to 0 (a_31 = a_32, ...), so the interpolant of a stiff component stays bounded only if
+/// the weights of the first two stages cancel, as b_1 = b_2 do at theta = 1.
+fn derive_dense_output() -> [[f64; DENSE_ORDER]; STAGES] {
     let trees: Vec<_> = trees().into_iter().filter(|t| t.0 <= DENSE_ORDER).collect();
     // Unknown beta_ik at column i * DENSE_ORDER + k.
     let unknowns = STAGES * DENSE_ORDER;
-    let rows = trees.len() * DENSE_ORDER + STAGES;
+    let rows = trees.len() * DENSE_ORDER + STAGES + DENSE_ORDER;
     let mut m = DMatrix::<f64>::zeros(rows, unknowns);
     let mut rhs = DVector::<f64>::zeros(rows);
     let mut row = 0;
@@ -176,6 +187,11 @@ fn dense_output() -> [[f64; DENSE_ORDER]; STAGES] {
             m[(row, i * DENSE_ORDER + k)] = 1.0;
         }
         rhs[row] = b[i];
+        row += 1;
+    }
+    for k in 0..DENSE_ORDER {
+        m[(row, k)] = 1.0;
+        m[(row, DENSE_ORDER + k)] = -1.0;
         row += 1;
     }
     let beta = m
@@ -254,28 +270,42 @@ mod tests {
         }
     }
 
-    /// L-stability: the stability function R(z) = 1 + z b^T (I - z A)^-1 e is bounded by 1 on
-    /// the imaginary axis (A-stability, where lightly damped modes sit) and vanishes at
-    /// infinity like 1 / z.
+    use nalgebra::Complex;
+
+    /// The stability function of weights w: R(z) = 1 + z w^T (I - z A)^-1 e, the factor by
+    /// which y' = lambda y, z = h lambda, is multiplied (w = b: one step; w = b(theta): the
+    /// dense output at theta).
+    fn stability(w: &[f64; STAGES], z: Complex<f64>) -> Complex<f64> {
+        let one = Complex::new(1.0, 0.0);
+        let m = DMatrix::from_fn(STAGES, STAGES, |i, j| {
+            let d = if i == j { one } else { Complex::new(0.0, 0.0) };
+            d - z * A[i][j]
+        });
+        let x = m
+            .lu()
+            .solve(&DVector::from_element(STAGES, one))
+            .expect("I - z A is regular off the poles 1 / gamma");
+        one + z * (0..STAGES).map(|i| x[i] * w[i]).sum::<Complex<f64>>()
+    }
+
+    /// The dense-output weights b_i(theta) as diffsol receives them: read back from the
+    /// tableau's beta (transposed there: row k, column i is stage i's theta^(k+1) coefficient).
+    fn dense_weights(theta: f64) -> [f64; STAGES] {
+        let tableau = tableau();
+        let beta_t = tableau.beta_t().expect("the tableau has a dense output");
+        std::array::from_fn(|i| {
+            (0..DENSE_ORDER)
+                .map(|k| beta_t[(k, i)] * theta.powi(k as i32 + 1))
+                .sum()
+        })
+    }
+
+    /// L-stability: the stability function R(z) is bounded by 1 on the imaginary axis
+    /// (A-stability, where lightly damped modes sit) and vanishes at infinity like 1 / z.
     #[test]
     fn the_method_is_l_stable() {
-        use nalgebra::Complex;
         let b = weights();
-        let r = |z: Complex<f64>| {
-            let m = DMatrix::from_fn(STAGES, STAGES, |i, j| {
-                let d = if i == j {
-                    Complex::new(1.0, 0.0)
-                } else {
-                    Complex::new(0.0, 0.0)
-                };
-                d - z * A[i][j]
-            });
-            let x = m
-                .lu()
-                .solve(&DVector::from_element(STAGES, Complex::new(1.0, 0.0)))
-                .unwrap();
-            Complex::new(1.0, 0.0) + z * (0..STAGES).map(|i| x[i] * b[i]).sum::<Complex<f64>>()
-        };
+        let r = |z: Complex<f64>| stability(&b, z);
         for k in 0..=400 {
             let y = 10f64.powf(-3.0 + 9.0 * k as f64 / 400.0);
             let value = r(Complex::new(0.0, y)).norm();
@@ -290,18 +320,13 @@ mod tests {
         assert!((r(Complex::new(-1.0, 0.0)).re - (-1f64).exp()).abs() < 1e-4);
     }
 
-    /// The continuous extension meets every order condition of order <= 4 at every theta
-    /// and equals b at theta = 1; its weights vanish at theta = 0 by construction (no
-    /// constant term).
+    /// The continuous extension, read back from the tableau diffsol gets, meets every order
+    /// condition of order <= 4 at every theta and equals b at theta = 1; its weights vanish at
+    /// theta = 0 by construction (no constant term).
     #[test]
     fn the_dense_output_has_order_four() {
-        let beta = dense_output();
         for theta in [0.1f64, 0.25, 0.5, 0.8, 1.0] {
-            let w: [f64; STAGES] = std::array::from_fn(|i| {
-                (0..DENSE_ORDER)
-                    .map(|k| beta[i][k] * theta.powi(k as i32 + 1))
-                    .sum()
-            });
+            let w = dense_weights(theta);
             for tree in trees().iter().filter(|t| t.0 <= DENSE_ORDER) {
                 let value: f64 = (0..STAGES).map(|i| w[i] * tree.2[i]).sum();
                 let expected = theta.powi(tree.0 as i32) / tree.1;
@@ -316,5 +341,28 @@ mod tests {
                 }
             }
         }
+    }
+
+    /// The dense output of a stiff or oscillatory component stays bounded: |R_theta(z)| for
+    /// the weights b(theta), theta = 0.1 ... 0.9, out to |z| = 1e8. Measured: at most 1.017 on
+    /// the negative real axis and 1.101 on the imaginary axis (where the exact factor has
+    /// modulus 1, so a 10 % overshoot of an unresolved oscillation between step ends; bounds
+    /// 1.1 and 1.2). Without the condition b_1(theta) = b_2(theta) it reached 2e7 (growing like
+    /// 0.2 |z|), so a decayed high mode would reappear, amplified, in the samples.
+    #[test]
+    fn the_dense_output_is_bounded_on_stiff_components() {
+        let (mut real_axis, mut imaginary_axis) = (0.0f64, 0.0f64);
+        for t in 1..10 {
+            let w = dense_weights(t as f64 / 10.0);
+            for k in 0..=300 {
+                let x = 10f64.powf(-2.0 + 10.0 * k as f64 / 300.0);
+                real_axis = real_axis.max(stability(&w, Complex::new(-x, 0.0)).norm());
+                imaginary_axis = imaginary_axis.max(stability(&w, Complex::new(0.0, x)).norm());
+            }
+        }
+        assert!(
+            real_axis < 1.1 && imaginary_axis < 1.2,
+            "{real_axis} {imaginary_axis}"
+        );
     }
 }

@@ -420,8 +420,8 @@ mod tests {
 
     /// The orders seen in use: the slope of log(error) over log(steps) across rtol 1e-5 to
     /// 1e-9, samples (dense output) included. ESDIRK5(4)7L[2]SA must show about -5 and
-    /// ESDIRK34 about -3, so the test tells the orders apart. Measured -4.94 (123 to 651 steps)
-    /// and -3.18 (404 to 4267); the bound 0.7 allows such pre-asymptotic drift of an adaptive
+    /// ESDIRK34 about -3, so the test tells the orders apart. Measured -4.91 (123 to 651 steps)
+    /// and -3.18 (404 to 4267); the bound 0.5 allows such pre-asymptotic drift of an adaptive
     /// run and still keeps the two orders, 2 apart, distinct. It also guards the dense output:
     /// with diffsol's cubic Hermite fallback instead of the derived one, esdirk547 shows -4.15
     /// (and 17 times the error at rtol 1e-5) and fails.
@@ -431,7 +431,7 @@ mod tests {
             let (n1, e1) = oscillator_work(method, 1e-5);
             let (n2, e2) = oscillator_work(method, 1e-9);
             let slope = (e2 / e1).ln() / (n2 / n1).ln();
-            assert!((slope + expected).abs() < 0.7, "{method:?}: slope {slope}");
+            assert!((slope + expected).abs() < 0.5, "{method:?}: slope {slope}");
         }
     }
 
