@@ -56,7 +56,7 @@ pub enum Method {
     Bdf,
     /// ESDIRK 3(4), L-stable singly diagonally implicit Runge-Kutta: stiff.
     Esdirk34,
-    /// ESDIRK5(4)7L[2]SA (Kennedy & Carpenter 2016), fifth order, L-stable, stiffly accurate,
+    /// `ESDIRK5(4)7L[2]SA` (Kennedy & Carpenter 2016), fifth order, L-stable, stiffly accurate,
     /// with a fourth-order dense output: stiff, for tight errors on damped booms.
     Esdirk547,
     /// TR-BDF2, second order, L-stable: stiff.
