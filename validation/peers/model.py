@@ -163,7 +163,6 @@ def build_program(arm):
             c_k = 2 * z_k * math.sqrt(kq[k] * modal_mass[k])
             farm[2 + k] += f" - {_num(c_k)} * {rate}"
 
-
     # --- points of the arm, their partial derivatives and velocity-quadratic accelerations
     def point(spec, tag):
         """Returns (X, Y, dX[i], dY[i], aX, aY) as names/exprs; dX[i] None where zero."""

@@ -21,6 +21,7 @@ Steps:
     results/summary.md.
 
 Usage: study.py [--boomdyn PATH] [--rtols 1e-4,...] [--max-run-s 120] [--quick]
+                [--damping-ratio Z --out DIR]   (every mode damped: the damped variant)
 The binary defaults to $BOOMDYN, else target/release/boomdyn relative to the repository root.
 """
 
