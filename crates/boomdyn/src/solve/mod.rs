@@ -113,7 +113,13 @@ impl std::str::FromStr for Method {
             .chain([Method::Auto])
             .find(|m| m.name() == s)
             .ok_or_else(|| {
-                format!("method = \"{s}\": expected one of \"auto\", \"bdf\", \"esdirk34\", \"esdirk547\", \"tr-bdf2\", \"tsit45\", \"dop853\"")
+                // The names from the list itself, so that a new method cannot be left out.
+                let names: Vec<String> = [Method::Auto]
+                    .into_iter()
+                    .chain(Method::ALL)
+                    .map(|m| format!("\"{}\"", m.name()))
+                    .collect();
+                format!("method = \"{s}\": expected one of {}", names.join(", "))
             })
     }
 }
