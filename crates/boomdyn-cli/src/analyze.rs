@@ -3,20 +3,21 @@
 
 use crate::case::{create_dir, CaseArgs};
 use anyhow::{bail, Result};
-use boomdyn::analysis::{convergence_study, frequency_map, modal_analysis, CylinderModel};
+use boomdyn::analysis::{frequency_map, modal_analysis, CylinderModel};
 use boomdyn::io::output::{write_atomically, write_json};
 use boomdyn::io::reports::{
     convergence_csv, frequency_map_csv, modes_csv, relative_to_finest, write_convergence,
     write_frequency_map, write_mode_shapes,
 };
 use boomdyn::model::Formulation;
+use boomdyn::study::convergence::convergence_study;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::time::Instant;
 
 #[derive(Serialize)]
 struct ModesReport<'a> {
-    scenario: &'a boomdyn::io::Scenario,
+    scenario: &'a boomdyn::study::Scenario,
     formulation: Formulation,
     cylinders: CylinderModel,
     equilibrium: &'a boomdyn::analysis::Equilibrium,
@@ -311,7 +312,7 @@ pub fn cmd_convergence(
 
 /// `boomdyn sweep`.
 pub fn cmd_sweep(path: &std::path::Path, out: &std::path::Path) -> Result<()> {
-    let study = boomdyn::sweep::Study::load(path)?;
+    let study = boomdyn::io::read_sweep(path)?;
     let total = study.cases.len();
     eprintln!("{total} cases on {} threads", rayon::current_num_threads());
     let bar = ProgressBar::new(total as u64);
@@ -322,7 +323,7 @@ pub fn cmd_sweep(path: &std::path::Path, out: &std::path::Path) -> Result<()> {
     );
     let start = Instant::now();
     let (ran, failed) =
-        boomdyn::sweep::run_study(&study, out, &|done, _| bar.set_position(done as u64))?;
+        boomdyn::io::run_study(&study, out, &|done, _| bar.set_position(done as u64))?;
     bar.finish_and_clear();
     eprintln!(
         "{ran} cases run now ({} done before) in {:.2} s; {failed} failed; wrote {}",

@@ -2,9 +2,9 @@
 
 use anyhow::{Context, Result};
 use boomdyn::control::ShaperChoice;
-use boomdyn::io::{preset, Scenario};
 use boomdyn::model::Formulation;
 use boomdyn::solve::Method;
+use boomdyn::study::{preset, Scenario};
 use clap::Args;
 use std::path::{Path, PathBuf};
 
@@ -51,7 +51,10 @@ impl CaseArgs {
     /// The scenario with the command-line overrides applied, and its origin for messages.
     pub fn scenario(&self, formulation: Option<Formulation>) -> Result<(Scenario, String)> {
         let (mut s, origin) = match (&self.scenario, &self.preset) {
-            (Some(path), _) => (Scenario::from_file(path)?, path.display().to_string()),
+            (Some(path), _) => (
+                boomdyn::io::read_scenario(path)?,
+                path.display().to_string(),
+            ),
             (None, name) => {
                 let name = name.as_deref().unwrap_or("hold");
                 (preset(name)?, format!("preset \"{name}\""))

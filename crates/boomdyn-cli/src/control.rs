@@ -3,9 +3,9 @@
 
 use crate::case::{create_dir, CaseArgs};
 use anyhow::{bail, Result};
-use boomdyn::control::study::control_study;
 use boomdyn::io::output::{write_atomically, write_json};
 use boomdyn::io::reports::{control_csv, write_control_figure};
+use boomdyn::study::control::control_study;
 
 pub fn cmd_control(case: &CaseArgs) -> Result<()> {
     let mut case = case.clone();

@@ -8,8 +8,8 @@ mod inspect;
 mod simulate;
 
 use boomdyn::analysis::CylinderModel;
-use boomdyn::io::{preset, PRESETS};
 use boomdyn::model::Formulation;
+use boomdyn::study::{preset, PRESETS};
 use case::CaseArgs;
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;

@@ -4,13 +4,13 @@ use crate::case::{create_dir, CaseArgs};
 use anyhow::{bail, Result};
 use boomdyn::analysis::compare;
 use boomdyn::analysis::metrics::{motion_metrics, MotionMetrics, CAVITATION_PRESSURE};
-use boomdyn::case::{Case, Drives};
 use boomdyn::io::output::{
     write_json, write_paper_figures, write_timeseries, CompareSummary, RunReport, RunSummary,
 };
-use boomdyn::io::PreparedRun;
 use boomdyn::model::Formulation;
 use boomdyn::simulation::RunResult;
+use boomdyn::study::case::{Case, Drives};
+use boomdyn::study::PreparedRun;
 use indicatif::{ProgressBar, ProgressStyle};
 use std::time::Instant;
 

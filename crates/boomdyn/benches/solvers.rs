@@ -4,11 +4,11 @@
 //! `cargo bench -p boomdyn --bench solvers` (all), or with a filter, e.g.
 //! `cargo bench -p boomdyn --bench solvers -- hold_paper_10s`.
 
-use boomdyn::case::Drives;
-use boomdyn::io::preset;
 use boomdyn::model::{Arm, Attachment, Boom, Cylinder, Formulation, ModeFamily, Model};
 use boomdyn::simulation::{simulate, RunResult};
 use boomdyn::solve::{Method, OutputGrid, SolverSettings};
+use boomdyn::study::case::Drives;
+use boomdyn::study::preset;
 use boomdyn::Workspace;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;

@@ -4,16 +4,21 @@
 //! Q = J^T F, a platform mass and gravity, after Hu et al., *Modeling and Simulation of
 //! Folding-Boom Aerial Platform Vehicle Based on the Flexible Multi-body Dynamics*.
 //!
-//! - [`model`]: booms, modes, cylinders, platform as data, compiled once into a [`Model`].
-//! - [`dynamics`]: mass matrix, generalized forces, energy (the equations of motion).
-//! - [`analysis`]: static hold forces and equilibria, linearization and natural modes,
-//!   flexible-vs-rigid deviations, frequency maps and convergence studies.
-//! - [`control`]: manoeuvres, motion profiles, input shaping, valve commands, active damping.
-//! - [`sweep`]: parameter studies over scenario fields, parallel and resumable.
-//! - [`solve`]: the integrator trait and its implementations.
-//! - [`case`]: a scenario set up for one formulation (equilibrium start, pressures, shaper).
-//! - [`simulation`]: one run from a scenario to samples and statistics.
-//! - [`io`]: scenario files, CSV and JSON output, figures.
+//! The crate is built in layers, each using only the ones above it in this list (a test,
+//! `layers_use_only_the_layers_below_them`, reads every `crate::` path to keep it so):
+//!
+//! 1. [`model`]: booms, modes, cylinders, drives, platform as data, compiled once into a [`Model`].
+//! 2. [`dynamics`]: the equations of motion: mass matrix, generalized forces, energy, hydraulic
+//!    flows.
+//! 3. [`solve`]: the integrator trait and its implementations.
+//! 4. [`control`]: what drives the cylinders in time: manoeuvres, motion profiles, input
+//!    shapers, valve commands, active damping.
+//! 5. [`simulation`]: one run of a compiled model with its drives: samples and statistics.
+//! 6. [`analysis`]: statics, equilibria, linearization and natural modes, frequency maps,
+//!    flexible-against-rigid metrics.
+//! 7. [`study`]: a scenario prepared and run, compared with its rigid twin, the control study,
+//!    the convergence study and parameter sweeps.
+//! 8. [`io`]: files: scenario and sweep files read, results written as CSV, JSON and figures.
 
 // Numerical kernels index several arrays with the same coordinate index; iterator chains
 // would hide the formulas they implement.
@@ -21,14 +26,13 @@
 #![warn(missing_docs)]
 
 pub mod analysis;
-pub mod case;
 pub mod control;
 pub mod dynamics;
 pub mod io;
 pub mod model;
 pub mod simulation;
 pub mod solve;
-pub mod sweep;
+pub mod study;
 
 pub use dynamics::{Energy, Workspace};
 pub use model::{Arm, Formulation, Model};

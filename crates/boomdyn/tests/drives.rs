@@ -2,18 +2,18 @@
 //! frequency, the closed-chamber energy balance, reference tracking, end stops and relief valves,
 //! and what input shaping does on the presets.
 
-use boomdyn::case::{initial_pressures, Drives};
-use boomdyn::control::study::control_study;
 use boomdyn::control::{Actuation, CylinderPlan, JointGeometry, Reference, Segment};
 use boomdyn::control::{Profile, HYDRAULIC_STATES, PRESSURE_SCALE};
 use boomdyn::dynamics::hydraulics::chamber_energy;
-use boomdyn::io::preset;
 use boomdyn::model::{
     Arm, Attachment, Boom, Cylinder, Drive, Formulation, HydraulicCylinder, ModeFamily, PassiveLaw,
     Platform,
 };
 use boomdyn::simulation::simulate_driven;
 use boomdyn::solve::{Method, OutputGrid, SolverSettings};
+use boomdyn::study::case::{initial_pressures, Drives};
+use boomdyn::study::control::control_study;
+use boomdyn::study::preset;
 use boomdyn::{Model, Workspace};
 
 const THETA0: f64 = 0.5;
@@ -374,7 +374,7 @@ fn closed_loop_modes_find_the_oil_column_frequency() {
 #[test]
 fn active_damping_and_flow_feedforward_do_their_jobs() {
     let s = preset("luffing").unwrap();
-    let mode1 = |s: &boomdyn::io::Scenario| {
+    let mode1 = |s: &boomdyn::study::Scenario| {
         let prepared = s.prepare("test").unwrap();
         let case = prepared.case(Formulation::Full, Drives::AsGiven).unwrap();
         prepared
@@ -385,7 +385,7 @@ fn active_damping_and_flow_feedforward_do_their_jobs() {
     };
     let plain = mode1(&s);
     let mut damped = s.clone();
-    damped.control.active_damping = Some(boomdyn::control::study::default_active_damping(2));
+    damped.control.active_damping = Some(boomdyn::study::control::default_active_damping(2));
     let with = mode1(&damped);
     assert!(
         (with.frequency_hz / plain.frequency_hz - 1.0).abs() < 0.1,
@@ -395,7 +395,7 @@ fn active_damping_and_flow_feedforward_do_their_jobs() {
         with.damping_ratio > plain.damping_ratio + 0.08,
         "{plain:?} -> {with:?}"
     );
-    let deviation = |s: &boomdyn::io::Scenario| {
+    let deviation = |s: &boomdyn::study::Scenario| {
         let prepared = s.prepare("test").unwrap();
         let case = prepared.case(Formulation::Full, Drives::AsGiven).unwrap();
         let ideal = prepared.case(Formulation::Rigid, Drives::Ideal).unwrap();

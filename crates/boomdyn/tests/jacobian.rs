@@ -3,12 +3,12 @@
 //! `paper` and `full`), stroke servos (the rigid ideal twin and a flexible arm) and valve-
 //! controlled hydraulics with active damping (`luffing`); and their use by the implicit solvers.
 
-use boomdyn::case::Drives;
-use boomdyn::control::study::default_active_damping;
-use boomdyn::io::preset;
 use boomdyn::model::{Drive, Formulation};
 use boomdyn::simulation::ArmSystem;
 use boomdyn::solve::{Method, OdeSystem, OutputGrid, SolverSettings};
+use boomdyn::study::case::Drives;
+use boomdyn::study::control::default_active_damping;
+use boomdyn::study::preset;
 
 /// xorshift64*: reproducible directions without a random-number crate; uniform in [-1, 1).
 struct Random(u64);
@@ -29,7 +29,7 @@ fn case(
     name: &str,
     formulation: Formulation,
     drives: Drives,
-    edit: impl Fn(&mut boomdyn::io::Scenario),
+    edit: impl Fn(&mut boomdyn::study::Scenario),
 ) -> (ArmSystem, Vec<f64>, f64) {
     let mut s = preset(name).unwrap();
     edit(&mut s);
@@ -119,7 +119,7 @@ fn exact_products_match_central_differences_with_passive_cylinders() {
 fn exact_products_match_central_differences_with_stroke_drives() {
     let (system, x0, t) = case("luffing", Formulation::Rigid, Drives::Ideal, |_| {});
     assert_exact("rigid ideal twin", &system, &x0, t, 23);
-    let servos = |s: &mut boomdyn::io::Scenario| {
+    let servos = |s: &mut boomdyn::study::Scenario| {
         for c in &mut s.cylinders {
             c.drive = Drive::Stroke {};
         }
@@ -130,7 +130,7 @@ fn exact_products_match_central_differences_with_stroke_drives() {
 
 #[test]
 fn exact_products_match_central_differences_with_hydraulic_drives_and_active_damping() {
-    let damped = |s: &mut boomdyn::io::Scenario| {
+    let damped = |s: &mut boomdyn::study::Scenario| {
         s.control.active_damping = Some(default_active_damping(s.cylinders.len()));
     };
     let (system, x0, t) = case("luffing", Formulation::Full, Drives::AsGiven, damped);

@@ -4,9 +4,9 @@
 use boomdyn::analysis::{
     hold_preloads, linearize, natural_modes, static_equilibrium, CylinderModel,
 };
-use boomdyn::io::preset;
 use boomdyn::model::{Arm, Formulation, Model};
 use boomdyn::simulation::simulate;
+use boomdyn::study::preset;
 use boomdyn::Workspace;
 
 fn frequencies(modes: &[boomdyn::analysis::NaturalMode]) -> Vec<f64> {

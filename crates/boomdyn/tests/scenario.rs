@@ -1,7 +1,7 @@
 //! Bad scenarios are refused before anything runs, with a message that names the field, the
 //! value and what is allowed.
 
-use boomdyn::io::{preset, Scenario};
+use boomdyn::study::{preset, Scenario};
 
 /// The `hold` preset's TOML with `from` replaced by `to` (which must occur).
 fn edited(from: &str, to: &str) -> String {
@@ -173,10 +173,12 @@ fn initial_state_of_the_wrong_size_is_refused() {
 /// naming its field.
 #[test]
 fn drive_and_manoeuvre_errors_name_their_field() {
-    let base = boomdyn::io::preset("luffing").unwrap().to_commented_toml();
+    let base = boomdyn::study::preset("luffing")
+        .unwrap()
+        .to_commented_toml();
     let check = |edit: &dyn Fn(&str) -> String, expect: &[&str]| {
         let text = edit(&base);
-        let e = match boomdyn::io::Scenario::from_toml(&text, "t") {
+        let e = match boomdyn::study::Scenario::from_toml(&text, "t") {
             Err(e) => e.to_string(),
             Ok(s) => s.prepare("t").map(|_| ()).unwrap_err().to_string(),
         };
@@ -241,7 +243,7 @@ fn drive_and_manoeuvre_errors_name_their_field() {
 /// and prepares: a reader can start from it.
 #[test]
 fn a_manoeuvre_with_an_s_curve_and_a_stroke_drive_prepares() {
-    let mut s = boomdyn::io::preset("luffing").unwrap();
+    let mut s = boomdyn::study::preset("luffing").unwrap();
     s.cylinders[0].drive = boomdyn::model::Drive::Stroke {};
     let text = s.to_commented_toml().replacen(
         "profile = \"quintic\"",
@@ -251,7 +253,7 @@ fn a_manoeuvre_with_an_s_curve_and_a_stroke_drive_prepares() {
     let text = format!(
         "{text}\n[control]\nshaper = \"ei\"\n[control.active_damping]\nsignal = \"strain\"\ngains = [0.0, 1e-7]\nhighpass_time = 0.3\n"
     );
-    let parsed = boomdyn::io::Scenario::from_toml(&text, "t").unwrap();
+    let parsed = boomdyn::study::Scenario::from_toml(&text, "t").unwrap();
     let plan = &parsed.manoeuvre.as_ref().unwrap().cylinders[0].segments[0];
     assert!(matches!(
         plan.profile,
@@ -261,7 +263,7 @@ fn a_manoeuvre_with_an_s_curve_and_a_stroke_drive_prepares() {
     let case = prepared
         .case(
             boomdyn::model::Formulation::Full,
-            boomdyn::case::Drives::AsGiven,
+            boomdyn::study::case::Drives::AsGiven,
         )
         .unwrap();
     assert!(case.tuning.is_some());

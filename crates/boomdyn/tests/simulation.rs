@@ -1,9 +1,9 @@
 //! Whole runs against physics that must hold: energy conservation, rest, static deflection,
 //! convergence in the tolerance.
 
-use boomdyn::io::{preset, PreparedRun};
 use boomdyn::model::{Formulation, Model};
 use boomdyn::simulation::{simulate, RunResult};
+use boomdyn::study::{preset, PreparedRun};
 use boomdyn::Workspace;
 
 fn run(prepared: &PreparedRun, formulation: Formulation) -> (Model, RunResult) {

@@ -15,7 +15,6 @@
 pub mod manoeuvre;
 pub mod profile;
 pub mod shaping;
-pub mod study;
 
 pub use manoeuvre::{CylinderPlan, JointGeometry, Manoeuvre, Reference, Segment};
 pub use profile::Profile;
@@ -206,7 +205,7 @@ impl Actuation {
 
     /// Actuation that holds every driven cylinder at its length in `z0` (no manoeuvre).
     pub fn holding(model: &Model, z0: &[f64]) -> Actuation {
-        let mut ws = crate::Workspace::new(model);
+        let mut ws = crate::dynamics::Workspace::new(model);
         let zero = vec![0.0; z0.len()];
         let references = model
             .cylinder_states(z0, &zero, &mut ws)

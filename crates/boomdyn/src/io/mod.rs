@@ -1,10 +1,12 @@
-//! Input and output: scenario files and presets, CSV and JSON writers, figures.
+//! Files: reading scenario and sweep files, writing CSV and JSON results, figures, and the
+//! commented TOML form of a scenario. Nothing here computes a result.
 
+pub mod config;
 pub mod figure;
 pub mod output;
-pub mod presets;
 pub mod reports;
-pub mod scenario;
+pub mod scenario_file;
+pub mod sweep;
 
-pub use presets::{preset, PRESETS};
-pub use scenario::{PreparedRun, Scenario, ScenarioError};
+pub use scenario_file::read_scenario;
+pub use sweep::{read_sweep, run_study};

@@ -6,10 +6,10 @@
 
 use crate::analysis::metrics::MotionMetrics;
 use crate::analysis::Deviations;
-use crate::case::ShaperTuning;
-use crate::io::scenario::Scenario;
 use crate::simulation::{RunResult, Timeseries};
 use crate::solve::SolverStatistics;
+use crate::study::case::ShaperTuning;
+use crate::study::Scenario;
 use serde::Serialize;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};

@@ -184,7 +184,7 @@ pub fn write_frequency_map(
 }
 
 /// The convergence study as CSV text: one row per mode count.
-pub fn convergence_csv(rows: &[crate::analysis::ConvergenceRow]) -> String {
+pub fn convergence_csv(rows: &[crate::study::convergence::ConvergenceRow]) -> String {
     let mut out = String::from(
         "modes,f1_hz,f2_hz,f3_hz,f4_hz,max_platform_deviation_m,max_deflection_m,wall_time_s,steps\n",
     );
@@ -219,11 +219,11 @@ pub fn relative_to_finest(values: &[f64]) -> Vec<f64> {
 /// platform deviation, over log2 of the mode count (the finest model itself is left out).
 pub fn write_convergence(
     stem: &Path,
-    rows: &[crate::analysis::ConvergenceRow],
+    rows: &[crate::study::convergence::ConvergenceRow],
 ) -> Result<(), FigureError> {
     let n = rows.len().saturating_sub(1);
     let x: Vec<f64> = rows[..n].iter().map(|r| (r.modes as f64).log2()).collect();
-    let column = |f: &dyn Fn(&crate::analysis::ConvergenceRow) -> f64| -> Vec<f64> {
+    let column = |f: &dyn Fn(&crate::study::convergence::ConvergenceRow) -> f64| -> Vec<f64> {
         let all: Vec<f64> = rows.iter().map(f).collect();
         relative_to_finest(&all)[..n]
             .iter()
@@ -272,7 +272,7 @@ pub fn write_convergence(
 }
 
 /// The vibration-control study as CSV: one row per variant.
-pub fn control_csv(rows: &[crate::control::study::StudyRow]) -> String {
+pub fn control_csv(rows: &[crate::study::control::StudyRow]) -> String {
     let mut out = String::from("variant,motion_time_s,extra_time_percent,residual_peak_to_peak_m,peak_to_peak_reduction_percent,residual_vibration_peak_to_peak_m,vibration_reduction_percent,residual_peak_acceleration_m_s2,acceleration_reduction_percent,residual_rms_acceleration_m_s2,rms_acceleration_reduction_percent,platform_max_deviation_m,platform_rms_deviation_m,mode1_hz,mode1_damping_ratio,shaped_frequencies_hz\n");
     for r in rows {
         let m = &r.metrics;
@@ -314,7 +314,7 @@ pub fn control_csv(rows: &[crate::control::study::StudyRow]) -> String {
 /// panels, mm) and the platform acceleration magnitude.
 pub fn write_control_figure(
     stem: &Path,
-    rows: &[crate::control::study::StudyRow],
+    rows: &[crate::study::control::StudyRow],
 ) -> Result<(), FigureError> {
     let mut data: Vec<(Vec<f64>, [Vec<f64>; 3])> = Vec::new();
     for r in rows {

@@ -257,25 +257,6 @@ impl HydraulicCylinder {
         }
     }
 
-    /// Chamber volumes (V_A, V_B) at cylinder length `length` (m^3). Outside the stroke the
-    /// volumes are those at the nearest end stop plus the (tiny) stop compression, kept positive.
-    pub fn volumes<T: crate::dynamics::Scalar>(&self, length: T) -> (T, T) {
-        let s = length - self.closed_length;
-        let va = s * self.piston_area + self.dead_volume_piston;
-        let vb = (-s + self.stroke) * self.rod_side_area + self.dead_volume_rod;
-        (
-            va.max_real(0.01 * self.dead_volume_piston),
-            vb.max_real(0.01 * self.dead_volume_rod),
-        )
-    }
-
-    /// Oil-column stiffness with both chambers closed, k = beta (A_A^2 / V_A + A_B^2 / V_B)
-    /// (N/m), at cylinder length `length` (m).
-    pub fn oil_column_stiffness(&self, length: f64) -> f64 {
-        let (va, vb) = self.volumes(length);
-        self.bulk_modulus * (self.piston_area.powi(2) / va + self.rod_side_area.powi(2) / vb)
-    }
-
     /// Check every parameter; `field` is the scenario path of this drive, e.g.
     /// `cylinders[1].drive`.
     pub fn validate(&self, field: &str) -> Result<(), ModelError> {
@@ -332,24 +313,6 @@ impl HydraulicCylinder {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// k = beta A^2 / V per chamber, checked against the force change of a small compression of
-    /// the closed chambers by the exact closed-chamber law p = p0 + beta ln(V0 / V): the secant
-    /// differs from the tangent by O(A h / V) ~ 2e-7 relative for h = 1e-7 m.
-    #[test]
-    fn oil_column_stiffness_is_the_closed_chamber_force_gradient() {
-        let c = HydraulicCylinder::typical(7.854e-3, 5.391e-3, 2.0, 1.0);
-        let y = 2.4;
-        let h = 1e-7;
-        let (va, vb) = c.volumes(y);
-        let (va1, vb1) = c.volumes(y + h);
-        let dpa = c.bulk_modulus * (va / va1).ln();
-        let dpb = c.bulk_modulus * (vb / vb1).ln();
-        let df = dpa * c.piston_area - dpb * c.rod_side_area;
-        let k = c.oil_column_stiffness(y);
-        assert!(((-df / h - k) / k).abs() < 1e-6, "{} vs {k}", -df / h);
-        assert!(k > 1e7 && k < 5e7, "typical value {k} N/m");
-    }
 
     #[test]
     fn bad_parameters_are_refused_with_their_field() {

@@ -13,16 +13,16 @@
 //!   scenario's own formulation, so the flexible run and its rigid, ideally tracked twin follow
 //!   the same shaped references.
 
+use super::scenario::PreparedRun;
 use crate::analysis::modal::{
     closed_loop_modes, modal_analysis, static_equilibrium, AnalysisError, ClosedLoop,
     CylinderModel, OscillatoryMode,
 };
 use crate::control::{Actuation, Reference, Shaper, HYDRAULIC_STATES, PRESSURE_SCALE};
 use crate::dynamics::hydraulics;
-use crate::io::PreparedRun;
+use crate::dynamics::Workspace;
 use crate::model::{Arm, Drive, Formulation, Model, ModelError};
 use crate::simulation::ArmSystem;
-use crate::Workspace;
 use serde::Serialize;
 
 /// Axial stiffness that stands in for an ideal stroke servo in the locked modal analysis (N/m):

@@ -7,15 +7,14 @@
 
 use crate::analysis::statics::hold_preloads_for;
 use crate::control::{ControlSettings, Manoeuvre};
+use crate::dynamics::Workspace;
 use crate::model::{
     finite, positive, Arm, Attachment, Boom, Cylinder, Drive, Formulation, Model, ModelError,
     PassiveLaw, Platform,
 };
 use crate::solve::{OutputGrid, SolverSettings};
-use crate::Workspace;
 use serde::de::{self, Deserializer, Visitor};
 use serde::{Deserialize, Serialize, Serializer};
-use std::path::Path;
 
 /// Why a scenario was refused.
 #[derive(Debug, thiserror::Error)]
@@ -50,7 +49,7 @@ pub enum ScenarioError {
         /// File path or preset name.
         origin: String,
         /// What failed.
-        source: crate::case::CaseError,
+        source: super::case::CaseError,
     },
     /// No preset of that name.
     #[error("unknown preset \"{name}\": expected one of {expected}")]
@@ -286,15 +285,6 @@ impl Scenario {
             origin: origin.to_string(),
             message: e.to_string().trim_end().to_string(),
         })
-    }
-
-    /// Read and parse a scenario file.
-    pub fn from_file(path: &Path) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
-            path: path.display().to_string(),
-            source,
-        })?;
-        Scenario::from_toml(&text, &path.display().to_string())
     }
 
     /// Set every boom's mode count to `modes`, resizing given initial modal values with zeros.
@@ -630,8 +620,8 @@ impl PreparedRun {
         &self,
         formulation: Formulation,
         progress: &mut dyn FnMut(f64),
-    ) -> Result<(Model, crate::simulation::RunResult), crate::case::CaseError> {
-        let case = self.case(formulation, crate::case::Drives::AsGiven)?;
+    ) -> Result<(Model, crate::simulation::RunResult), super::case::CaseError> {
+        let case = self.case(formulation, super::case::Drives::AsGiven)?;
         let run = case.simulate(self.grid, &self.solver, progress);
         Ok((case.model, run))
     }

@@ -1,11 +1,11 @@
 //! The vibration-control study of a manoeuvre: the same motion uncontrolled, with each input
 //! shaper, and with active damping, each against its own rigid, ideally tracked twin.
 
-use super::{ActiveDamping, DampingSignal, ShaperChoice};
+use super::case::{CaseError, Drives, ShaperTuning};
+use super::scenario::{Scenario, ScenarioError};
 use crate::analysis::metrics::{motion_metrics, MotionMetrics};
 use crate::analysis::modal::OscillatoryMode;
-use crate::case::{CaseError, Drives, ShaperTuning};
-use crate::io::{Scenario, ScenarioError};
+use crate::control::{ActiveDamping, DampingSignal, ShaperChoice};
 use crate::model::Formulation;
 use crate::simulation::RunResult;
 use serde::Serialize;

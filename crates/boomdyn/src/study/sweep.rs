@@ -9,17 +9,15 @@
 //! cases are appended to a journal as they complete, so an interrupted study resumes where it
 //! stopped; the final table is written completely or not at all.
 
+use super::case::Drives;
+use super::presets::preset;
+use super::scenario::{Scenario, ScenarioError};
 use crate::analysis::compare;
 use crate::analysis::metrics::motion_metrics;
-use crate::case::Drives;
-use crate::io::output::{write_atomically, OutputError};
-use crate::io::{preset, Scenario, ScenarioError};
 use crate::model::Formulation;
 use rayon::prelude::*;
 use serde::Deserialize;
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 
 /// Why a sweep could not run.
 #[derive(Debug, thiserror::Error)]
@@ -35,17 +33,6 @@ pub enum SweepError {
     /// The base scenario is invalid.
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
-    /// Output could not be written.
-    #[error(transparent)]
-    Output(#[from] OutputError),
-    /// A journal from a different sweep is in the output folder.
-    #[error(
-        "{path} belongs to a different sweep definition: use another --out folder or delete it"
-    )]
-    ForeignJournal {
-        /// The journal.
-        path: PathBuf,
-    },
 }
 
 /// How cases are drawn.
@@ -142,19 +129,13 @@ fn rng(seed: u64) -> impl FnMut() -> u64 {
 }
 
 impl Study {
-    /// Read a sweep file.
-    pub fn load(path: &Path) -> Result<Study, SweepError> {
-        let origin = path.display().to_string();
-        let text = std::fs::read_to_string(path).map_err(|e| SweepError::Parse {
-            origin: origin.clone(),
-            message: e.to_string(),
-        })?;
-        let dir = path.parent().unwrap_or(Path::new("."));
-        Study::from_toml(&text, &origin, dir)
-    }
-
-    /// Parse a sweep definition; `dir` resolves a relative base file.
-    pub fn from_toml(text: &str, origin: &str, dir: &Path) -> Result<Study, SweepError> {
+    /// Parse a sweep definition; `origin` names it in errors and `base_file` reads the scenario
+    /// file that `base = { file = ... }` names.
+    pub fn from_toml(
+        text: &str,
+        origin: &str,
+        base_file: &dyn Fn(&Path) -> Result<Scenario, ScenarioError>,
+    ) -> Result<Study, SweepError> {
         let err = |message: String| SweepError::Parse {
             origin: origin.to_string(),
             message,
@@ -163,7 +144,7 @@ impl Study {
             toml::from_str(text).map_err(|e| err(e.to_string().trim_end().into()))?;
         let base = match (&sweep.base.preset, &sweep.base.file) {
             (Some(name), None) => preset(name)?,
-            (None, Some(file)) => Scenario::from_file(&dir.join(file))?,
+            (None, Some(file)) => base_file(file)?,
             _ => {
                 return Err(err(
                     "base: expected either preset = \"NAME\" or file = \"PATH\"".into(),
@@ -417,131 +398,28 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
     }
 }
 
-fn csv_cell(text: &str) -> String {
-    if text.contains([',', '"', '\n']) {
-        format!("\"{}\"", text.replace('"', "\"\"").replace('\n', " "))
-    } else {
-        text.to_string()
-    }
-}
-
-fn row(r: &CaseResult) -> String {
-    let mut cells = vec![(r.index + 1).to_string()];
-    cells.extend(r.inputs.iter().map(|v| v.to_string()));
-    match &r.metrics {
-        Some(m) => cells.extend(m.iter().map(|v| v.to_string())),
-        None => cells.extend(std::iter::repeat_n(String::new(), METRICS.len())),
-    }
-    cells.push(csv_cell(r.error.as_deref().unwrap_or("")));
-    cells.join(",")
-}
-
-fn header(study: &Study) -> String {
-    let mut h = vec!["case".to_string()];
-    h.extend(study.fields.iter().map(|f| csv_cell(f)));
-    h.extend(METRICS.iter().map(|m| m.to_string()));
-    h.push("error".into());
-    h.join(",")
-}
-
-/// Run every case not yet in the journal `dir/sweep.journal.csv`, in parallel, appending each
-/// result as it finishes; then write `dir/sweep.csv` with all cases in order. `progress(done,
-/// total)` is called after each case. Returns (cases run now, cases failed overall).
-pub fn run_study(
+/// Run the cases `indices` of `study` in parallel on all cores, calling `finished(result)` as
+/// each completes (from the worker threads, in no particular order).
+pub fn run_cases<E: Send>(
     study: &Study,
-    dir: &Path,
-    progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<(usize, usize), SweepError> {
-    std::fs::create_dir_all(dir).map_err(|source| OutputError {
-        path: dir.to_owned(),
-        source,
-    })?;
-    let journal_path = dir.join("sweep.journal.csv");
-    let signature = format!("# boomdyn sweep {:016x}", study.fingerprint);
-    let mut done: std::collections::BTreeMap<usize, String> = Default::default();
-    if let Ok(text) = std::fs::read_to_string(&journal_path) {
-        let mut lines = text.lines();
-        if lines.next() != Some(signature.as_str()) {
-            return Err(SweepError::ForeignJournal { path: journal_path });
-        }
-        // Drop a line torn by an interruption, so that appends start on a fresh line.
-        if !text.ends_with('\n') {
-            let keep = text.rfind('\n').map_or(0, |i| i + 1);
-            let f = std::fs::OpenOptions::new()
-                .write(true)
-                .open(&journal_path)
-                .map_err(|source| OutputError {
-                    path: journal_path.clone(),
-                    source,
-                })?;
-            f.set_len(keep as u64).map_err(|source| OutputError {
-                path: journal_path.clone(),
-                source,
-            })?;
-        }
-        let _header = lines.next();
-        for line in lines {
-            // A line is complete only with its newline; a torn last line is redone.
-            if let Some(index) = line.split(',').next().and_then(|c| c.parse::<usize>().ok()) {
-                if index >= 1 && index <= study.cases.len() && text.contains(&format!("{line}\n")) {
-                    done.insert(index - 1, line.to_string());
-                }
-            }
-        }
-    }
-    let io_err = |source| OutputError {
-        path: journal_path.clone(),
-        source,
-    };
-    let mut file = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&journal_path)
-        .map_err(io_err)?;
-    if file.metadata().map_err(io_err)?.len() == 0 {
-        writeln!(file, "{signature}\n{}", header(study)).map_err(io_err)?;
-    }
-    let journal = Mutex::new(file);
-    let todo: Vec<usize> = (0..study.cases.len())
-        .filter(|i| !done.contains_key(i))
-        .collect();
-    let total = study.cases.len();
-    let finished = std::sync::atomic::AtomicUsize::new(done.len());
-    let new_rows: Vec<Result<(usize, String), std::io::Error>> = todo
+    indices: &[usize],
+    finished: &(dyn Fn(CaseResult) -> Result<(), E> + Sync),
+) -> Result<(), E> {
+    indices
         .par_iter()
-        .map(|&i| {
-            let line = row(&run_case(study, i));
-            {
-                let mut f = journal.lock().expect("journal lock");
-                writeln!(f, "{line}")?;
-                f.flush()?;
-            }
-            let n = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            progress(n, total);
-            Ok((i, line))
-        })
-        .collect();
-    for r in new_rows {
-        let (i, line) = r.map_err(io_err)?;
-        done.insert(i, line);
-    }
-    let failed = done.values().filter(|l| !l.ends_with(',')).count();
-    let mut table = header(study);
-    table.push('\n');
-    for line in done.values() {
-        table.push_str(line);
-        table.push('\n');
-    }
-    write_atomically(&dir.join("sweep.csv"), table.as_bytes())?;
-    Ok((todo.len(), failed))
+        .try_for_each(|&i| finished(run_case(study, i)))
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
 
+    fn no_file(path: &Path) -> Result<Scenario, ScenarioError> {
+        panic!("no base file expected, got {}", path.display())
+    }
+
     fn study(text: &str) -> Study {
-        Study::from_toml(text, "test.toml", Path::new(".")).unwrap()
+        Study::from_toml(text, "test.toml", &no_file).unwrap()
     }
 
     #[test]
@@ -598,9 +476,9 @@ mod tests {
 
     #[test]
     fn unknown_fields_and_bad_indices_are_refused_naming_them() {
-        let e = Study::from_toml("sampling = \"grid\"\nbase = { preset = \"hold\" }\n[[parameters]]\nfield = \"platform.weight\"\nvalues = [1]\n", "t", Path::new(".")).unwrap_err().to_string();
+        let e = Study::from_toml("sampling = \"grid\"\nbase = { preset = \"hold\" }\n[[parameters]]\nfield = \"platform.weight\"\nvalues = [1]\n", "t", &no_file).unwrap_err().to_string();
         assert!(e.contains("no field \"weight\""), "{e}");
-        let e = Study::from_toml("sampling = \"grid\"\nbase = { preset = \"hold\" }\n[[parameters]]\nfield = \"booms[3].mass\"\nvalues = [1]\n", "t", Path::new(".")).unwrap_err().to_string();
+        let e = Study::from_toml("sampling = \"grid\"\nbase = { preset = \"hold\" }\n[[parameters]]\nfield = \"booms[3].mass\"\nvalues = [1]\n", "t", &no_file).unwrap_err().to_string();
         assert!(e.contains("booms has 2 entries, no entry 3"), "{e}");
     }
 }

@@ -1,0 +1,20 @@
+//! Studies: a scenario set up and run, the flexible run against its rigid twin, the
+//! vibration-control study, the convergence study and parameter sweeps.
+//!
+//! - [`scenario`]: the complete description of a case, validated into a [`PreparedRun`].
+//! - [`presets`]: the scenarios that ship with boomdyn.
+//! - [`case`]: a prepared run set up in one formulation (equilibrium start, hydraulic rest
+//!   states, shaper tuning) and integrated.
+//! - [`control`]: the same manoeuvre uncontrolled, shaped and actively damped.
+//! - [`convergence`]: the same case with more and more modes.
+//! - [`sweep`]: parameter studies over scenario fields, parallel and resumable.
+
+pub mod case;
+pub mod control;
+pub mod convergence;
+pub mod presets;
+pub mod scenario;
+pub mod sweep;
+
+pub use presets::{preset, PRESETS};
+pub use scenario::{PreparedRun, Scenario, ScenarioError};

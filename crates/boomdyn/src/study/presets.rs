@@ -1,0 +1,221 @@
+//! The presets of model.md (`free`, `collapse`, `hold`) and their commented TOML form.
+
+use super::scenario::{
+    AttachmentSpec, CylinderSpec, InitialSpec, Preload, Scenario, ScenarioError, TimeSpec,
+};
+use crate::control::{ControlSettings, CylinderPlan, Manoeuvre, Profile, Segment};
+use crate::model::{Boom, Drive, Formulation, HydraulicCylinder, ModeFamily, Platform};
+use crate::solve::SolverSettings;
+
+/// Names and one-line descriptions of the presets.
+pub const PRESETS: [(&str, &str); 6] = [
+    (
+        "free",
+        "the paper's arm without cylinders falling under gravity for 1 s: total energy must stay constant",
+    ),
+    (
+        "collapse",
+        "the paper's arm with f0 = 0: nothing holds it up; 1 s",
+    ),
+    (
+        "hold",
+        "the paper's arm with f0 holding the rigid arm at rest at the initial pose; the flexible booms vibrate about it; 5 s (default)",
+    ),
+    (
+        "luffing",
+        "hydraulic drives raise boom 1 by 20 degrees in 6 s (quintic) while boom 2 keeps its absolute angle; 5 s of residual vibration after",
+    ),
+    (
+        "unfold",
+        "hydraulic drives open boom 2 by 40 degrees in 5 s (quintic) with boom 1 held; 5 s of residual vibration after",
+    ),
+    (
+        "estop",
+        "the luffing motion stopped abruptly half way (valves closed at 3.5 s); 5 s after the stop",
+    ),
+];
+
+/// The paper's arm (model.md, "Parameters of the paper") as a scenario with `preload`.
+fn seed_scenario(name: &str, t_end: f64, preload: Option<Preload>) -> Scenario {
+    let boom = |length, mass, bending_stiffness| Boom {
+        length,
+        mass,
+        bending_stiffness,
+        modes: 2,
+        mode_family: ModeFamily::PinnedPinnedSine,
+        damping_ratio: 0.0,
+    };
+    let cylinder = |base, rod, preload| CylinderSpec {
+        base,
+        rod,
+        preload,
+        stiffness: Some(0.03),
+        damping: Some(0.05),
+        piston_mass: 20.0,
+        free_length: None,
+        locked_stiffness: None,
+        drive: Drive::Passive {},
+    };
+    let on = |boom, at| AttachmentSpec {
+        ground: None,
+        boom: Some(boom),
+        at: Some(at),
+    };
+    let cylinders = match preload {
+        None => Vec::new(),
+        Some(p) => vec![
+            cylinder(
+                AttachmentSpec {
+                    ground: Some([-0.9, -0.9]),
+                    ..Default::default()
+                },
+                on(1, 1.8),
+                p,
+            ),
+            cylinder(on(1, 7.5 - 1.8), on(2, 0.9), p),
+        ],
+    };
+    Scenario {
+        name: name.to_string(),
+        description: PRESETS
+            .iter()
+            .find(|(n, _)| *n == name)
+            .map(|(_, d)| d.to_string())
+            .unwrap_or_default(),
+        formulation: Formulation::Paper,
+        gravity: 9.81,
+        time: TimeSpec {
+            t_end,
+            dt_out: 5e-4,
+        },
+        solver: SolverSettings::default(),
+        platform: Platform { mass: 150.0 },
+        booms: vec![boom(7.5, 650.0, 6e8), boom(8.5, 550.0, 5e8)],
+        cylinders,
+        initial: InitialSpec {
+            theta: vec![2.09, 0.52],
+            dtheta: vec![0.0, 0.0],
+            q: Vec::new(),
+            dq: Vec::new(),
+            at_equilibrium: false,
+        },
+        manoeuvre: None,
+        control: ControlSettings::default(),
+    }
+}
+
+/// The lifting cylinders of the manoeuvre presets: 100 mm bore, 56 mm rod, 1 m stroke, the
+/// typical valve and oil of [`crate::model::typical_hydraulics`]; cylinder 1 is closed at
+/// 2.0 m (2.46 m at the seed's pose), cylinder 2 at 1.6 m (2.01 m).
+fn hydraulic(closed_length: f64) -> Drive {
+    let bore: f64 = 0.100;
+    let rod: f64 = 0.056;
+    let area = |d: f64| std::f64::consts::PI * d * d / 4.0;
+    let mut h = HydraulicCylinder::typical(area(bore), area(bore) - area(rod), closed_length, 1.0);
+    h.flow_feedforward = true;
+    Drive::Hydraulic(h)
+}
+
+/// The seed's arm on hydraulic drives, at rest in its static deflection, with 2 % structural
+/// damping (welded steel booms), the `full` formulation and the joint-angle `plans` per cylinder.
+fn manoeuvre_scenario(
+    name: &str,
+    t_end: f64,
+    plans: [Vec<Segment>; 2],
+    stop_time: Option<f64>,
+) -> Scenario {
+    let mut s = seed_scenario(name, t_end, Some(Preload::Hold));
+    s.description = PRESETS
+        .iter()
+        .find(|(n, _)| *n == name)
+        .map(|(_, d)| d.to_string())
+        .unwrap_or_default();
+    s.formulation = Formulation::Full;
+    s.time.dt_out = 2e-3;
+    for b in &mut s.booms {
+        b.damping_ratio = 0.02;
+    }
+    for (c, closed) in s.cylinders.iter_mut().zip([2.0, 1.6]) {
+        c.stiffness = None;
+        c.damping = None;
+        c.drive = hydraulic(closed);
+    }
+    s.initial.at_equilibrium = true;
+    s.manoeuvre = Some(Manoeuvre {
+        cylinders: plans
+            .into_iter()
+            .map(|segments| CylinderPlan { segments })
+            .collect(),
+        stop_time,
+    });
+    s
+}
+
+/// Hold for `rest` seconds, then change the joint angle by `degrees` over `duration` (quintic).
+fn turn(rest: f64, degrees: f64, duration: f64) -> Vec<Segment> {
+    vec![
+        Segment {
+            duration: rest,
+            stroke: None,
+            angle: None,
+            profile: Profile::Quintic,
+        },
+        Segment {
+            duration,
+            stroke: None,
+            angle: Some(degrees.to_radians()),
+            profile: Profile::Quintic,
+        },
+    ]
+}
+
+/// The preset called `name`.
+pub fn preset(name: &str) -> Result<Scenario, ScenarioError> {
+    match name {
+        "free" => Ok(seed_scenario("free", 1.0, None)),
+        "collapse" => Ok(seed_scenario("collapse", 1.0, Some(Preload::Force(0.0)))),
+        "hold" => Ok(seed_scenario("hold", 5.0, Some(Preload::Hold))),
+        // Raising boom 1 (its tip goes up) turns it clockwise: theta1 falls by 20 degrees, and
+        // boom 2 keeps its absolute angle, so the joint angle theta2 - theta1 grows by 20.
+        "luffing" => Ok(manoeuvre_scenario(
+            "luffing",
+            12.5,
+            [turn(0.5, -20.0, 6.0), turn(0.5, 20.0, 6.0)],
+            None,
+        )),
+        "unfold" => Ok(manoeuvre_scenario(
+            "unfold",
+            11.5,
+            [Vec::new(), turn(0.5, 40.0, 5.0)],
+            None,
+        )),
+        "estop" => Ok(manoeuvre_scenario(
+            "estop",
+            8.5,
+            [turn(0.5, -20.0, 6.0), turn(0.5, 20.0, 6.0)],
+            Some(3.5),
+        )),
+        other => Err(ScenarioError::UnknownPreset {
+            name: other.to_string(),
+            expected: PRESETS
+                .iter()
+                .map(|(n, _)| format!("\"{n}\""))
+                .collect::<Vec<_>>()
+                .join(", "),
+        }),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unknown_preset_lists_the_known_ones() {
+        let e = preset("hodl").unwrap_err().to_string();
+        assert!(
+            e.contains("\"hodl\"") && e.contains("\"hold\"") && e.contains("\"free\""),
+            "{e}"
+        );
+    }
+}
