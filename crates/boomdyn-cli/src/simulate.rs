@@ -5,7 +5,7 @@ use anyhow::{bail, Result};
 use boomdyn::analysis::compare;
 use boomdyn::analysis::metrics::{motion_metrics, MotionMetrics, CAVITATION_PRESSURE};
 use boomdyn::io::output::{
-    write_json, write_paper_figures, write_timeseries, CompareSummary, RunReport, RunSummary,
+    write_json, write_paper_figures, write_results, CompareSummary, RunReport, RunSummary,
 };
 use boomdyn::model::Formulation;
 use boomdyn::simulation::RunResult;
@@ -57,13 +57,9 @@ pub fn cmd_run(case: &CaseArgs, formulation: Option<Formulation>) -> Result<()> 
     let (_, ideal) = run_case(&prepared, Formulation::Rigid, Drives::Ideal, "ideal")?;
     let report = RunReport::new(&run, name, setup.initial_forces.clone());
     let ideal_report = RunReport::new(&ideal, "rigid", setup.initial_forces.clone());
-    let metrics = motion_metrics(
-        &run.timeseries,
-        &ideal.timeseries,
-        setup.actuation.motion_end(),
-    );
+    let metrics = motion_metrics(&run.results, &ideal.results, setup.actuation.motion_end());
     let csv = case.out.join("timeseries.csv");
-    write_timeseries(&csv, &run.timeseries)?;
+    write_results(&csv, &run.results)?;
     let summary = case.out.join("summary.json");
     write_json(
         &summary,
@@ -82,7 +78,7 @@ pub fn cmd_run(case: &CaseArgs, formulation: Option<Formulation>) -> Result<()> 
         if let Some(e) = &r.failure {
             bail!(
                 "{label} run: {e}; the samples up to t = {} s are in {}",
-                r.timeseries.columns[0].last().copied().unwrap_or(0.0),
+                r.results.t_reached(),
                 csv.display()
             );
         }
@@ -137,14 +133,14 @@ pub fn cmd_compare(case: &CaseArgs, formulation: Option<Formulation>) -> Result<
     let flexible_report = RunReport::new(&flexible, name, setup.initial_forces.clone());
     let rigid_report = RunReport::new(&rigid, "rigid", setup.initial_forces.clone());
     let metrics = motion_metrics(
-        &flexible.timeseries,
-        &rigid.timeseries,
+        &flexible.results,
+        &rigid.results,
         setup.actuation.motion_end(),
     );
-    write_timeseries(&case.out.join("flexible.csv"), &flexible.timeseries)?;
-    write_timeseries(&case.out.join("rigid.csv"), &rigid.timeseries)?;
-    let figures = write_paper_figures(&case.out, &flexible.timeseries, &rigid.timeseries, name)?;
-    let deviations = compare(&flexible.timeseries, &rigid.timeseries);
+    write_results(&case.out.join("flexible.csv"), &flexible.results)?;
+    write_results(&case.out.join("rigid.csv"), &rigid.results)?;
+    let figures = write_paper_figures(&case.out, &flexible.results, &rigid.results, name)?;
+    let deviations = compare(&flexible.results, &rigid.results);
     let summary = CompareSummary {
         scenario: &scenario,
         flexible: flexible_report.clone(),

@@ -45,7 +45,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         );
         results.push(run);
     }
-    let d = compare(&results[0].timeseries, &results[1].timeseries);
+    let d = compare(&results[0].results, &results[1].results);
     println!("max |theta2 flexible - rigid| = {:.3e} rad", d.max_theta2);
     println!("max |px flexible - rigid|     = {:.3e} m", d.max_px);
     println!("max |py flexible - rigid|     = {:.3e} m", d.max_py);

@@ -113,8 +113,8 @@ fn locked_hydraulic_cylinder_oscillates_at_the_oil_column_frequency() {
     let actuation = Actuation::holding(&model, &[THETA0]);
     let x0 = start(&model, &actuation, &h, 1e-4, 0.0);
     let run = closed_valve_run(&model, actuation, &x0, 2.5, 1e-4);
-    let t = run.timeseries.column("t").unwrap();
-    let w = run.timeseries.column("dtheta1").unwrap();
+    let t = &run.results.time;
+    let w = &run.results.booms[0].angular_velocity;
     let crossings: Vec<f64> = (1..t.len())
         .filter(|&i| w[i - 1] > 0.0 && w[i] <= 0.0)
         .map(|i| t[i - 1] + (t[i] - t[i - 1]) * w[i - 1] / (w[i - 1] - w[i]))
@@ -148,18 +148,18 @@ fn closed_valve_energy_balances() {
     let (va0, vb0) = h.volumes(y0);
     let (pa0, pb0) = (x0[2 * nz] * PRESSURE_SCALE, x0[2 * nz + 1] * PRESSURE_SCALE);
     let run = closed_valve_run(&model, actuation, &x0, 2.0, 1e-3);
-    let ts = &run.timeseries;
+    let ts = &run.results;
     let mut totals = Vec::new();
     let mut max_kinetic: f64 = 0.0;
     for i in 0..ts.len() {
-        let x = ts.state(i, nz);
+        let x = ts.state(i);
         let e = model.energy(&x[..nz], &x[nz..], &mut ws);
-        let y = ts.column("y1").unwrap()[i];
+        let y = ts.cylinders[0].length[i];
         let (va, vb) = h.volumes(y);
         let oil = chamber_energy(h.bulk_modulus, va0, pa0, va)
             + chamber_energy(h.bulk_modulus, vb0, pb0, vb);
         // The pressures follow p = p0 + beta ln(V0 / V) exactly when nothing flows.
-        let pa = ts.column("pa1").unwrap()[i];
+        let pa = ts.cylinders[0].hydraulic.as_ref().unwrap().piston_pressure[i];
         let expected = pa0 + h.bulk_modulus * (va0 / va).ln();
         assert!(
             (pa - expected).abs() < 1e-6 * pa0.max(1e6),
@@ -200,10 +200,10 @@ fn stroke_drives_track_their_references_to_solver_tolerance() {
         let case = prepared.case(formulation, drives).unwrap();
         let run = case.simulate(prepared.grid, &prepared.solver, &mut |_| {});
         assert!(run.failure.is_none(), "{:?}", run.failure);
-        let ts = &run.timeseries;
+        let ts = &run.results;
         for j in 1..=2 {
-            let y = ts.column(&format!("y{j}")).unwrap();
-            let r = ts.column(&format!("yref{j}")).unwrap();
+            let y = &ts.cylinders[j - 1].length;
+            let r = ts.cylinders[j - 1].reference.as_ref().unwrap();
             let err = y
                 .iter()
                 .zip(r)
@@ -212,8 +212,8 @@ fn stroke_drives_track_their_references_to_solver_tolerance() {
             assert!(err < 1e-6, "{formulation}: cylinder {j} error {err} m");
         }
         if formulation == Formulation::Rigid {
-            let th1 = ts.column("theta1").unwrap().last().copied().unwrap();
-            let th2 = ts.column("theta2").unwrap().last().copied().unwrap();
+            let th1 = ts.booms[0].angle.last().copied().unwrap();
+            let th2 = ts.booms[1].angle.last().copied().unwrap();
             assert!(
                 (th1 - (2.09 - 20f64.to_radians())).abs() < 1e-6,
                 "theta1 = {th1}"
@@ -274,9 +274,9 @@ fn end_stop_and_relief_valve_hold() {
     };
     let run = simulate_driven(&model, actuation, &x0, grid, &settings, &mut |_| {});
     assert!(run.failure.is_none(), "{:?}", run.failure);
-    let ts = &run.timeseries;
-    let y = ts.column("y1").unwrap();
-    let pb = ts.column("pb1").unwrap();
+    let ts = &run.results;
+    let y = &ts.cylinders[0].length;
+    let pb = &ts.cylinders[0].hydraulic.as_ref().unwrap().rod_pressure;
     let limit = h.closed_length;
     let max_force = 2.0 * (h.relief_pressure * 1.2 * h.rod_side_area + hold_force.abs());
     let y_min = y.iter().copied().fold(f64::MAX, f64::min);
@@ -401,7 +401,7 @@ fn active_damping_and_flow_feedforward_do_their_jobs() {
         let ideal = prepared.case(Formulation::Rigid, Drives::Ideal).unwrap();
         let run = case.simulate(prepared.grid, &prepared.solver, &mut |_| {});
         let twin = ideal.simulate(prepared.grid, &prepared.solver, &mut |_| {});
-        boomdyn::analysis::metrics::motion_metrics(&run.timeseries, &twin.timeseries, 6.5)
+        boomdyn::analysis::metrics::motion_metrics(&run.results, &twin.results, 6.5)
             .platform_max_deviation_m
     };
     let mut gain = s.clone();

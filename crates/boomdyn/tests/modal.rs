@@ -120,7 +120,7 @@ fn stiffer_booms_converge_to_the_rigid_trajectory_at_first_order() {
         &base.solver,
         &mut |_| {},
     );
-    let rigid_py = rigid.timeseries.column("py").unwrap().to_vec();
+    let rigid_py = rigid.results.platform.y.clone();
     let mut deviations = Vec::new();
     for factor in [1.0, 10.0, 100.0] {
         let mut arm = base.arm.clone();
@@ -136,7 +136,7 @@ fn stiffer_booms_converge_to_the_rigid_trajectory_at_first_order() {
             &mut |_| {},
         );
         assert!(run.failure.is_none());
-        let py = run.timeseries.column("py").unwrap();
+        let py = &run.results.platform.y;
         let dev = py
             .iter()
             .zip(&rigid_py)

@@ -2,6 +2,7 @@
 //! convergence in the tolerance.
 
 use boomdyn::model::{Formulation, Model};
+use boomdyn::simulation::Results;
 use boomdyn::simulation::{simulate, RunResult};
 use boomdyn::study::{preset, PreparedRun};
 use boomdyn::Workspace;
@@ -31,10 +32,10 @@ fn free_arm_conserves_energy_to_1e_8_in_full_and_paper() {
         let (model, result) = run(&p, formulation);
         let nz = model.coordinates();
         let mut ws = Workspace::new(&model);
-        let ts = &result.timeseries;
+        let ts = &result.results;
         let energy: Vec<_> = (0..ts.len())
             .map(|i| {
-                let x = ts.state(i, nz);
+                let x = ts.state(i);
                 model.energy(&x[..nz], &x[nz..], &mut ws)
             })
             .collect();
@@ -67,16 +68,15 @@ fn free_arm_conserves_energy_to_1e_8_in_full_and_paper() {
 fn rigid_hold_stays_at_rest() {
     let p = prepared("hold", 1e-8, 1e-11);
     let (_, result) = run(&p, Formulation::Rigid);
-    let ts = &result.timeseries;
-    for (name, start) in [
-        ("theta1", 2.09),
-        ("theta2", 0.52),
-        ("dtheta1", 0.0),
-        ("dtheta2", 0.0),
+    let ts = &result.results;
+    let b = &ts.booms;
+    for (name, channel, start) in [
+        ("theta1", &b[0].angle, 2.09),
+        ("theta2", &b[1].angle, 0.52),
+        ("dtheta1", &b[0].angular_velocity, 0.0),
+        ("dtheta2", &b[1].angular_velocity, 0.0),
     ] {
-        let dev = ts
-            .column(name)
-            .unwrap()
+        let dev = channel
             .iter()
             .map(|v| (v - start).abs())
             .fold(0.0, f64::max);
@@ -85,7 +85,7 @@ fn rigid_hold_stays_at_rest() {
     }
     // The cylinders push with their hold forces throughout.
     for (j, f0) in p.arm.cylinders.iter().map(|c| c.law.preload).enumerate() {
-        let f = ts.column(&format!("f{}", j + 1)).unwrap();
+        let f = &ts.cylinders[j].force;
         let dev = f.iter().map(|v| (v - f0).abs()).fold(0.0, f64::max);
         assert!(
             dev < 1e-6 * f0.abs(),
@@ -111,7 +111,7 @@ fn flexible_hold_vibrates_about_the_static_deflection() {
         let k = &b.stiffness_matrix;
         let load = ws.force.rows(b.mode_offset, b.modes).clone_owned();
         let q_static = k.clone().lu().solve(&load).unwrap()[0];
-        let q = result.timeseries.column("q1_1").unwrap();
+        let q = &result.results.booms[0].modes[0].coordinate;
         // Mean over the first second, before the slow drift of the unstable pose matters.
         let first = &q[..=(1.0 / p.grid.dt_out).round() as usize];
         let mean = first.iter().sum::<f64>() / first.len() as f64;
@@ -158,9 +158,15 @@ fn hold_at_rtol_1e_8_agrees_with_rtol_1e_10() {
         };
         let (loose, tight) = (with(1e-8, 1e-11), with(1e-10, 1e-13));
         assert_eq!(loose.method, method.name());
-        for name in ["theta2", "px", "py", "q1_1", "dtheta2"] {
-            let a = loose.timeseries.column(name).unwrap();
-            let b = tight.timeseries.column(name).unwrap();
+        let channels: [(&str, fn(&Results) -> &[f64]); 5] = [
+            ("theta2", |r| &r.booms[1].angle),
+            ("px", |r| &r.platform.x),
+            ("py", |r| &r.platform.y),
+            ("q1_1", |r| &r.booms[0].modes[0].coordinate),
+            ("dtheta2", |r| &r.booms[1].angular_velocity),
+        ];
+        for (name, channel) in channels {
+            let (a, b) = (channel(&loose.results), channel(&tight.results));
             let diff = a
                 .iter()
                 .zip(b)

@@ -1,6 +1,6 @@
 //! Deviations of a flexible run from the rigid one (the seed's Figs. 3-6 in numbers).
 
-use crate::simulation::Timeseries;
+use crate::simulation::Results;
 use serde::Serialize;
 
 /// Largest differences between a flexible and a rigid run sampled on the same grid.
@@ -18,31 +18,23 @@ pub struct Deviations {
     pub samples: usize,
 }
 
-fn max_abs_diff(a: Option<&[f64]>, b: Option<&[f64]>) -> f64 {
-    match (a, b) {
-        (Some(a), Some(b)) => a
-            .iter()
-            .zip(b)
-            .map(|(x, y)| (x - y).abs())
-            .fold(0.0, f64::max),
-        _ => f64::NAN,
-    }
+fn max_abs_diff(a: &[f64], b: &[f64]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 /// Compare `flexible` with `rigid` sample by sample.
-pub fn compare(flexible: &Timeseries, rigid: &Timeseries) -> Deviations {
-    let theta = if flexible.column("theta2").is_some() {
-        "theta2"
-    } else {
-        "theta1"
-    };
+pub fn compare(flexible: &Results, rigid: &Results) -> Deviations {
+    fn angle(r: &Results) -> &[f64] {
+        r.booms.get(1).or(r.booms.first()).map_or(&[], |b| &b.angle)
+    }
     Deviations {
-        max_theta2: max_abs_diff(flexible.column(theta), rigid.column(theta)),
-        max_px: max_abs_diff(flexible.column("px"), rigid.column("px")),
-        max_py: max_abs_diff(flexible.column("py"), rigid.column("py")),
-        max_q1_1: flexible
-            .column("q1_1")
-            .map_or(0.0, |q| q.iter().map(|v| v.abs()).fold(0.0, f64::max)),
+        max_theta2: max_abs_diff(angle(flexible), angle(rigid)),
+        max_px: max_abs_diff(&flexible.platform.x, &rigid.platform.x),
+        max_py: max_abs_diff(&flexible.platform.y, &rigid.platform.y),
+        max_q1_1: flexible.max_first_mode(),
         samples: flexible.len().min(rigid.len()),
     }
 }
@@ -115,11 +107,10 @@ fn range(v: impl Iterator<Item = f64>) -> f64 {
 
 /// Metrics of `run` against `ideal` (sampled on the same grid) for a motion that ends at
 /// `motion_end` (s).
-pub fn motion_metrics(run: &Timeseries, ideal: &Timeseries, motion_end: f64) -> MotionMetrics {
-    let col = |s: &Timeseries, n: &str| s.column(n).unwrap_or(&[]).to_vec();
-    let t = col(run, "t");
-    let (px, py) = (col(run, "px"), col(run, "py"));
-    let (ix, iy) = (col(ideal, "px"), col(ideal, "py"));
+pub fn motion_metrics(run: &Results, ideal: &Results, motion_end: f64) -> MotionMetrics {
+    let t = &run.time;
+    let (px, py) = (&run.platform.x, &run.platform.y);
+    let (ix, iy) = (&ideal.platform.x, &ideal.platform.y);
     let n = px.len().min(ix.len());
     let deviation: Vec<f64> = (0..n)
         .map(|i| (px[i] - ix[i]).hypot(py[i] - iy[i]))
@@ -132,33 +123,35 @@ pub fn motion_metrics(run: &Timeseries, ideal: &Timeseries, motion_end: f64) -> 
     let inside: Vec<usize> = (0..t.len())
         .filter(|&i| t[i] >= window[0] - 1e-12 && t[i] <= window[1] + 1e-12)
         .collect();
-    let (ax, ay) = (col(run, "ax"), col(run, "ay"));
-    let cylinders = (1..)
-        .map_while(|j| {
-            let f = run.column(&format!("f{j}"))?;
-            let peak = |name: &str| {
-                run.column(&format!("{name}{j}"))
-                    .map(|p| p.iter().copied().fold(f64::NEG_INFINITY, f64::max))
-            };
-            let error: Option<Vec<f64>> = run.column(&format!("yref{j}")).map(|r| {
-                let y = col(run, &format!("y{j}"));
-                y.iter().zip(r).map(|(y, r)| y - r).collect()
-            });
-            Some(CylinderMetrics {
-                cylinder: j,
-                peak_force_n: f.iter().map(|v| v.abs()).fold(0.0, f64::max),
-                peak_pressure_piston_pa: peak("pa"),
-                peak_pressure_rod_pa: peak("pb"),
-                min_pressure_pa: ["pa", "pb"]
-                    .iter()
-                    .filter_map(|n| run.column(&format!("{n}{j}")))
-                    .flat_map(|p| p.iter().copied())
-                    .reduce(f64::min),
+    let (ax, ay) = (&run.platform.ax, &run.platform.ay);
+    let peak = |p: &[f64]| p.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    let cylinders = run
+        .cylinders
+        .iter()
+        .enumerate()
+        .map(|(j, c)| {
+            let error: Option<Vec<f64>> = c
+                .reference
+                .as_ref()
+                .map(|r| c.length.iter().zip(r).map(|(y, r)| y - r).collect());
+            let hydraulic = c.hydraulic.as_ref();
+            CylinderMetrics {
+                cylinder: j + 1,
+                peak_force_n: c.force.iter().map(|v| v.abs()).fold(0.0, f64::max),
+                peak_pressure_piston_pa: hydraulic.map(|h| peak(&h.piston_pressure)),
+                peak_pressure_rod_pa: hydraulic.map(|h| peak(&h.rod_pressure)),
+                min_pressure_pa: hydraulic.and_then(|h| {
+                    h.piston_pressure
+                        .iter()
+                        .chain(&h.rod_pressure)
+                        .copied()
+                        .reduce(f64::min)
+                }),
                 max_tracking_error_m: error
                     .as_ref()
                     .map(|e| e.iter().map(|v| v.abs()).fold(0.0, f64::max)),
                 rms_tracking_error_m: error.as_ref().map(|e| rms(e)),
-            })
+            }
         })
         .collect();
     MotionMetrics {

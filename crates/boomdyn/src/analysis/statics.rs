@@ -116,10 +116,8 @@ mod tests {
                 &SolverSettings::default(),
                 &mut |_| {},
             );
-            let moved = run
-                .timeseries
-                .column("theta1")
-                .unwrap()
+            let moved = run.results.booms[0]
+                .angle
                 .iter()
                 .map(|t| (t - 2.09).abs())
                 .fold(0.0, f64::max);

@@ -6,7 +6,7 @@
 
 use crate::analysis::metrics::MotionMetrics;
 use crate::analysis::Deviations;
-use crate::simulation::{RunResult, Timeseries};
+use crate::simulation::{Results, RunResult};
 use crate::solve::SolverStatistics;
 use crate::study::case::ShaperTuning;
 use crate::study::Scenario;
@@ -61,26 +61,29 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     Ok(())
 }
 
-/// The time series as CSV text: a header line of column names, then one row per sample.
-pub fn timeseries_csv(series: &Timeseries) -> String {
-    let mut out = String::with_capacity(series.len() * series.names.len() * 12);
-    out.push_str(&series.names.join(","));
+/// The results as CSV text: a header line of column names ([`Results::columns`]), then one
+/// row per sample, every number in Rust's shortest round-trip form.
+pub fn results_csv(results: &Results) -> String {
+    let columns = results.columns();
+    let mut out = String::with_capacity(results.len() * columns.len() * 12);
+    let names: Vec<&str> = columns.iter().map(|c| c.name.as_str()).collect();
+    out.push_str(&names.join(","));
     out.push('\n');
-    for i in 0..series.len() {
-        for (c, col) in series.columns.iter().enumerate() {
+    for i in 0..results.len() {
+        for (c, col) in columns.iter().enumerate() {
             if c > 0 {
                 out.push(',');
             }
-            out.push_str(&format!("{}", col[i]));
+            out.push_str(&format!("{}", col.values[i]));
         }
         out.push('\n');
     }
     out
 }
 
-/// Write the time series to `path` as CSV.
-pub fn write_timeseries(path: &Path, series: &Timeseries) -> Result<(), OutputError> {
-    write_atomically(path, timeseries_csv(series).as_bytes())
+/// Write the results to `path` as CSV.
+pub fn write_results(path: &Path, results: &Results) -> Result<(), OutputError> {
+    write_atomically(path, results_csv(results).as_bytes())
 }
 
 /// What one run did, for summary.json.
@@ -109,7 +112,7 @@ pub struct RunReport {
 impl RunReport {
     /// Report of `run` of `formulation` with cylinder `preloads` (N).
     pub fn new(run: &RunResult, formulation: &str, preloads: Vec<f64>) -> RunReport {
-        let t_reached = run.timeseries.columns[0].last().copied().unwrap_or(0.0);
+        let t_reached = run.results.t_reached();
         RunReport {
             formulation: formulation.to_string(),
             method: run.method.to_string(),
@@ -121,7 +124,7 @@ impl RunReport {
                 f64::INFINITY
             },
             t_reached,
-            samples: run.timeseries.len(),
+            samples: run.results.len(),
             failure: run.failure.as_ref().map(|e| e.to_string()),
             preloads,
         }
@@ -175,66 +178,79 @@ pub fn write_json<T: Serialize>(path: &Path, value: &T) -> Result<(), OutputErro
 /// `fig5_q11` and `fig6_dtheta2` (PNG and SVG) in `dir`. `label` names the flexible run.
 pub fn write_paper_figures(
     dir: &Path,
-    flexible: &Timeseries,
-    rigid: &Timeseries,
+    flexible: &Results,
+    rigid: &Results,
     label: &str,
 ) -> Result<Vec<PathBuf>, crate::io::figure::FigureError> {
     use crate::io::figure::{Figure, LineStyle, Series};
-    let empty: &[f64] = &[];
-    let col = |s: &'_ Timeseries, name: &str| -> Vec<f64> {
-        s.column(name).map(<[f64]>::to_vec).unwrap_or_default()
-    };
-    let (tf, tr) = (col(flexible, "t"), col(rigid, "t"));
+    fn theta2(r: &Results) -> &[f64] {
+        r.booms.get(1).map_or(&[], |b| &b.angle)
+    }
+    fn dtheta2(r: &Results) -> &[f64] {
+        r.booms.get(1).map_or(&[], |b| &b.angular_velocity)
+    }
+    fn px(r: &Results) -> &[f64] {
+        &r.platform.x
+    }
+    fn q11(r: &Results) -> &[f64] {
+        r.booms
+            .first()
+            .and_then(|b| b.modes.first())
+            .map_or(&[], |m| &m.coordinate)
+    }
+    let (tf, tr) = (&flexible.time, &rigid.time);
     let flex_label = format!("flexible ({label})");
-    let specs = [
+    type Channel = fn(&Results) -> &[f64];
+    let specs: [(&str, &str, &str, Channel, bool); 4] = [
         (
             "fig3_theta2",
             "Fig. 3: angle of boom 2",
             "θ₂ [rad]",
-            "theta2",
+            theta2,
             true,
         ),
         (
             "fig4_px",
             "Fig. 4: X coordinate of the platform P",
             "P_x [m]",
-            "px",
+            px,
             true,
         ),
         (
             "fig5_q11",
             "Fig. 5: modal coordinate q₁₁ of boom 1",
             "q₁₁ [m]",
-            "q1_1",
+            q11,
             false,
         ),
         (
             "fig6_dtheta2",
             "Fig. 6: angular velocity of boom 2",
             "dθ₂/dt [rad/s]",
-            "dtheta2",
+            dtheta2,
             true,
         ),
     ];
     let mut written = Vec::new();
-    for (stem, title, y_label, column, with_rigid) in specs {
-        let yf = col(flexible, column);
+    for (stem, title, y_label, channel, with_rigid) in specs {
+        let yf = channel(flexible);
         if yf.is_empty() {
-            // q1_1 does not exist when boom 1 has no modes: that figure is left out.
+            // q1_1 does not exist when boom 1 has no modes, nor theta2 with one boom: that
+            // figure is left out.
             continue;
         }
-        let yr = col(rigid, column);
+        let yr = channel(rigid);
         let mut series = vec![Series {
             label: &flex_label,
-            x: if yf.is_empty() { empty } else { &tf },
-            y: &yf,
+            x: tf,
+            y: yf,
             style: LineStyle::solid(0),
         }];
         if with_rigid {
             series.push(Series {
                 label: "rigid",
-                x: &tr,
-                y: &yr,
+                x: tr,
+                y: yr,
                 style: LineStyle::dashed(1),
             });
         }

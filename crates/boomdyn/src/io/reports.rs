@@ -319,9 +319,8 @@ pub fn write_control_figure(
     let mut data: Vec<(Vec<f64>, [Vec<f64>; 3])> = Vec::new();
     for r in rows {
         let Some(run) = &r.run else { continue };
-        let ts = &run.timeseries;
-        let col = |n: &str| ts.column(n).unwrap_or(&[]).to_vec();
-        let (t, px, py, ax, ay) = (col("t"), col("px"), col("py"), col("ax"), col("ay"));
+        let p = &run.results.platform;
+        let (t, px, py, ax, ay) = (&run.results.time, &p.x, &p.y, &p.ax, &p.ay);
         let [from, to] = r.metrics.residual_window_s;
         let keep: Vec<usize> = (0..t.len())
             .filter(|&i| t[i] >= from && t[i] <= to)

@@ -98,11 +98,7 @@ pub fn control_study(
         };
         let (case, run) = run_of(Drives::AsGiven, prepared.formulation)?;
         let (_, ideal) = run_of(Drives::Ideal, Formulation::Rigid)?;
-        let metrics = motion_metrics(
-            &run.timeseries,
-            &ideal.timeseries,
-            case.actuation.motion_end(),
-        );
+        let metrics = motion_metrics(&run.results, &ideal.results, case.actuation.motion_end());
         let motion_start_s = case.actuation.motion_start();
         let (_, spectrum) = prepared
             .final_modes(&case.actuation.references)

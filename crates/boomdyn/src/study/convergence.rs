@@ -45,10 +45,7 @@ pub fn convergence_study(
     let (_, rigid) = base
         .simulate(Formulation::Rigid, &mut |_| {})
         .map_err(invalid)?;
-    let rigid_p = (
-        rigid.timeseries.column("px").unwrap_or(&[]).to_vec(),
-        rigid.timeseries.column("py").unwrap_or(&[]).to_vec(),
-    );
+    let rigid_p = (rigid.results.platform.x, rigid.results.platform.y);
     let mut rows = Vec::new();
     for &n in modes {
         progress(n);
@@ -67,17 +64,12 @@ pub fn convergence_study(
             .simulate(prepared.formulation, &mut |_| {})
             .map_err(invalid)?;
         let wall_time_s = start.elapsed().as_secs_f64();
-        let nz = model.coordinates();
         let mut max_deflection: f64 = 0.0;
-        let ts = &run.timeseries;
-        for i in 0..ts.len() {
-            let z: Vec<f64> = (1..=nz).map(|c| ts.columns[c][i]).collect();
-            max_deflection = max_deflection.max(model.max_deflection(&z));
+        let r = &run.results;
+        for i in 0..r.len() {
+            max_deflection = max_deflection.max(model.max_deflection(&r.z(i)));
         }
-        let (px, py) = (
-            ts.column("px").unwrap_or(&[]),
-            ts.column("py").unwrap_or(&[]),
-        );
+        let (px, py) = (&r.platform.x, &r.platform.y);
         let deviation = px
             .iter()
             .zip(py)

@@ -361,10 +361,10 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
         if let Some(e) = &r.failure {
             return Err(format!("rigid run: {e}"));
         }
-        let d = compare(&f.timeseries, &r.timeseries);
-        let m = motion_metrics(&f.timeseries, &r.timeseries, case.actuation.motion_end());
+        let d = compare(&f.results, &r.results);
+        let m = motion_metrics(&f.results, &r.results, case.actuation.motion_end());
         Ok(vec![
-            f.timeseries.columns[0].last().copied().unwrap_or(0.0),
+            f.results.t_reached(),
             d.max_theta2,
             d.max_px,
             d.max_py,

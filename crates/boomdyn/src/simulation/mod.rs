@@ -15,8 +15,12 @@ use crate::solve::{
     integrator, OdeSystem, OutputGrid, SolveError, SolverSettings, SolverStatistics,
 };
 use num_dual::Dual64;
-use serde::Serialize;
 use std::cell::{Cell, RefCell};
+
+mod results;
+pub use results::{
+    BoomResults, Column, CylinderResults, HydraulicResults, ModeResults, PlatformResults, Results,
+};
 use std::rc::Rc;
 use std::time::Instant;
 
@@ -188,81 +192,11 @@ impl OdeSystem for ArmSystem {
     }
 }
 
-/// Sampled outputs, column by column: `t`, `theta{k}`, `q{k}_{p}`, `dtheta{k}`, `dq{k}_{p}`,
-/// `px`, `py` (platform), `ax`, `ay` (platform acceleration), then `y{j}`, `f{j}` for each
-/// cylinder (length and force on the arm, piston inertia included), `yref{j}` for each driven
-/// cylinder and `pa{j}`, `pb{j}`, `spool{j}` for each hydraulic one (SI units, radians, Pa).
-#[derive(Debug, Clone, Default, Serialize)]
-pub struct Timeseries {
-    /// Column names.
-    pub names: Vec<String>,
-    /// Columns of equal length, in the order of `names`.
-    pub columns: Vec<Vec<f64>>,
-}
-
-impl Timeseries {
-    /// Empty series with the columns of `model`.
-    pub fn for_model(model: &Model) -> Timeseries {
-        let mut series = Timeseries::for_model_without_drives(model);
-        for (j, c) in model.cylinders.iter().enumerate() {
-            if !c.drive.is_passive() {
-                series.names.push(format!("yref{}", j + 1));
-            }
-            if let Drive::Hydraulic(_) = c.drive {
-                for name in ["pa", "pb", "spool"] {
-                    series.names.push(format!("{name}{}", j + 1));
-                }
-            }
-        }
-        series.columns = vec![Vec::new(); series.names.len()];
-        series
-    }
-
-    fn for_model_without_drives(model: &Model) -> Timeseries {
-        let coords = model.coordinate_names();
-        let mut names = vec!["t".to_string()];
-        names.extend(coords.iter().cloned());
-        names.extend(coords.iter().map(|c| format!("d{c}")));
-        for name in ["px", "py", "ax", "ay"] {
-            names.push(name.into());
-        }
-        for j in 1..=model.cylinders.len() {
-            names.push(format!("y{j}"));
-            names.push(format!("f{j}"));
-        }
-        let columns = vec![Vec::new(); names.len()];
-        Timeseries { names, columns }
-    }
-
-    /// The column named `name`, if any.
-    pub fn column(&self, name: &str) -> Option<&[f64]> {
-        self.names
-            .iter()
-            .position(|n| n == name)
-            .map(|i| self.columns[i].as_slice())
-    }
-
-    /// Number of samples.
-    pub fn len(&self) -> usize {
-        self.columns.first().map_or(0, Vec::len)
-    }
-
-    /// Whether no sample was taken.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
-    /// The state x = [z, z'] of sample `i`.
-    pub fn state(&self, i: usize, coordinates: usize) -> Vec<f64> {
-        (1..=2 * coordinates).map(|c| self.columns[c][i]).collect()
-    }
-}
-
 /// The outcome of one run: samples up to the end or up to the failure.
 #[derive(Debug, Clone)]
 pub struct RunResult {
-    /// The samples.
-    pub timeseries: Timeseries,
+    /// The samples, channel by channel.
+    pub results: Results,
     /// Work done by the solver.
     pub statistics: SolverStatistics,
     /// Wall time of the integration (s).
@@ -308,12 +242,9 @@ pub fn simulate_driven(
         system.dimension(),
         "x0 must hold z, z' and the actuator states"
     );
-    let mut series = Timeseries::for_model(model);
-    // Every column holds grid.len() samples at the end: reserved once rather than grown by
-    // copies (up to 2^20 samples, 8 MiB a column; beyond that the columns grow as they fill).
-    for column in &mut series.columns {
-        column.reserve_exact(grid.len().min(1 << 20));
-    }
+    // Every channel holds grid.len() samples at the end: reserved once rather than grown by
+    // copies (up to 2^20 samples, 8 MiB a channel; beyond that they grow as they fill).
+    let mut results = Results::for_model(model, grid.len().min(1 << 20));
     let mut ws = Workspace::new(model);
     let mut dx = vec![0.0; x0.len()];
     let min_damping = model
@@ -331,39 +262,38 @@ pub fn simulate_driven(
     let start = Instant::now();
     let outcome = method.integrate(system, x0, grid, settings, &mut |t, x| {
         let z = &x[..nz];
-        let cols = &mut series.columns;
-        cols[0].push(t);
-        for (i, v) in x[..2 * nz].iter().enumerate() {
-            cols[1 + i].push(*v);
+        let r = &mut results;
+        r.time.push(t);
+        for (b, boom) in model.booms.iter().zip(&mut r.booms) {
+            boom.angle.push(x[b.theta_index]);
+            boom.angular_velocity.push(x[nz + b.theta_index]);
+            for (p, mode) in boom.modes.iter_mut().enumerate() {
+                mode.coordinate.push(x[b.mode_offset + p]);
+                mode.rate.push(x[nz + b.mode_offset + p]);
+            }
         }
-        let mut c = 1 + 2 * nz;
         let ok = sampler.derivative(t, x, &mut ws, &mut dx).is_ok();
         let (p, a) = if ok {
             model.platform_position_and_acceleration(z, &x[nz..2 * nz], &dx[nz..2 * nz], &mut ws)
         } else {
             (model.platform_position(z, &mut ws), [f64::NAN; 2])
         };
-        for v in [p[0], p[1], a[0], a[1]] {
-            cols[c].push(v);
-            c += 1;
-        }
-        for s in &ws.cylinders {
-            cols[c].push(s.length);
-            cols[c + 1].push(if ok { s.force } else { f64::NAN });
-            c += 2;
-        }
+        r.platform.x.push(p[0]);
+        r.platform.y.push(p[1]);
+        r.platform.ax.push(a[0]);
+        r.platform.ay.push(a[1]);
         let act = &sampler.actuation;
-        for (j, cyl) in model.cylinders.iter().enumerate() {
-            if !cyl.drive.is_passive() {
-                cols[c].push(act.references[j].sample(t)[0]);
-                c += 1;
+        for (j, (s, c)) in ws.cylinders.iter().zip(&mut r.cylinders).enumerate() {
+            c.length.push(s.length);
+            c.force.push(if ok { s.force } else { f64::NAN });
+            if let Some(reference) = &mut c.reference {
+                reference.push(act.references[j].sample(t)[0]);
             }
-            if let Some(o) = act.hydraulic_offsets[j] {
-                let w = &x[2 * nz..];
-                for v in [w[o] * PRESSURE_SCALE, w[o + 1] * PRESSURE_SCALE, w[o + 2]] {
-                    cols[c].push(v);
-                    c += 1;
-                }
+            if let (Some(h), Some(o)) = (&mut c.hydraulic, act.hydraulic_offsets[j]) {
+                let w = &x[2 * nz + o..];
+                h.piston_pressure.push(w[0] * PRESSURE_SCALE);
+                h.rod_pressure.push(w[1] * PRESSURE_SCALE);
+                h.spool.push(w[2]);
             }
         }
         progress(t);
@@ -374,7 +304,7 @@ pub fn simulate_driven(
         Err(f) => (f.statistics, Some(f.error)),
     };
     RunResult {
-        timeseries: series,
+        results,
         statistics,
         wall_time,
         method: method.name(),
