@@ -161,8 +161,8 @@ pub fn motion_metrics(run: &Results, ideal: &Results, motion_end: f64) -> Motion
         platform_rms_deviation_m: rms(&deviation),
         residual_peak_to_peak_m: range(inside.iter().map(|&i| px[i]))
             .max(range(inside.iter().map(|&i| py[i]))),
-        residual_vibration_peak_to_peak_m: detrended_range(&inside, &t, &px)
-            .max(detrended_range(&inside, &t, &py)),
+        residual_vibration_peak_to_peak_m: detrended_range(&inside, t, px)
+            .max(detrended_range(&inside, t, py)),
         residual_peak_acceleration_m_s2: inside
             .iter()
             .map(|&i| ax[i].hypot(ay[i]))
