@@ -3,6 +3,9 @@
 
 use boomdyn::model::{Formulation, Model};
 use boomdyn::simulation::Results;
+
+/// One channel of the results.
+type Channel = fn(&Results) -> &[f64];
 use boomdyn::simulation::{simulate, RunResult};
 use boomdyn::study::{preset, PreparedRun};
 use boomdyn::Workspace;
@@ -158,7 +161,7 @@ fn hold_at_rtol_1e_8_agrees_with_rtol_1e_10() {
         };
         let (loose, tight) = (with(1e-8, 1e-11), with(1e-10, 1e-13));
         assert_eq!(loose.method, method.name());
-        let channels: [(&str, fn(&Results) -> &[f64]); 5] = [
+        let channels: [(&str, Channel); 5] = [
             ("theta2", |r| &r.booms[1].angle),
             ("px", |r| &r.platform.x),
             ("py", |r| &r.platform.y),
