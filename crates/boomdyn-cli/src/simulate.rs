@@ -34,7 +34,7 @@ pub fn run_case(
     let run = case.simulate(prepared.grid, &prepared.solver, &mut |t| {
         bar.set_position((1000.0 * t / t_end) as u64);
         bar.set_message(format!("t = {t:.3} s"));
-    });
+    })?;
     bar.finish_and_clear();
     Ok((case, run))
 }

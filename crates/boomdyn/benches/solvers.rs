@@ -4,6 +4,7 @@
 //! `cargo bench -p boomdyn --bench solvers` (all), or with a filter, e.g.
 //! `cargo bench -p boomdyn --bench solvers -- hold_paper_10s`.
 
+use boomdyn::dynamics::DriveInputs;
 use boomdyn::model::{Arm, Attachment, Boom, Cylinder, Formulation, ModeFamily, Model};
 use boomdyn::simulation::{simulate, RunResult};
 use boomdyn::solve::{Method, OutputGrid, SolverSettings};
@@ -71,7 +72,13 @@ fn accelerations(c: &mut Criterion) {
             group.bench_function(BenchmarkId::new(formulation.name(), &name), |b| {
                 b.iter(|| {
                     model
-                        .accelerations(black_box(&z), black_box(&zd), &mut ws, &mut acc)
+                        .accelerations(
+                            black_box(&z),
+                            black_box(&zd),
+                            DriveInputs::passive(),
+                            &mut ws,
+                            &mut acc,
+                        )
                         .unwrap();
                     black_box(&acc);
                 })
@@ -138,7 +145,7 @@ fn hold(c: &mut Criterion, name: &str, damping_ratio: f64) {
         prepared.solver,
         &Method::ALL,
         &[1e-4, 1e-6, 1e-8],
-        |settings| simulate(&model, &x0, grid, settings, &mut |_| {}),
+        |settings| simulate(&model, &x0, grid, settings, &mut |_| {}).unwrap(),
     );
 }
 
@@ -157,7 +164,7 @@ fn luffing(c: &mut Criterion) {
         prepared.solver,
         &[Method::Dop853, Method::Esdirk34, Method::Esdirk547],
         &[1e-4, 1e-5, 1e-6],
-        |settings| case.simulate(grid, settings, &mut |_| {}),
+        |settings| case.simulate(grid, settings, &mut |_| {}).unwrap(),
     );
 }
 

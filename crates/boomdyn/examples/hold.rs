@@ -32,7 +32,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let model = Model::compile(&arm, formulation)?;
         let mut x0 = vec![0.0; 2 * model.coordinates()];
         x0[..2].copy_from_slice(&pose);
-        let run = simulate(&model, &x0, grid, &settings, &mut |_| {});
+        let run = simulate(&model, &x0, grid, &settings, &mut |_| {})?;
         if let Some(e) = &run.failure {
             return Err(format!("{formulation}: {e}").into());
         }

@@ -2,16 +2,18 @@
 //! frequency, the closed-chamber energy balance, reference tracking, end stops and relief valves,
 //! and what input shaping does on the presets.
 
+use boomdyn::control::Profile;
 use boomdyn::control::{Actuation, CylinderPlan, JointGeometry, Reference, Segment};
-use boomdyn::control::{Profile, HYDRAULIC_STATES, PRESSURE_SCALE};
 use boomdyn::dynamics::hydraulics::chamber_energy;
+use boomdyn::dynamics::hydraulics::{initial_pressures, HydraulicState, STATES};
 use boomdyn::model::{
     Arm, Attachment, Boom, Cylinder, Drive, Formulation, HydraulicCylinder, ModeFamily, PassiveLaw,
     Platform,
 };
 use boomdyn::simulation::simulate_driven;
+use boomdyn::simulation::StateLayout;
 use boomdyn::solve::{Method, OutputGrid, SolverSettings};
-use boomdyn::study::case::{initial_pressures, Drives};
+use boomdyn::study::case::Drives;
 use boomdyn::study::control::control_study;
 use boomdyn::study::preset;
 use boomdyn::{Model, Workspace};
@@ -59,26 +61,20 @@ fn single_boom(modes: usize, gravity: f64, piston_mass: f64) -> (Arm, HydraulicC
 }
 
 /// x(0) with the boom at THETA0 moving at `rate` and the chamber pressures carrying `force`.
-fn start(
-    model: &Model,
-    actuation: &Actuation,
-    h: &HydraulicCylinder,
-    rate: f64,
-    force: f64,
-) -> Vec<f64> {
+fn start(model: &Model, h: &HydraulicCylinder, rate: f64, force: f64) -> Vec<f64> {
     let nz = model.coordinates();
     let mut z = vec![0.0; nz];
     z[0] = THETA0;
     let mut ws = Workspace::new(model);
     let y = model.cylinder_states(&z, &vec![0.0; nz], &mut ws)[0].length;
-    let p = initial_pressures(h, force, y);
-    let mut x = z;
-    x.extend(std::iter::repeat_n(0.0, nz));
-    x[nz] = rate;
-    x.resize(2 * nz + actuation.states(), 0.0);
-    x[2 * nz] = p[0] / PRESSURE_SCALE;
-    x[2 * nz + 1] = p[1] / PRESSURE_SCALE;
-    x
+    let state = HydraulicState {
+        pressures: initial_pressures(h, force, y),
+        spool: 0.0,
+        filtered_signal: 0.0,
+    };
+    let mut zdot = vec![0.0; nz];
+    zdot[0] = rate;
+    StateLayout::new(model).state_vector(&z, &zdot, &[Some(state)])
 }
 
 /// Integrate the closed-valve boom from `x0` to `t_end` (s) at rtol 1e-10 with DOP853.
@@ -96,7 +92,7 @@ fn closed_valve_run(
         ..Default::default()
     };
     let grid = OutputGrid { t_end, dt_out };
-    let run = simulate_driven(model, actuation, x0, grid, &settings, &mut |_| {});
+    let run = simulate_driven(model, actuation, x0, grid, &settings, &mut |_| {}).unwrap();
     assert!(run.failure.is_none(), "{:?}", run.failure);
     run
 }
@@ -111,7 +107,7 @@ fn locked_hydraulic_cylinder_oscillates_at_the_oil_column_frequency() {
     let (arm, h) = single_boom(0, 0.0, 20.0);
     let model = Model::compile(&arm, Formulation::Rigid).unwrap();
     let actuation = Actuation::holding(&model, &[THETA0]);
-    let x0 = start(&model, &actuation, &h, 1e-4, 0.0);
+    let x0 = start(&model, &h, 1e-4, 0.0);
     let run = closed_valve_run(&model, actuation, &x0, 2.5, 1e-4);
     let t = &run.results.time;
     let w = &run.results.booms[0].angular_velocity;
@@ -141,12 +137,12 @@ fn closed_valve_energy_balances() {
     let (arm, h) = single_boom(2, 9.81, 20.0);
     let model = Model::compile(&arm, Formulation::Full).unwrap();
     let actuation = Actuation::holding(&model, &[THETA0, 0.0, 0.0]);
-    let x0 = start(&model, &actuation, &h, 0.0, 0.0);
+    let x0 = start(&model, &h, 0.0, 0.0);
     let nz = model.coordinates();
     let mut ws = Workspace::new(&model);
     let y0 = model.cylinder_states(&x0[..nz], &x0[nz..2 * nz], &mut ws)[0].length;
     let (va0, vb0) = h.volumes(y0);
-    let (pa0, pb0) = (x0[2 * nz] * PRESSURE_SCALE, x0[2 * nz + 1] * PRESSURE_SCALE);
+    let [pa0, pb0] = HydraulicState::read(&x0[2 * nz..]).pressures;
     let run = closed_valve_run(&model, actuation, &x0, 2.0, 1e-3);
     let ts = &run.results;
     let mut totals = Vec::new();
@@ -198,7 +194,9 @@ fn stroke_drives_track_their_references_to_solver_tolerance() {
         (Formulation::Rigid, Drives::Ideal),
     ] {
         let case = prepared.case(formulation, drives).unwrap();
-        let run = case.simulate(prepared.grid, &prepared.solver, &mut |_| {});
+        let run = case
+            .simulate(prepared.grid, &prepared.solver, &mut |_| {})
+            .unwrap();
         assert!(run.failure.is_none(), "{:?}", run.failure);
         let ts = &run.results;
         for j in 1..=2 {
@@ -249,7 +247,7 @@ fn end_stop_and_relief_valve_hold() {
     };
     let reference = Reference::new(&arm, 0, &plan, y0, &[THETA0], "test").unwrap();
     let actuation = Actuation::new(&model, vec![reference], None);
-    assert_eq!(actuation.states(), HYDRAULIC_STATES);
+    assert_eq!(StateLayout::new(&model).drive_states(), STATES);
     let hold_force = boomdyn::analysis::hold_preloads(
         &Arm {
             cylinders: vec![Cylinder {
@@ -261,7 +259,7 @@ fn end_stop_and_relief_valve_hold() {
         &[THETA0],
     )
     .unwrap()[0];
-    let x0 = start(&model, &actuation, &h, 0.0, hold_force);
+    let x0 = start(&model, &h, 0.0, hold_force);
     let grid = OutputGrid {
         t_end: 6.0,
         dt_out: 1e-3,
@@ -272,7 +270,7 @@ fn end_stop_and_relief_valve_hold() {
         atol: 1e-10,
         ..Default::default()
     };
-    let run = simulate_driven(&model, actuation, &x0, grid, &settings, &mut |_| {});
+    let run = simulate_driven(&model, actuation, &x0, grid, &settings, &mut |_| {}).unwrap();
     assert!(run.failure.is_none(), "{:?}", run.failure);
     let ts = &run.results;
     let y = &ts.cylinders[0].length;
@@ -350,8 +348,8 @@ fn closed_loop_modes_find_the_oil_column_frequency() {
     let (arm, h) = single_boom(0, 0.0, 20.0);
     let model = Model::compile(&arm, Formulation::Rigid).unwrap();
     let actuation = Actuation::holding(&model, &[THETA0]);
-    let x0 = start(&model, &actuation, &h, 0.0, 0.0);
-    let system = boomdyn::simulation::ArmSystem::driven(model, actuation);
+    let x0 = start(&model, &h, 0.0, 0.0);
+    let system = boomdyn::simulation::ArmSystem::driven(model, actuation).unwrap();
     let spectrum = boomdyn::analysis::modal::closed_loop_modes(&system, 0.0, &x0).unwrap();
     assert!(spectrum.largest_real_part.abs() < 1e-6, "{spectrum:?}");
     let modes = spectrum.modes;
@@ -399,8 +397,12 @@ fn active_damping_and_flow_feedforward_do_their_jobs() {
         let prepared = s.prepare("test").unwrap();
         let case = prepared.case(Formulation::Full, Drives::AsGiven).unwrap();
         let ideal = prepared.case(Formulation::Rigid, Drives::Ideal).unwrap();
-        let run = case.simulate(prepared.grid, &prepared.solver, &mut |_| {});
-        let twin = ideal.simulate(prepared.grid, &prepared.solver, &mut |_| {});
+        let run = case
+            .simulate(prepared.grid, &prepared.solver, &mut |_| {})
+            .unwrap();
+        let twin = ideal
+            .simulate(prepared.grid, &prepared.solver, &mut |_| {})
+            .unwrap();
         boomdyn::analysis::metrics::motion_metrics(&run.results, &twin.results, 6.5)
             .platform_max_deviation_m
     };

@@ -1,6 +1,7 @@
 //! The equations of motion against independent references: the seed's printed matrices
 //! (eq. 13), finite differences of the Lagrangian, and finite differences of the cylinder lengths.
 
+use boomdyn::dynamics::DriveInputs;
 use boomdyn::model::{Arm, Formulation, Model};
 use boomdyn::Workspace;
 use nalgebra::DMatrix;
@@ -186,7 +187,7 @@ fn assert_lagrange(model: &Model, z: &[f64], zd: &[f64]) {
     let nz = model.coordinates();
     let formulation = model.formulation;
     let ws = std::cell::RefCell::new(Workspace::new(model));
-    model.assemble(z, zd, &mut ws.borrow_mut());
+    model.assemble(z, zd, DriveInputs::passive(), &mut ws.borrow_mut());
     let f = ws.borrow().force.clone();
     let zero = vec![0.0; nz];
     let potential = |z: &[f64]| {
@@ -299,9 +300,9 @@ fn paper_gravity_loads_only_the_angles_and_full_loads_the_modes_too() {
     let paper = Model::compile(&arm, Formulation::Paper).unwrap();
     let full = Model::compile(&arm, Formulation::Full).unwrap();
     let mut ws = Workspace::new(&paper);
-    paper.assemble(&z, &zero, &mut ws);
+    paper.assemble(&z, &zero, DriveInputs::passive(), &mut ws);
     let fp = ws.force.clone();
-    full.assemble(&z, &zero, &mut ws);
+    full.assemble(&z, &zero, DriveInputs::passive(), &mut ws);
     let ff = ws.force.clone();
     // Angles: -dV/dth of eq. 9, identical at q = 0.
     let g = 9.81;
@@ -339,7 +340,7 @@ fn invariant_assembly_equals_the_sum_over_mass_points() {
                 z.push(0.004 * ((i * 7) as f64).sin());
                 zd.push(0.2 * ((i * 3) as f64).cos());
             }
-            model.assemble(&z, &zd, &mut ws);
+            model.assemble(&z, &zd, DriveInputs::passive(), &mut ws);
             let (m_fast, f_fast) = (ws.mass.clone(), ws.force.clone());
             model.assemble_by_points(&z, &zd, &mut ws);
             let (m_ref, f_ref) = (ws.mass.clone(), ws.force.clone());
@@ -370,7 +371,9 @@ fn platform_acceleration_is_the_derivative_of_its_velocity() {
         let z = [2.0, 0.6, 1e-3, -2e-4, 5e-4, 1e-4];
         let zd = [0.3, -0.2, 0.05, 0.01, -0.03, 0.02];
         let mut zdd = vec![0.0; 6];
-        model.accelerations(&z, &zd, &mut ws, &mut zdd).unwrap();
+        model
+            .accelerations(&z, &zd, DriveInputs::passive(), &mut ws, &mut zdd)
+            .unwrap();
         let a = model.platform_acceleration(&z, &zd, &zdd, &mut ws);
         // The sampler's combined call gives the same position and acceleration.
         let (p, a_combined) = model.platform_position_and_acceleration(&z, &zd, &zdd, &mut ws);
@@ -489,9 +492,15 @@ fn accelerations_match_the_values_recorded_before_the_fixed_size_code() {
         z[..2].copy_from_slice(&[2.09, 0.52]);
         let zdot: Vec<f64> = (0..nz).map(|i| 0.1 * ((i * 7 % 5) as f64 - 2.0)).collect();
         let mut ws = Workspace::new(&model);
-        ws.stroke_references[1] = [3.1, 0.05, -0.2];
+        let references = [[0.0; 3], [3.1, 0.05, -0.2]];
+        let inputs = DriveInputs {
+            chamber_pressures: &[],
+            stroke_references: &references,
+        };
         let mut out = vec![0.0; nz];
-        model.accelerations(&z, &zdot, &mut ws, &mut out).unwrap();
+        model
+            .accelerations(&z, &zdot, inputs, &mut ws, &mut out)
+            .unwrap();
         let got: Vec<f64> = out
             .iter()
             .copied()

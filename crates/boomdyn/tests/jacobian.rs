@@ -37,7 +37,11 @@ fn case(
     let case = prepared.case(formulation, drives).unwrap();
     let (start, end) = (case.actuation.motion_start(), case.actuation.motion_end());
     let t = start + 0.4 * (end - start);
-    (ArmSystem::driven(case.model, case.actuation), case.x0, t)
+    (
+        ArmSystem::driven(case.model, case.actuation).unwrap(),
+        case.x0,
+        t,
+    )
 }
 
 /// Largest error of the exact J v against the central difference
@@ -186,7 +190,7 @@ fn implicit_solvers_form_jacobians_from_exact_products() {
             method,
             ..prepared.solver
         };
-        let run = case.simulate(grid, &settings, &mut |_| {});
+        let run = case.simulate(grid, &settings, &mut |_| {}).unwrap();
         assert!(run.failure.is_none(), "{method:?}: {:?}", run.failure);
         let s = run.statistics;
         assert_eq!(s.jacobian_products, s.jacobians * n, "{method:?}: {s:?}");

@@ -4,6 +4,7 @@
 use boomdyn::analysis::{
     hold_preloads, linearize, natural_modes, static_equilibrium, CylinderModel,
 };
+use boomdyn::dynamics::DriveInputs;
 use boomdyn::model::{Arm, Formulation, Model};
 use boomdyn::simulation::simulate;
 use boomdyn::study::preset;
@@ -57,7 +58,7 @@ fn static_equilibrium_balances_every_coordinate() {
         let (held, eq) = static_equilibrium(&arm, formulation, &pose).unwrap();
         let model = Model::compile(&held, formulation).unwrap();
         let mut ws = Workspace::new(&model);
-        model.assemble(&eq.z, &[0.0; 6], &mut ws);
+        model.assemble(&eq.z, &[0.0; 6], DriveInputs::passive(), &mut ws);
         let residual = ws.force.amax();
         // Forces of ~4e4 N balance to 1e-10 of the gravity moment (~7e4 N m).
         assert!(residual < 1e-5, "{formulation}: residual {residual}");
@@ -119,7 +120,8 @@ fn stiffer_booms_converge_to_the_rigid_trajectory_at_first_order() {
         base.grid,
         &base.solver,
         &mut |_| {},
-    );
+    )
+    .unwrap();
     let rigid_py = rigid.results.platform.y.clone();
     let mut deviations = Vec::new();
     for factor in [1.0, 10.0, 100.0] {
@@ -134,7 +136,8 @@ fn stiffer_booms_converge_to_the_rigid_trajectory_at_first_order() {
             base.grid,
             &base.solver,
             &mut |_| {},
-        );
+        )
+        .unwrap();
         assert!(run.failure.is_none());
         let py = &run.results.platform.y;
         let dev = py

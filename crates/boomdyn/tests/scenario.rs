@@ -1,6 +1,7 @@
 //! Bad scenarios are refused before anything runs, with a message that names the field, the
 //! value and what is allowed.
 
+use boomdyn::simulation::StateLayout;
 use boomdyn::study::{preset, Scenario};
 
 /// The `hold` preset's TOML with `from` replaced by `to` (which must occur).
@@ -267,5 +268,9 @@ fn a_manoeuvre_with_an_s_curve_and_a_stroke_drive_prepares() {
         )
         .unwrap();
     assert!(case.tuning.is_some());
-    assert_eq!(case.actuation.states(), 4, "one hydraulic cylinder left");
+    assert_eq!(
+        StateLayout::new(&case.model).drive_states(),
+        4,
+        "one hydraulic cylinder left"
+    );
 }

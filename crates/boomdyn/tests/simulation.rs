@@ -6,6 +6,7 @@ use boomdyn::simulation::Results;
 
 /// One channel of the results.
 type Channel = fn(&Results) -> &[f64];
+use boomdyn::dynamics::DriveInputs;
 use boomdyn::simulation::{simulate, RunResult};
 use boomdyn::study::{preset, PreparedRun};
 use boomdyn::Workspace;
@@ -13,7 +14,7 @@ use boomdyn::Workspace;
 fn run(prepared: &PreparedRun, formulation: Formulation) -> (Model, RunResult) {
     let model = Model::compile(&prepared.arm, formulation).unwrap();
     let x0 = prepared.initial_state(&model);
-    let result = simulate(&model, &x0, prepared.grid, &prepared.solver, &mut |_| {});
+    let result = simulate(&model, &x0, prepared.grid, &prepared.solver, &mut |_| {}).unwrap();
     assert!(result.failure.is_none(), "{:?}", result.failure);
     (model, result)
 }
@@ -109,7 +110,7 @@ fn flexible_hold_vibrates_about_the_static_deflection() {
         let nz = model.coordinates();
         let mut ws = Workspace::new(&model);
         let x0 = p.initial_state(&model);
-        model.assemble(&x0[..nz], &x0[nz..], &mut ws);
+        model.assemble(&x0[..nz], &x0[nz..], DriveInputs::passive(), &mut ws);
         let b = &model.booms[0];
         let k = &b.stiffness_matrix;
         let load = ws.force.rows(b.mode_offset, b.modes).clone_owned();

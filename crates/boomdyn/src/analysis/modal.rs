@@ -11,7 +11,7 @@
 //! are the modal projections zeta = phi^T C phi / (2 w) of mass-normalized shapes (exact for
 //! proportional damping, first order in light damping).
 
-use crate::dynamics::Workspace;
+use crate::dynamics::{DriveInputs, Workspace};
 use crate::model::{Arm, Formulation, Model, ModelError};
 use nalgebra::{DMatrix, DVector};
 use num_dual::Dual64;
@@ -105,7 +105,7 @@ pub fn static_equilibrium(
     let mut preloads = rigid;
     // Residual with the preloads of this iterate: f is linear in f0 through J^T f0.
     let residual = |model: &Model, z: &[f64], f0: &[f64], base: &[f64], ws: &mut Workspace| {
-        model.assemble(z, &zero, ws);
+        model.assemble(z, &zero, DriveInputs::passive(), ws);
         let mut r: Vec<f64> = ws.force.iter().copied().collect();
         for (j, s) in ws.cylinders.iter().enumerate() {
             for i in 0..nz {
@@ -116,7 +116,7 @@ pub fn static_equilibrium(
     };
     let base = preloads.clone();
     let scale = {
-        model.assemble(&z, &zero, &mut ws);
+        model.assemble(&z, &zero, DriveInputs::passive(), &mut ws);
         let g: f64 = ws
             .force
             .iter()
@@ -163,7 +163,7 @@ pub fn static_equilibrium(
                 jac[(k, col)] = (rp[k] - rm[k]) / (2.0 * h);
             }
         }
-        model.assemble(&z, &zero, &mut ws);
+        model.assemble(&z, &zero, DriveInputs::passive(), &mut ws);
         for (j, s) in ws.cylinders.iter().enumerate() {
             for k in 0..nz {
                 jac[(k, nz - nb + j)] = s.jacobian[k];
@@ -220,13 +220,13 @@ pub fn linearize(model: &Model, z0: &[f64], cylinders: CylinderModel) -> Lineari
     let mut zdot = vec![Dual64::from_re(0.0); nz];
     for i in 0..nz {
         z[i].eps = 1.0;
-        model.assemble(&z, &zdot, &mut dual);
+        model.assemble(&z, &zdot, DriveInputs::passive(), &mut dual);
         z[i].eps = 0.0;
         for k in 0..nz {
             stiffness[(k, i)] = -dual.force[k].eps;
         }
         zdot[i].eps = 1.0;
-        model.assemble(&z, &zdot, &mut dual);
+        model.assemble(&z, &zdot, DriveInputs::passive(), &mut dual);
         zdot[i].eps = 0.0;
         for k in 0..nz {
             damping[(k, i)] = -dual.force[k].eps;

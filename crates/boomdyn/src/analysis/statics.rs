@@ -8,9 +8,38 @@
 //! hold cylinders as booms this is a square linear system, solved with the model's own gravity
 //! load and cylinder Jacobians: nothing is typed in by hand.
 
-use crate::dynamics::Workspace;
-use crate::model::{Arm, Formulation, Model, ModelError};
+use crate::dynamics::{DriveInputs, Workspace};
+use crate::model::{Arm, Drive, Formulation, Model, ModelError};
 use nalgebra::{DMatrix, DVector};
+
+/// Axial stiffness that stands in for an ideal stroke servo in the locked modal analysis (N/m):
+/// four orders above an oil column, so it changes the low frequencies by < 1e-4.
+const SERVO_STIFFNESS: f64 = 1e11;
+
+/// The arm with every cylinder as a passive preload of its current force (no spring), for the
+/// statics; the locked stiffness of hydraulic drives is their oil column at `lengths` (m).
+pub fn statics_equivalent(arm: &Arm, lengths: Option<&[f64]>) -> Arm {
+    let mut arm = arm.clone();
+    for (j, c) in arm.cylinders.iter_mut().enumerate() {
+        match c.drive {
+            Drive::Passive {} => {}
+            Drive::Stroke {} => {
+                c.law.stiffness = 0.0;
+                c.law.damping = 0.0;
+                c.locked_stiffness = SERVO_STIFFNESS;
+            }
+            Drive::Hydraulic(h) => {
+                c.law.stiffness = 0.0;
+                c.law.damping = h.viscous_friction;
+                if let Some(y) = lengths {
+                    c.locked_stiffness = h.oil_column_stiffness(y[j]);
+                }
+            }
+        }
+        c.drive = Drive::Passive {};
+    }
+    arm
+}
 
 /// Preloads f0 (N), one per cylinder, that hold the rigid `arm` at rest at the angles `pose`
 /// (rad), solving for every cylinder. Requires as many cylinders as booms.
@@ -43,7 +72,9 @@ pub fn hold_preloads_for(arm: &Arm, pose: &[f64], hold: &[bool]) -> Result<Vec<f
             ),
         });
     }
-    let mut known = arm.clone();
+    // Every cylinder pushes with its preload at rest: the driven ones as preloads without a
+    // spring (their solver states are set from these forces afterwards).
+    let mut known = statics_equivalent(arm, None);
     for &j in &held {
         known.cylinders[j].law.preload = 0.0;
     }
@@ -51,7 +82,7 @@ pub fn hold_preloads_for(arm: &Arm, pose: &[f64], hold: &[bool]) -> Result<Vec<f
     let mut ws = Workspace::new(&model);
     let zdot = vec![0.0; nb];
     // Everything but the unknown preloads: gravity, springs, the given preloads.
-    model.assemble(pose, &zdot, &mut ws);
+    model.assemble(pose, &zdot, DriveInputs::passive(), &mut ws);
     let rest = DVector::from_column_slice(ws.force.as_slice());
     let mut jt = DMatrix::zeros(nb, nb);
     for (col, &j) in held.iter().enumerate() {
@@ -115,7 +146,8 @@ mod tests {
                 grid,
                 &SolverSettings::default(),
                 &mut |_| {},
-            );
+            )
+            .unwrap();
             let moved = run.results.booms[0]
                 .angle
                 .iter()

@@ -143,6 +143,47 @@ pub struct Reference {
     stop_time: Option<f64>,
 }
 
+/// Why a cylinder's plan gives no reference; `field` is its path in the scenario file.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReferenceError {
+    /// Stroke and angle segments in one plan.
+    #[error("{field}: mixes stroke and angle segments: expected one kind per cylinder")]
+    MixedSegments {
+        /// The plan.
+        field: String,
+    },
+    /// Angle segments on a cylinder that does not span one joint.
+    #[error("{field}: angle segments need a cylinder between two adjacent bodies (ground and boom 1, or booms k and k+1)")]
+    NoJoint {
+        /// The plan.
+        field: String,
+    },
+    /// A segment without a positive finite duration.
+    #[error("{field}.duration = {value}: expected a finite duration > 0 s")]
+    Duration {
+        /// The segment.
+        field: String,
+        /// The duration given (s).
+        value: f64,
+    },
+    /// A bad motion profile.
+    #[error("{field}: {source}")]
+    Profile {
+        /// The profile.
+        field: String,
+        /// What is wrong with it.
+        source: super::profile::ProfileError,
+    },
+    /// A change that is not a finite number.
+    #[error("{field}: {value} is not a finite change")]
+    NotFinite {
+        /// The segment.
+        field: String,
+        /// The change given (m or rad).
+        value: f64,
+    },
+}
+
 impl Reference {
     /// A reference that holds `length` (m).
     pub fn hold(length: f64) -> Reference {
@@ -166,17 +207,19 @@ impl Reference {
         start_length: f64,
         theta: &[f64],
         field: &str,
-    ) -> Result<Reference, String> {
+    ) -> Result<Reference, ReferenceError> {
         let strokes = plan.segments.iter().any(|s| s.stroke.is_some());
         let angles = plan.segments.iter().any(|s| s.angle.is_some());
         if strokes && angles {
-            return Err(format!(
-                "{field}: mixes stroke and angle segments: expected one kind per cylinder"
-            ));
+            return Err(ReferenceError::MixedSegments {
+                field: field.to_string(),
+            });
         }
         let kind = if angles {
             Kind::Angle(JointGeometry::of(arm, cylinder).ok_or_else(|| {
-                format!("{field}: angle segments need a cylinder between two adjacent bodies (ground and boom 1, or booms k and k+1)")
+                ReferenceError::NoJoint {
+                    field: field.to_string(),
+                }
             })?)
         } else {
             Kind::Stroke
@@ -187,17 +230,23 @@ impl Reference {
         for (i, s) in plan.segments.iter().enumerate() {
             let at = format!("{field}.segments[{}]", i + 1);
             if !(s.duration.is_finite() && s.duration > 0.0) {
-                return Err(format!(
-                    "{at}.duration = {}: expected a finite duration > 0 s",
-                    s.duration
-                ));
+                return Err(ReferenceError::Duration {
+                    field: at,
+                    value: s.duration,
+                });
             }
             s.profile
                 .validate()
-                .map_err(|m| format!("{at}.profile: {m}"))?;
+                .map_err(|source| ReferenceError::Profile {
+                    field: format!("{at}.profile"),
+                    source,
+                })?;
             if let Some(amount) = s.stroke.or(s.angle) {
                 if !amount.is_finite() {
-                    return Err(format!("{at}: {amount} is not a finite change"));
+                    return Err(ReferenceError::NotFinite {
+                        field: at,
+                        value: amount,
+                    });
                 }
                 moves.push((t, s.duration, amount, s.profile));
                 motion_end = t + s.duration;
@@ -390,6 +439,8 @@ mod tests {
             "manoeuvre.cylinders[1]",
         )
         .unwrap_err();
+        assert!(matches!(e, ReferenceError::MixedSegments { .. }), "{e}");
+        let e = e.to_string();
         assert!(
             e.contains("manoeuvre.cylinders[1]") && e.contains("mixes"),
             "{e}"
@@ -399,6 +450,10 @@ mod tests {
         };
         let e = Reference::new(&arm, 0, &zero, 2.0, &[2.09, 0.52], "manoeuvre.cylinders[2]")
             .unwrap_err();
-        assert!(e.contains("segments[1].duration = 0"), "{e}");
+        assert!(
+            matches!(e, ReferenceError::Duration { value: 0.0, .. }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("segments[1].duration = 0"), "{e}");
     }
 }

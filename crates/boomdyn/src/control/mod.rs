@@ -16,9 +16,9 @@ pub mod manoeuvre;
 pub mod profile;
 pub mod shaping;
 
-pub use manoeuvre::{CylinderPlan, JointGeometry, Manoeuvre, Reference, Segment};
-pub use profile::Profile;
-pub use shaping::{Shaper, ShaperKind};
+pub use manoeuvre::{CylinderPlan, JointGeometry, Manoeuvre, Reference, ReferenceError, Segment};
+pub use profile::{Profile, ProfileError};
+pub use shaping::{Shaper, ShaperError, ShaperKind};
 
 use crate::dynamics::Scalar;
 use crate::model::{HydraulicCylinder, Model};
@@ -134,8 +134,9 @@ impl Default for ControlSettings {
     }
 }
 
-/// Everything that drives a compiled model in time: the references of the driven cylinders, the
-/// active damping, and where the hydraulic states sit in the solver's state vector.
+/// Everything that drives a compiled model in time: the references of the driven cylinders and
+/// the active damping (the solver states of the drives are laid out by
+/// [`crate::simulation::StateLayout`]).
 #[derive(Debug, Clone)]
 pub struct Actuation {
     /// Reference of each cylinder (holding its initial length when it has no plan); passive
@@ -145,37 +146,16 @@ pub struct Actuation {
     pub active_damping: Option<ActiveDamping>,
     /// Strain-signal coefficients of each cylinder: (coordinate index, EI phi_p''(l/2)).
     strain_coefficients: Vec<Vec<(usize, f64)>>,
-    /// Offset of each hydraulic cylinder's states in the actuator part of the state.
-    pub hydraulic_offsets: Vec<Option<usize>>,
 }
 
-/// Actuator states per hydraulic cylinder: p_A and p_B in MPa (scaled so that the solver's
-/// tolerances treat them like the other states), spool position, filtered damping signal.
-pub const HYDRAULIC_STATES: usize = 4;
-
-/// Scale of the pressure states (Pa per state unit).
-pub const PRESSURE_SCALE: f64 = 1e6;
-
 impl Actuation {
-    /// Actuation of `model` with the given references (one per cylinder) and active damping.
+    /// Actuation of `model` with the given references (one per cylinder, checked when a system is
+    /// made of them) and active damping.
     pub fn new(
         model: &Model,
         references: Vec<Reference>,
         active_damping: Option<ActiveDamping>,
     ) -> Actuation {
-        assert_eq!(references.len(), model.cylinders.len());
-        let mut next = 0;
-        let hydraulic_offsets = model
-            .cylinders
-            .iter()
-            .map(|c| match c.drive {
-                crate::model::Drive::Hydraulic(_) => {
-                    next += HYDRAULIC_STATES;
-                    Some(next - HYDRAULIC_STATES)
-                }
-                _ => None,
-            })
-            .collect();
         let strain_coefficients = model
             .cylinders
             .iter()
@@ -199,7 +179,6 @@ impl Actuation {
             references,
             active_damping,
             strain_coefficients,
-            hydraulic_offsets,
         }
     }
 
@@ -213,11 +192,6 @@ impl Actuation {
             .map(|s| Reference::hold(s.length))
             .collect();
         Actuation::new(model, references, None)
-    }
-
-    /// Number of actuator states.
-    pub fn states(&self) -> usize {
-        self.hydraulic_offsets.iter().flatten().count() * HYDRAULIC_STATES
     }
 
     /// When the first reference starts moving (s); 0 without a manoeuvre.

@@ -84,6 +84,25 @@ fn s_curve_first_half(ta: f64, tj: f64, tau: f64) -> ProfileSample {
     }
 }
 
+/// A profile parameter out of its range.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum ProfileError {
+    /// The acceleration phase is not in (0, 0.5] of the move.
+    #[error("acceleration_time = {value} is outside the allowed range (0, 0.5]")]
+    AccelerationTime {
+        /// The value given (fraction of the move).
+        value: f64,
+    },
+    /// The jerk phase is not in (0, acceleration_time / 2].
+    #[error("jerk_time = {value} is outside the allowed range (0, acceleration_time/2 = {max}]")]
+    JerkTime {
+        /// The value given (fraction of the move).
+        value: f64,
+        /// Half the acceleration time.
+        max: f64,
+    },
+}
+
 impl Profile {
     /// `(acceleration_time, jerk_time)` of an S-curve, `None` for the quintic.
     fn s_curve_params(&self) -> Option<(f64, f64)> {
@@ -96,22 +115,20 @@ impl Profile {
         }
     }
 
-    /// Check parameters; Err(message) naming the parameter, the value and the allowed range.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Check parameters; the error names the parameter, the value and the allowed range.
+    pub fn validate(&self) -> Result<(), ProfileError> {
         let Some((ta, tj)) = self.s_curve_params() else {
             return Ok(());
         };
         // Written as negated ranges so that NaN is refused too.
         if !(ta > 0.0 && ta <= 0.5) {
-            return Err(format!(
-                "acceleration_time = {ta} is outside the allowed range (0, 0.5]"
-            ));
+            return Err(ProfileError::AccelerationTime { value: ta });
         }
         if !(tj > 0.0 && tj <= ta / 2.0) {
-            let max = ta / 2.0;
-            return Err(format!(
-                "jerk_time = {tj} is outside the allowed range (0, acceleration_time/2 = {max}]"
-            ));
+            return Err(ProfileError::JerkTime {
+                value: tj,
+                max: ta / 2.0,
+            });
         }
         Ok(())
     }
@@ -357,6 +374,8 @@ mod tests {
             (f64::INFINITY, 0.1),
         ] {
             let e = trap(ta, tj).validate().expect_err("must refuse");
+            assert!(matches!(e, ProfileError::AccelerationTime { .. }), "{e}");
+            let e = e.to_string();
             assert!(
                 e.contains("acceleration_time") && e.contains(&format!("{ta}")),
                 "{e}"
@@ -364,6 +383,8 @@ mod tests {
         }
         for tj in [0.0, -0.01, 0.1500001, nan] {
             let e = trap(0.3, tj).validate().expect_err("must refuse");
+            assert!(matches!(e, ProfileError::JerkTime { .. }), "{e}");
+            let e = e.to_string();
             assert!(
                 e.contains("jerk_time") && e.contains(&format!("{tj}")),
                 "{e}"

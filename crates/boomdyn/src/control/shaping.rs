@@ -65,17 +65,46 @@ pub struct Shaper {
     pub times: Vec<f64>,
 }
 
+/// Why no shaper can be made for a mode.
+#[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
+pub enum ShaperError {
+    /// The frequency is not finite and positive.
+    #[error("frequency = {value} Hz must be finite and > 0")]
+    Frequency {
+        /// The value given (Hz).
+        value: f64,
+    },
+    /// The damping ratio is not in [0, 1).
+    #[error("damping_ratio = {value} must be in [0, 1)")]
+    DampingRatio {
+        /// The value given.
+        value: f64,
+    },
+    /// The damping ratio is beyond the range of the EI shaper's curve fit.
+    #[error(
+        "damping_ratio = {value} is outside the EI curve-fit range [0, {EI_MAX_DAMPING_RATIO}]"
+    )]
+    OutsideEiFit {
+        /// The value given.
+        value: f64,
+    },
+}
+
 impl Shaper {
     /// Shaper of `kind` for a mode of natural frequency `frequency` (Hz, > 0) and damping ratio
     /// `damping_ratio` (0 <= zeta < 1; EI: <= [`EI_MAX_DAMPING_RATIO`]), per the module formulas.
-    /// Err(message) for bad frequency or damping (naming the value).
-    pub fn new(kind: ShaperKind, frequency: f64, damping_ratio: f64) -> Result<Shaper, String> {
+    /// The error names a bad frequency or damping ratio with its value.
+    pub fn new(
+        kind: ShaperKind,
+        frequency: f64,
+        damping_ratio: f64,
+    ) -> Result<Shaper, ShaperError> {
         let z = damping_ratio;
         if !(frequency > 0.0 && frequency.is_finite()) {
-            return Err(format!("frequency = {frequency} Hz must be finite and > 0"));
+            return Err(ShaperError::Frequency { value: frequency });
         }
         if !(0.0..1.0).contains(&z) {
-            return Err(format!("damping_ratio = {z} must be in [0, 1)"));
+            return Err(ShaperError::DampingRatio { value: z });
         }
         let df = (1.0 - z * z).sqrt();
         let k = (-z * PI / df).exp();
@@ -89,9 +118,7 @@ impl Shaper {
             }
             ShaperKind::Ei => {
                 if z > EI_MAX_DAMPING_RATIO {
-                    return Err(format!(
-                        "damping_ratio = {z} is outside the EI curve-fit range [0, {EI_MAX_DAMPING_RATIO}]"
-                    ));
+                    return Err(ShaperError::OutsideEiFit { value: z });
                 }
                 let (a, t2) = ei_fit(z);
                 (a.to_vec(), vec![0.0, t2 * td, td])
@@ -372,15 +399,23 @@ mod tests {
         for kind in KINDS {
             for f in [0.0, -1.0, f64::NAN, f64::INFINITY] {
                 let e = Shaper::new(kind, f, 0.05).expect_err("bad frequency");
+                assert!(matches!(e, ShaperError::Frequency { .. }));
+                let e = e.to_string();
                 assert!(e.contains("frequency") && e.contains(&f.to_string()));
             }
             for z in [1.0, 1.5, -0.01, f64::NAN] {
                 let e = Shaper::new(kind, 2.0, z).expect_err("bad damping");
+                assert!(matches!(e, ShaperError::DampingRatio { .. }));
+                let e = e.to_string();
                 assert!(e.contains("damping_ratio") && e.contains(&z.to_string()));
             }
         }
         let e = Shaper::new(ShaperKind::Ei, 2.0, 0.31).expect_err("outside EI fit");
-        assert!(e.contains("0.31"), "{e}");
+        assert!(
+            matches!(e, ShaperError::OutsideEiFit { value: 0.31 }),
+            "{e}"
+        );
+        assert!(e.to_string().contains("0.31"), "{e}");
         assert!(Shaper::new(ShaperKind::Zvd, 2.0, 0.9).is_ok());
     }
 }

@@ -29,7 +29,7 @@
 use super::kinematics::Jacobian;
 use super::scalar::{dot, dot_f64, sum, Scalar};
 use super::size::{with_size, Dynamic, Size};
-use super::{CylinderState, DynamicsError, Workspace};
+use super::{CylinderState, DriveInputs, DynamicsError, Workspace};
 use crate::model::{CylinderEnd, Drive, Formulation, Model};
 use nalgebra::DMatrix;
 
@@ -37,7 +37,7 @@ impl Model {
     /// Reference assembly of M and f by summing over every mass point (quadrature points and
     /// platform) with the point Jacobians of the kinematics module: slow (O(points n^2)), kept
     /// as the independent check of [`Model::assemble`], which condenses the same sums into
-    /// inertia invariants.
+    /// inertia invariants. For arms with passive cylinders only.
     pub fn assemble_by_points(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) {
         let nz = self.coordinates();
         debug_assert_eq!(z.len(), nz);
@@ -97,7 +97,7 @@ impl Model {
             }
         }
         ws.jacobian_a = jac;
-        self.add_strain_and_cylinders(Dynamic(nz), z, zdot, ws);
+        self.add_strain_and_cylinders(Dynamic(nz), z, zdot, DriveInputs::passive(), ws);
     }
 
     /// Assemble M(z) into `ws.mass` and f(z, z') into `ws.force`, and the cylinder states into
@@ -106,8 +106,15 @@ impl Model {
     ///          + [a, b angles i, j] q_i^T C_ij q_j e_i.e_j          (`full`; `paper` keeps the first term)
     /// with n_a the normal of the boom of coordinate a. Allocation-free, O(n^2). Time does not
     /// enter the passive model.
-    pub fn assemble<T: Scalar>(&self, z: &[T], zdot: &[T], ws: &mut Workspace<T>) {
-        with_size!(self.coordinates(), size => self.assemble_sized(size, z, zdot, ws))
+    /// `inputs` holds the chamber pressures of the hydraulic cylinders.
+    pub fn assemble<T: Scalar>(
+        &self,
+        z: &[T],
+        zdot: &[T],
+        inputs: DriveInputs<'_, T>,
+        ws: &mut Workspace<T>,
+    ) {
+        with_size!(self.coordinates(), size => self.assemble_sized(size, z, zdot, inputs, ws))
     }
 
     /// [`Model::assemble`] for `size` coordinates (see [`super::size`]). Matrices are indexed
@@ -117,6 +124,7 @@ impl Model {
         size: S,
         z: &[T],
         zdot: &[T],
+        inputs: DriveInputs<'_, T>,
         ws: &mut Workspace<T>,
     ) {
         let nz = size.get();
@@ -257,7 +265,7 @@ impl Model {
                 force[a] = f;
             }
         }
-        self.add_strain_and_cylinders(size, z, zdot, ws);
+        self.add_strain_and_cylinders(size, z, zdot, inputs, ws);
     }
 
     /// Add -K q and the cylinder forces J^T F* to `ws.force`, the piston masses m_y J^T J to
@@ -267,6 +275,7 @@ impl Model {
         size: S,
         z: &[T],
         zdot: &[T],
+        inputs: DriveInputs<'_, T>,
         ws: &mut Workspace<T>,
     ) {
         let nz = size.get();
@@ -291,7 +300,7 @@ impl Model {
                 // The constraint force is added by `accelerations`.
                 Drive::Stroke {} => T::zero(),
                 Drive::Hydraulic(h) => {
-                    let [pa, pb] = ws.chamber_pressures[index];
+                    let [pa, pb] = inputs.chamber_pressures[index];
                     super::hydraulics::drive_force(h, pa, pb, state.length, state.rate)
                 }
             };
@@ -459,7 +468,8 @@ impl Model {
     /// M(z) of this formulation (piston masses included). Allocates; for tests and analysis.
     pub fn mass_matrix(&self, z: &[f64], ws: &mut Workspace) -> DMatrix<f64> {
         let zero = vec![0.0; self.coordinates()];
-        self.assemble(z, &zero, ws);
+        let unloaded = super::DriveInputBuffers::unloaded(self);
+        self.assemble(z, &zero, unloaded.inputs(), ws);
         ws.mass.clone()
     }
 
@@ -468,7 +478,7 @@ impl Model {
     /// Every stroke-driven cylinder c adds the rheonomic constraint y_c(z) = y_ref(t), imposed at
     /// acceleration level with Baumgarte stabilization at rate [`STROKE_STABILIZATION`] a:
     ///   J_c z'' = y_ref'' - J_c' z' - 2 a (y_c' - y_ref') - a^2 (y_c - y_ref),
-    /// with the references from `ws.stroke_references`. With M = U^T D U, z0'' = M^-1 f and
+    /// with the references from `inputs.stroke_references`. With M = U^T D U, z0'' = M^-1 f and
     /// W = M^-1 J^T the multipliers solve the Schur system (J W) lambda = rhs - J z0'' - J' z'
     /// and z'' = z0'' + W lambda; lambda_c is the force the servo applies (pushing positive).
     /// Also stores the cylinder forces F = F* - m_y J z'' in `ws.cylinders`.
@@ -476,11 +486,12 @@ impl Model {
         &self,
         z: &[T],
         zdot: &[T],
+        inputs: DriveInputs<'_, T>,
         ws: &mut Workspace<T>,
         out: &mut [T],
     ) -> Result<(), DynamicsError> {
         with_size!(self.coordinates(), size => {
-            self.accelerations_sized(size, z, zdot, ws, out)
+            self.accelerations_sized(size, z, zdot, inputs, ws, out)
         })
     }
 
@@ -490,13 +501,14 @@ impl Model {
         size: S,
         z: &[T],
         zdot: &[T],
+        inputs: DriveInputs<'_, T>,
         ws: &mut Workspace<T>,
         out: &mut [T],
     ) -> Result<(), DynamicsError> {
         let nz = size.get();
         debug_assert_eq!(out.len(), nz);
         let out = &mut out[..nz];
-        self.assemble_sized(size, z, zdot, ws);
+        self.assemble_sized(size, z, zdot, inputs, ws);
         let factor = &mut ws.factor.as_mut_slice()[..nz * nz];
         factor.copy_from_slice(&ws.mass.as_slice()[..nz * nz]);
         if !cholesky_in_place(size, factor) {
@@ -507,7 +519,7 @@ impl Model {
         // The workspace holds one multiplier per stroke drive (counted once, at its creation).
         let constrained = ws.multipliers.len();
         if constrained > 0 {
-            self.add_stroke_constraints(constrained, ws, out)?;
+            self.add_stroke_constraints(constrained, inputs, ws, out)?;
         }
         if out.iter().any(|a| !a.re().is_finite()) {
             return Err(DynamicsError::NonFinite);
@@ -529,6 +541,7 @@ impl Model {
     fn add_stroke_constraints<T: Scalar>(
         &self,
         constrained: usize,
+        inputs: DriveInputs<'_, T>,
         ws: &mut Workspace<T>,
         out: &mut [T],
     ) -> Result<(), DynamicsError> {
@@ -539,7 +552,7 @@ impl Model {
             column.copy_from_slice(&ws.cylinders[c].jacobian);
             cholesky_solve_in_place(Dynamic(column.len()), ws.factor.as_slice(), column);
             let s = &ws.cylinders[c];
-            let [y_ref, rate_ref, acc_ref] = ws.stroke_references[c];
+            let [y_ref, rate_ref, acc_ref] = inputs.stroke_references[c];
             let target = T::from(acc_ref)
                 - (s.rate - rate_ref) * (2.0 * a)
                 - (s.length - y_ref) * (a * a)
@@ -677,12 +690,23 @@ mod tests {
                         (0..nz).map(|i| 0.1 * ((i * 7 % 5) as f64 - 2.0)).collect();
                     let run = |dispatched: bool| {
                         let mut ws = Workspace::new(&model);
-                        ws.stroke_references[1] = [3.1, 0.05, -0.2];
+                        let references = [[0.0; 3], [3.1, 0.05, -0.2]];
+                        let inputs = DriveInputs {
+                            chamber_pressures: &[],
+                            stroke_references: &references,
+                        };
                         let mut out = vec![0.0; nz];
                         if dispatched {
-                            model.accelerations(&z, &zdot, &mut ws, &mut out)
+                            model.accelerations(&z, &zdot, inputs, &mut ws, &mut out)
                         } else {
-                            model.accelerations_sized(Dynamic(nz), &z, &zdot, &mut ws, &mut out)
+                            model.accelerations_sized(
+                                Dynamic(nz),
+                                &z,
+                                &zdot,
+                                inputs,
+                                &mut ws,
+                                &mut out,
+                            )
                         }
                         .unwrap();
                         let bits: Vec<u64> = out.iter().map(|a| a.to_bits()).collect();
@@ -696,14 +720,25 @@ mod tests {
                     assert_eq!(dispatched, dynamic, "{case}");
                     let dual = |dispatched: bool| {
                         let mut ws = Workspace::<Dual64>::for_scalar(&model);
-                        ws.stroke_references[1] = [3.1, 0.05, -0.2];
+                        let references = [[0.0; 3], [3.1, 0.05, -0.2]];
+                        let inputs = DriveInputs {
+                            chamber_pressures: &[],
+                            stroke_references: &references,
+                        };
                         let zd: Vec<Dual64> = z.iter().map(|&x| Dual64::new(x, 1.0)).collect();
                         let vd: Vec<Dual64> = zdot.iter().map(|&x| Dual64::new(x, -0.5)).collect();
                         let mut out = vec![Dual64::from_re(0.0); nz];
                         if dispatched {
-                            model.accelerations(&zd, &vd, &mut ws, &mut out)
+                            model.accelerations(&zd, &vd, inputs, &mut ws, &mut out)
                         } else {
-                            model.accelerations_sized(Dynamic(nz), &zd, &vd, &mut ws, &mut out)
+                            model.accelerations_sized(
+                                Dynamic(nz),
+                                &zd,
+                                &vd,
+                                inputs,
+                                &mut ws,
+                                &mut out,
+                            )
                         }
                         .unwrap();
                         out.iter()

@@ -15,6 +15,12 @@
 //!   F = p_A A_A - p_B A_B - d_v y' - F_c tanh(y' / v_c) + F_stop(s, y'),
 //! where F_stop is a one-sided contact spring-damper at s < 0 and s > h. The piston's inertia is
 //! in the mass matrix, as for every drive.
+//!
+//! Each hydraulic cylinder owns [`STATES`] solver states, read and written only through
+//! [`HydraulicState`]: p_A and p_B in MPa (scaled by [`PRESSURE_SCALE`] so that the solver's
+//! tolerances treat them like the other states), the spool x and the high-pass state s_f of
+//! the active-damping signal (T_hp s_f' = s - s_f). Its rest state ([`rest_state`]) is where
+//! nothing flows and the pressures carry a given force.
 
 use super::scalar::Scalar;
 use crate::model::HydraulicCylinder;
@@ -38,6 +44,175 @@ impl HydraulicCylinder {
         let (va, vb) = self.volumes(length);
         self.bulk_modulus * (self.piston_area.powi(2) / va + self.rod_side_area.powi(2) / vb)
     }
+}
+
+/// Solver states per hydraulic cylinder: p_A, p_B (MPa), spool, filtered damping signal.
+pub const STATES: usize = 4;
+
+/// Scale of the pressure states (Pa per state unit).
+pub const PRESSURE_SCALE: f64 = 1e6;
+
+/// The solver states of one hydraulic cylinder, in SI units: the typed view of its block of
+/// [`STATES`] entries in the state vector.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HydraulicState<T = f64> {
+    /// (p_A, p_B) (Pa, gauge).
+    pub pressures: [T; 2],
+    /// Spool position x in [-1, 1].
+    pub spool: T,
+    /// High-pass state s_f of the active-damping signal (N or N m); 0 without active damping.
+    pub filtered_signal: T,
+}
+
+impl<T: Scalar> HydraulicState<T> {
+    /// Read from the cylinder's block `w` of the state vector.
+    pub fn read(w: &[T]) -> Self {
+        HydraulicState {
+            pressures: [w[0] * PRESSURE_SCALE, w[1] * PRESSURE_SCALE],
+            spool: w[2],
+            filtered_signal: w[3],
+        }
+    }
+
+    /// Write into the cylinder's block `w` of the state vector.
+    pub fn write(&self, w: &mut [T]) {
+        w[0] = self.pressures[0] / PRESSURE_SCALE;
+        w[1] = self.pressures[1] / PRESSURE_SCALE;
+        w[2] = self.spool;
+        w[3] = self.filtered_signal;
+    }
+
+    /// The rates of the states into the block `dw`: the pressure build-up at cylinder `length`
+    /// (m) and `rate` (m/s), the spool lag tau x' = u - x toward the valve command `command`,
+    /// and the given rate `filter_rate` of the high-pass state (from the controller).
+    pub fn write_rates(
+        &self,
+        c: &HydraulicCylinder,
+        length: T,
+        rate: T,
+        command: T,
+        filter_rate: T,
+        dw: &mut [T],
+    ) {
+        let [pa, pb] = self.pressures;
+        let (dpa, dpb) = pressure_rates(c, self.spool, pa, pb, length, rate);
+        dw[0] = dpa / PRESSURE_SCALE;
+        dw[1] = dpb / PRESSURE_SCALE;
+        dw[2] = (command - self.spool) / c.valve_time_constant;
+        dw[3] = filter_rate;
+    }
+}
+
+/// Why a hydraulic cylinder has no rest state carrying the force asked for.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RestStateError {
+    /// A chamber would need a pressure outside what tank, supply and relief allow.
+    #[error("holding {force:.0} N needs {:.1} bar on the {chamber}, outside the {:.1} to {:.1} bar that tank, supply and relief allow: expected a larger piston_area or a higher supply_pressure", pressure / 1e5, tank / 1e5, limit / 1e5)]
+    PressureOutOfRange {
+        /// The force to carry (N).
+        force: f64,
+        /// "piston side" or "rod side".
+        chamber: &'static str,
+        /// The pressure it would need (Pa).
+        pressure: f64,
+        /// Tank pressure (Pa).
+        tank: f64,
+        /// The lower of supply and relief pressure (Pa).
+        limit: f64,
+    },
+    /// The valve cannot open far enough to feed the leakage.
+    #[error("the valve cannot feed the leakage of {leakage:.3e} m^3/s at rest: expected a smaller leakage or a larger rated_flow")]
+    LeakageNotFed {
+        /// The leakage flow (m^3/s).
+        leakage: f64,
+    },
+}
+
+/// A hydraulic cylinder at rest (see [`rest_state`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct RestState {
+    /// (p_A, p_B) (Pa).
+    pub pressures: [f64; 2],
+    /// Spool position.
+    pub spool: f64,
+    /// y_ref - y that the controller holds the spool open with (m).
+    pub position_error: f64,
+}
+
+/// Chamber pressures (p_A, p_B) (Pa) that carry `force` (N) at `length` (m) with the given
+/// rod-side pressure: p_A A_A - p_B A_B + F_stop = F (or the mirror image for F < 0).
+pub fn initial_pressures(h: &HydraulicCylinder, force: f64, length: f64) -> [f64; 2] {
+    let f = force - end_stop_force(h, length, 0.0);
+    if f >= 0.0 {
+        let pb = h.rod_pressure;
+        [(f + pb * h.rod_side_area) / h.piston_area, pb]
+    } else {
+        let pa = h.rod_pressure;
+        [pa, (pa * h.piston_area - f) / h.rod_side_area]
+    }
+}
+
+/// The rest state of a hydraulic cylinder carrying `force` (N) at `length` (m): chamber
+/// pressures (Pa) and spool position with p_A' = p_B' = 0 at y' = 0 and
+/// p_A A_A - p_B A_B + F_stop = F.
+///
+/// With leakage C_L the valve must feed, through one land, the flow that leaks across the
+/// piston, and drain it through the other: K_v |x| r(p_S - p_high) = C_L |p_A - p_B| =
+/// K_v |x| r(p_low - p_T), so p_A + p_B = p_S + p_T (the valve's null pressure), which with the
+/// force balance gives p_A = (F - F_stop + (p_S + p_T) A_B) / (A_A + A_B) and then x. This is
+/// where the simulated pressures settle under position control. The controller holds that
+/// opening with a steady error e = x / K_p, so the reference starts at y + e. Without leakage,
+/// or without position feedback (then the leakage makes the cylinder creep, and nothing is at
+/// rest), the closed spool with the pressures of [`initial_pressures`] is the start.
+pub fn rest_state(
+    h: &HydraulicCylinder,
+    force: f64,
+    length: f64,
+) -> Result<RestState, RestStateError> {
+    let limit = h.supply_pressure.min(h.relief_pressure);
+    let check = |p: [f64; 2]| match [("piston side", p[0]), ("rod side", p[1])]
+        .into_iter()
+        .find(|(_, p)| *p > limit || *p < h.tank_pressure)
+    {
+        Some((chamber, pressure)) => Err(RestStateError::PressureOutOfRange {
+            force,
+            chamber,
+            pressure,
+            tank: h.tank_pressure,
+            limit,
+        }),
+        None => Ok(()),
+    };
+    if h.leakage == 0.0 || h.position_gain == 0.0 {
+        let pressures = initial_pressures(h, force, length);
+        check(pressures)?;
+        return Ok(RestState {
+            pressures,
+            spool: 0.0,
+            position_error: 0.0,
+        });
+    }
+    let stop = end_stop_force(h, length, 0.0);
+    let null = h.supply_pressure + h.tank_pressure;
+    let pa = (force - stop + null * h.rod_side_area) / (h.piston_area + h.rod_side_area);
+    let pb = null - pa;
+    check([pa, pb])?;
+    let kv = flow_coefficient(h);
+    let r = |dp| orifice_root(dp, h.regularization_pressure);
+    let leak = h.leakage * (pa - pb);
+    let spool = if pa >= pb {
+        leak / (kv * r(h.supply_pressure - pa))
+    } else {
+        leak / (kv * r(h.supply_pressure - pb))
+    };
+    if spool.is_nan() || spool.abs() >= 1.0 {
+        return Err(RestStateError::LeakageNotFed { leakage: leak });
+    }
+    Ok(RestState {
+        pressures: [pa, pb],
+        spool,
+        position_error: spool / h.position_gain,
+    })
 }
 
 /// Thickness of the contact layer over which the end-stop damping fades in (m).
@@ -151,6 +326,49 @@ pub fn chamber_energy(beta: f64, v0: f64, p0: f64, v: f64) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// At the rest state nothing flows: both pressure rates vanish (to 1e-9 of the rate a
+    /// rated flow would cause: rounding of the closed form), the force is carried, and the
+    /// spool is open by just what feeds the leakage from the high-pressure chamber.
+    #[test]
+    fn the_hydraulic_rest_state_is_at_rest() {
+        let mut h = HydraulicCylinder::typical(7.854e-3, 5.391e-3, 2.0, 1.0);
+        h.tank_pressure = 3e5;
+        for force in [4e4, -3e4] {
+            let r = rest_state(&h, force, 2.4).unwrap();
+            let (dpa, dpb) = pressure_rates(&h, r.spool, r.pressures[0], r.pressures[1], 2.4, 0.0);
+            let (va, vb) = h.volumes(2.4);
+            let scale = h.bulk_modulus * h.rated_flow / va.min(vb);
+            assert!(
+                dpa.abs() < 1e-9 * scale && dpb.abs() < 1e-9 * scale,
+                "{dpa} {dpb}"
+            );
+            let f = pressure_force(&h, r.pressures[0], r.pressures[1]);
+            assert!((f - force).abs() < 1e-6 * force.abs(), "{f} vs {force}");
+            // Leakage from the high side to the low side must be fed into the high side, and the
+            // chambers sit symmetric about the valve's null pressure.
+            let high_is_piston = r.pressures[0] > r.pressures[1];
+            assert_eq!(r.spool > 0.0, high_is_piston, "{r:?}");
+            let null = h.supply_pressure + h.tank_pressure;
+            assert!((r.pressures[0] + r.pressures[1] - null).abs() < 1e-6 * null);
+            assert!((r.position_error - r.spool / h.position_gain).abs() < 1e-15);
+        }
+        let mut weak = h;
+        weak.piston_area = 1e-3;
+        weak.rod_side_area = 5e-4;
+        let e = rest_state(&weak, 4e4, 2.4).unwrap_err();
+        assert!(
+            matches!(
+                e,
+                RestStateError::PressureOutOfRange {
+                    chamber: "piston side",
+                    ..
+                }
+            ),
+            "{e}"
+        );
+        assert!(e.to_string().contains("bar"), "{e}");
+    }
 
     /// k = beta A^2 / V per chamber, checked against the force change of a small compression of
     /// the closed chambers by the exact closed-chamber law p = p0 + beta ln(V0 / V): the secant

@@ -71,6 +71,57 @@ impl<T: Scalar> Default for CylinderState<T> {
     }
 }
 
+/// What the drives feed into the equations at one instant, indexed by cylinder: the chamber
+/// pressures of the hydraulic cylinders (read by [`Model::assemble`]) and the references of the
+/// stroke-driven ones (read by [`Model::accelerations`]). Entries of other drives are not read;
+/// a model with a hydraulic or stroke cylinder needs an entry up to it (an index past the end
+/// is a bug and panics, rather than a silent zero).
+#[derive(Debug, Clone, Copy)]
+pub struct DriveInputs<'a, T = f64> {
+    /// (p_A, p_B) of each cylinder (Pa).
+    pub chamber_pressures: &'a [[T; 2]],
+    /// (y_ref, y_ref', y_ref'') of each cylinder (m, m/s, m/s^2).
+    pub stroke_references: &'a [[f64; 3]],
+}
+
+impl<T> DriveInputs<'_, T> {
+    /// No inputs, for a model whose cylinders are all passive.
+    pub fn passive() -> Self {
+        DriveInputs {
+            chamber_pressures: &[],
+            stroke_references: &[],
+        }
+    }
+}
+
+/// Owned [`DriveInputs`] with an entry for every cylinder.
+#[derive(Debug, Clone)]
+pub struct DriveInputBuffers<T = f64> {
+    /// (p_A, p_B) of each cylinder (Pa).
+    pub chamber_pressures: Vec<[T; 2]>,
+    /// (y_ref, y_ref', y_ref'') of each cylinder (m, m/s, m/s^2).
+    pub stroke_references: Vec<[f64; 3]>,
+}
+
+impl<T: Scalar> DriveInputBuffers<T> {
+    /// Zero pressures and references for every cylinder of `model`: for what does not depend on
+    /// the drive forces (the mass matrix, the energy of the arm), or to be filled in.
+    pub fn unloaded(model: &Model) -> Self {
+        DriveInputBuffers {
+            chamber_pressures: vec![[T::zero(); 2]; model.cylinders.len()],
+            stroke_references: vec![[0.0; 3]; model.cylinders.len()],
+        }
+    }
+
+    /// The inputs as read by the equations.
+    pub fn inputs(&self) -> DriveInputs<'_, T> {
+        DriveInputs {
+            chamber_pressures: &self.chamber_pressures,
+            stroke_references: &self.stroke_references,
+        }
+    }
+}
+
 /// Energy split of the current state (J).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Energy {
@@ -121,12 +172,6 @@ pub struct Workspace<T: Scalar = f64> {
     pub(crate) zero_rates: Vec<T>,
     /// Cylinder states after [`Model::assemble`] (forces after [`Model::accelerations`]).
     pub cylinders: Vec<CylinderState<T>>,
-    /// Chamber pressures (p_A, p_B) of each hydraulic cylinder (Pa), set by the caller before
-    /// [`Model::assemble`]; ignored for other drives.
-    pub chamber_pressures: Vec<[T; 2]>,
-    /// Stroke references (y_ref, y_ref', y_ref'') of each stroke-driven cylinder (m, m/s,
-    /// m/s^2), set by the caller before [`Model::accelerations`]; ignored for other drives.
-    pub stroke_references: Vec<[f64; 3]>,
     pub(crate) constraint_columns: Vec<Vec<T>>,
     pub(crate) schur: DMatrix<T>,
     pub(crate) multipliers: Vec<T>,
@@ -176,8 +221,6 @@ impl<T: Scalar> Workspace<T> {
                 };
                 model.cylinders.len()
             ],
-            chamber_pressures: vec![[zero; 2]; model.cylinders.len()],
-            stroke_references: vec![[0.0; 3]; model.cylinders.len()],
             constraint_columns: vec![vec![zero; nz]; strokes],
             schur: DMatrix::zeros(strokes, strokes),
             multipliers: vec![zero; strokes],
@@ -277,7 +320,9 @@ impl Model {
     /// Energy of the state (J), consistent with this formulation's Lagrangian, so that the
     /// `free` preset conserves [`Energy::total`].
     pub fn energy(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) -> Energy {
-        self.assemble(z, zdot, ws);
+        // Only M(z) and the cylinder lengths are used: the drive forces do not enter.
+        let unloaded = DriveInputBuffers::unloaded(self);
+        self.assemble(z, zdot, unloaded.inputs(), ws);
         let nz = self.coordinates();
         let mut kinetic = 0.0;
         for i in 0..nz {
@@ -391,13 +436,16 @@ impl Model {
         let mut ws = Workspace::new(self);
         let e = self.energy(z, zdot, &mut ws);
         let platform = self.platform_position(z, &mut ws);
-        self.assemble(z, zdot, &mut ws);
+        let unloaded = DriveInputBuffers::unloaded(self);
+        self.assemble(z, zdot, unloaded.inputs(), &mut ws);
         let mass_matrix = (0..nz)
             .map(|i| (0..nz).map(|j| ws.mass[(i, j)]).collect())
             .collect();
         let force = ws.force.iter().copied().collect();
         let mut acc = vec![0.0; nz];
-        let ok = self.accelerations(z, zdot, &mut ws, &mut acc).is_ok();
+        let ok = self
+            .accelerations(z, zdot, unloaded.inputs(), &mut ws, &mut acc)
+            .is_ok();
         let c = &ws.cylinders;
         Evaluation {
             arm: self.arm.clone(),

@@ -1,63 +1,193 @@
 //! One simulation: a compiled model, its actuation, an initial state, a solver, and the
-//! sampled outputs.
+//! sampled [`Results`].
 //!
 //! The state handed to the solver is x = [z, z', w] with x' = [z', z'', w']: z'' from
-//! [`Model::accelerations`] (stroke constraints included) and w the actuator states of the
-//! hydraulic cylinders ([`crate::control::HYDRAULIC_STATES`] each: p_A, p_B in MPa, spool,
-//! filtered damping signal) with the rates of [`crate::dynamics::hydraulics`] and the valve
-//! command of [`crate::control`]. Every sample adds the platform position and acceleration,
-//! the cylinder lengths and forces, and the references and pressures of the driven cylinders.
+//! [`Model::accelerations`] (stroke constraints included) and w the states of the hydraulic
+//! cylinders, one block of [`hydraulics::STATES`] each in the order of the cylinders
+//! ([`StateLayout`]), read and written through [`HydraulicState`], with the rates of
+//! [`crate::dynamics::hydraulics`] and the valve command of [`crate::control`]. Every sample
+//! records the coordinates and rates, the platform position and acceleration, the cylinder
+//! lengths and forces, and the references and hydraulic states of the driven cylinders.
 
-use crate::control::{Actuation, PRESSURE_SCALE};
-use crate::dynamics::{hydraulics, DynamicsError, Scalar, Workspace};
+use crate::control::Actuation;
+use crate::dynamics::hydraulics::{self, HydraulicState};
+use crate::dynamics::{DriveInputBuffers, DynamicsError, Scalar, Workspace};
 use crate::model::{Drive, Model};
 use crate::solve::{
     integrator, OdeSystem, OutputGrid, SolveError, SolverSettings, SolverStatistics,
 };
 use num_dual::Dual64;
 use std::cell::{Cell, RefCell};
+use std::ops::Range;
+use std::rc::Rc;
+use std::time::Instant;
 
 mod results;
 pub use results::{
     BoomResults, Column, CylinderResults, HydraulicResults, ModeResults, PlatformResults, Results,
 };
-use std::rc::Rc;
-use std::time::Instant;
+
+/// Why a simulation could not start.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimulationError {
+    /// The initial state does not have the model's layout.
+    #[error("the initial state has {found} entries: expected {expected} (z, z' and {drive_states} drive states)")]
+    InitialState {
+        /// Entries given.
+        found: usize,
+        /// Entries of the layout.
+        expected: usize,
+        /// Of which drive states.
+        drive_states: usize,
+    },
+    /// The actuation was made for another model.
+    #[error("the actuation has {found} cylinder references: the model has {expected} cylinders")]
+    Actuation {
+        /// References given.
+        found: usize,
+        /// Cylinders of the model.
+        expected: usize,
+    },
+}
+
+/// Where the parts of the state x = [z, z', w] sit: the coordinates and the block of solver
+/// states of each hydraulic cylinder.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StateLayout {
+    coordinates: usize,
+    hydraulic: Vec<Option<usize>>,
+    dimension: usize,
+}
+
+impl StateLayout {
+    /// The layout of `model`: z and z', then one block per hydraulic cylinder.
+    pub fn new(model: &Model) -> StateLayout {
+        let coordinates = model.coordinates();
+        let mut next = 2 * coordinates;
+        let hydraulic = model
+            .cylinders
+            .iter()
+            .map(|c| match c.drive {
+                Drive::Hydraulic(_) => {
+                    next += hydraulics::STATES;
+                    Some(next - hydraulics::STATES)
+                }
+                _ => None,
+            })
+            .collect();
+        StateLayout {
+            coordinates,
+            hydraulic,
+            dimension: next,
+        }
+    }
+
+    /// Number of generalized coordinates n (z has n entries).
+    pub fn coordinates(&self) -> usize {
+        self.coordinates
+    }
+
+    /// Length of x.
+    pub fn dimension(&self) -> usize {
+        self.dimension
+    }
+
+    /// Number of drive states (after z and z').
+    pub fn drive_states(&self) -> usize {
+        self.dimension - 2 * self.coordinates
+    }
+
+    /// The block of cylinder `j`'s hydraulic states in x, if it has a hydraulic drive.
+    pub fn hydraulic(&self, j: usize) -> Option<Range<usize>> {
+        self.hydraulic[j].map(|o| o..o + hydraulics::STATES)
+    }
+
+    /// x = [z, z', w] with every hydraulic cylinder's block set from `states` (None for other
+    /// drives, which have no states).
+    pub fn state_vector(
+        &self,
+        z: &[f64],
+        zdot: &[f64],
+        states: &[Option<HydraulicState>],
+    ) -> Vec<f64> {
+        let mut x = z.to_vec();
+        x.extend_from_slice(zdot);
+        x.resize(self.dimension, 0.0);
+        for (j, s) in states.iter().enumerate() {
+            if let (Some(block), Some(s)) = (self.hydraulic(j), s) {
+                s.write(&mut x[block]);
+            }
+        }
+        x
+    }
+}
+
+/// The scratch of one evaluation of the right-hand side over the number type `T`: the
+/// workspace of the equations and the inputs the drives feed them, allocated once.
+#[derive(Debug, Clone)]
+pub struct Scratch<T: Scalar = f64> {
+    /// The equations' workspace; after [`ArmSystem::derivative`] its `cylinders` hold the
+    /// cylinder states and forces of that instant.
+    pub workspace: Workspace<T>,
+    inputs: DriveInputBuffers<T>,
+}
+
+impl<T: Scalar> Scratch<T> {
+    fn new(model: &Model) -> Self {
+        Scratch {
+            workspace: Workspace::for_scalar(model),
+            inputs: DriveInputBuffers::unloaded(model),
+        }
+    }
+}
 
 /// The equations of motion with their drives as a first-order system for the solver.
 pub struct ArmSystem {
     model: Model,
     actuation: Actuation,
-    workspace: RefCell<Workspace>,
+    layout: StateLayout,
+    scratch: RefCell<Scratch>,
     tangent: RefCell<TangentScratch>,
     failure: Cell<Option<DynamicsError>>,
 }
 
 /// Dual-number scratch of [`OdeSystem::jacobian_vector_product`]: x + eps v, g(x + eps v) and
-/// the workspace, allocated once with the system.
+/// the scratch of the equations, allocated once with the system.
 struct TangentScratch {
-    workspace: Workspace<Dual64>,
+    scratch: Scratch<Dual64>,
     x: Vec<Dual64>,
     dxdt: Vec<Dual64>,
 }
 
 impl ArmSystem {
-    /// Wrap a model and its actuation.
-    pub fn driven(model: Model, actuation: Actuation) -> ArmSystem {
-        let workspace = RefCell::new(Workspace::new(&model));
-        let n = 2 * model.coordinates() + actuation.states();
+    /// Wrap a model and its actuation (one reference per cylinder).
+    pub fn driven(model: Model, actuation: Actuation) -> Result<ArmSystem, SimulationError> {
+        if actuation.references.len() != model.cylinders.len() {
+            return Err(SimulationError::Actuation {
+                found: actuation.references.len(),
+                expected: model.cylinders.len(),
+            });
+        }
+        let layout = StateLayout::new(&model);
+        let n = layout.dimension();
         let tangent = RefCell::new(TangentScratch {
-            workspace: Workspace::for_scalar(&model),
+            scratch: Scratch::new(&model),
             x: vec![Dual64::from_re(0.0); n],
             dxdt: vec![Dual64::from_re(0.0); n],
         });
-        ArmSystem {
+        Ok(ArmSystem {
+            scratch: RefCell::new(Scratch::new(&model)),
             model,
             actuation,
-            workspace,
+            layout,
             tangent,
             failure: Cell::new(None),
-        }
+        })
+    }
+
+    /// The layout of the state vector.
+    pub fn layout(&self) -> &StateLayout {
+        &self.layout
     }
 
     /// The Jacobian dg/dx at (t, x), column by column from the exact products J e_i of
@@ -79,55 +209,56 @@ impl ArmSystem {
         Some(jacobian)
     }
 
-    /// Scratch space for [`ArmSystem::derivative`].
-    pub fn workspace(&self) -> Workspace {
-        Workspace::new(&self.model)
+    /// Scratch space for [`ArmSystem::derivative`] over f64.
+    pub fn scratch(&self) -> Scratch {
+        Scratch::new(&self.model)
     }
 
-    /// x' = g(t, x) into `dxdt`, using `ws`; afterwards `ws.cylinders` holds the cylinder
-    /// states and forces of this instant. Over dual numbers x + eps v it gives g + eps J v.
+    /// x' = g(t, x) into `dxdt`, using `scratch`; afterwards `scratch.workspace.cylinders`
+    /// holds the cylinder states and forces of this instant. Over dual numbers x + eps v it
+    /// gives g + eps J v.
     pub fn derivative<T: Scalar>(
         &self,
         t: f64,
         x: &[T],
-        ws: &mut Workspace<T>,
+        scratch: &mut Scratch<T>,
         dxdt: &mut [T],
     ) -> Result<(), DynamicsError> {
-        let nz = self.model.coordinates();
-        let (z, rest) = x.split_at(nz);
-        let (zdot, w) = rest.split_at(nz);
-        let (dz, drest) = dxdt.split_at_mut(nz);
-        let (dzdot, dw) = drest.split_at_mut(nz);
+        let nz = self.layout.coordinates();
+        let (z, zdot) = (&x[..nz], &x[nz..2 * nz]);
+        let (dz, dzdot) = dxdt[..2 * nz].split_at_mut(nz);
         dz.copy_from_slice(zdot);
         let act = &self.actuation;
+        let inputs = &mut scratch.inputs;
         for (j, c) in self.model.cylinders.iter().enumerate() {
-            match (&c.drive, act.hydraulic_offsets[j]) {
-                (Drive::Hydraulic(_), Some(o)) => {
-                    ws.chamber_pressures[j] = [w[o] * PRESSURE_SCALE, w[o + 1] * PRESSURE_SCALE];
+            match (&c.drive, self.layout.hydraulic(j)) {
+                (Drive::Hydraulic(_), Some(block)) => {
+                    inputs.chamber_pressures[j] = HydraulicState::read(&x[block]).pressures;
                 }
-                (Drive::Stroke {}, _) => ws.stroke_references[j] = act.references[j].sample(t),
+                (Drive::Stroke {}, _) => {
+                    inputs.stroke_references[j] = act.references[j].sample(t);
+                }
                 _ => {}
             }
         }
-        self.model.accelerations(z, zdot, ws, dzdot)?;
+        let ws = &mut scratch.workspace;
+        self.model
+            .accelerations(z, zdot, inputs.inputs(), ws, dzdot)?;
         for (j, c) in self.model.cylinders.iter().enumerate() {
-            let (Drive::Hydraulic(h), Some(o)) = (&c.drive, act.hydraulic_offsets[j]) else {
+            let (Drive::Hydraulic(h), Some(block)) = (&c.drive, self.layout.hydraulic(j)) else {
                 continue;
             };
-            let p = ws.chamber_pressures[j];
+            let state = HydraulicState::read(&x[block.clone()]);
             let s = &ws.cylinders[j];
-            let spool = w[o + 2];
-            let (dpa, dpb) = hydraulics::pressure_rates(h, spool, p[0], p[1], s.length, s.rate);
-            let signal = act.damping_signal(j, h, p, z);
-            let highpassed = signal - w[o + 3];
-            let command = act.valve_command(j, h, t, s.length, p, highpassed);
-            dw[o] = dpa / PRESSURE_SCALE;
-            dw[o + 1] = dpb / PRESSURE_SCALE;
-            dw[o + 2] = (command - spool) / h.valve_time_constant;
-            dw[o + 3] = match &act.active_damping {
+            let signal = act.damping_signal(j, h, state.pressures, z);
+            let highpassed = signal - state.filtered_signal;
+            let command = act.valve_command(j, h, t, s.length, state.pressures, highpassed);
+            // The high pass T_hp s_f' = s - s_f; nothing to filter without active damping.
+            let filter_rate = match &act.active_damping {
                 Some(a) => highpassed / a.highpass_time,
                 None => T::zero(),
             };
+            state.write_rates(h, s.length, s.rate, command, filter_rate, &mut dxdt[block]);
         }
         Ok(())
     }
@@ -135,7 +266,7 @@ impl ArmSystem {
 
 impl OdeSystem for ArmSystem {
     fn dimension(&self) -> usize {
-        2 * self.model.coordinates() + self.actuation.states()
+        self.layout.dimension()
     }
 
     fn rhs(&self, t: f64, x: &[f64], dxdt: &mut [f64]) {
@@ -143,8 +274,8 @@ impl OdeSystem for ArmSystem {
             dxdt.fill(f64::NAN);
             return;
         }
-        let mut ws = self.workspace.borrow_mut();
-        match self.derivative(t, x, &mut ws, dxdt) {
+        let mut scratch = self.scratch.borrow_mut();
+        match self.derivative(t, x, &mut scratch, dxdt) {
             Ok(()) => self.failure.set(None),
             Err(e) => {
                 self.failure.set(Some(e));
@@ -167,7 +298,7 @@ impl OdeSystem for ArmSystem {
         for ((d, &xi), &vi) in s.x.iter_mut().zip(x).zip(v) {
             *d = Dual64::new(xi, vi);
         }
-        match self.derivative(t, &s.x, &mut s.workspace, &mut s.dxdt) {
+        match self.derivative(t, &s.x, &mut s.scratch, &mut s.dxdt) {
             Ok(()) => {
                 for (j, d) in jv.iter_mut().zip(&s.dxdt) {
                     *j = d.eps;
@@ -218,8 +349,16 @@ pub fn simulate(
     grid: OutputGrid,
     settings: &SolverSettings,
     progress: &mut dyn FnMut(f64),
-) -> RunResult {
-    let actuation = Actuation::holding(model, &x0[..model.coordinates()]);
+) -> Result<RunResult, SimulationError> {
+    let nz = model.coordinates();
+    if x0.len() < nz {
+        return Err(SimulationError::InitialState {
+            found: x0.len(),
+            expected: StateLayout::new(model).dimension(),
+            drive_states: StateLayout::new(model).drive_states(),
+        });
+    }
+    let actuation = Actuation::holding(model, &x0[..nz]);
     simulate_driven(model, actuation, x0, grid, settings, progress)
 }
 
@@ -234,18 +373,21 @@ pub fn simulate_driven(
     grid: OutputGrid,
     settings: &SolverSettings,
     progress: &mut dyn FnMut(f64),
-) -> RunResult {
+) -> Result<RunResult, SimulationError> {
     let nz = model.coordinates();
-    let system = Rc::new(ArmSystem::driven(model.clone(), actuation));
-    assert_eq!(
-        x0.len(),
-        system.dimension(),
-        "x0 must hold z, z' and the actuator states"
-    );
+    let system = Rc::new(ArmSystem::driven(model.clone(), actuation)?);
+    let layout = system.layout().clone();
+    if x0.len() != layout.dimension() {
+        return Err(SimulationError::InitialState {
+            found: x0.len(),
+            expected: layout.dimension(),
+            drive_states: layout.drive_states(),
+        });
+    }
     // Every channel holds grid.len() samples at the end: reserved once rather than grown by
     // copies (up to 2^20 samples, 8 MiB a channel; beyond that they grow as they fill).
     let mut results = Results::for_model(model, grid.len().min(1 << 20));
-    let mut ws = Workspace::new(model);
+    let mut scratch = system.scratch();
     let mut dx = vec![0.0; x0.len()];
     let min_damping = model
         .booms
@@ -272,11 +414,12 @@ pub fn simulate_driven(
                 mode.rate.push(x[nz + b.mode_offset + p]);
             }
         }
-        let ok = sampler.derivative(t, x, &mut ws, &mut dx).is_ok();
+        let ok = sampler.derivative(t, x, &mut scratch, &mut dx).is_ok();
+        let ws = &mut scratch.workspace;
         let (p, a) = if ok {
-            model.platform_position_and_acceleration(z, &x[nz..2 * nz], &dx[nz..2 * nz], &mut ws)
+            model.platform_position_and_acceleration(z, &x[nz..2 * nz], &dx[nz..2 * nz], ws)
         } else {
-            (model.platform_position(z, &mut ws), [f64::NAN; 2])
+            (model.platform_position(z, ws), [f64::NAN; 2])
         };
         r.platform.x.push(p[0]);
         r.platform.y.push(p[1]);
@@ -289,11 +432,11 @@ pub fn simulate_driven(
             if let Some(reference) = &mut c.reference {
                 reference.push(act.references[j].sample(t)[0]);
             }
-            if let (Some(h), Some(o)) = (&mut c.hydraulic, act.hydraulic_offsets[j]) {
-                let w = &x[2 * nz + o..];
-                h.piston_pressure.push(w[0] * PRESSURE_SCALE);
-                h.rod_pressure.push(w[1] * PRESSURE_SCALE);
-                h.spool.push(w[2]);
+            if let (Some(h), Some(block)) = (&mut c.hydraulic, layout.hydraulic(j)) {
+                let state = HydraulicState::read(&x[block]);
+                h.piston_pressure.push(state.pressures[0]);
+                h.rod_pressure.push(state.pressures[1]);
+                h.spool.push(state.spool);
             }
         }
         progress(t);
@@ -303,11 +446,11 @@ pub fn simulate_driven(
         Ok(s) => (s, None),
         Err(f) => (f.statistics, Some(f.error)),
     };
-    RunResult {
+    Ok(RunResult {
         results,
         statistics,
         wall_time,
         method: method.name(),
         failure,
-    }
+    })
 }

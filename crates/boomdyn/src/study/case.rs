@@ -18,16 +18,13 @@ use crate::analysis::modal::{
     closed_loop_modes, modal_analysis, static_equilibrium, AnalysisError, ClosedLoop,
     CylinderModel, OscillatoryMode,
 };
-use crate::control::{Actuation, Reference, Shaper, HYDRAULIC_STATES, PRESSURE_SCALE};
-use crate::dynamics::hydraulics;
+use crate::analysis::statics::statics_equivalent;
+use crate::control::{Actuation, Reference, ReferenceError, Shaper, ShaperError};
+use crate::dynamics::hydraulics::{self, HydraulicState, RestState, RestStateError};
 use crate::dynamics::Workspace;
 use crate::model::{Arm, Drive, Formulation, Model, ModelError};
-use crate::simulation::ArmSystem;
+use crate::simulation::{ArmSystem, SimulationError, StateLayout};
 use serde::Serialize;
-
-/// Axial stiffness that stands in for an ideal stroke servo in the locked modal analysis (N/m):
-/// four orders above an oil column, so it changes the low frequencies by < 1e-4.
-const SERVO_STIFFNESS: f64 = 1e11;
 
 /// Modes with a damping ratio below this are shaped (see [`PreparedRun::final_modes`]).
 pub const LIGHTLY_DAMPED: f64 = 0.2;
@@ -36,7 +33,7 @@ pub const LIGHTLY_DAMPED: f64 = 0.2;
 /// the rounding (macheps times the norm of the Jacobian) on the exactly zero ones.
 const UNSTABLE_RATE: f64 = 1e-6;
 
-/// Why a case could not be set up.
+/// Why a case could not be set up. Cylinders are numbered from 1, as in the scenario file.
 #[derive(Debug, thiserror::Error)]
 pub enum CaseError {
     /// The arm is invalid.
@@ -45,9 +42,78 @@ pub enum CaseError {
     /// The equilibrium or the modal analysis failed.
     #[error(transparent)]
     Analysis(#[from] AnalysisError),
-    /// The manoeuvre cannot be set up.
-    #[error("{0}")]
-    Manoeuvre(String),
+    /// The system could not be assembled for the solver.
+    #[error(transparent)]
+    Simulation(#[from] SimulationError),
+    /// A hydraulic cylinder starts outside its stroke.
+    #[error("cylinders[{cylinder}].drive: the initial length {length:.4} m is outside the stroke ({closed} m to {open} m): expected closed_length <= length <= closed_length + stroke")]
+    InitialStroke {
+        /// Cylinder number.
+        cylinder: usize,
+        /// Its initial length (m).
+        length: f64,
+        /// Closed length (m).
+        closed: f64,
+        /// Fully open length (m).
+        open: f64,
+    },
+    /// A hydraulic cylinder cannot carry its initial force at rest.
+    #[error("cylinders[{cylinder}].drive: {source}")]
+    RestState {
+        /// Cylinder number.
+        cylinder: usize,
+        /// Why.
+        source: RestStateError,
+    },
+    /// A cylinder's plan gives no reference.
+    #[error(transparent)]
+    Reference(#[from] ReferenceError),
+    /// A reference leaves the stroke of its hydraulic cylinder.
+    #[error("manoeuvre.cylinders[{cylinder}]: the reference ends at {end:.4} m, outside the stroke of cylinder {cylinder} ({closed} m to {open} m): expected a smaller move or a longer stroke")]
+    ReferenceOutOfStroke {
+        /// Cylinder number.
+        cylinder: usize,
+        /// Final reference length (m).
+        end: f64,
+        /// Closed length (m).
+        closed: f64,
+        /// Fully open length (m).
+        open: f64,
+    },
+    /// The final pose of a shaped manoeuvre is not fixed by its driven cylinders.
+    #[error("control.shaper: the final pose needs one driven cylinder per boom ({driven} driven for {booms} booms)")]
+    ShaperPoseUndetermined {
+        /// Driven cylinders.
+        driven: usize,
+        /// Booms.
+        booms: usize,
+    },
+    /// The driven cylinders' Jacobian is singular at the final pose.
+    #[error("control.shaper: the driven cylinders do not fix the pose")]
+    ShaperPoseSingular,
+    /// Newton found no pose with the final cylinder lengths.
+    #[error("control.shaper: no pose has the final cylinder lengths of the manoeuvre")]
+    ShaperPoseNotFound,
+    /// The closed loop diverges without oscillating at the final pose.
+    #[error("control.shaper: the closed loop is unstable at the final pose (it diverges at {rate:.3e} /s without oscillating): a shaped reference cannot help; expected other position gains or drives")]
+    DivergentClosedLoop {
+        /// Largest real part (1/s).
+        rate: f64,
+    },
+    /// A mode of the closed loop has negative damping at the final pose.
+    #[error("control.shaper: the closed loop is unstable at the final pose (a {frequency_hz:.3} Hz mode with damping ratio {:.2} %): a shaped reference cannot help; expected a lower cylinders[..].drive.position_gain or control.active_damping", 100.0 * damping_ratio)]
+    UnstableMode {
+        /// Frequency (Hz).
+        frequency_hz: f64,
+        /// Damping ratio (negative).
+        damping_ratio: f64,
+    },
+    /// No shaper for a mode.
+    #[error("control.shaper: {0}")]
+    Shaper(#[from] ShaperError),
+    /// No lightly damped oscillatory mode at the final pose.
+    #[error("control.shaper: the final pose has no oscillatory mode to shape")]
+    NoModeToShape,
 }
 
 /// Which drives a case uses.
@@ -100,132 +166,16 @@ impl Case {
         grid: crate::solve::OutputGrid,
         settings: &crate::solve::SolverSettings,
         progress: &mut dyn FnMut(f64),
-    ) -> crate::simulation::RunResult {
-        crate::simulation::simulate_driven(
+    ) -> Result<crate::simulation::RunResult, CaseError> {
+        Ok(crate::simulation::simulate_driven(
             &self.model,
             self.actuation.clone(),
             &self.x0,
             grid,
             settings,
             progress,
-        )
+        )?)
     }
-}
-
-/// The arm with every cylinder as a passive preload of its current force (no spring), for the
-/// statics; the locked stiffness of hydraulic drives is their oil column at `lengths` (m).
-fn statics_equivalent(arm: &Arm, lengths: Option<&[f64]>) -> Arm {
-    let mut arm = arm.clone();
-    for (j, c) in arm.cylinders.iter_mut().enumerate() {
-        match c.drive {
-            Drive::Passive {} => {}
-            Drive::Stroke {} => {
-                c.law.stiffness = 0.0;
-                c.law.damping = 0.0;
-                c.locked_stiffness = SERVO_STIFFNESS;
-            }
-            Drive::Hydraulic(h) => {
-                c.law.stiffness = 0.0;
-                c.law.damping = h.viscous_friction;
-                if let Some(y) = lengths {
-                    c.locked_stiffness = h.oil_column_stiffness(y[j]);
-                }
-            }
-        }
-        c.drive = Drive::Passive {};
-    }
-    arm
-}
-
-/// Initial chamber pressures (p_A, p_B) (Pa) that carry `force` (N) at `length` (m).
-pub fn initial_pressures(h: &crate::model::HydraulicCylinder, force: f64, length: f64) -> [f64; 2] {
-    let f = force - hydraulics::end_stop_force(h, length, 0.0);
-    if f >= 0.0 {
-        let pb = h.rod_pressure;
-        [(f + pb * h.rod_side_area) / h.piston_area, pb]
-    } else {
-        let pa = h.rod_pressure;
-        [pa, (pa * h.piston_area - f) / h.rod_side_area]
-    }
-}
-
-/// The rest state of a hydraulic cylinder carrying `force` (N) at `length` (m): chamber
-/// pressures (Pa) and spool position with p_A' = p_B' = 0 at y' = 0 and
-/// p_A A_A - p_B A_B + F_stop = F.
-///
-/// With leakage C_L the valve must feed, through one land, the flow that leaks across the
-/// piston, and drain it through the other: K_v |x| r(p_S - p_high) = C_L |p_A - p_B| =
-/// K_v |x| r(p_low - p_T), so p_A + p_B = p_S + p_T (the valve's null pressure), which with the
-/// force balance gives p_A = (F - F_stop + (p_S + p_T) A_B) / (A_A + A_B) and then x. This is
-/// where the simulated pressures settle under position control. The controller holds that
-/// opening with a steady error e = x / K_p, so the reference starts at y + e. Without leakage,
-/// or without position feedback (then the leakage makes the cylinder creep, and nothing is at
-/// rest), the closed spool with the pressures of [`initial_pressures`] is the start.
-/// `field` names the drive in errors.
-pub fn hydraulic_rest_state(
-    h: &crate::model::HydraulicCylinder,
-    force: f64,
-    length: f64,
-    field: &str,
-) -> Result<RestState, CaseError> {
-    let limit = h.supply_pressure.min(h.relief_pressure);
-    let check = |p: [f64; 2]| {
-        match [("piston side", p[0]), ("rod side", p[1])]
-        .into_iter()
-        .find(|(_, p)| *p > limit || *p < h.tank_pressure)
-    {
-        Some((name, p)) => Err(CaseError::Manoeuvre(format!(
-            "{field}: holding {force:.0} N needs {:.1} bar on the {name}, outside the {:.1} to {:.1} bar that tank, supply and relief allow: expected a larger piston_area or a higher supply_pressure",
-            p / 1e5,
-            h.tank_pressure / 1e5,
-            limit / 1e5
-        ))),
-        None => Ok(()),
-    }
-    };
-    if h.leakage == 0.0 || h.position_gain == 0.0 {
-        let pressures = initial_pressures(h, force, length);
-        check(pressures)?;
-        return Ok(RestState {
-            pressures,
-            spool: 0.0,
-            position_error: 0.0,
-        });
-    }
-    let stop = hydraulics::end_stop_force(h, length, 0.0);
-    let null = h.supply_pressure + h.tank_pressure;
-    let pa = (force - stop + null * h.rod_side_area) / (h.piston_area + h.rod_side_area);
-    let pb = null - pa;
-    check([pa, pb])?;
-    let kv = hydraulics::flow_coefficient(h);
-    let r = |dp| hydraulics::orifice_root(dp, h.regularization_pressure);
-    let leak = h.leakage * (pa - pb);
-    let spool = if pa >= pb {
-        leak / (kv * r(h.supply_pressure - pa))
-    } else {
-        leak / (kv * r(h.supply_pressure - pb))
-    };
-    if spool.is_nan() || spool.abs() >= 1.0 {
-        return Err(CaseError::Manoeuvre(format!(
-            "{field}: the valve cannot feed the leakage of {leak:.3e} m^3/s at rest: expected a smaller leakage or a larger rated_flow"
-        )));
-    }
-    Ok(RestState {
-        pressures: [pa, pb],
-        spool,
-        position_error: spool / h.position_gain,
-    })
-}
-
-/// A hydraulic cylinder at rest (see [`hydraulic_rest_state`]).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RestState {
-    /// (p_A, p_B) (Pa).
-    pub pressures: [f64; 2],
-    /// Spool position.
-    pub spool: f64,
-    /// y_ref - y that the controller holds the spool open with (m).
-    pub position_error: f64,
 }
 
 /// The rest state of every hydraulic cylinder of `arm` (None for other drives) at the cylinder
@@ -240,15 +190,21 @@ fn rest_states(
         .enumerate()
         .map(|(j, (c, s))| match &c.drive {
             Drive::Hydraulic(h) => {
-                let field = format!("cylinders[{}].drive", j + 1);
-                let (lo, hi) = (h.closed_length, h.closed_length + h.stroke);
-                if !(lo..=hi).contains(&s.length) {
-                    return Err(CaseError::Manoeuvre(format!(
-                        "{field}: the initial length {:.4} m is outside the stroke ({lo} m to {hi} m): expected closed_length <= length <= closed_length + stroke",
-                        s.length
-                    )));
+                let (closed, open) = (h.closed_length, h.closed_length + h.stroke);
+                if !(closed..=open).contains(&s.length) {
+                    return Err(CaseError::InitialStroke {
+                        cylinder: j + 1,
+                        length: s.length,
+                        closed,
+                        open,
+                    });
                 }
-                hydraulic_rest_state(h, c.law.preload, s.length, &field).map(Some)
+                hydraulics::rest_state(h, c.law.preload, s.length)
+                    .map(Some)
+                    .map_err(|source| CaseError::RestState {
+                        cylinder: j + 1,
+                        source,
+                    })
             }
             _ => Ok(None),
         })
@@ -265,7 +221,8 @@ fn held_at(arm: &mut Arm, formulation: Formulation, pose: &[f64]) -> Result<Vec<
     Ok(eq.z)
 }
 
-/// x = [z, z', w] with every hydraulic cylinder's states at its rest state `rest`.
+/// x = [z, z', w] with every hydraulic cylinder's states at its rest state `rest`, the
+/// high-pass state at the damping signal of that state (so the filter starts settled).
 fn state_vector(
     model: &Model,
     actuation: &Actuation,
@@ -273,22 +230,21 @@ fn state_vector(
     z: &[f64],
     zdot: &[f64],
 ) -> Vec<f64> {
-    let nz = model.coordinates();
-    let mut x = z.to_vec();
-    x.extend_from_slice(zdot);
-    x.resize(2 * nz + actuation.states(), 0.0);
-    for (j, c) in model.cylinders.iter().enumerate() {
-        if let (Drive::Hydraulic(h), Some(o), Some(r)) =
-            (&c.drive, actuation.hydraulic_offsets[j], rest[j])
-        {
-            let w = &mut x[2 * nz + o..2 * nz + o + HYDRAULIC_STATES];
-            w[0] = r.pressures[0] / PRESSURE_SCALE;
-            w[1] = r.pressures[1] / PRESSURE_SCALE;
-            w[2] = r.spool;
-            w[3] = actuation.damping_signal(j, h, r.pressures, z);
-        }
-    }
-    x
+    let states: Vec<Option<HydraulicState>> = model
+        .cylinders
+        .iter()
+        .zip(rest)
+        .enumerate()
+        .map(|(j, (c, r))| match (&c.drive, r) {
+            (Drive::Hydraulic(h), Some(r)) => Some(HydraulicState {
+                pressures: r.pressures,
+                spool: r.spool,
+                filtered_signal: actuation.damping_signal(j, h, r.pressures, z),
+            }),
+            _ => None,
+        })
+        .collect();
+    StateLayout::new(model).state_vector(z, zdot, &states)
 }
 
 /// The rigid pose (rad) at which the driven cylinders have the lengths `lengths` (m), by Newton
@@ -301,10 +257,10 @@ fn pose_for_lengths(
 ) -> Result<Vec<f64>, CaseError> {
     let nb = arm.booms.len();
     if driven.len() != nb {
-        return Err(CaseError::Manoeuvre(format!(
-            "control.shaper: the final pose needs one driven cylinder per boom ({} driven for {nb} booms)",
-            driven.len()
-        )));
+        return Err(CaseError::ShaperPoseUndetermined {
+            driven: driven.len(),
+            booms: nb,
+        });
     }
     let model = Model::compile(arm, Formulation::Rigid)?;
     let mut ws = Workspace::new(&model);
@@ -323,16 +279,12 @@ fn pose_for_lengths(
         if r.amax() < 1e-12 {
             return Ok(theta);
         }
-        let step = jac.lu().solve(&r).ok_or_else(|| {
-            CaseError::Manoeuvre("control.shaper: the driven cylinders do not fix the pose".into())
-        })?;
+        let step = jac.lu().solve(&r).ok_or(CaseError::ShaperPoseSingular)?;
         for k in 0..nb {
             theta[k] -= step[k];
         }
     }
-    Err(CaseError::Manoeuvre(
-        "control.shaper: no pose has the final cylinder lengths of the manoeuvre".into(),
-    ))
+    Err(CaseError::ShaperPoseNotFound)
 }
 
 impl PreparedRun {
@@ -393,18 +345,19 @@ impl PreparedRun {
             let field = format!("manoeuvre.cylinders[{}]", j + 1);
             let start = s.length + rest[j].map_or(0.0, |r| r.position_error);
             let r = match self.manoeuvre.cylinders.get(j) {
-                Some(plan) => Reference::new(&arm, j, plan, start, theta0, &field)
-                    .map_err(CaseError::Manoeuvre)?,
+                Some(plan) => Reference::new(&arm, j, plan, start, theta0, &field)?,
                 None => Reference::hold(start),
             };
             if let Drive::Hydraulic(h) = &arm.cylinders[j].drive {
                 let end = r.final_length();
-                let (lo, hi) = (h.closed_length, h.closed_length + h.stroke);
-                if !(lo..=hi).contains(&end) {
-                    return Err(CaseError::Manoeuvre(format!(
-                        "{field}: the reference ends at {end:.4} m, outside the stroke of cylinder {} ({lo} m to {hi} m): expected a smaller move or a longer stroke",
-                        j + 1
-                    )));
+                let (closed, open) = (h.closed_length, h.closed_length + h.stroke);
+                if !(closed..=open).contains(&end) {
+                    return Err(CaseError::ReferenceOutOfStroke {
+                        cylinder: j + 1,
+                        end,
+                        closed,
+                        open,
+                    });
                 }
             }
             references.push(r.with_stop(self.manoeuvre.stop_time));
@@ -442,17 +395,15 @@ impl PreparedRun {
         if spectrum.largest_real_part > UNSTABLE_RATE
             && modes.iter().all(|m| m.damping_ratio >= 0.0)
         {
-            return Err(CaseError::Manoeuvre(format!(
-                "control.shaper: the closed loop is unstable at the final pose (it diverges at {:.3e} /s without oscillating): a shaped reference cannot help; expected other position gains or drives",
-                spectrum.largest_real_part
-            )));
+            return Err(CaseError::DivergentClosedLoop {
+                rate: spectrum.largest_real_part,
+            });
         }
         if let Some(m) = modes.iter().find(|m| m.damping_ratio < 0.0) {
-            return Err(CaseError::Manoeuvre(format!(
-                "control.shaper: the closed loop is unstable at the final pose (a {:.3} Hz mode with damping ratio {:.2} %): a shaped reference cannot help; expected a lower cylinders[..].drive.position_gain or control.active_damping",
-                m.frequency_hz,
-                100.0 * m.damping_ratio
-            )));
+            return Err(CaseError::UnstableMode {
+                frequency_hz: m.frequency_hz,
+                damping_ratio: m.damping_ratio,
+            });
         }
         let mut shaper: Option<Shaper> = None;
         let mut frequencies_hz = Vec::new();
@@ -465,7 +416,7 @@ impl PreparedRun {
             .take(self.control.shaped_modes)
         {
             let zeta = mode.damping_ratio;
-            let s = Shaper::new(kind, mode.frequency_hz, zeta).map_err(CaseError::Manoeuvre)?;
+            let s = Shaper::new(kind, mode.frequency_hz, zeta)?;
             shaper = Some(match shaper {
                 None => s,
                 Some(prev) => prev.convolve(&s),
@@ -473,11 +424,7 @@ impl PreparedRun {
             frequencies_hz.push(mode.frequency_hz);
             damping_ratios.push(zeta);
         }
-        let shaper = shaper.ok_or_else(|| {
-            CaseError::Manoeuvre(
-                "control.shaper: the final pose has no oscillatory mode to shape".into(),
-            )
-        })?;
+        let shaper = shaper.ok_or(CaseError::NoModeToShape)?;
         Ok(Some(ShaperTuning {
             kind: self.control.shaper.name(),
             pose,
@@ -549,49 +496,7 @@ impl PreparedRun {
             .collect();
         let actuation = Actuation::new(&model, holds, self.control.active_damping.clone());
         let x = state_vector(&model, &actuation, &rest, &z, &zero);
-        let system = ArmSystem::driven(model, actuation);
+        let system = ArmSystem::driven(model, actuation)?;
         Ok((pose, closed_loop_modes(&system, 0.0, &x)?))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::model::HydraulicCylinder;
-
-    /// At the rest state nothing flows: both pressure rates vanish (to 1e-9 of the rate a
-    /// rated flow would cause: rounding of the closed form), the force is carried, and the
-    /// spool is open by just what feeds the leakage from the high-pressure chamber.
-    #[test]
-    fn the_hydraulic_rest_state_is_at_rest() {
-        let mut h = HydraulicCylinder::typical(7.854e-3, 5.391e-3, 2.0, 1.0);
-        h.tank_pressure = 3e5;
-        for force in [4e4, -3e4] {
-            let r = hydraulic_rest_state(&h, force, 2.4, "test").unwrap();
-            let (dpa, dpb) =
-                hydraulics::pressure_rates(&h, r.spool, r.pressures[0], r.pressures[1], 2.4, 0.0);
-            let (va, vb) = h.volumes(2.4);
-            let scale = h.bulk_modulus * h.rated_flow / va.min(vb);
-            assert!(
-                dpa.abs() < 1e-9 * scale && dpb.abs() < 1e-9 * scale,
-                "{dpa} {dpb}"
-            );
-            let f = hydraulics::pressure_force(&h, r.pressures[0], r.pressures[1]);
-            assert!((f - force).abs() < 1e-6 * force.abs(), "{f} vs {force}");
-            // Leakage from the high side to the low side must be fed into the high side, and the
-            // chambers sit symmetric about the valve's null pressure.
-            let high_is_piston = r.pressures[0] > r.pressures[1];
-            assert_eq!(r.spool > 0.0, high_is_piston, "{r:?}");
-            let null = h.supply_pressure + h.tank_pressure;
-            assert!((r.pressures[0] + r.pressures[1] - null).abs() < 1e-6 * null);
-            assert!((r.position_error - r.spool / h.position_gain).abs() < 1e-15);
-        }
-        let mut weak = h;
-        weak.piston_area = 1e-3;
-        weak.rod_side_area = 5e-4;
-        let e = hydraulic_rest_state(&weak, 4e4, 2.4, "cylinders[2].drive")
-            .unwrap_err()
-            .to_string();
-        assert!(e.contains("cylinders[2].drive") && e.contains("bar"), "{e}");
     }
 }

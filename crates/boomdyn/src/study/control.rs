@@ -93,7 +93,9 @@ pub fn control_study(
         let prepared = s.prepare(origin)?;
         let run_of = |drives, formulation| -> Result<_, ScenarioError> {
             let case = prepared.case(formulation, drives).map_err(setup)?;
-            let run = case.simulate(prepared.grid, &prepared.solver, &mut |_| {});
+            let run = case
+                .simulate(prepared.grid, &prepared.solver, &mut |_| {})
+                .map_err(setup)?;
             Ok((case, run))
         };
         let (case, run) = run_of(Drives::AsGiven, prepared.formulation)?;

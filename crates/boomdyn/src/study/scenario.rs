@@ -43,6 +43,14 @@ pub enum ScenarioError {
         /// What is wrong.
         source: ModelError,
     },
+    /// A cylinder's plan in the manoeuvre gives no reference.
+    #[error("scenario {origin}: {source}")]
+    Manoeuvre {
+        /// File path or preset name.
+        origin: String,
+        /// What is wrong.
+        source: crate::control::ReferenceError,
+    },
     /// The scenario is valid but cannot be set up (no equilibrium, no pose for the shaper).
     #[error("scenario {origin}: {source}")]
     Setup {
@@ -500,7 +508,7 @@ impl Scenario {
             }
         }
         let manoeuvre = self.manoeuvre.clone().unwrap_or_default();
-        self.check_drives(&arm, &manoeuvre, &states, &err)?;
+        self.check_drives(&arm, &manoeuvre, &states, origin, &err)?;
         Ok(PreparedRun {
             arm,
             formulation: self.formulation,
@@ -525,6 +533,7 @@ impl Scenario {
         arm: &Arm,
         manoeuvre: &Manoeuvre,
         states: &[crate::dynamics::CylinderState],
+        origin: &str,
         err: &impl Fn(ModelError) -> ScenarioError,
     ) -> Result<(), ScenarioError> {
         let invalid = |field: String, message: String| err(ModelError::Invalid { field, message });
@@ -553,7 +562,10 @@ impl Scenario {
                 &self.initial.theta,
                 &field,
             )
-            .map_err(|m| invalid(field.clone(), m))?;
+            .map_err(|source| ScenarioError::Manoeuvre {
+                origin: origin.to_string(),
+                source,
+            })?;
         }
         if let Some(t) = manoeuvre.stop_time {
             positive("manoeuvre.stop_time", t).map_err(err)?;
@@ -622,7 +634,7 @@ impl PreparedRun {
         progress: &mut dyn FnMut(f64),
     ) -> Result<(Model, crate::simulation::RunResult), super::case::CaseError> {
         let case = self.case(formulation, super::case::Drives::AsGiven)?;
-        let run = case.simulate(self.grid, &self.solver, progress);
+        let run = case.simulate(self.grid, &self.solver, progress)?;
         Ok((case.model, run))
     }
 }

@@ -347,9 +347,9 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
         let run = |formulation, drives| {
             prepared
                 .case(formulation, drives)
-                .map(|c| {
-                    let r = c.simulate(prepared.grid, &prepared.solver, &mut |_| {});
-                    (c, r)
+                .and_then(|c| {
+                    let r = c.simulate(prepared.grid, &prepared.solver, &mut |_| {})?;
+                    Ok((c, r))
                 })
                 .map_err(|e| e.to_string())
         };
