@@ -13,7 +13,6 @@ use crate::study::Scenario;
 use serde::Serialize;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 /// An output file could not be written.
 #[derive(Debug, thiserror::Error)]
@@ -28,36 +27,27 @@ pub struct OutputError {
 /// Write `bytes` to `path` through a temporary file in the same folder and a rename, so that
 /// readers see the old file or the complete new one, never a part.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
-    static COUNTER: AtomicU64 = AtomicU64::new(0);
     let fail = |source| OutputError {
         path: path.to_owned(),
         source,
     };
-    let name = path
-        .file_name()
-        .ok_or_else(|| fail(io::Error::other("path has no file name")))?;
-    let mut tmp_name = std::ffi::OsString::from(".");
-    tmp_name.push(name);
-    tmp_name.push(format!(
-        ".tmp-{}-{}",
-        std::process::id(),
-        COUNTER.fetch_add(1, Ordering::Relaxed)
-    ));
-    let tmp = path.with_file_name(tmp_name);
-    let result = (|| {
-        let mut file = std::fs::OpenOptions::new()
-            .write(true)
-            .create_new(true)
-            .open(&tmp)?;
-        file.write_all(bytes)?;
-        file.sync_all()?;
-        drop(file);
-        std::fs::rename(&tmp, path)
-    })();
-    if let Err(e) = result {
-        let _ = std::fs::remove_file(&tmp);
-        return Err(fail(e));
+    if path.file_name().is_none() {
+        return Err(fail(io::Error::other("path has no file name")));
     }
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let mut builder = tempfile::Builder::new();
+    // The same permissions as a file created with `File::create` (0o666 less the umask), not
+    // the temporary file's private 0o600.
+    #[cfg(unix)]
+    builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
+    let mut file = builder.tempfile_in(dir).map_err(fail)?;
+    file.write_all(bytes).map_err(fail)?;
+    file.as_file().sync_all().map_err(fail)?;
+    // On failure the temporary file is removed when the returned one is dropped.
+    file.persist(path).map_err(|e| fail(e.error))?;
     Ok(())
 }
 
