@@ -17,6 +17,7 @@ use crate::analysis::metrics::motion_metrics;
 use crate::model::Formulation;
 use rayon::prelude::*;
 use serde::Deserialize;
+use sha2::{Digest, Sha256};
 use std::path::{Path, PathBuf};
 
 /// Why a sweep could not run.
@@ -107,14 +108,15 @@ pub struct Study {
     pub fields: Vec<String>,
     /// Cases.
     pub cases: Vec<Case>,
-    /// A fingerprint of the definition.
+    /// A fingerprint of the definition: the first 8 bytes of the SHA-256 of its text and of the
+    /// resolved base scenario.
     pub fingerprint: u64,
 }
 
-fn fnv1a(text: &str) -> u64 {
-    text.bytes().fold(0xcbf29ce484222325u64, |h, b| {
-        (h ^ b as u64).wrapping_mul(0x100000001b3)
-    })
+/// The first 8 bytes of the SHA-256 of `text`, big-endian.
+fn fingerprint(text: &str) -> u64 {
+    let digest = Sha256::digest(text.as_bytes());
+    u64::from_be_bytes(digest[..8].try_into().expect("a SHA-256 has 32 bytes"))
 }
 
 /// A small deterministic generator (xorshift64*), for the hypercube pairing.
@@ -243,7 +245,7 @@ impl Study {
             }
         };
         // The sweep text and the resolved base scenario: editing either starts a new study.
-        let fingerprint = fnv1a(&format!(
+        let fingerprint = fingerprint(&format!(
             "{text}\n{}",
             toml::to_string(&base).unwrap_or_default()
         ));
@@ -471,6 +473,17 @@ mod tests {
         assert!(
             rows[1][dev] < rows[0][dev],
             "a higher gain tracks better: {rows:?}"
+        );
+    }
+
+    #[test]
+    fn the_fingerprint_is_the_start_of_the_sha256_and_follows_the_definition() {
+        assert_eq!(fingerprint("abc"), 0xba7816bf8f01cfea);
+        let text = "sampling = \"list\"\nbase = { preset = \"hold\" }\n[[parameters]]\nfield = \"platform.mass\"\nvalues = [100]\n";
+        assert_eq!(study(text).fingerprint, study(text).fingerprint);
+        assert_ne!(
+            study(text).fingerprint,
+            study(&text.replace("100", "101")).fingerprint
         );
     }
 
