@@ -15,6 +15,9 @@ use super::scenario::{Scenario, ScenarioError};
 use crate::analysis::compare;
 use crate::analysis::metrics::motion_metrics;
 use crate::model::Formulation;
+use rand::seq::SliceRandom;
+use rand::{Rng, SeedableRng};
+use rand_xoshiro::Xoshiro256PlusPlus;
 use rayon::prelude::*;
 use serde::Deserialize;
 use sha2::{Digest, Sha256};
@@ -119,17 +122,6 @@ fn fingerprint(text: &str) -> u64 {
     u64::from_be_bytes(digest[..8].try_into().expect("a SHA-256 has 32 bytes"))
 }
 
-/// A small deterministic generator (xorshift64*), for the hypercube pairing.
-fn rng(seed: u64) -> impl FnMut() -> u64 {
-    let mut s = seed ^ 0x9e3779b97f4a7c15;
-    move || {
-        s ^= s >> 12;
-        s ^= s << 25;
-        s ^= s >> 27;
-        s.wrapping_mul(0x2545f4914f6cdd1d)
-    }
-}
-
 impl Study {
     /// Parse a sweep definition; `origin` names it in errors and `base_file` reads the scenario
     /// file that `base = { file = ... }` names.
@@ -220,20 +212,18 @@ impl Study {
                     .count
                     .filter(|&n| n >= 1)
                     .ok_or_else(|| err("count: latin-hypercube needs count >= 1".into()))?;
-                let mut next = rng(sweep.seed);
+                // A seeded generator of fixed algorithm: the same seed draws the same cases
+                // (with the rand version of Cargo.lock).
+                let mut rng = Xoshiro256PlusPlus::seed_from_u64(sweep.seed);
                 let columns: Vec<Vec<f64>> = axes
                     .iter()
                     .map(|a| {
                         let mut strata: Vec<usize> = (0..n).collect();
-                        for i in (1..n).rev() {
-                            let j = (next() % (i as u64 + 1)) as usize;
-                            strata.swap(i, j);
-                        }
+                        strata.shuffle(&mut rng);
                         strata
                             .iter()
                             .map(|&s| {
-                                let u = (s as f64 + (next() >> 11) as f64 / (1u64 << 53) as f64)
-                                    / n as f64;
+                                let u = (s as f64 + rng.random::<f64>()) / n as f64;
                                 a[0] + (a[1] - a[0]) * u
                             })
                             .collect()
@@ -474,6 +464,19 @@ mod tests {
             rows[1][dev] < rows[0][dev],
             "a higher gain tracks better: {rows:?}"
         );
+    }
+
+    #[test]
+    fn a_hypercube_seed_draws_the_same_cases_and_another_seed_others() {
+        let text = |seed: u64| {
+            format!("sampling = \"latin-hypercube\"\ncount = 8\nseed = {seed}\nbase = {{ preset = \"hold\" }}\n[[parameters]]\nfield = \"platform.mass\"\nrange = [100, 200]\n[[parameters]]\nfield = \"initial.theta[1]\"\nrange = [2.0, 2.2]\n")
+        };
+        let a = study(&text(7)).cases;
+        assert_eq!(a, study(&text(7)).cases);
+        assert_ne!(a, study(&text(8)).cases);
+        assert!(a
+            .iter()
+            .all(|c| (100.0..200.0).contains(&c[0]) && (2.0..2.2).contains(&c[1])));
     }
 
     #[test]
