@@ -4,7 +4,7 @@
 
 use super::output::{write_atomically, OutputError};
 use super::scenario_file::read_scenario;
-use crate::study::sweep::{run_cases, CaseResult, Study, SweepError, METRICS};
+use crate::study::sweep::{run_cases, CaseMetrics, CaseResult, Study, SweepError};
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -61,18 +61,23 @@ fn csv_cell(text: &str) -> String {
 fn row(r: &CaseResult) -> String {
     let mut cells = vec![(r.index + 1).to_string()];
     cells.extend(r.inputs.iter().map(|v| v.to_string()));
-    match &r.metrics {
-        Some(m) => cells.extend(m.iter().map(|v| v.to_string())),
-        None => cells.extend(std::iter::repeat_n(String::new(), METRICS.len())),
+    match &r.outcome {
+        Ok(m) => {
+            cells.extend(m.cells());
+            cells.push(String::new());
+        }
+        Err(e) => {
+            cells.extend(std::iter::repeat_n(String::new(), CaseMetrics::NAMES.len()));
+            cells.push(csv_cell(e));
+        }
     }
-    cells.push(csv_cell(r.error.as_deref().unwrap_or("")));
     cells.join(",")
 }
 
 fn header(study: &Study) -> String {
     let mut h = vec!["case".to_string()];
     h.extend(study.fields.iter().map(|f| csv_cell(f)));
-    h.extend(METRICS.iter().map(|m| m.to_string()));
+    h.extend(CaseMetrics::NAMES.iter().map(|m| m.to_string()));
     h.push("error".into());
     h.join(",")
 }

@@ -301,37 +301,72 @@ pub struct CaseResult {
     pub index: usize,
     /// Parameter values.
     pub inputs: Vec<f64>,
-    /// Metric values in the order of [`METRICS`], if the case ran.
-    pub metrics: Option<Vec<f64>>,
-    /// The error, if it failed.
-    pub error: Option<String>,
+    /// The metrics if the case ran, else the error.
+    pub outcome: Result<CaseMetrics, String>,
 }
 
-/// Names of the metric columns: the deviations from the rigid arm of `compare`, the motion
-/// metrics of `run` (against the rigid, ideally tracked twin; see
-/// [`crate::analysis::metrics::MotionMetrics`]), and the solver's work.
-pub const METRICS: [&str; 15] = [
-    "t_reached_s",
-    "max_theta2_deviation_rad",
-    "max_px_deviation_m",
-    "max_py_deviation_m",
-    "max_q1_1_m",
-    "platform_max_deviation_m",
-    "platform_rms_deviation_m",
-    "residual_peak_to_peak_m",
-    "residual_vibration_peak_to_peak_m",
-    "residual_peak_acceleration_m_s2",
-    "residual_rms_acceleration_m_s2",
-    "steps",
-    "rhs_evaluations",
-    "jacobian_products",
-    "wall_time_s",
-];
+/// Declares [`CaseMetrics`] from one line per metric: the field, whose name is the column name,
+/// with its doc comment; the column names and the cells follow in field order.
+macro_rules! case_metrics {
+    ($($(#[doc = $doc:literal])+ $name:ident: $ty:ty,)+) => {
+        /// The metrics of one case, one column of the sweep table each: the deviations from the
+        /// rigid arm of `compare`, the motion metrics of `run` (against the rigid, ideally
+        /// tracked twin; see [`crate::analysis::metrics::MotionMetrics`]), and the solver's
+        /// work.
+        #[derive(Debug, Clone, PartialEq)]
+        pub struct CaseMetrics {
+            $($(#[doc = $doc])+ pub $name: $ty,)+
+        }
+
+        impl CaseMetrics {
+            /// The column names, in the order of the fields.
+            pub const NAMES: &'static [&'static str] = &[$(stringify!($name)),+];
+
+            /// The values as table cells (`{}` formatting), in the order of [`Self::NAMES`].
+            pub fn cells(&self) -> Vec<String> {
+                vec![$(self.$name.to_string()),+]
+            }
+        }
+    };
+}
+
+case_metrics! {
+    /// Time reached by the flexible run (s): the end time, or earlier if it stopped.
+    t_reached_s: f64,
+    /// max |theta2_flex - theta2_rigid| (rad); theta1 for a single boom.
+    max_theta2_deviation_rad: f64,
+    /// max |px_flex - px_rigid| (m).
+    max_px_deviation_m: f64,
+    /// max |py_flex - py_rigid| (m).
+    max_py_deviation_m: f64,
+    /// max |q1_1| of the flexible run (m); 0 when boom 1 has no modes.
+    max_q1_1_m: f64,
+    /// max |P - P_ideal| over the run (m).
+    platform_max_deviation_m: f64,
+    /// RMS of |P - P_ideal| over the run (m).
+    platform_rms_deviation_m: f64,
+    /// Larger peak-to-peak range of px and py in the residual window (m).
+    residual_peak_to_peak_m: f64,
+    /// The same range without the quadratic trend of px and py (m).
+    residual_vibration_peak_to_peak_m: f64,
+    /// max |a_P| of the platform in the residual window (m/s^2).
+    residual_peak_acceleration_m_s2: f64,
+    /// RMS of |a_P| in the residual window (m/s^2).
+    residual_rms_acceleration_m_s2: f64,
+    /// Accepted steps of the flexible run (count).
+    steps: usize,
+    /// Right-hand-side evaluations of the flexible run (count).
+    rhs_evaluations: usize,
+    /// Exact Jacobian-vector products of the flexible run (count).
+    jacobian_products: usize,
+    /// Wall time of the flexible run's integration (s).
+    wall_time_s: f64,
+}
 
 /// Run one case: the flexible model with the scenario's drives and its rigid, ideally tracked
 /// twin (the rigid model itself when every cylinder is passive), metrics from their comparison.
 pub fn run_case(study: &Study, index: usize) -> CaseResult {
-    let attempt = || -> Result<Vec<f64>, String> {
+    let attempt = || -> Result<CaseMetrics, String> {
         let scenario = study.scenario(index)?;
         let prepared = scenario
             .prepare(&format!("case {}", index + 1))
@@ -355,38 +390,28 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
         }
         let d = compare(&f.timeseries, &r.timeseries);
         let m = motion_metrics(&f.timeseries, &r.timeseries, case.actuation.motion_end());
-        Ok(vec![
-            f.timeseries.columns[0].last().copied().unwrap_or(0.0),
-            d.max_theta2,
-            d.max_px,
-            d.max_py,
-            d.max_q1_1,
-            m.platform_max_deviation_m,
-            m.platform_rms_deviation_m,
-            m.residual_peak_to_peak_m,
-            m.residual_vibration_peak_to_peak_m,
-            m.residual_peak_acceleration_m_s2,
-            m.residual_rms_acceleration_m_s2,
-            f.statistics.steps as f64,
-            f.statistics.rhs_evaluations as f64,
-            f.statistics.jacobian_products as f64,
-            f.wall_time,
-        ])
+        Ok(CaseMetrics {
+            t_reached_s: f.timeseries.columns[0].last().copied().unwrap_or(0.0),
+            max_theta2_deviation_rad: d.max_theta2,
+            max_px_deviation_m: d.max_px,
+            max_py_deviation_m: d.max_py,
+            max_q1_1_m: d.max_q1_1,
+            platform_max_deviation_m: m.platform_max_deviation_m,
+            platform_rms_deviation_m: m.platform_rms_deviation_m,
+            residual_peak_to_peak_m: m.residual_peak_to_peak_m,
+            residual_vibration_peak_to_peak_m: m.residual_vibration_peak_to_peak_m,
+            residual_peak_acceleration_m_s2: m.residual_peak_acceleration_m_s2,
+            residual_rms_acceleration_m_s2: m.residual_rms_acceleration_m_s2,
+            steps: f.statistics.steps,
+            rhs_evaluations: f.statistics.rhs_evaluations,
+            jacobian_products: f.statistics.jacobian_products,
+            wall_time_s: f.wall_time,
+        })
     };
-    let inputs = study.cases[index].clone();
-    match attempt() {
-        Ok(m) => CaseResult {
-            index,
-            inputs,
-            metrics: Some(m),
-            error: None,
-        },
-        Err(e) => CaseResult {
-            index,
-            inputs,
-            metrics: None,
-            error: Some(e),
-        },
+    CaseResult {
+        index,
+        inputs: study.cases[index].clone(),
+        outcome: attempt(),
     }
 }
 
@@ -448,20 +473,15 @@ mod tests {
             st.scenario(1).unwrap().cylinders[1].drive.name(),
             "hydraulic"
         );
-        let col = |name| METRICS.iter().position(|m| *m == name).unwrap();
-        let rows: Vec<Vec<f64>> = (0..2)
-            .map(|i| {
-                let r = run_case(&st, i);
-                assert!(r.error.is_none(), "{:?}", r.error);
-                r.metrics.unwrap()
-            })
-            .collect();
-        let acc = col("residual_peak_acceleration_m_s2");
-        assert!(rows.iter().all(|r| r[acc] > 0.0 && r[acc].is_finite()));
-        assert_ne!(rows[0][acc], rows[1][acc], "the gain changes the residual");
-        let dev = col("platform_max_deviation_m");
+        let rows: Vec<CaseMetrics> = (0..2).map(|i| run_case(&st, i).outcome.unwrap()).collect();
+        assert!(rows.iter().all(|r| r.residual_peak_acceleration_m_s2 > 0.0
+            && r.residual_peak_acceleration_m_s2.is_finite()));
+        assert_ne!(
+            rows[0].residual_peak_acceleration_m_s2, rows[1].residual_peak_acceleration_m_s2,
+            "the gain changes the residual"
+        );
         assert!(
-            rows[1][dev] < rows[0][dev],
+            rows[1].platform_max_deviation_m < rows[0].platform_max_deviation_m,
             "a higher gain tracks better: {rows:?}"
         );
     }
@@ -477,6 +497,38 @@ mod tests {
         assert!(a
             .iter()
             .all(|c| (100.0..200.0).contains(&c[0]) && (2.0..2.2).contains(&c[1])));
+    }
+
+    #[test]
+    fn the_metric_columns_are_the_fields_in_order() {
+        assert_eq!(CaseMetrics::NAMES.len(), 15);
+        assert_eq!(CaseMetrics::NAMES[0], "t_reached_s");
+        assert_eq!(CaseMetrics::NAMES[11], "steps");
+        assert_eq!(CaseMetrics::NAMES[14], "wall_time_s");
+        let m = CaseMetrics {
+            t_reached_s: 0.1,
+            max_theta2_deviation_rad: 1e-7,
+            max_px_deviation_m: 0.0,
+            max_py_deviation_m: -2.5,
+            max_q1_1_m: f64::NAN,
+            platform_max_deviation_m: 1.0,
+            platform_rms_deviation_m: 2.0,
+            residual_peak_to_peak_m: 3.0,
+            residual_vibration_peak_to_peak_m: 4.0,
+            residual_peak_acceleration_m_s2: 5.0,
+            residual_rms_acceleration_m_s2: 6.0,
+            steps: 12,
+            rhs_evaluations: 340,
+            jacobian_products: 0,
+            wall_time_s: 0.25,
+        };
+        let cells = m.cells();
+        assert_eq!(cells.len(), CaseMetrics::NAMES.len());
+        assert_eq!(
+            &cells[..5],
+            ["0.1", "0.0000001", "0", "-2.5", "NaN"].map(String::from)
+        );
+        assert_eq!(&cells[11..], ["12", "340", "0", "0.25"].map(String::from));
     }
 
     #[test]
