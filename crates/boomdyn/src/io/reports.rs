@@ -11,26 +11,41 @@ use std::path::Path;
 /// The modes as CSV: `mode,frequency_hz,damping_ratio,eigenvalue,growth_rate`, then the shape
 /// component of each coordinate (named `phi_<coordinate>`), mass-normalized.
 pub fn modes_csv(modes: &[NaturalMode], names: &[String]) -> String {
-    let mut out = String::from("mode,frequency_hz,damping_ratio,eigenvalue,growth_rate");
-    for n in names {
-        out.push_str(&format!(",phi_{n}"));
-    }
-    out.push('\n');
-    for (i, m) in modes.iter().enumerate() {
-        out.push_str(&format!(
-            "{},{},{},{},{}",
-            i + 1,
+    let mut header: Vec<String> = [
+        "mode",
+        "frequency_hz",
+        "damping_ratio",
+        "eigenvalue",
+        "growth_rate",
+    ]
+    .map(String::from)
+    .into();
+    header.extend(names.iter().map(|n| format!("phi_{n}")));
+    let rows = modes.iter().enumerate().map(|(i, m)| {
+        let mut cells = vec![
+            (i + 1).to_string(),
             m.frequency_hz.map_or("".into(), |f| f.to_string()),
-            m.damping_ratio,
-            m.eigenvalue,
-            m.growth_rate.map_or("".into(), |g| g.to_string())
-        ));
-        for v in &m.shape {
-            out.push_str(&format!(",{v}"));
-        }
-        out.push('\n');
+            m.damping_ratio.to_string(),
+            m.eigenvalue.to_string(),
+            m.growth_rate.map_or("".into(), |g| g.to_string()),
+        ];
+        cells.extend(m.shape.iter().map(|v| v.to_string()));
+        cells
+    });
+    csv_text(std::iter::once(header).chain(rows))
+}
+
+/// CSV text of `records` (the first one the header), cells as given: the numbers in Rust's
+/// shortest round-trip `{}` formatting, which parses back to the same values.
+fn csv_text(records: impl IntoIterator<Item = Vec<String>>) -> String {
+    // Flexible: a row is written as it comes, as the tables always were.
+    let mut w = csv::WriterBuilder::new()
+        .flexible(true)
+        .from_writer(Vec::new());
+    for r in records {
+        w.write_record(&r).expect("CSV into memory");
     }
-    out
+    String::from_utf8(w.into_inner().expect("CSV into memory")).expect("CSV of UTF-8 cells")
 }
 
 /// The first `count` mode shapes drawn on the arm: each panel shows the arm at rest (dashed)
@@ -135,7 +150,9 @@ pub fn write_mode_shapes(
 /// The first two natural frequencies over a grid of poses, as CSV text:
 /// `theta1,theta2,f1_hz,f2_hz` (empty where the analysis failed or the mode is unstable).
 pub fn frequency_map_csv(theta1: &[f64], theta2: &[f64], f1: &[f64], f2: &[f64]) -> String {
-    let mut out = String::from("theta1,theta2,f1_hz,f2_hz\n");
+    let header = ["theta1", "theta2", "f1_hz", "f2_hz"]
+        .map(String::from)
+        .into();
     let cell = |v: f64| {
         if v.is_finite() {
             v.to_string()
@@ -143,13 +160,13 @@ pub fn frequency_map_csv(theta1: &[f64], theta2: &[f64], f1: &[f64], f2: &[f64])
             String::new()
         }
     };
-    for (j, t2) in theta2.iter().enumerate() {
-        for (i, t1) in theta1.iter().enumerate() {
+    let rows = theta2.iter().enumerate().flat_map(|(j, t2)| {
+        theta1.iter().enumerate().map(move |(i, t1)| {
             let k = j * theta1.len() + i;
-            out.push_str(&format!("{t1},{t2},{},{}\n", cell(f1[k]), cell(f2[k])));
-        }
-    }
-    out
+            vec![t1.to_string(), t2.to_string(), cell(f1[k]), cell(f2[k])]
+        })
+    });
+    csv_text(std::iter::once(header).chain(rows))
 }
 
 /// Heat maps of the first two natural frequencies over the (theta1, theta2) grid.
@@ -185,25 +202,34 @@ pub fn write_frequency_map(
 
 /// The convergence study as CSV text: one row per mode count.
 pub fn convergence_csv(rows: &[crate::study::convergence::ConvergenceRow]) -> String {
-    let mut out = String::from(
-        "modes,f1_hz,f2_hz,f3_hz,f4_hz,max_platform_deviation_m,max_deflection_m,wall_time_s,steps\n",
-    );
-    for r in rows {
+    let header = [
+        "modes",
+        "f1_hz",
+        "f2_hz",
+        "f3_hz",
+        "f4_hz",
+        "max_platform_deviation_m",
+        "max_deflection_m",
+        "wall_time_s",
+        "steps",
+    ]
+    .map(String::from)
+    .into();
+    let rows = rows.iter().map(|r| {
         let f = |i: usize| r.frequencies_hz.get(i).copied().unwrap_or(f64::NAN);
-        out.push_str(&format!(
-            "{},{},{},{},{},{},{},{},{}\n",
-            r.modes,
-            f(0),
-            f(1),
-            f(2),
-            f(3),
-            r.max_platform_deviation_m,
-            r.max_deflection_m,
-            r.wall_time_s,
-            r.steps
-        ));
-    }
-    out
+        vec![
+            r.modes.to_string(),
+            f(0).to_string(),
+            f(1).to_string(),
+            f(2).to_string(),
+            f(3).to_string(),
+            r.max_platform_deviation_m.to_string(),
+            r.max_deflection_m.to_string(),
+            r.wall_time_s.to_string(),
+            r.steps.to_string(),
+        ]
+    });
+    csv_text(std::iter::once(header).chain(rows))
 }
 
 /// Relative difference of each row's value from the last row's (the finest model).
@@ -273,8 +299,27 @@ pub fn write_convergence(
 
 /// The vibration-control study as CSV: one row per variant.
 pub fn control_csv(rows: &[crate::study::control::StudyRow]) -> String {
-    let mut out = String::from("variant,motion_time_s,extra_time_percent,residual_peak_to_peak_m,peak_to_peak_reduction_percent,residual_vibration_peak_to_peak_m,vibration_reduction_percent,residual_peak_acceleration_m_s2,acceleration_reduction_percent,residual_rms_acceleration_m_s2,rms_acceleration_reduction_percent,platform_max_deviation_m,platform_rms_deviation_m,mode1_hz,mode1_damping_ratio,shaped_frequencies_hz\n");
-    for r in rows {
+    let header = [
+        "variant",
+        "motion_time_s",
+        "extra_time_percent",
+        "residual_peak_to_peak_m",
+        "peak_to_peak_reduction_percent",
+        "residual_vibration_peak_to_peak_m",
+        "vibration_reduction_percent",
+        "residual_peak_acceleration_m_s2",
+        "acceleration_reduction_percent",
+        "residual_rms_acceleration_m_s2",
+        "rms_acceleration_reduction_percent",
+        "platform_max_deviation_m",
+        "platform_rms_deviation_m",
+        "mode1_hz",
+        "mode1_damping_ratio",
+        "shaped_frequencies_hz",
+    ]
+    .map(String::from)
+    .into();
+    let rows = rows.iter().map(|r| {
         let m = &r.metrics;
         let shaped = r.shaper.as_ref().map_or(String::new(), |s| {
             s.frequencies_hz
@@ -284,7 +329,7 @@ pub fn control_csv(rows: &[crate::study::control::StudyRow]) -> String {
                 .join(" ")
         });
         let mode = r.closed_loop_modes.first();
-        let cells = [
+        let numbers = [
             r.motion_time_s,
             r.extra_time_percent,
             m.residual_peak_to_peak_m,
@@ -300,13 +345,12 @@ pub fn control_csv(rows: &[crate::study::control::StudyRow]) -> String {
             mode.map_or(f64::NAN, |m| m.frequency_hz),
             mode.map_or(f64::NAN, |m| m.damping_ratio),
         ];
-        out.push_str(&r.variant);
-        for c in cells {
-            out.push_str(&format!(",{c}"));
-        }
-        out.push_str(&format!(",{shaped}\n"));
-    }
-    out
+        let mut cells = vec![r.variant.clone()];
+        cells.extend(numbers.iter().map(|c| c.to_string()));
+        cells.push(shaped);
+        cells
+    });
+    csv_text(std::iter::once(header).chain(rows))
 }
 
 /// The residual motion of every variant of the study over its own residual window, against the
@@ -376,4 +420,31 @@ pub fn write_control_figure(
         })
         .collect();
     write_panels(stem, &panels, 1, (1200, 420), false)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_frequency_map_and_convergence_tables_keep_their_text() {
+        assert_eq!(
+            frequency_map_csv(&[0.5, 1.0], &[2.0], &[1.25, f64::NAN], &[1e-7, 3.0]),
+            "theta1,theta2,f1_hz,f2_hz\n0.5,2,1.25,0.0000001\n1,2,,3\n"
+        );
+        let row = crate::study::convergence::ConvergenceRow {
+            modes: 4,
+            frequencies_hz: vec![1.5, 2.25],
+            max_platform_deviation_m: 0.001,
+            max_deflection_m: -0.0,
+            wall_time_s: 0.5,
+            steps: 120,
+            failure: None,
+        };
+        assert_eq!(
+            convergence_csv(&[row]),
+            "modes,f1_hz,f2_hz,f3_hz,f4_hz,max_platform_deviation_m,max_deflection_m,wall_time_s,steps\n\
+             4,1.5,2.25,NaN,NaN,0.001,-0,0.5,120\n"
+        );
+    }
 }
