@@ -69,6 +69,7 @@ fn row(r: &CaseResult) -> Vec<String> {
     cells
 }
 
+/// The column names: case number, varied fields, metrics and error.
 fn header(study: &Study) -> Vec<String> {
     let mut h = vec!["case".to_string()];
     h.extend(study.fields.iter().cloned());
@@ -126,7 +127,8 @@ pub fn run_study(
             return Err(SweepFileError::ForeignJournal { path: journal_path });
         }
         // A line is complete only with its newline: drop a line torn by an interruption, so
-        // that appends start on a fresh line and its case is run again.
+        // that appends start on a fresh line and its case is run again (kept by hand: a csv
+        // reader takes a torn last record for a complete, shorter one).
         let keep = text.rfind('\n').map_or(0, |i| i + 1);
         if keep < text.len() {
             let f = std::fs::OpenOptions::new()
@@ -155,6 +157,7 @@ pub fn run_study(
         .map_err(io_err)?;
     let fresh = file.metadata().map_err(io_err)?.len() == 0;
     if fresh {
+        // Written by hand: the signature line comes before the CSV and is not a record.
         writeln!(file, "{signature}").map_err(io_err)?;
     }
     let mut journal = csv::Writer::from_writer(file);
