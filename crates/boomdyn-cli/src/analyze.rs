@@ -3,7 +3,7 @@
 
 use crate::case::{create_dir, CaseArgs};
 use anyhow::{bail, Result};
-use boomdyn::analysis::{frequency_map, modal_analysis, CylinderModel};
+use boomdyn::analysis::CylinderModel;
 use boomdyn::io::output::{write_atomically, write_json};
 use boomdyn::io::reports::{
     convergence_csv, frequency_map_csv, modes_csv, relative_to_finest, write_convergence,
@@ -11,6 +11,7 @@ use boomdyn::io::reports::{
 };
 use boomdyn::model::Formulation;
 use boomdyn::study::convergence::convergence_study;
+use boomdyn::study::modes::{frequency_map, modes as modes_of};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::time::Instant;
@@ -35,30 +36,19 @@ pub fn cmd_modes(
     count: usize,
 ) -> Result<()> {
     let (mut scenario, origin) = case.scenario(formulation)?;
-    if let Some(p) = pose {
-        if p.len() != scenario.booms.len() {
-            bail!(
-                "--pose has {} angles: expected {} (one per boom, rad)",
-                p.len(),
-                scenario.booms.len()
-            );
-        }
-        scenario.initial.theta = p.to_vec();
-    }
-    let prepared = scenario.prepare(&origin)?;
-    if prepared.arm.cylinders.len() != prepared.arm.booms.len() {
+    if let Some(p) = pose.filter(|p| p.len() != scenario.booms.len()) {
         bail!(
-            "modes needs one cylinder per boom to hold the pose: the scenario has {} cylinders for {} booms",
-            prepared.arm.cylinders.len(),
-            prepared.arm.booms.len()
+            "--pose has {} angles: expected {} (one per boom, rad)",
+            p.len(),
+            scenario.booms.len()
         );
     }
-    let analysis = modal_analysis(
-        &prepared.analysis_arm(),
-        prepared.formulation,
-        &scenario.initial.theta,
-        cylinders,
-    )?;
+    let analysis = modes_of(&scenario, &origin, pose, cylinders)?;
+    if let Some(p) = pose {
+        // The scenario as analysed, for modes.json (the length was checked).
+        scenario.initial.theta = p.to_vec();
+    }
+    let theta = &scenario.initial.theta;
     let (model, eq, lin, modes) = (
         &analysis.model,
         &analysis.equilibrium,
@@ -67,8 +57,8 @@ pub fn cmd_modes(
     );
     println!(
         "natural modes at theta = {:?} rad, {} formulation, cylinders {}:",
-        scenario.initial.theta,
-        prepared.formulation,
+        theta,
+        scenario.formulation,
         match cylinders {
             CylinderModel::Locked => "locked",
             CylinderModel::Passive => "passive",
@@ -105,7 +95,7 @@ pub fn cmd_modes(
         &case.out.join("modes.json"),
         &ModesReport {
             scenario: &scenario,
-            formulation: prepared.formulation,
+            formulation: scenario.formulation,
             cylinders,
             equilibrium: eq,
             coordinates: &lin.names,
@@ -160,28 +150,10 @@ pub fn cmd_map(
         bail!("--grid {points}: expected 2 to 201 points per angle");
     }
     let (scenario, origin) = case.scenario(formulation)?;
-    let prepared = scenario.prepare(&origin)?;
-    if prepared.arm.cylinders.len() != prepared.arm.booms.len() {
-        bail!(
-            "map needs one cylinder per boom to hold each pose: the scenario has {} cylinders for {} booms",
-            prepared.arm.cylinders.len(),
-            prepared.arm.booms.len()
-        );
-    }
-    if prepared.arm.booms.len() < 2 {
-        bail!("map needs at least two booms: it varies theta1 and theta2");
-    }
     let t1 = grid(theta1, points);
     let t2 = grid(theta2, points);
     let start = Instant::now();
-    let (f1, f2) = frequency_map(
-        &prepared.analysis_arm(),
-        prepared.formulation,
-        cylinders,
-        &t1,
-        &t2,
-        &scenario.initial.theta,
-    );
+    let (f1, f2) = frequency_map(&scenario, &origin, cylinders, &t1, &t2)?;
     let failed = f1.iter().filter(|v| !v.is_finite()).count();
     eprintln!(
         "{} poses in {:.2} s on {} threads; {failed} without a stable equilibrium",

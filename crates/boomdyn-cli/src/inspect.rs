@@ -1,8 +1,9 @@
 //! `eval`: the equations at one state as JSON.
 
 use crate::case::CaseArgs;
-use anyhow::{bail, Result};
-use boomdyn::model::{Formulation, Model};
+use anyhow::Result;
+use boomdyn::model::Formulation;
+use boomdyn::study::modes::evaluate;
 
 /// `case` selects the scenario and its overrides (file or preset, modes, damping ratio).
 pub fn cmd_eval(
@@ -11,27 +12,7 @@ pub fn cmd_eval(
     state: Option<&[f64]>,
 ) -> Result<()> {
     let (scenario, origin) = case.scenario(formulation)?;
-    let prepared = scenario.prepare(&origin)?;
-    let model = Model::compile(&prepared.analysis_arm(), prepared.formulation)?;
-    let nz = model.coordinates();
-    let x = match state {
-        Some(x) if x.len() == 2 * nz => x.to_vec(),
-        Some(x) => bail!(
-            "--state has {} numbers: expected {} (z then z' for coordinates {})",
-            x.len(),
-            2 * nz,
-            model.coordinate_names().join(", ")
-        ),
-        None => prepared.initial_state(&model),
-    };
-    if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-        bail!(
-            "--state entry {} = {}: expected a finite number",
-            i + 1,
-            x[i]
-        );
-    }
-    let evaluation = model.evaluate(&x[..nz], &x[nz..]);
+    let evaluation = evaluate(&scenario, &origin, state)?;
     println!("{}", serde_json::to_string_pretty(&evaluation)?);
     Ok(())
 }

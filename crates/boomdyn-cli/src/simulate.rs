@@ -2,41 +2,63 @@
 
 use crate::case::{create_dir, CaseArgs};
 use anyhow::{bail, Result};
-use boomdyn::analysis::compare;
-use boomdyn::analysis::metrics::{motion_metrics, MotionMetrics, CAVITATION_PRESSURE};
+use boomdyn::analysis::metrics::{MotionMetrics, CAVITATION_PRESSURE};
 use boomdyn::io::output::{
     write_json, write_paper_figures, write_results, CompareSummary, RunReport, RunSummary,
 };
 use boomdyn::model::Formulation;
-use boomdyn::simulation::RunResult;
-use boomdyn::study::case::{Case, Drives};
-use boomdyn::study::PreparedRun;
+use boomdyn::study::run::{compare, run, Comparison, Stage};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::time::Instant;
 
-/// Run one formulation of a prepared case with a progress bar on a terminal.
-pub fn run_case(
-    prepared: &PreparedRun,
-    formulation: Formulation,
-    drives: Drives,
-    label: &str,
-) -> Result<(Case, RunResult)> {
-    let case = prepared.case(formulation, drives)?;
-    let t_end = prepared.grid.t_end;
-    // Hidden automatically when stderr is not a terminal.
-    let bar = ProgressBar::new(1000);
-    bar.set_style(
-        ProgressStyle::with_template("{prefix:>8} [{bar:40}] {msg} ({elapsed} / ~{duration})")
-            .expect("static template")
-            .progress_chars("=> "),
-    );
-    bar.set_prefix(label.to_string());
-    let run = case.simulate(prepared.grid, &prepared.solver, &mut |t| {
-        bar.set_position((1000.0 * t / t_end) as u64);
-        bar.set_message(format!("t = {t:.3} s"));
-    })?;
-    bar.finish_and_clear();
-    Ok((case, run))
+/// Progress bars on a terminal, one per stage of a run, labelled `labels[stage]`.
+struct Bars {
+    t_end: f64,
+    labels: [String; 2],
+    current: Option<(Stage, ProgressBar)>,
+}
+
+impl Bars {
+    fn new(t_end: f64, run: &str, ideal: &str) -> Bars {
+        Bars {
+            t_end,
+            labels: [run.to_string(), ideal.to_string()],
+            current: None,
+        }
+    }
+
+    fn update(&mut self, stage: Stage, t: f64) {
+        if self.current.as_ref().is_none_or(|(s, _)| *s != stage) {
+            if let Some((_, bar)) = self.current.take() {
+                bar.finish_and_clear();
+            }
+            // Hidden automatically when stderr is not a terminal.
+            let bar = ProgressBar::new(1000);
+            bar.set_style(
+                ProgressStyle::with_template(
+                    "{prefix:>8} [{bar:40}] {msg} ({elapsed} / ~{duration})",
+                )
+                .expect("static template")
+                .progress_chars("=> "),
+            );
+            let label = match stage {
+                Stage::Run => &self.labels[0],
+                Stage::Ideal => &self.labels[1],
+            };
+            bar.set_prefix(label.clone());
+            self.current = Some((stage, bar));
+        }
+        if let Some((_, bar)) = &self.current {
+            bar.set_position((1000.0 * t / self.t_end) as u64);
+            bar.set_message(format!("t = {t:.3} s"));
+        }
+    }
+
+    fn finish(&mut self) {
+        if let Some((_, bar)) = self.current.take() {
+            bar.finish_and_clear();
+        }
+    }
 }
 
 fn print_run(label: &str, report: &RunReport) {
@@ -50,16 +72,18 @@ fn print_run(label: &str, report: &RunReport) {
 
 pub fn cmd_run(case: &CaseArgs, formulation: Option<Formulation>) -> Result<()> {
     let (scenario, origin) = case.scenario(formulation)?;
-    let prepared = scenario.prepare(&origin)?;
+    let name = scenario.formulation.name();
+    let mut bars = Bars::new(scenario.time.t_end, name, "ideal");
+    // Refused scenarios write nothing: the folder is made once the case is set up.
+    let outcome = run(&scenario, &origin, &mut |stage, t| bars.update(stage, t));
+    bars.finish();
+    let outcome = outcome?;
     create_dir(&case.out)?;
-    let name = prepared.formulation.name();
-    let (setup, run) = run_case(&prepared, prepared.formulation, Drives::AsGiven, name)?;
-    let (_, ideal) = run_case(&prepared, Formulation::Rigid, Drives::Ideal, "ideal")?;
-    let report = RunReport::new(&run, name, setup.initial_forces.clone());
-    let ideal_report = RunReport::new(&ideal, "rigid", setup.initial_forces.clone());
-    let metrics = motion_metrics(&run.results, &ideal.results, setup.actuation.motion_end());
+    let forces = &outcome.initial_forces;
+    let report = RunReport::new(&outcome.run, name, forces.clone());
+    let ideal_report = RunReport::new(&outcome.ideal, "rigid", forces.clone());
     let csv = case.out.join("timeseries.csv");
-    write_results(&csv, &run.results)?;
+    write_results(&csv, &outcome.run.results)?;
     let summary = case.out.join("summary.json");
     write_json(
         &summary,
@@ -67,14 +91,14 @@ pub fn cmd_run(case: &CaseArgs, formulation: Option<Formulation>) -> Result<()> 
             scenario: &scenario,
             run: report.clone(),
             ideal: ideal_report,
-            metrics: metrics.clone(),
-            shaper: setup.tuning.clone(),
+            metrics: outcome.metrics.clone(),
+            shaper: outcome.shaper.clone(),
         },
     )?;
     print_run(name, &report);
-    print_metrics(&metrics);
+    print_metrics(&outcome.metrics);
     eprintln!("wrote {} and {}", csv.display(), summary.display());
-    for (label, r) in [(name, &run), ("ideal", &ideal)] {
+    for (label, r) in [(name, &outcome.run), ("ideal", &outcome.ideal)] {
         if let Some(e) = &r.failure {
             bail!(
                 "{label} run: {e}; the samples up to t = {} s are in {}",
@@ -117,43 +141,35 @@ fn print_metrics(m: &MotionMetrics) {
 pub fn cmd_compare(case: &CaseArgs, formulation: Option<Formulation>) -> Result<()> {
     let start = Instant::now();
     let (scenario, origin) = case.scenario(formulation)?;
-    if scenario.formulation == Formulation::Rigid {
-        bail!(
-            "formulation = \"rigid\": compare needs a flexible formulation, \"full\" or \"paper\""
-        );
-    }
-    if scenario.booms.iter().all(|b| b.modes == 0) {
-        bail!("every boom has modes = 0: compare needs a flexible model, with modes >= 1 on at least one boom");
-    }
-    let prepared = scenario.prepare(&origin)?;
+    let name = scenario.formulation.name();
+    let mut bars = Bars::new(scenario.time.t_end, name, "rigid");
+    let comparison = compare(&scenario, &origin, &mut |stage, t| bars.update(stage, t));
+    bars.finish();
+    let Comparison {
+        outcome,
+        deviations,
+    } = comparison?;
     create_dir(&case.out)?;
-    let name = prepared.formulation.name();
-    let (setup, flexible) = run_case(&prepared, prepared.formulation, Drives::AsGiven, name)?;
-    let (_, rigid) = run_case(&prepared, Formulation::Rigid, Drives::Ideal, "rigid")?;
-    let flexible_report = RunReport::new(&flexible, name, setup.initial_forces.clone());
-    let rigid_report = RunReport::new(&rigid, "rigid", setup.initial_forces.clone());
-    let metrics = motion_metrics(
-        &flexible.results,
-        &rigid.results,
-        setup.actuation.motion_end(),
-    );
+    let (flexible, rigid) = (&outcome.run, &outcome.ideal);
+    let forces = &outcome.initial_forces;
+    let flexible_report = RunReport::new(flexible, name, forces.clone());
+    let rigid_report = RunReport::new(rigid, "rigid", forces.clone());
     write_results(&case.out.join("flexible.csv"), &flexible.results)?;
     write_results(&case.out.join("rigid.csv"), &rigid.results)?;
     let figures = write_paper_figures(&case.out, &flexible.results, &rigid.results, name)?;
-    let deviations = compare(&flexible.results, &rigid.results);
     let summary = CompareSummary {
         scenario: &scenario,
         flexible: flexible_report.clone(),
         rigid: rigid_report.clone(),
         deviations,
-        metrics: metrics.clone(),
-        shaper: setup.tuning.clone(),
+        metrics: outcome.metrics.clone(),
+        shaper: outcome.shaper.clone(),
         wall_time_s: start.elapsed().as_secs_f64(),
     };
     write_json(&case.out.join("summary.json"), &summary)?;
     print_run(name, &flexible_report);
     print_run("rigid", &rigid_report);
-    print_metrics(&metrics);
+    print_metrics(&outcome.metrics);
     eprintln!(
         "max |theta2 flex - rigid| = {:.3e} rad, max |px flex - rigid| = {:.3e} m, max |py flex - rigid| = {:.3e} m, max |q1_1| = {:.3e} m",
         deviations.max_theta2, deviations.max_px, deviations.max_py, deviations.max_q1_1
@@ -163,7 +179,7 @@ pub fn cmd_compare(case: &CaseArgs, formulation: Option<Formulation>) -> Result<
         figures.len(),
         case.out.display()
     );
-    for (label, run) in [(name, &flexible), ("rigid", &rigid)] {
+    for (label, run) in [(name, flexible), ("rigid", rigid)] {
         if let Some(e) = &run.failure {
             bail!("{label} run: {e}; the samples up to then are written");
         }

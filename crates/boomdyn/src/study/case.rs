@@ -292,22 +292,18 @@ impl PreparedRun {
     /// initial force without spring, locked as its oil column at the initial length (hydraulic)
     /// or as a near-rigid servo (stroke); passive cylinders as given. With only passive
     /// cylinders this is the arm itself.
-    pub fn analysis_arm(&self) -> Arm {
+    pub fn analysis_arm(&self) -> Result<Arm, ModelError> {
         if self.arm.cylinders.iter().all(|c| c.drive.is_passive()) {
-            return self.arm.clone();
+            return Ok(self.arm.clone());
         }
-        let lengths = match Model::compile(&self.arm, Formulation::Full) {
-            Ok(model) => {
-                let mut ws = Workspace::new(&model);
-                model
-                    .cylinder_states(&self.z0, &self.zdot0, &mut ws)
-                    .iter()
-                    .map(|s| s.length)
-                    .collect()
-            }
-            Err(_) => Vec::new(),
-        };
-        statics_equivalent(&self.arm, (!lengths.is_empty()).then_some(&lengths[..]))
+        let model = Model::compile(&self.arm, Formulation::Full)?;
+        let mut ws = Workspace::new(&model);
+        let lengths: Vec<f64> = model
+            .cylinder_states(&self.z0, &self.zdot0, &mut ws)
+            .iter()
+            .map(|s| s.length)
+            .collect();
+        Ok(statics_equivalent(&self.arm, Some(&lengths)))
     }
 
     /// Set up the case of `formulation` with `drives`.

@@ -53,7 +53,12 @@ pub fn convergence_study(
         s.set_modes(n);
         let prepared = s.prepare(origin)?;
         let frequencies_hz = frequencies_at(
-            &prepared.analysis_arm(),
+            &prepared
+                .analysis_arm()
+                .map_err(|source| ScenarioError::Invalid {
+                    origin: origin.to_string(),
+                    source,
+                })?,
             prepared.formulation,
             CylinderModel::Locked,
             &s.initial.theta,

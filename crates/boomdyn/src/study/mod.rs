@@ -3,6 +3,8 @@
 //!
 //! - [`scenario`]: the complete description of a case, validated into a [`PreparedRun`].
 //! - [`presets`]: the scenarios that ship with boomdyn.
+//! - [`run`]: a case against its rigid, ideally tracked twin ([`run::run`], [`run::compare`]).
+//! - [`modes`]: natural modes at a pose, frequency maps, the equations at one state.
 //! - [`case`]: a prepared run set up in one formulation (equilibrium start, hydraulic rest
 //!   states, shaper tuning) and integrated.
 //! - [`control`]: the same manoeuvre uncontrolled, shaped and actively damped.
@@ -12,7 +14,9 @@
 pub mod case;
 pub mod control;
 pub mod convergence;
+pub mod modes;
 pub mod presets;
+pub mod run;
 pub mod scenario;
 pub mod sweep;
 
