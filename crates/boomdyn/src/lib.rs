@@ -34,5 +34,8 @@ pub mod simulation;
 pub mod solve;
 pub mod study;
 
+#[cfg(test)]
+mod tests;
+
 pub use dynamics::{Energy, Workspace};
 pub use model::{Arm, Formulation, Model};

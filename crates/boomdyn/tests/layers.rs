@@ -85,7 +85,8 @@ fn layers_use_only_the_layers_below_them() {
             .to_string_lossy()
             .trim_end_matches(".rs")
             .to_string();
-        if top == "lib" {
+        // The crate root, and the crate's own tests across the layers (src/tests/).
+        if top == "lib" || top == "tests" {
             continue;
         }
         let rank = LAYERS

@@ -1,16 +1,16 @@
 //! Modal analysis and convergence against independent facts: Rayleigh-Ritz bounds, the static
 //! equilibrium, and the rigid limit EI -> infinity.
 
-use boomdyn::analysis::{
+use crate::analysis::{
     hold_preloads, linearize, natural_modes, static_equilibrium, CylinderModel,
 };
-use boomdyn::dynamics::DriveInputs;
-use boomdyn::model::{Arm, Formulation, Model};
-use boomdyn::simulation::simulate;
-use boomdyn::study::preset;
-use boomdyn::Workspace;
+use crate::dynamics::DriveInputs;
+use crate::model::{Arm, Formulation, Model};
+use crate::simulation::simulate;
+use crate::study::preset;
+use crate::dynamics::Workspace;
 
-fn frequencies(modes: &[boomdyn::analysis::NaturalMode]) -> Vec<f64> {
+fn frequencies(modes: &[crate::analysis::NaturalMode]) -> Vec<f64> {
     modes.iter().map(|m| m.frequency_hz.unwrap()).collect()
 }
 

@@ -1,15 +1,15 @@
 //! Whole runs against physics that must hold: energy conservation, rest, static deflection,
 //! convergence in the tolerance.
 
-use boomdyn::model::{Formulation, Model};
-use boomdyn::simulation::Results;
+use crate::model::{Formulation, Model};
+use crate::simulation::Results;
 
 /// One channel of the results.
 type Channel = fn(&Results) -> &[f64];
-use boomdyn::dynamics::DriveInputs;
-use boomdyn::simulation::{simulate, RunResult};
-use boomdyn::study::{preset, PreparedRun};
-use boomdyn::Workspace;
+use crate::dynamics::DriveInputs;
+use crate::simulation::{simulate, RunResult};
+use crate::study::{preset, PreparedRun};
+use crate::dynamics::Workspace;
 
 fn run(prepared: &PreparedRun, formulation: Formulation) -> (Model, RunResult) {
     let model = Model::compile(&prepared.arm, formulation).unwrap();
@@ -150,7 +150,7 @@ fn flexible_hold_vibrates_about_the_static_deflection() {
 /// so that a regression in accuracy (not noise) fails the test.
 #[test]
 fn hold_at_rtol_1e_8_agrees_with_rtol_1e_10() {
-    use boomdyn::solve::Method;
+    use crate::solve::Method;
     for (method, bounds) in [
         (Method::Bdf, [3e-8, 1e-4, 1e-3]),
         (Method::Dop853, [5e-10, 2e-6, 2e-5]),

@@ -3,25 +3,13 @@
 //! `paper` and `full`), stroke servos (the rigid ideal twin and a flexible arm) and valve-
 //! controlled hydraulics with active damping (`luffing`); and their use by the implicit solvers.
 
-use boomdyn::model::{Drive, Formulation};
-use boomdyn::simulation::ArmSystem;
-use boomdyn::solve::{Method, OdeSystem, OutputGrid, SolverSettings};
-use boomdyn::study::case::Drives;
-use boomdyn::study::control::default_active_damping;
-use boomdyn::study::preset;
-
-/// xorshift64*: reproducible directions without a random-number crate; uniform in [-1, 1).
-struct Random(u64);
-
-impl Random {
-    fn next(&mut self) -> f64 {
-        self.0 ^= self.0 >> 12;
-        self.0 ^= self.0 << 25;
-        self.0 ^= self.0 >> 27;
-        let bits = self.0.wrapping_mul(0x2545_f491_4f6c_dd1d) >> 11;
-        2.0 * bits as f64 / (1u64 << 53) as f64 - 1.0
-    }
-}
+use super::common::uniform;
+use crate::model::{Drive, Formulation};
+use crate::simulation::ArmSystem;
+use crate::solve::{Method, OdeSystem, OutputGrid, SolverSettings};
+use crate::study::case::Drives;
+use crate::study::control::default_active_damping;
+use crate::study::preset;
 
 /// The driven system of `preset` in `formulation` with `drives`, its x(0), and a time inside
 /// the manoeuvre (references moving) if there is one.
@@ -29,7 +17,7 @@ fn case(
     name: &str,
     formulation: Formulation,
     drives: Drives,
-    edit: impl Fn(&mut boomdyn::study::Scenario),
+    edit: impl Fn(&mut crate::study::Scenario),
 ) -> (ArmSystem, Vec<f64>, f64) {
     let mut s = preset(name).unwrap();
     edit(&mut s);
@@ -53,19 +41,19 @@ fn case(
 /// it, so that no component can hide under the scale of another.
 fn worst_relative_error(system: &ArmSystem, x0: &[f64], t: f64, seed: u64, h: f64) -> f64 {
     let n = system.dimension();
-    let mut random = Random(seed);
+    let mut random = uniform(seed);
     let mut worst: f64 = 0.0;
     for _state in 0..3 {
         let x: Vec<f64> = x0
             .iter()
-            .map(|&xi| xi + 0.01 * random.next() * (1.0 + xi.abs()))
+            .map(|&xi| xi + 0.01 * random() * (1.0 + xi.abs()))
             .collect();
         // The exact Jacobian, column by column, for the term scales.
         let jacobian = system.jacobian(t, &x).expect("a finite Jacobian");
         for _direction in 0..4 {
             let v: Vec<f64> = x
                 .iter()
-                .map(|&xi| random.next() * (1.0 + xi.abs()))
+                .map(|&xi| random() * (1.0 + xi.abs()))
                 .collect();
             let mut exact = vec![0.0; n];
             assert!(system.jacobian_vector_product(t, &x, &v, &mut exact));
@@ -123,7 +111,7 @@ fn exact_products_match_central_differences_with_passive_cylinders() {
 fn exact_products_match_central_differences_with_stroke_drives() {
     let (system, x0, t) = case("luffing", Formulation::Rigid, Drives::Ideal, |_| {});
     assert_exact("rigid ideal twin", &system, &x0, t, 23);
-    let servos = |s: &mut boomdyn::study::Scenario| {
+    let servos = |s: &mut crate::study::Scenario| {
         for c in &mut s.cylinders {
             c.drive = Drive::Stroke {};
         }
@@ -134,7 +122,7 @@ fn exact_products_match_central_differences_with_stroke_drives() {
 
 #[test]
 fn exact_products_match_central_differences_with_hydraulic_drives_and_active_damping() {
-    let damped = |s: &mut boomdyn::study::Scenario| {
+    let damped = |s: &mut crate::study::Scenario| {
         s.control.active_damping = Some(default_active_damping(s.cylinders.len()));
     };
     let (system, x0, t) = case("luffing", Formulation::Full, Drives::AsGiven, damped);

@@ -2,21 +2,22 @@
 //! frequency, the closed-chamber energy balance, reference tracking, end stops and relief valves,
 //! and what input shaping does on the presets.
 
-use boomdyn::control::Profile;
-use boomdyn::control::{Actuation, CylinderPlan, JointGeometry, Reference, Segment};
-use boomdyn::dynamics::hydraulics::chamber_energy;
-use boomdyn::dynamics::hydraulics::{initial_pressures, HydraulicState, STATES};
-use boomdyn::model::{
+use crate::control::Profile;
+use crate::control::{Actuation, CylinderPlan, JointGeometry, Reference, Segment};
+use crate::dynamics::hydraulics::chamber_energy;
+use crate::dynamics::hydraulics::{initial_pressures, HydraulicState, STATES};
+use crate::model::{
     Arm, Attachment, Boom, Cylinder, Drive, Formulation, HydraulicCylinder, ModeFamily, PassiveLaw,
     Platform,
 };
-use boomdyn::simulation::simulate_driven;
-use boomdyn::simulation::StateLayout;
-use boomdyn::solve::{Method, OutputGrid, SolverSettings};
-use boomdyn::study::case::Drives;
-use boomdyn::study::control::control_study;
-use boomdyn::study::preset;
-use boomdyn::{Model, Workspace};
+use crate::simulation::simulate_driven;
+use crate::simulation::StateLayout;
+use crate::solve::{Method, OutputGrid, SolverSettings};
+use crate::study::case::Drives;
+use crate::study::control::control_study;
+use crate::study::preset;
+use crate::dynamics::Workspace;
+use crate::model::Model;
 
 const THETA0: f64 = 0.5;
 
@@ -84,7 +85,7 @@ fn closed_valve_run(
     x0: &[f64],
     t_end: f64,
     dt_out: f64,
-) -> boomdyn::simulation::RunResult {
+) -> crate::simulation::RunResult {
     let settings = SolverSettings {
         method: Method::Dop853,
         rtol: 1e-10,
@@ -248,7 +249,7 @@ fn end_stop_and_relief_valve_hold() {
     let reference = Reference::new(&arm, 0, &plan, y0, &[THETA0], "test").unwrap();
     let actuation = Actuation::new(&model, vec![reference], None);
     assert_eq!(StateLayout::new(&model).drive_states(), STATES);
-    let hold_force = boomdyn::analysis::hold_preloads(
+    let hold_force = crate::analysis::hold_preloads(
         &Arm {
             cylinders: vec![Cylinder {
                 drive: Drive::Passive {},
@@ -349,8 +350,8 @@ fn closed_loop_modes_find_the_oil_column_frequency() {
     let model = Model::compile(&arm, Formulation::Rigid).unwrap();
     let actuation = Actuation::holding(&model, &[THETA0]);
     let x0 = start(&model, &h, 0.0, 0.0);
-    let system = boomdyn::simulation::ArmSystem::driven(model, actuation).unwrap();
-    let spectrum = boomdyn::analysis::modal::closed_loop_modes(&system, 0.0, &x0).unwrap();
+    let system = crate::simulation::ArmSystem::driven(model, actuation).unwrap();
+    let spectrum = crate::analysis::modal::closed_loop_modes(&system, 0.0, &x0).unwrap();
     assert!(spectrum.largest_real_part.abs() < 1e-6, "{spectrum:?}");
     let modes = spectrum.modes;
     let g = JointGeometry::of(&arm, 0).unwrap();
@@ -372,7 +373,7 @@ fn closed_loop_modes_find_the_oil_column_frequency() {
 #[test]
 fn active_damping_and_flow_feedforward_do_their_jobs() {
     let s = preset("luffing").unwrap();
-    let mode1 = |s: &boomdyn::study::Scenario| {
+    let mode1 = |s: &crate::study::Scenario| {
         let prepared = s.prepare("test").unwrap();
         let case = prepared.case(Formulation::Full, Drives::AsGiven).unwrap();
         prepared
@@ -383,7 +384,7 @@ fn active_damping_and_flow_feedforward_do_their_jobs() {
     };
     let plain = mode1(&s);
     let mut damped = s.clone();
-    damped.control.active_damping = Some(boomdyn::study::control::default_active_damping(2));
+    damped.control.active_damping = Some(crate::study::control::default_active_damping(2));
     let with = mode1(&damped);
     assert!(
         (with.frequency_hz / plain.frequency_hz - 1.0).abs() < 0.1,
@@ -393,7 +394,7 @@ fn active_damping_and_flow_feedforward_do_their_jobs() {
         with.damping_ratio > plain.damping_ratio + 0.08,
         "{plain:?} -> {with:?}"
     );
-    let deviation = |s: &boomdyn::study::Scenario| {
+    let deviation = |s: &crate::study::Scenario| {
         let prepared = s.prepare("test").unwrap();
         let case = prepared.case(Formulation::Full, Drives::AsGiven).unwrap();
         let ideal = prepared.case(Formulation::Rigid, Drives::Ideal).unwrap();
@@ -403,7 +404,7 @@ fn active_damping_and_flow_feedforward_do_their_jobs() {
         let twin = ideal
             .simulate(prepared.grid, &prepared.solver, &mut |_| {})
             .unwrap();
-        boomdyn::analysis::metrics::motion_metrics(&run.results, &twin.results, 6.5)
+        crate::analysis::metrics::motion_metrics(&run.results, &twin.results, 6.5)
             .platform_max_deviation_m
     };
     let mut gain = s.clone();

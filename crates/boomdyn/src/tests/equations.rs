@@ -1,22 +1,17 @@
 //! The equations of motion against independent references: the seed's printed matrices
 //! (eq. 13), finite differences of the Lagrangian, and finite differences of the cylinder lengths.
 
-use boomdyn::dynamics::DriveInputs;
-use boomdyn::model::{Arm, Formulation, Model};
-use boomdyn::Workspace;
+use super::common::uniform;
+use crate::dynamics::DriveInputs;
+use crate::model::{Arm, Formulation, Model};
+use crate::dynamics::Workspace;
 use nalgebra::DMatrix;
 use std::f64::consts::PI;
 
 /// A few poses and deflected states (angles in rad, modal coordinates in m).
 fn states(nz: usize) -> Vec<(Vec<f64>, Vec<f64>)> {
     let mut out = Vec::new();
-    let mut seed = 0x2545f4914f6cdd1du64;
-    let mut rnd = || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
-    };
+    let mut rnd = uniform(0x2545f4914f6cdd1d);
     for _ in 0..4 {
         let mut z = vec![2.09 + 0.5 * rnd(), 0.52 + 0.5 * rnd()];
         let mut zd = vec![0.8 * rnd(), 0.8 * rnd()];
@@ -244,7 +239,7 @@ fn right_hand_side_is_the_lagrange_equation_of_mass_matrix_and_potential() {
 /// A three-boom arm with different mode counts per boom (2, 3, 1) and a third cylinder from
 /// boom 2 to boom 3: nothing in the assembly is written for two booms.
 fn three_boom_arm() -> Arm {
-    use boomdyn::model::{Attachment, Boom, Cylinder, ModeFamily};
+    use crate::model::{Attachment, Boom, Cylinder, ModeFamily};
     let mut arm = Arm::seed(2, [2e4, 1.5e4]);
     arm.booms[1].modes = 3;
     arm.booms.push(Boom {
@@ -365,9 +360,9 @@ fn invariant_assembly_equals_the_sum_over_mass_points() {
 #[test]
 fn platform_acceleration_is_the_derivative_of_its_velocity() {
     for formulation in [Formulation::Full, Formulation::Paper] {
-        let arm = boomdyn::Arm::seed(2, [3e4, 4e4]);
+        let arm = crate::model::Arm::seed(2, [3e4, 4e4]);
         let model = Model::compile(&arm, formulation).unwrap();
-        let mut ws = boomdyn::Workspace::new(&model);
+        let mut ws = crate::dynamics::Workspace::new(&model);
         let z = [2.0, 0.6, 1e-3, -2e-4, 5e-4, 1e-4];
         let zd = [0.3, -0.2, 0.05, 0.01, -0.03, 0.02];
         let mut zdd = vec![0.0; 6];
@@ -411,7 +406,7 @@ fn platform_acceleration_is_the_derivative_of_its_velocity() {
 /// Re-record these values only for a deliberate change of the arithmetic.
 #[test]
 fn accelerations_match_the_values_recorded_before_the_fixed_size_code() {
-    use boomdyn::model::Drive;
+    use crate::model::Drive;
     type Recorded = (usize, usize, Formulation, bool, &'static [f64], [f64; 2]);
     let recorded: [Recorded; 4] = [
         (
