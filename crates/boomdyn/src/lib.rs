@@ -27,7 +27,7 @@
 
 pub mod analysis;
 pub mod control;
-pub mod dynamics;
+pub(crate) mod dynamics;
 pub mod io;
 pub mod model;
 pub mod simulation;
@@ -37,5 +37,3 @@ pub mod study;
 #[cfg(test)]
 mod tests;
 
-pub use dynamics::{Energy, Workspace};
-pub use model::{Arm, Formulation, Model};

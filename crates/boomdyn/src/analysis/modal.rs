@@ -90,7 +90,7 @@ pub fn static_equilibrium(
     formulation: Formulation,
     pose: &[f64],
 ) -> Result<(Arm, Equilibrium), AnalysisError> {
-    let rigid = super::hold_preloads(arm, pose)?;
+    let rigid = super::statics::hold_preloads(arm, pose)?;
     let mut arm = arm.clone();
     for (c, f0) in arm.cylinders.iter_mut().zip(&rigid) {
         c.law.preload = *f0;

@@ -294,11 +294,6 @@ impl Reference {
         self.moves.first().map(|m| m.0)
     }
 
-    /// Whether the reference moves at all.
-    pub fn moves(&self) -> bool {
-        !self.moves.is_empty()
-    }
-
     /// The final length the reference settles at (m), stop and shaper included.
     pub fn final_length(&self) -> f64 {
         self.sample(self.motion_end() + 1.0)[0]

@@ -12,13 +12,15 @@
 //! (s - s_f) lets the slow changes of the static load through without a command, so the
 //! feedback only acts on vibration. After an emergency stop u = 0.
 
-pub mod manoeuvre;
-pub mod profile;
-pub mod shaping;
+mod manoeuvre;
+mod profile;
+mod shaping;
 
-pub use manoeuvre::{CylinderPlan, JointGeometry, Manoeuvre, Reference, ReferenceError, Segment};
+pub(crate) use manoeuvre::Reference;
+pub use manoeuvre::{CylinderPlan, Manoeuvre, ReferenceError, Segment};
 pub use profile::{Profile, ProfileError};
-pub use shaping::{Shaper, ShaperError, ShaperKind};
+pub(crate) use shaping::{Shaper, ShaperKind};
+pub use shaping::ShaperError;
 
 use crate::dynamics::Scalar;
 use crate::model::{HydraulicCylinder, Model};
@@ -138,7 +140,7 @@ impl Default for ControlSettings {
 /// the active damping (the solver states of the drives are laid out by
 /// [`crate::simulation::StateLayout`]).
 #[derive(Debug, Clone)]
-pub struct Actuation {
+pub(crate) struct Actuation {
     /// Reference of each cylinder (holding its initial length when it has no plan); passive
     /// cylinders ignore theirs.
     pub references: Vec<Reference>,
@@ -183,6 +185,7 @@ impl Actuation {
     }
 
     /// Actuation that holds every driven cylinder at its length in `z0` (no manoeuvre).
+    #[cfg(any(test, feature = "internals"))]
     pub fn holding(model: &Model, z0: &[f64]) -> Actuation {
         let mut ws = crate::dynamics::Workspace::new(model);
         let zero = vec![0.0; z0.len()];

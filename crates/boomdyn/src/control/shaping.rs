@@ -160,6 +160,7 @@ impl Shaper {
     /// vibration left after the impulses relative to a single unit impulse,
     /// V = exp(-zeta w tN) sqrt( (sum A_i e^{zeta w t_i} cos(wd t_i))^2 + (sum A_i e^{zeta w t_i} sin(wd t_i))^2 ).
     /// Expects frequency > 0 and 0 <= zeta < 1 (NaN otherwise).
+    #[cfg(test)]
     pub fn residual_vibration(&self, frequency: f64, damping_ratio: f64) -> f64 {
         let w = 2.0 * PI * frequency;
         let wd = w * (1.0 - damping_ratio * damping_ratio).sqrt();

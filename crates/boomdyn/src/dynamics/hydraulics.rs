@@ -317,6 +317,7 @@ pub fn pressure_rates<T: Scalar>(
     )
 }
 
+#[cfg(test)]
 /// Energy stored in a closed chamber compressed from (V0, p0) to V (J), for the energy balance:
 /// E = -int_V0^V p dV' with p = p0 + beta ln(V0 / V') (what p' = -beta V' / V integrates to).
 pub fn chamber_energy(beta: f64, v0: f64, p0: f64, v: f64) -> f64 {

@@ -2,7 +2,7 @@
 //! commented TOML form of a scenario. Nothing here computes a result.
 
 pub mod config;
-pub mod figure;
+pub(crate) mod figure;
 pub mod output;
 pub mod reports;
 pub mod scenario_file;

@@ -11,43 +11,41 @@ use nalgebra::DMatrix;
 
 /// A boom laid out for the equations of motion.
 #[derive(Debug, Clone)]
-pub struct CompiledBoom {
+pub(crate) struct CompiledBoom {
     /// Chord length (m).
-    pub length: f64,
-    /// Mass (kg).
-    pub mass: f64,
+    pub(crate) length: f64,
     /// Bending stiffness EI (N m^2).
-    pub bending_stiffness: f64,
+    pub(crate) bending_stiffness: f64,
     /// Number of modes in this model (0 when rigid).
-    pub modes: usize,
+    pub(crate) modes: usize,
     /// Index of theta_k in z.
-    pub theta_index: usize,
+    pub(crate) theta_index: usize,
     /// Index of q_k1 in z.
-    pub mode_offset: usize,
+    pub(crate) mode_offset: usize,
     /// Offset in [`Model::mode_table`] of the mode values at the tip (x = l).
-    pub tip_modes: usize,
+    pub(crate) tip_modes: usize,
     /// Modal stiffness K_k (n_k x n_k, N/m): EI int phi_p'' phi_q'' dx (the seed's N block).
-    pub stiffness_matrix: DMatrix<f64>,
+    pub(crate) stiffness_matrix: DMatrix<f64>,
     /// Modal damping coefficients 2 zeta sqrt(k_p m_p) (N s/m), one per mode.
-    pub modal_damping: Vec<f64>,
+    pub(crate) modal_damping: Vec<f64>,
 }
 
 /// A mass element of the kinetic energy: a quadrature point of a boom or the platform.
 #[derive(Debug, Clone, Copy)]
-pub struct MassPoint {
+pub(crate) struct MassPoint {
     /// Boom the point belongs to.
-    pub boom: usize,
+    pub(crate) boom: usize,
     /// Chord abscissa (m).
-    pub abscissa: f64,
+    pub(crate) abscissa: f64,
     /// Mass carried (kg): rho_k times the quadrature weight, or the platform mass.
-    pub mass: f64,
+    pub(crate) mass: f64,
     /// Offset in [`Model::mode_table`] of phi_p(abscissa), p = 1..n_k.
-    pub modes: usize,
+    pub(crate) modes: usize,
 }
 
 /// One end of a compiled cylinder.
 #[derive(Debug, Clone, Copy)]
-pub enum CylinderEnd {
+pub(crate) enum CylinderEnd {
     /// Fixed point (m).
     Ground([f64; 2]),
     /// A point of a boom.
@@ -63,38 +61,36 @@ pub enum CylinderEnd {
 
 /// A compiled cylinder.
 #[derive(Debug, Clone, Copy)]
-pub struct CompiledCylinder {
+pub(crate) struct CompiledCylinder {
     /// Barrel end and rod end.
-    pub ends: [CylinderEnd; 2],
+    pub(crate) ends: [CylinderEnd; 2],
     /// Force law.
-    pub law: PassiveLaw,
+    pub(crate) law: PassiveLaw,
     /// Oil-column stiffness when locked (N/m).
-    pub locked_stiffness: f64,
+    pub(crate) locked_stiffness: f64,
     /// How it is driven.
-    pub drive: Drive,
+    pub(crate) drive: Drive,
 }
 
 /// The compiled, immutable model of one arm and one formulation.
 #[derive(Debug, Clone)]
 pub struct Model {
     /// Equations assembled.
-    pub formulation: Formulation,
+    pub(crate) formulation: Formulation,
     /// g (m/s^2) along -Y.
-    pub gravity: f64,
+    pub(crate) gravity: f64,
     /// Booms in chain order.
-    pub booms: Vec<CompiledBoom>,
+    pub(crate) booms: Vec<CompiledBoom>,
     /// Kinetic-energy mass points: every boom's quadrature points, then the platform.
-    pub mass_points: Vec<MassPoint>,
+    pub(crate) mass_points: Vec<MassPoint>,
     /// Cylinders.
-    pub cylinders: Vec<CompiledCylinder>,
-    /// Platform mass (kg).
-    pub platform_mass: f64,
+    pub(crate) cylinders: Vec<CompiledCylinder>,
     /// Flat table of mode values phi_p(x) referenced by offsets.
-    pub mode_table: Vec<f64>,
+    pub(crate) mode_table: Vec<f64>,
     /// The arm this model was compiled from (with the formulation's mode counts).
-    pub arm: Arm,
+    pub(crate) arm: Arm,
     /// Mass distribution condensed into constant tables.
-    pub invariants: super::invariants::Invariants,
+    pub(crate) invariants: super::invariants::Invariants,
     coordinates: usize,
 }
 
@@ -165,7 +161,6 @@ impl Model {
                 .collect();
             booms.push(CompiledBoom {
                 length: b.length,
-                mass: b.mass,
                 bending_stiffness: b.bending_stiffness,
                 modes: b.modes,
                 theta_index: k,
@@ -212,7 +207,6 @@ impl Model {
             booms,
             mass_points,
             cylinders,
-            platform_mass: arm.platform.mass,
             mode_table,
             coordinates: mode_offset,
             arm,
@@ -225,13 +219,13 @@ impl Model {
     }
 
     /// Number of booms N.
-    pub fn boom_count(&self) -> usize {
+    pub(crate) fn boom_count(&self) -> usize {
         self.booms.len()
     }
 
     /// Mode values phi_p at a table offset for boom `boom`.
     #[inline]
-    pub fn modes_at(&self, boom: usize, offset: usize) -> &[f64] {
+    pub(crate) fn modes_at(&self, boom: usize, offset: usize) -> &[f64] {
         &self.mode_table[offset..offset + self.booms[boom].modes]
     }
 

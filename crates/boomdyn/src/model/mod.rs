@@ -8,13 +8,14 @@ mod arm;
 mod compiled;
 mod drive;
 mod error;
-pub mod invariants;
+mod invariants;
 mod mode;
-pub mod quadrature;
+mod quadrature;
 
 pub use arm::{Arm, Attachment, Boom, Cylinder, PassiveLaw, Platform, DEFAULT_LOCKED_STIFFNESS};
 pub(crate) use compiled::validate;
-pub use compiled::{CompiledBoom, CompiledCylinder, CylinderEnd, MassPoint, Model};
+pub(crate) use compiled::CylinderEnd;
+pub use compiled::Model;
 pub use drive::{typical as typical_hydraulics, Drive, HydraulicCylinder};
 pub use error::ModelError;
 pub(crate) use error::{finite, non_negative, positive};

@@ -53,7 +53,7 @@ pub enum SimulationError {
 /// Where the parts of the state x = [z, z', w] sit: the coordinates and the block of solver
 /// states of each hydraulic cylinder.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct StateLayout {
+pub(crate) struct StateLayout {
     coordinates: usize,
     hydraulic: Vec<Option<usize>>,
     dimension: usize,
@@ -125,7 +125,7 @@ impl StateLayout {
 /// The scratch of one evaluation of the right-hand side over the number type `T`: the
 /// workspace of the equations and the inputs the drives feed them, allocated once.
 #[derive(Debug, Clone)]
-pub struct Scratch<T: Scalar = f64> {
+pub(crate) struct Scratch<T: Scalar = f64> {
     /// The equations' workspace; after [`ArmSystem::derivative`] its `cylinders` hold the
     /// cylinder states and forces of that instant.
     pub workspace: Workspace<T>,
@@ -142,7 +142,7 @@ impl<T: Scalar> Scratch<T> {
 }
 
 /// The equations of motion with their drives as a first-order system for the solver.
-pub struct ArmSystem {
+pub(crate) struct ArmSystem {
     model: Model,
     actuation: Actuation,
     layout: StateLayout,
@@ -343,7 +343,8 @@ pub struct RunResult {
 ///
 /// `progress(t)` is called with each sample time. The result holds every sample taken, also when
 /// the solver fails.
-pub fn simulate(
+#[cfg(any(test, feature = "internals"))]
+pub(crate) fn simulate(
     model: &Model,
     x0: &[f64],
     grid: OutputGrid,
@@ -366,7 +367,7 @@ pub fn simulate(
 ///
 /// `progress(t)` is called with each sample time. The result holds every sample taken, also when
 /// the solver fails.
-pub fn simulate_driven(
+pub(crate) fn simulate_driven(
     model: &Model,
     actuation: Actuation,
     x0: &[f64],

@@ -10,14 +10,14 @@ mod diffsol_backend;
 mod dop853_backend;
 mod esdirk547;
 
-pub use diffsol_backend::DiffsolIntegrator;
-pub use dop853_backend::Dop853Integrator;
+pub(crate) use diffsol_backend::DiffsolIntegrator;
+pub(crate) use dop853_backend::Dop853Integrator;
 
 use serde::{Deserialize, Serialize};
 use std::rc::Rc;
 
 /// A first-order system x' = g(t, x).
-pub trait OdeSystem {
+pub(crate) trait OdeSystem {
     /// Dimension of x.
     fn dimension(&self) -> usize;
     /// Evaluate g(t, x) into `dxdt`. A failure (singular mass matrix, say) fills `dxdt` with NaN
@@ -280,7 +280,7 @@ impl OutputGrid {
 }
 
 /// An integration method that advances x' = g(t, x) from t = 0 and reports samples.
-pub trait Integrator {
+pub(crate) trait Integrator {
     /// Name for reports.
     fn name(&self) -> &'static str;
     /// Integrate from x(0) = `x0` over `grid`, calling `observer(t, x)` at every sample time in
@@ -296,7 +296,7 @@ pub trait Integrator {
 }
 
 /// The integrator for a method.
-pub fn integrator(method: Method) -> Box<dyn Integrator> {
+pub(crate) fn integrator(method: Method) -> Box<dyn Integrator> {
     match method {
         Method::Dop853 | Method::Auto => Box::new(Dop853Integrator),
         method => Box::new(DiffsolIntegrator { method }),

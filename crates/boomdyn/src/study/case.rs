@@ -118,7 +118,7 @@ pub enum CaseError {
 
 /// Which drives a case uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Drives {
+pub(crate) enum Drives {
     /// As the scenario gives them.
     AsGiven,
     /// Every driven cylinder as an ideal stroke servo: the ideally tracked reference motion.
@@ -146,7 +146,7 @@ pub struct ShaperTuning {
 
 /// A case ready to integrate.
 #[derive(Debug, Clone)]
-pub struct Case {
+pub(crate) struct Case {
     /// The compiled model.
     pub model: Model,
     /// Its actuation.
@@ -292,7 +292,7 @@ impl PreparedRun {
     /// initial force without spring, locked as its oil column at the initial length (hydraulic)
     /// or as a near-rigid servo (stroke); passive cylinders as given. With only passive
     /// cylinders this is the arm itself.
-    pub fn analysis_arm(&self) -> Result<Arm, ModelError> {
+    pub(crate) fn analysis_arm(&self) -> Result<Arm, ModelError> {
         if self.arm.cylinders.iter().all(|c| c.drive.is_passive()) {
             return Ok(self.arm.clone());
         }
@@ -307,7 +307,7 @@ impl PreparedRun {
     }
 
     /// Set up the case of `formulation` with `drives`.
-    pub fn case(&self, formulation: Formulation, drives: Drives) -> Result<Case, CaseError> {
+    pub(crate) fn case(&self, formulation: Formulation, drives: Drives) -> Result<Case, CaseError> {
         let mut arm = self.arm.clone();
         if drives == Drives::Ideal {
             for c in &mut arm.cylinders {
@@ -437,7 +437,7 @@ impl PreparedRun {
     /// columns, valves, controllers, active damping) linearized at rest at the final references
     /// ([`closed_loop_modes`]), since the position loop shifts the frequency and damping of the
     /// oil-column modes; otherwise the locked modal analysis.
-    pub fn final_modes(
+    pub(crate) fn final_modes(
         &self,
         references: &[Reference],
     ) -> Result<(Vec<f64>, ClosedLoop), CaseError> {

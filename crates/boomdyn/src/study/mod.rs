@@ -11,7 +11,7 @@
 //! - [`convergence`]: the same case with more and more modes.
 //! - [`sweep`]: parameter studies over scenario fields, parallel and resumable.
 
-pub mod case;
+pub(crate) mod case;
 pub mod control;
 pub mod convergence;
 pub mod modes;
@@ -21,4 +21,5 @@ pub mod scenario;
 pub mod sweep;
 
 pub use presets::{preset, PRESETS};
-pub use scenario::{PreparedRun, Scenario, ScenarioError};
+pub use case::{CaseError, ShaperTuning};
+pub use scenario::{Scenario, ScenarioError};
