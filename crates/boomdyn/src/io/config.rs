@@ -1,255 +1,242 @@
 //! `boomdyn config`: a scenario as a complete TOML file with a comment on every field.
+//!
+//! The structure and the names come from the serde structs (the scenario serialized to a
+//! [`toml::Value`]); the comments, the layout (headers or inline) and the commented-out hints
+//! of absent optional fields from the field table [`crate::study::fields::FIELDS`].
 
-use crate::control::{ControlSettings, Manoeuvre};
-use crate::study::scenario::{AttachmentSpec, Preload, Scenario};
-use std::fmt::Write;
+use crate::study::fields::{self, Allowed, FieldDoc, Layout};
+use crate::study::scenario::Scenario;
+use std::collections::HashSet;
+use toml::Value;
 
-/// A float as TOML accepts it (always with a decimal point or an exponent).
-fn num(x: f64) -> String {
+/// Column of the trailing comments.
+const COMMENT_COLUMN: usize = 32;
+/// Width of the comment text.
+const COMMENT_WIDTH: usize = 68;
+
+/// A float as TOML reads it back to the same bits (shortest round-trip digits, always with a
+/// decimal point or an exponent).
+fn float(x: f64) -> String {
+    if x.is_nan() {
+        return "nan".into();
+    }
+    if x.is_infinite() {
+        return if x > 0.0 { "inf" } else { "-inf" }.into();
+    }
     let s = format!("{x:?}");
-    if s.contains(['.', 'e', 'E']) || s.contains("inf") || s.contains("NaN") {
+    if s.contains(['.', 'e', 'E']) {
         s
     } else {
         format!("{s}.0")
     }
 }
 
-fn list(v: &[f64]) -> String {
-    format!(
-        "[{}]",
-        v.iter().map(|x| num(*x)).collect::<Vec<_>>().join(", ")
-    )
+/// A value written inline; `doc` is its path in the field table, which orders the keys of
+/// inline tables as in the file's documentation.
+fn inline(v: &Value, doc: &str) -> String {
+    match v {
+        Value::Float(x) => float(*x),
+        Value::Array(a) => {
+            let parts: Vec<String> = a.iter().map(|x| inline(x, doc)).collect();
+            format!("[{}]", parts.join(", "))
+        }
+        Value::Table(t) => {
+            let parts: Vec<String> = ordered_keys(t, doc)
+                .into_iter()
+                .filter_map(|(k, _)| {
+                    let path = format!("{doc}.{k}");
+                    t.get(k).map(|v| format!("{k} = {}", inline(v, &path)))
+                })
+                .collect();
+            format!("{{ {} }}", parts.join(", "))
+        }
+        other => other.to_string(),
+    }
 }
 
-fn attachment(a: &AttachmentSpec) -> String {
-    match (a.ground, a.boom, a.at) {
-        (Some(g), _, _) => format!("{{ ground = {} }}", list(&g)),
-        (None, Some(b), Some(x)) => format!("{{ boom = {b}, at = {} }}", num(x)),
-        _ => "{ }".to_string(),
+/// The documented keys of the table at `doc` in the table's order, then the others in `t`.
+fn ordered_keys<'a>(t: &'a toml::Table, doc: &str) -> Vec<(&'a str, Option<&'static FieldDoc>)> {
+    let children: Vec<&'static FieldDoc> = fields::FIELDS
+        .iter()
+        .filter(|f| f.parent() == doc)
+        .collect();
+    let mut keys: Vec<(&str, Option<&'static FieldDoc>)> =
+        children.iter().map(|f| (f.key(), Some(*f))).collect();
+    keys.extend(
+        t.keys()
+            .filter(|k| !children.iter().any(|f| f.key() == k.as_str()))
+            .map(|k| (k.as_str(), None)),
+    );
+    keys
+}
+
+/// The comment of a field: meaning, unit, allowed values, default.
+fn comment(f: &FieldDoc) -> String {
+    let mut c = f.doc.to_string();
+    if !f.unit.is_empty() {
+        c.push_str(&format!(" ({})", f.unit));
+    }
+    match f.allowed {
+        Allowed::Any | Allowed::Finite => {}
+        Allowed::Positive => c.push_str(", > 0"),
+        Allowed::NonNegative => c.push_str(", >= 0"),
+        Allowed::Text(t) => c.push_str(&format!("; {t}")),
+    }
+    match f.default {
+        fields::Omitted::Required => {}
+        fields::Omitted::Value(v) => c.push_str(&format!("; optional, default {v}")),
+        fields::Omitted::Text(t) => c.push_str(&format!("; if omitted: {t}")),
+    }
+    c
+}
+
+/// `text` in lines of at most `width` characters (words kept whole).
+fn wrap(text: &str, width: usize) -> Vec<String> {
+    let mut lines = vec![String::new()];
+    for word in text.split(' ') {
+        let line = lines.last_mut().expect("one line");
+        if !line.is_empty() && line.len() + 1 + word.len() > width {
+            lines.push(word.to_string());
+        } else {
+            if !line.is_empty() {
+                line.push(' ');
+            }
+            line.push_str(word);
+        }
+    }
+    lines
+}
+
+/// `line` with `text` as a trailing comment, continued on comment lines at the same column.
+fn with_comment(out: &mut String, line: &str, text: &str) {
+    for (i, part) in wrap(text, COMMENT_WIDTH).iter().enumerate() {
+        let head = if i == 0 { line } else { "" };
+        let pad = COMMENT_COLUMN.saturating_sub(head.len()).max(1);
+        out.push_str(&format!("{head}{:pad$}# {part}\n", ""));
+    }
+}
+
+/// A section's comment, on lines of its own above the header.
+fn comment_lines(out: &mut String, text: &str) {
+    for part in wrap(text, COMMENT_WIDTH + COMMENT_COLUMN - 2) {
+        out.push_str(&format!("# {part}\n"));
+    }
+}
+
+/// Writes a table's fields: the values with their comments, then the sub-tables.
+struct Printer {
+    out: String,
+    /// Documented paths already commented (each field is commented at its first occurrence).
+    seen: HashSet<&'static str>,
+}
+
+impl Printer {
+    fn layout(v: &Value, doc: Option<&FieldDoc>) -> Layout {
+        match (doc.map(|d| d.layout), v) {
+            (Some(Layout::Table), Value::Table(_)) => Layout::Table,
+            (Some(Layout::Array), Value::Array(a)) if !a.is_empty() => Layout::Array,
+            _ => Layout::Value,
+        }
+    }
+
+    /// The table `t` at documentation path `doc` (`booms[]`), TOML header `header` (`booms`).
+    fn table(&mut self, t: &toml::Table, doc: &str, header: &str) {
+        let keys = ordered_keys(t, doc);
+        let first = keys
+            .iter()
+            .filter_map(|(_, d)| *d)
+            .all(|d| !self.seen.contains(d.path));
+        for &(key, doc) in &keys {
+            match t.get(key) {
+                Some(v) if Self::layout(v, doc) == Layout::Value => {
+                    let line = format!("{key} = {}", inline(v, doc.map_or("", |d| d.path)));
+                    match doc {
+                        Some(d) if self.seen.insert(d.path) => {
+                            with_comment(&mut self.out, &line, &comment(d))
+                        }
+                        _ => self.out.push_str(&format!("{line}\n")),
+                    }
+                }
+                Some(_) => {}
+                None => {
+                    let hint = doc
+                        .filter(|d| first && d.layout == Layout::Value)
+                        .and_then(|d| {
+                            d.example.or(match d.default {
+                                fields::Omitted::Value(v) => Some(v),
+                                _ => None,
+                            })
+                        });
+                    if let (Some(d), Some(value)) = (doc, hint) {
+                        self.seen.insert(d.path);
+                        with_comment(&mut self.out, &format!("# {key} = {value}"), &comment(d));
+                    }
+                }
+            }
+        }
+        for &(key, doc) in &keys {
+            let Some(v) = t.get(key) else { continue };
+            let path = if doc.is_some() {
+                doc.map(|d| d.path.to_string())
+            } else {
+                None
+            };
+            let header = if header.is_empty() {
+                key.to_string()
+            } else {
+                format!("{header}.{key}")
+            };
+            let section_comment = |p: &mut Printer| {
+                if let Some(d) = doc {
+                    if p.seen.insert(d.path) {
+                        comment_lines(&mut p.out, d.doc);
+                    }
+                }
+            };
+            match (Self::layout(v, doc), v, path) {
+                (Layout::Table, Value::Table(sub), Some(path)) => {
+                    self.out.push('\n');
+                    section_comment(self);
+                    self.out.push_str(&format!("[{header}]\n"));
+                    self.table(sub, &path, &header);
+                }
+                (Layout::Array, Value::Array(items), Some(path)) => {
+                    for item in items {
+                        self.out.push('\n');
+                        section_comment(self);
+                        self.out.push_str(&format!("[[{header}]]\n"));
+                        if let Value::Table(sub) = item {
+                            self.table(sub, &format!("{path}[]"), &header);
+                        }
+                    }
+                }
+                _ => {}
+            }
+        }
     }
 }
 
 impl Scenario {
     /// The scenario as a complete TOML file with a comment on every field, ready to copy and edit.
     pub fn to_commented_toml(&self) -> String {
-        let mut s = String::new();
-        let w = &mut s;
-        let _ = writeln!(
-            w,
-            "# boomdyn scenario. SI units throughout: m, kg, s, N, rad."
-        );
-        let _ = writeln!(
-            w,
-            "# Every field below is required unless marked optional.\n"
-        );
-        let _ = writeln!(w, "name = {:?}", self.name);
-        let _ = writeln!(w, "description = {:?}", self.description);
-        let _ = writeln!(
-            w,
-            "# Equations of motion: \"full\" (exact Lagrange equations, recommended), \"paper\" (the seed's\n# simplification: inertia frozen at q = 0, gravity on the rigid part only), \"rigid\" (no modes)."
-        );
-        let _ = writeln!(w, "formulation = \"{}\"", self.formulation);
-        let _ = writeln!(w, "# Gravitational acceleration along -Y (m/s^2).");
-        let _ = writeln!(w, "gravity = {}\n", num(self.gravity));
-        let _ = writeln!(w, "[time]");
-        let _ = writeln!(w, "t_end = {}      # end time (s)", num(self.time.t_end));
-        let _ = writeln!(
-            w,
-            "dt_out = {}   # output interval (s): samples by dense output, not forced steps\n",
-            num(self.time.dt_out)
-        );
-        let _ = writeln!(w, "[solver]");
-        let _ = writeln!(w, "method = \"{}\"   # \"auto\" (dop853 undamped, esdirk547 from 1 % damping, bdf from 10 % or rigid), \"bdf\", \"esdirk547\", \"esdirk34\", \"tr-bdf2\" (stiff), \"dop853\", \"tsit45\" (explicit)", self.solver.method.name());
-        let _ = writeln!(
-            w,
-            "rtol = {}      # relative tolerance of the local error",
-            num(self.solver.rtol)
-        );
-        let _ = writeln!(
-            w,
-            "atol = {}      # absolute tolerance, every state (rad, m, rad/s, m/s)",
-            num(self.solver.atol)
-        );
-        let _ = writeln!(
-            w,
-            "max_steps = {}   # optional: stop with an error after this many steps\n",
-            self.solver.max_steps
-        );
-        let _ = writeln!(w, "[platform]");
-        let _ = writeln!(
-            w,
-            "mass = {}   # platform, people and tools at the tip of the last boom (kg)\n",
-            num(self.platform.mass)
-        );
-        let _ = writeln!(
-            w,
-            "# Booms from the turret outwards; boom k+1 starts at the tip of boom k."
-        );
-        for b in &self.booms {
-            let _ = writeln!(w, "[[booms]]");
-            let _ = writeln!(
-                w,
-                "length = {}               # chord length l_k (m)",
-                num(b.length)
-            );
-            let _ = writeln!(
-                w,
-                "mass = {}               # m_k (kg), uniform: rho_k = m_k / l_k",
-                num(b.mass)
-            );
-            let _ = writeln!(
-                w,
-                "bending_stiffness = {}  # EI_k (N m^2)",
-                num(b.bending_stiffness)
-            );
-            let _ = writeln!(
-                w,
-                "modes = {}                  # Ritz modes n_k (0 = rigid boom)",
-                b.modes
-            );
-            let _ = writeln!(
-                w,
-                "mode_family = \"{}\"   # optional: phi_p = sin(p pi x / l)",
-                b.mode_family.name()
-            );
-            let _ = writeln!(
-                w,
-                "damping_ratio = {}          # optional: structural damping ratio of every mode (0 in the paper)\n",
-                num(b.damping_ratio)
-            );
+        let mut p = Printer {
+            out: String::from(
+                "# boomdyn scenario. SI units throughout: m, kg, s, N, rad.\n\
+                 # Every field below is required unless marked optional.\n\n",
+            ),
+            seen: HashSet::new(),
+        };
+        match Value::try_from(self) {
+            Ok(Value::Table(t)) => p.table(&t, "", ""),
+            // A scenario always serializes to a table; say so in the file if it ever does not.
+            Ok(_) => p
+                .out
+                .push_str("# (the scenario did not serialize to a table)\n"),
+            Err(e) => p
+                .out
+                .push_str(&format!("# (the scenario did not serialize: {e})\n")),
         }
-        if self.cylinders.is_empty() {
-            let _ = writeln!(
-                w,
-                "# No cylinders (the section is optional): add [[cylinders]] tables to hold the arm.\n"
-            );
-        } else {
-            let _ = writeln!(
-                w,
-                "# Cylinders between two points: {{ ground = [x, y] }} (m, inertial frame) or"
-            );
-            let _ = writeln!(w, "# {{ boom = k, at = x }} (boom number from 1, abscissa along its chord in m; the point");
-            let _ = writeln!(
-                w,
-                "# moves with the deflection). Force law (seed eq. 10, resisting signs):"
-            );
-            let _ = writeln!(w, "# F = f0 - c (y - y_free) - d dy/dt - m_y d2y/dt2, positive when pushing; Q = J^T F.");
-        }
-        for c in &self.cylinders {
-            let _ = writeln!(w, "[[cylinders]]");
-            let _ = writeln!(w, "base = {}", attachment(&c.base));
-            let _ = writeln!(w, "rod = {}", attachment(&c.rod));
-            let pre = match c.preload {
-                Preload::Hold => "\"hold\"".to_string(),
-                Preload::Force(f) => num(f),
-            };
-            let _ = writeln!(w, "preload = {pre}   # f0 (N), or \"hold\": the force that holds the rigid arm at the initial pose");
-            if let Some(k) = c.stiffness {
-                let _ = writeln!(
-                    w,
-                    "stiffness = {}   # c (N/m), printed as \"k\" in the seed; passive drives only",
-                    num(k)
-                );
-            }
-            if let Some(d) = c.damping {
-                let _ = writeln!(
-                    w,
-                    "damping = {}     # d (N s/m); passive drives only",
-                    num(d)
-                );
-            }
-            let _ = writeln!(w, "piston_mass = {} # m_y (kg)", num(c.piston_mass));
-            match c.free_length {
-                Some(l) => {
-                    let _ = writeln!(w, "free_length = {}   # optional: y_free (m); the initial length when omitted", num(l));
-                }
-                None => {
-                    let _ = writeln!(w, "# free_length = 2.0   # optional: y_free (m); the initial length when omitted");
-                }
-            }
-            let locked = c
-                .locked_stiffness
-                .unwrap_or(crate::model::DEFAULT_LOCKED_STIFFNESS);
-            let _ = writeln!(
-                w,
-                "{}locked_stiffness = {}   # optional: oil-column stiffness (N/m) when the valve is closed, for `modes --cylinders locked`",
-                if c.locked_stiffness.is_some() { "" } else { "# " },
-                num(locked)
-            );
-            if !c.drive.is_passive() {
-                let _ = writeln!(w, "# Drive: \"stroke\" (ideal servo on the reference) or \"hydraulic\" (valve-controlled");
-                let _ = writeln!(w, "# differential cylinder; areas m^2, lengths m, volumes m^3, pressures Pa, flows m^3/s,");
-                let _ = writeln!(w, "# gains 1/m and s/m; see README \"Hydraulic drives\" for each field and its typical value).");
-                let _ = writeln!(w, "[cylinders.drive]");
-                let _ = write!(w, "{}", toml::to_string(&c.drive).unwrap_or_default());
-            }
-            let _ = writeln!(w);
-        }
-        let _ = writeln!(w, "[initial]");
-        let _ = writeln!(
-            w,
-            "theta = {}    # absolute chord angles theta_k from +X (rad)",
-            list(&self.initial.theta)
-        );
-        let _ = writeln!(
-            w,
-            "dtheta = {}   # angular velocities (rad/s)",
-            list(&self.initial.dtheta)
-        );
-        for (name, what, v) in [
-            ("q", "modal coordinates (m)", &self.initial.q),
-            ("dq", "modal velocities (m/s)", &self.initial.dq),
-        ] {
-            if v.is_empty() {
-                let _ = writeln!(w, "# {name} = [[0.0, 0.0], [0.0, 0.0]]   # optional: {what}, one list per boom; zeros when omitted");
-            } else {
-                let rows: Vec<String> = v.iter().map(|r| list(r)).collect();
-                let _ = writeln!(
-                    w,
-                    "{name} = [{}]   # optional: {what}, one list per boom",
-                    rows.join(", ")
-                );
-            }
-        }
-        if self.initial.at_equilibrium {
-            let _ = writeln!(w, "at_equilibrium = true   # optional: start at rest in each formulation's static deflection");
-        }
-        #[derive(serde::Serialize)]
-        struct Section<'a> {
-            #[serde(skip_serializing_if = "Option::is_none")]
-            manoeuvre: Option<&'a Manoeuvre>,
-            #[serde(skip_serializing_if = "Option::is_none")]
-            control: Option<&'a ControlSettings>,
-        }
-        if let Some(m) = &self.manoeuvre {
-            let _ = writeln!(w, "\n# Manoeuvre: per cylinder, segments in sequence from t = 0: {{ duration = s }} holds,");
-            let _ = writeln!(w, "# {{ duration = s, stroke = m }} changes the length, {{ duration = s, angle = rad }} the joint angle");
-            let _ = writeln!(
-                w,
-                "# (outer body minus inner, counterclockwise), profile = \"quintic\" or"
-            );
-            let _ = writeln!(w, "# {{ trapezoidal = {{ acceleration_time = 0.25, jerk_time = 0.1 }} }} (fractions of the duration).");
-            let _ = writeln!(
-                w,
-                "# stop_time (optional, s): emergency stop, valves closed abruptly."
-            );
-            let section = Section {
-                manoeuvre: Some(m),
-                control: None,
-            };
-            let _ = write!(w, "{}", toml::to_string(&section).unwrap_or_default());
-        }
-        if self.control != ControlSettings::default() {
-            let _ = writeln!(w, "\n# Vibration control: shaper = \"none\", \"zv\", \"zvd\" or \"ei\" (tuned at the final pose),");
-            let _ = writeln!(w, "# shaped_modes = lowest modes cancelled; active_damping = {{ signal = \"pressure\" | \"strain\",");
-            let _ = writeln!(w, "# gains = [per cylinder], highpass_time = s }}.");
-            let section = Section {
-                manoeuvre: None,
-                control: Some(&self.control),
-            };
-            let _ = write!(w, "{}", toml::to_string(&section).unwrap_or_default());
-        }
-        s
+        p.out
     }
 }
 

@@ -12,6 +12,7 @@
 pub mod case;
 pub mod control;
 pub mod convergence;
+pub mod fields;
 pub mod presets;
 pub mod scenario;
 pub mod sweep;

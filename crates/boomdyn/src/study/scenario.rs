@@ -5,12 +5,12 @@
 //! into a [`PreparedRun`]: the [`Arm`] with its hold preloads solved, x(0), the output grid and the
 //! solver settings. Field names in errors are those of the file, with 1-based indices.
 
+use super::fields;
 use crate::analysis::statics::hold_preloads_for;
 use crate::control::{ControlSettings, Manoeuvre};
 use crate::dynamics::Workspace;
 use crate::model::{
-    finite, positive, Arm, Attachment, Boom, Cylinder, Drive, Formulation, Model, ModelError,
-    PassiveLaw, Platform,
+    Arm, Attachment, Boom, Cylinder, Drive, Formulation, Model, ModelError, PassiveLaw, Platform,
 };
 use crate::solve::{OutputGrid, SolverSettings};
 use serde::de::{self, Deserializer, Visitor};
@@ -43,6 +43,14 @@ pub enum ScenarioError {
         /// What is wrong.
         source: ModelError,
     },
+    /// A time or solver setting is outside its range.
+    #[error("scenario {origin}: {source}")]
+    Settings {
+        /// File path or preset name.
+        origin: String,
+        /// Which setting, its value and what is allowed.
+        source: SettingsError,
+    },
     /// A cylinder's plan in the manoeuvre gives no reference.
     #[error("scenario {origin}: {source}")]
     Manoeuvre {
@@ -67,6 +75,100 @@ pub enum ScenarioError {
         /// The names available.
         expected: String,
     },
+}
+
+/// A time or solver setting outside its range; `expected` is the field table's text
+/// ([`super::fields`]).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SettingsError {
+    /// `time.t_end` or `time.dt_out`.
+    #[error("{field} = {value}: expected {expected}")]
+    Time {
+        /// Field path.
+        field: &'static str,
+        /// The value given (s).
+        value: f64,
+        /// What is allowed.
+        expected: &'static str,
+    },
+    /// `solver.rtol` or `solver.atol`.
+    #[error("{field} = {value}: expected {expected}")]
+    Tolerance {
+        /// Field path.
+        field: &'static str,
+        /// The value given.
+        value: f64,
+        /// What is allowed.
+        expected: &'static str,
+    },
+    /// `solver.max_steps`.
+    #[error("solver.max_steps = {value}: expected {expected}")]
+    MaxSteps {
+        /// The value given.
+        value: usize,
+        /// What is allowed.
+        expected: &'static str,
+    },
+}
+
+impl SettingsError {
+    /// Check the time span and the solver settings against their ranges in the field table.
+    pub fn check(time: &TimeSpec, solver: &SolverSettings) -> Result<(), SettingsError> {
+        let time_err = |field: &'static str, value: f64| SettingsError::Time {
+            field,
+            value,
+            expected: fields::expected(field),
+        };
+        let tol_err = |field: &'static str, value: f64| SettingsError::Tolerance {
+            field,
+            value,
+            expected: fields::expected(field),
+        };
+        if !admitted("time.t_end", time.t_end) {
+            return Err(time_err("time.t_end", time.t_end));
+        }
+        let dt = time.dt_out;
+        if !(dt.is_finite() && dt > 0.0 && dt <= time.t_end && time.t_end / dt <= 1e8) {
+            return Err(time_err("time.dt_out", dt));
+        }
+        let rtol = solver.rtol;
+        if !(rtol.is_finite() && rtol > 0.0 && rtol < 1.0) {
+            return Err(tol_err("solver.rtol", rtol));
+        }
+        if !admitted("solver.atol", solver.atol) {
+            return Err(tol_err("solver.atol", solver.atol));
+        }
+        if solver.max_steps == 0 {
+            return Err(SettingsError::MaxSteps {
+                value: 0,
+                expected: fields::expected("solver.max_steps"),
+            });
+        }
+        Ok(())
+    }
+}
+
+/// Whether `value` is allowed for `field` by its [`fields::Allowed`] range (a field whose range
+/// is checked in code admits everything here).
+fn admitted(field: &str, value: f64) -> bool {
+    fields::lookup(field)
+        .and_then(|f| f.allowed.admits(value))
+        .unwrap_or(true)
+}
+
+/// `value` checked against the range of `field` (a path of the file, indices from 1) in the
+/// field table, with the table's "expected ..." text.
+fn in_range(field: String, value: f64) -> Result<(), ModelError> {
+    if admitted(&field, value) {
+        Ok(())
+    } else {
+        let expected = fields::expected(&field);
+        Err(ModelError::OutOfRange {
+            field,
+            value,
+            expected,
+        })
+    }
 }
 
 /// The preload f0 of a cylinder: a force, or `"hold"` for the static hold force of the rigid arm
@@ -312,38 +414,10 @@ impl Scenario {
         let err = invalid(origin);
         let nb = self.booms.len();
         let t = &self.time;
-        positive("time.t_end", t.t_end).map_err(&err)?;
-        positive("time.dt_out", t.dt_out).map_err(&err)?;
-        if t.dt_out > t.t_end {
-            return Err(err(ModelError::OutOfRange {
-                field: "time.dt_out".into(),
-                value: t.dt_out,
-                expected: "a sampling interval no longer than time.t_end",
-            }));
-        }
-        if t.t_end / t.dt_out > 1e8 {
-            return Err(err(ModelError::OutOfRange {
-                field: "time.dt_out".into(),
-                value: t.dt_out,
-                expected: "at most 1e8 samples over time.t_end",
-            }));
-        }
-        positive("solver.rtol", self.solver.rtol).map_err(&err)?;
-        if self.solver.rtol >= 1.0 {
-            return Err(err(ModelError::OutOfRange {
-                field: "solver.rtol".into(),
-                value: self.solver.rtol,
-                expected: "a relative tolerance below 1",
-            }));
-        }
-        positive("solver.atol", self.solver.atol).map_err(&err)?;
-        if self.solver.max_steps == 0 {
-            return Err(err(ModelError::OutOfRange {
-                field: "solver.max_steps".into(),
-                value: 0.0,
-                expected: "an integer >= 1",
-            }));
-        }
+        SettingsError::check(t, &self.solver).map_err(|source| ScenarioError::Settings {
+            origin: origin.to_string(),
+            source,
+        })?;
         let len = |field: &str, found: usize, expected: usize, why: &'static str| {
             if found == expected {
                 Ok(())
@@ -369,10 +443,10 @@ impl Scenario {
             "one angular velocity per boom",
         )?;
         for (i, v) in self.initial.theta.iter().enumerate() {
-            finite(format!("initial.theta[{}]", i + 1), *v).map_err(&err)?;
+            in_range(format!("initial.theta[{}]", i + 1), *v).map_err(&err)?;
         }
         for (i, v) in self.initial.dtheta.iter().enumerate() {
-            finite(format!("initial.dtheta[{}]", i + 1), *v).map_err(&err)?;
+            in_range(format!("initial.dtheta[{}]", i + 1), *v).map_err(&err)?;
         }
         let mut z0 = self.initial.theta.clone();
         let mut zdot0 = self.initial.dtheta.clone();
@@ -398,7 +472,7 @@ impl Scenario {
                             "one value per mode of that boom",
                         )?;
                         for (p, x) in v.iter().enumerate() {
-                            finite(format!("initial.{name}[{}][{}]", k + 1, p + 1), *x)
+                            in_range(format!("initial.{name}[{}][{}]", k + 1, p + 1), *x)
                                 .map_err(&err)?;
                         }
                         out.extend_from_slice(v);
@@ -568,7 +642,7 @@ impl Scenario {
             })?;
         }
         if let Some(t) = manoeuvre.stop_time {
-            positive("manoeuvre.stop_time", t).map_err(err)?;
+            in_range("manoeuvre.stop_time".into(), t).map_err(err)?;
         }
         let control = &self.control;
         if control.shaper != crate::control::ShaperChoice::None {
@@ -582,7 +656,7 @@ impl Scenario {
                 return Err(err(ModelError::OutOfRange {
                     field: "control.shaped_modes".into(),
                     value: control.shaped_modes as f64,
-                    expected: "an integer from 1 to 4",
+                    expected: fields::expected("control.shaped_modes"),
                 }));
             }
         }
@@ -596,9 +670,13 @@ impl Scenario {
                 }));
             }
             for (j, g) in a.gains.iter().enumerate() {
-                finite(format!("control.active_damping.gains[{}]", j + 1), *g).map_err(err)?;
+                in_range(format!("control.active_damping.gains[{}]", j + 1), *g).map_err(err)?;
             }
-            positive("control.active_damping.highpass_time", a.highpass_time).map_err(err)?;
+            in_range(
+                "control.active_damping.highpass_time".into(),
+                a.highpass_time,
+            )
+            .map_err(err)?;
             if !arm
                 .cylinders
                 .iter()

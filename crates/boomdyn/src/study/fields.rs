@@ -1,0 +1,591 @@
+//! Every field of a scenario file in one table: its documentation, unit, default and allowed
+//! range. `boomdyn config` takes its comments from here, [`super::scenario::Scenario::prepare`]
+//! its "expected ..." texts, and the README its field table ([`markdown_table`]); tests check
+//! that the table covers every field the serde structs write and that the README is current.
+//!
+//! Paths are those of the file with `[]` for an element of an array of tables:
+//! `booms[].bending_stiffness`, `cylinders[].drive.piston_area`.
+
+/// What a field may hold.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Allowed {
+    /// Any value of the field's type (free text, a table).
+    Any,
+    /// A finite number.
+    Finite,
+    /// A finite number > 0.
+    Positive,
+    /// A finite number >= 0.
+    NonNegative,
+    /// A constraint checked in code, in words.
+    Text(&'static str),
+}
+
+impl Allowed {
+    /// The "expected ..." text of an error message and of the documentation.
+    pub fn expected(self) -> &'static str {
+        match self {
+            Allowed::Any => "any value of its type",
+            Allowed::Finite => "a finite number",
+            Allowed::Positive => "a finite number > 0",
+            Allowed::NonNegative => "a finite number >= 0",
+            Allowed::Text(t) => t,
+        }
+    }
+
+    /// Whether `x` is allowed; `None` when the constraint is checked in code ([`Allowed::Text`]).
+    pub fn admits(self, x: f64) -> Option<bool> {
+        match self {
+            Allowed::Any => Some(true),
+            Allowed::Finite => Some(x.is_finite()),
+            Allowed::Positive => Some(x.is_finite() && x > 0.0),
+            Allowed::NonNegative => Some(x.is_finite() && x >= 0.0),
+            Allowed::Text(_) => None,
+        }
+    }
+}
+
+/// What a field is when omitted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Omitted {
+    /// It must be given.
+    Required,
+    /// This TOML value (a test checks that omitting the field gives the same scenario).
+    Value(&'static str),
+    /// In words: what omitting it means.
+    Text(&'static str),
+}
+
+/// How `boomdyn config` writes a field.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Layout {
+    /// `key = value` (inline tables and arrays included).
+    Value,
+    /// A `[table]` header.
+    Table,
+    /// One `[[table]]` header per element.
+    Array,
+}
+
+/// One field of the scenario file.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct FieldDoc {
+    /// Path, `[]` for an element of an array of tables.
+    pub path: &'static str,
+    /// SI unit, empty when dimensionless or not a number.
+    pub unit: &'static str,
+    /// What it means.
+    pub doc: &'static str,
+    /// When omitted.
+    pub default: Omitted,
+    /// What is allowed.
+    pub allowed: Allowed,
+    /// How it is written.
+    pub layout: Layout,
+    /// Shown commented out by `boomdyn config` when the field is absent (a TOML value).
+    pub example: Option<&'static str>,
+}
+
+impl FieldDoc {
+    /// Whether the field must be given (where its table is given).
+    pub fn required(&self) -> bool {
+        self.default == Omitted::Required
+    }
+
+    /// The key: the last part of the path.
+    pub fn key(&self) -> &'static str {
+        self.path.rsplit('.').next().unwrap_or(self.path)
+    }
+
+    /// The path of the table holding the field (`""` at the top).
+    pub fn parent(&self) -> &'static str {
+        match self.path.rfind('.') {
+            Some(i) => &self.path[..i],
+            None => "",
+        }
+    }
+}
+
+const fn f(
+    path: &'static str,
+    unit: &'static str,
+    doc: &'static str,
+    default: Omitted,
+    allowed: Allowed,
+) -> FieldDoc {
+    FieldDoc {
+        path,
+        unit,
+        doc,
+        default,
+        allowed,
+        layout: Layout::Value,
+        example: None,
+    }
+}
+
+const fn table(path: &'static str, doc: &'static str, default: Omitted) -> FieldDoc {
+    FieldDoc {
+        path,
+        unit: "",
+        doc,
+        default,
+        allowed: Allowed::Any,
+        layout: Layout::Table,
+        example: None,
+    }
+}
+
+const fn array(path: &'static str, doc: &'static str, default: Omitted) -> FieldDoc {
+    FieldDoc {
+        layout: Layout::Array,
+        ..table(path, doc, default)
+    }
+}
+
+const fn ex(mut field: FieldDoc, example: &'static str) -> FieldDoc {
+    field.example = Some(example);
+    field
+}
+
+use Allowed::{Finite, NonNegative, Positive};
+use Omitted::{Required, Text, Value};
+
+/// A hydraulic drive's field, optional with the typical value of [`crate::model::drive::typical`].
+const fn hyd(
+    path: &'static str,
+    unit: &'static str,
+    doc: &'static str,
+    default: &'static str,
+    allowed: Allowed,
+) -> FieldDoc {
+    f(path, unit, doc, Value(default), allowed)
+}
+
+/// Every field of a scenario file, in the order of the file.
+pub const FIELDS: &[FieldDoc] = &[
+    f("name", "", "Short name (the preset's name, or free text)", Value("\"\""), Allowed::Any),
+    f("description", "", "One line on what the scenario is for", Value("\"\""), Allowed::Any),
+    f(
+        "formulation",
+        "",
+        "Equations of motion: full = exact Lagrange equations (recommended), paper = the seed's simplification (inertia frozen at q = 0, gravity on the rigid part only), rigid = no modes",
+        Required,
+        Allowed::Text("\"full\", \"paper\" or \"rigid\""),
+    ),
+    f("gravity", "m/s^2", "Gravitational acceleration g, along -Y", Required, NonNegative),
+    table("time", "Time span and sampling.", Required),
+    f("time.t_end", "s", "End time", Required, Positive),
+    f(
+        "time.dt_out",
+        "s",
+        "Output interval: samples by dense output, not forced steps",
+        Required,
+        Allowed::Text("a finite number > 0, no longer than time.t_end and at most 1e8 samples over it"),
+    ),
+    table("solver", "Solver settings.", Required),
+    f(
+        "solver.method",
+        "",
+        "Integration method: auto = dop853 undamped, esdirk547 from 1 % damping, bdf from 10 % or rigid; bdf, esdirk34, esdirk547, tr-bdf2 are stiff, tsit45 and dop853 explicit",
+        Value("\"auto\""),
+        Allowed::Text("\"auto\", \"bdf\", \"esdirk34\", \"esdirk547\", \"tr-bdf2\", \"tsit45\" or \"dop853\""),
+    ),
+    f(
+        "solver.rtol",
+        "",
+        "Relative tolerance of the local error",
+        Required,
+        Allowed::Text("a finite number > 0 and < 1"),
+    ),
+    f(
+        "solver.atol",
+        "rad, m, rad/s, m/s",
+        "Absolute tolerance of the local error, every state",
+        Required,
+        Positive,
+    ),
+    f(
+        "solver.max_steps",
+        "",
+        "Stop with an error after this many steps",
+        Value("10000000"),
+        Allowed::Text("an integer >= 1"),
+    ),
+    table("platform", "The platform at the tip of the last boom.", Required),
+    f("platform.mass", "kg", "Platform, people and tools at the tip of the last boom", Required, NonNegative),
+    array("booms", "Booms from the turret outwards; boom k+1 starts at the tip of boom k.", Required),
+    f("booms[].length", "m", "Chord length l_k", Required, Positive),
+    f("booms[].mass", "kg", "Mass m_k, uniform: rho_k = m_k / l_k", Required, Positive),
+    f("booms[].bending_stiffness", "N m^2", "Bending stiffness EI_k", Required, Positive),
+    f(
+        "booms[].modes",
+        "",
+        "Ritz modes n_k (0 = rigid boom)",
+        Required,
+        Allowed::Text("an integer from 0 to 64"),
+    ),
+    f(
+        "booms[].mode_family",
+        "",
+        "Mode shapes: pinned-pinned-sine = phi_p = sin(p pi x / l)",
+        Value("\"pinned-pinned-sine\""),
+        Allowed::Text("\"pinned-pinned-sine\""),
+    ),
+    f(
+        "booms[].damping_ratio",
+        "",
+        "Structural damping ratio zeta of every mode (0 in the paper): modal force -2 zeta sqrt(k_p m_p) dq_p/dt",
+        Value("0.0"),
+        NonNegative,
+    ),
+    array(
+        "cylinders",
+        "Cylinders between two points. Force law (seed eq. 10, resisting signs): F = f0 - c (y - y_free) - d dy/dt - m_y d2y/dt2, positive when pushing; Q = J^T F.",
+        Value("[]"),
+    ),
+    f(
+        "cylinders[].base",
+        "",
+        "Barrel end",
+        Required,
+        Allowed::Text("either { ground = [x, y] } or { boom = k, at = x }"),
+    ),
+    f("cylinders[].base.ground", "m", "Fixed point [x, y] in the inertial frame", Text("one of ground or boom and at"), Finite),
+    f(
+        "cylinders[].base.boom",
+        "",
+        "Boom number, from 1; the point moves with the deflection",
+        Text("one of ground or boom and at"),
+        Allowed::Text("a boom number from 1 to the number of booms"),
+    ),
+    f(
+        "cylinders[].base.at",
+        "m",
+        "Abscissa along that boom's chord",
+        Text("one of ground or boom and at"),
+        Allowed::Text("0 <= at <= the boom's length"),
+    ),
+    f(
+        "cylinders[].rod",
+        "",
+        "Rod end",
+        Required,
+        Allowed::Text("either { ground = [x, y] } or { boom = k, at = x }"),
+    ),
+    f("cylinders[].rod.ground", "m", "Fixed point [x, y] in the inertial frame", Text("one of ground or boom and at"), Finite),
+    f(
+        "cylinders[].rod.boom",
+        "",
+        "Boom number, from 1; the point moves with the deflection",
+        Text("one of ground or boom and at"),
+        Allowed::Text("a boom number from 1 to the number of booms"),
+    ),
+    f(
+        "cylinders[].rod.at",
+        "m",
+        "Abscissa along that boom's chord",
+        Text("one of ground or boom and at"),
+        Allowed::Text("0 <= at <= the boom's length"),
+    ),
+    f(
+        "cylinders[].preload",
+        "N",
+        "f0, or \"hold\": the force that holds the rigid arm at the initial pose; for stroke and hydraulic drives the force at t = 0, which sets the chamber pressures",
+        Required,
+        Allowed::Text("a force in N or the string \"hold\""),
+    ),
+    f(
+        "cylinders[].stiffness",
+        "N/m",
+        "c, printed as \"k\" in the seed",
+        Text("an error for passive drives (not allowed for others)"),
+        Allowed::Text("a number, passive drives only"),
+    ),
+    f(
+        "cylinders[].damping",
+        "N s/m",
+        "d",
+        Text("an error for passive drives (not allowed for others)"),
+        Allowed::Text("a number, passive drives only"),
+    ),
+    f("cylinders[].piston_mass", "kg", "m_y", Required, NonNegative),
+    ex(
+        f(
+            "cylinders[].free_length",
+            "m",
+            "y_free, where the spring is relaxed",
+            Text("the initial length"),
+            Positive,
+        ),
+        "2.0",
+    ),
+    f(
+        "cylinders[].locked_stiffness",
+        "N/m",
+        "Oil-column stiffness when the valve is closed, for `modes --cylinders locked` (hydraulic drives compute theirs)",
+        Value("12000000.0"),
+        Positive,
+    ),
+    table(
+        "cylinders[].drive",
+        "Drive: \"stroke\" (ideal servo on the reference) or \"hydraulic\" (valve-controlled differential cylinder; see docs/drives.md for the equations).",
+        Value("{ kind = \"passive\" }"),
+    ),
+    f(
+        "cylinders[].drive.kind",
+        "",
+        "Drive kind: passive = the seed's law, stroke = an ideal servo, hydraulic = a valve-controlled cylinder",
+        Required,
+        Allowed::Text("\"passive\", \"stroke\" or \"hydraulic\""),
+    ),
+    f("cylinders[].drive.piston_area", "m^2", "Piston area A_A (100 mm bore: 7.854e-3)", Required, Positive),
+    f(
+        "cylinders[].drive.rod_side_area",
+        "m^2",
+        "Rod-side annulus area A_B (100 mm bore, 56 mm rod: 5.391e-3)",
+        Required,
+        Allowed::Text("a finite number > 0, no larger than piston_area"),
+    ),
+    f("cylinders[].drive.closed_length", "m", "Length between the attachment points with the piston at the bottom", Required, Positive),
+    f("cylinders[].drive.stroke", "m", "Usable stroke: end stops at closed_length and closed_length + stroke", Required, Positive),
+    hyd("cylinders[].drive.dead_volume_piston", "m^3", "Oil volume of chamber A at zero stroke, hoses and valve ports included", "0.001", Positive),
+    hyd("cylinders[].drive.dead_volume_rod", "m^3", "Oil volume of chamber B at full stroke, hoses included", "0.001", Positive),
+    hyd("cylinders[].drive.bulk_modulus", "Pa", "Effective bulk modulus beta: mineral oil 1.5e9, lowered by hoses and air", "1000000000.0", Positive),
+    hyd("cylinders[].drive.supply_pressure", "Pa", "Supply pressure p_S (200 bar)", "20000000.0", Positive),
+    hyd(
+        "cylinders[].drive.tank_pressure",
+        "Pa",
+        "Tank pressure p_T",
+        "0.0",
+        Allowed::Text("a finite number >= 0, below supply_pressure"),
+    ),
+    hyd("cylinders[].drive.rated_flow", "m^3/s", "Valve flow at full opening and rated_pressure_drop across one land (60 l/min)", "0.001", Positive),
+    hyd("cylinders[].drive.rated_pressure_drop", "Pa", "Pressure drop across one land at which rated_flow is specified", "3500000.0", Positive),
+    hyd("cylinders[].drive.valve_time_constant", "s", "Time constant of the first-order spool dynamics", "0.015", Positive),
+    hyd("cylinders[].drive.regularization_pressure", "Pa", "Pressure drop below which the orifice law sqrt(dp) turns linear", "100000.0", Positive),
+    hyd("cylinders[].drive.leakage", "m^3/(s Pa)", "Internal leakage from A to B per pressure difference", "1e-12", NonNegative),
+    hyd("cylinders[].drive.viscous_friction", "N s/m", "Viscous friction coefficient of the seals", "2000.0", NonNegative),
+    hyd("cylinders[].drive.coulomb_friction", "N", "Coulomb friction force of the seals", "300.0", NonNegative),
+    hyd("cylinders[].drive.friction_velocity", "m/s", "Velocity scale of the tanh regularization of the Coulomb friction", "0.001", Positive),
+    hyd("cylinders[].drive.end_stop_stiffness", "N/m", "Contact stiffness of the end stops", "200000000.0", NonNegative),
+    hyd("cylinders[].drive.end_stop_damping", "N s/m", "Contact damping of the end stops, faded in over the first 0.1 mm", "2000000.0", NonNegative),
+    hyd("cylinders[].drive.relief_pressure", "Pa", "Cracking pressure of the relief valve of each chamber", "25000000.0", Positive),
+    hyd("cylinders[].drive.relief_gain", "m^3/(s Pa)", "Relief flow per pressure above cracking", "1e-9", NonNegative),
+    hyd("cylinders[].drive.position_gain", "1/m", "Position gain: valve opening per metre of stroke error", "4.0", NonNegative),
+    hyd(
+        "cylinders[].drive.velocity_feedforward",
+        "s/m",
+        "Valve opening per m/s of reference rate, when flow_feedforward is off",
+        "5.0",
+        NonNegative,
+    ),
+    hyd(
+        "cylinders[].drive.flow_feedforward",
+        "",
+        "Feed-forward by the inverse valve model instead of velocity_feedforward",
+        "false",
+        Allowed::Text("true or false"),
+    ),
+    hyd(
+        "cylinders[].drive.rod_pressure",
+        "Pa",
+        "Back pressure at t = 0: p_B of a pushing cylinder, p_A of a pulling one",
+        "2000000.0",
+        Allowed::Text("a finite number >= 0, no higher than supply_pressure"),
+    ),
+    table("initial", "Initial state.", Required),
+    f("initial.theta", "rad", "Absolute chord angles theta_k from +X, one per boom", Required, Finite),
+    f("initial.dtheta", "rad/s", "Angular velocities, one per boom", Required, Finite),
+    ex(
+        f("initial.q", "m", "Modal coordinates, one list per boom", Text("zeros"), Finite),
+        "[[0.0, 0.0], [0.0, 0.0]]",
+    ),
+    ex(
+        f("initial.dq", "m/s", "Modal velocities, one list per boom", Text("zeros"), Finite),
+        "[[0.0, 0.0], [0.0, 0.0]]",
+    ),
+    f(
+        "initial.at_equilibrium",
+        "",
+        "Start at rest in each formulation's static deflection at theta (then dtheta = 0, no q or dq)",
+        Value("false"),
+        Allowed::Text("true or false"),
+    ),
+    table(
+        "manoeuvre",
+        "Manoeuvre: the reference motion of the driven cylinders.",
+        Text("every cylinder holds"),
+    ),
+    ex(
+        f(
+            "manoeuvre.stop_time",
+            "s",
+            "Emergency stop: valve commands drop to zero and stroke references freeze",
+            Text("no stop"),
+            Positive,
+        ),
+        "3.5",
+    ),
+    array(
+        "manoeuvre.cylinders",
+        "One plan per cylinder, in the order of cylinders (missing ones hold).",
+        Value("[]"),
+    ),
+    array(
+        "manoeuvre.cylinders[].segments",
+        "Segments in sequence from t = 0; none: the cylinder holds its initial length.",
+        Value("[]"),
+    ),
+    f(
+        "manoeuvre.cylinders[].segments[].duration",
+        "s",
+        "Duration of the segment",
+        Required,
+        // The text of control::ReferenceError, which checks it.
+        Allowed::Text("a finite duration > 0 s"),
+    ),
+    f(
+        "manoeuvre.cylinders[].segments[].stroke",
+        "m",
+        "Change of the cylinder length over the segment",
+        Text("with no angle either, the segment holds"),
+        Allowed::Text("a finite number; not with angle"),
+    ),
+    f(
+        "manoeuvre.cylinders[].segments[].angle",
+        "rad",
+        "Change of the joint angle, outer body minus inner, counterclockwise",
+        Text("with no stroke either, the segment holds"),
+        Allowed::Text("a finite number; not with stroke"),
+    ),
+    f(
+        "manoeuvre.cylinders[].segments[].profile",
+        "",
+        "Shape of the motion in time",
+        Value("\"quintic\""),
+        Allowed::Text("\"quintic\" or { trapezoidal = { ... } }"),
+    ),
+    f(
+        "manoeuvre.cylinders[].segments[].profile.trapezoidal",
+        "",
+        "Trapezoidal velocity with limited jerk (7-phase S-curve), symmetric",
+        Text("not trapezoidal"),
+        Allowed::Any,
+    ),
+    f(
+        "manoeuvre.cylinders[].segments[].profile.trapezoidal.acceleration_time",
+        "",
+        "Duration of the acceleration (and deceleration) phase, fraction of the duration",
+        Required,
+        Allowed::Text("0 < acceleration_time <= 0.5"),
+    ),
+    f(
+        "manoeuvre.cylinders[].segments[].profile.trapezoidal.jerk_time",
+        "",
+        "Duration of each linear acceleration ramp, fraction of the duration",
+        Required,
+        Allowed::Text("0 < jerk_time <= acceleration_time / 2"),
+    ),
+    table("control", "Vibration control.", Text("no shaping, no active damping")),
+    f(
+        "control.shaper",
+        "",
+        "Input shaper of every reference, tuned at the final pose",
+        Value("\"none\""),
+        Allowed::Text("\"none\", \"zv\", \"zvd\" or \"ei\""),
+    ),
+    f(
+        "control.shaped_modes",
+        "",
+        "How many of the lowest modes the shaper cancels (shapers convolved)",
+        Value("1"),
+        Allowed::Text("an integer from 1 to 4"),
+    ),
+    table(
+        "control.active_damping",
+        "Active damping: feedback of a vibration signal into the valve commands.",
+        Text("none"),
+    ),
+    f(
+        "control.active_damping.signal",
+        "",
+        "Signal fed back: pressure = the load force from the two pressures, strain = the bending moment at mid-span of the rod-end boom",
+        Required,
+        Allowed::Text("\"pressure\" or \"strain\""),
+    ),
+    f(
+        "control.active_damping.gains",
+        "1/N or 1/(N m)",
+        "Valve opening per N (or N m), one gain per cylinder",
+        Required,
+        Finite,
+    ),
+    f("control.active_damping.highpass_time", "s", "Time constant T_hp of the high-pass filter", Required, Positive),
+];
+
+/// The path of the table entry for a field of a file: indices dropped, `booms[2].length` gives
+/// `booms[].length`, `initial.theta[1]` gives `initial.theta`.
+pub fn doc_path(field: &str) -> String {
+    let mut out = String::with_capacity(field.len());
+    let mut chars = field.chars().peekable();
+    while let Some(c) = chars.next() {
+        if c == '[' {
+            for d in chars.by_ref() {
+                if d == ']' {
+                    break;
+                }
+            }
+            if chars.peek().is_some() {
+                out.push_str("[]");
+            }
+        } else {
+            out.push(c);
+        }
+    }
+    out
+}
+
+/// The table entry of a field of a file (indices allowed: `booms[2].length`).
+pub fn lookup(field: &str) -> Option<&'static FieldDoc> {
+    let path = doc_path(field);
+    FIELDS.iter().find(|f| f.path == path)
+}
+
+/// The "expected ..." text of a field of a file.
+pub fn expected(field: &str) -> &'static str {
+    match lookup(field) {
+        Some(f) => f.allowed.expected(),
+        None => {
+            debug_assert!(false, "{field} is not in the field table");
+            "a valid value"
+        }
+    }
+}
+
+/// The README's field table (Markdown).
+pub fn markdown_table() -> String {
+    let cell = |s: &str| s.replace('|', "\\|");
+    let mut out =
+        String::from("| field | unit | default | allowed | meaning |\n|---|---|---|---|---|\n");
+    for f in FIELDS {
+        let default = match f.default {
+            Required => "required".to_string(),
+            Value(v) => format!("`{v}`"),
+            Text(t) => t.to_string(),
+        };
+        let allowed = match f.allowed {
+            Allowed::Any => String::new(),
+            a => a.expected().to_string(),
+        };
+        out.push_str(&format!(
+            "| `{}` | {} | {} | {} | {} |\n",
+            f.path,
+            cell(f.unit),
+            cell(&default),
+            cell(&allowed),
+            cell(f.doc)
+        ));
+    }
+    out
+}
