@@ -317,3 +317,28 @@ fn the_readme_field_table_is_current() {
         "the field table in README.md is not the one study::fields::FIELDS gives; regenerate it with\n  BOOMDYN_UPDATE_README=1 cargo test -p boomdyn --test fields the_readme_field_table_is_current"
     );
 }
+
+#[test]
+fn defaults_and_choices_no_preset_writes_are_those_of_the_code() {
+    // No preset gives locked_stiffness, so the omission test cannot see its default.
+    let f = fields::lookup("cylinders[1].locked_stiffness").unwrap();
+    let Omitted::Value(text) = f.default else {
+        panic!("locked_stiffness has a numeric default")
+    };
+    assert_eq!(
+        literal(text).as_float(),
+        Some(boomdyn::model::DEFAULT_LOCKED_STIFFNESS)
+    );
+    // Every method the solver knows is named in the allowed text.
+    let allowed = fields::expected("solver.method");
+    for m in boomdyn::solve::Method::ALL
+        .into_iter()
+        .chain([boomdyn::solve::Method::Auto])
+    {
+        assert!(
+            allowed.contains(&format!("\"{}\"", m.name())),
+            "{allowed} lacks {}",
+            m.name()
+        );
+    }
+}
