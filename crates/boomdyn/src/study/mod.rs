@@ -2,6 +2,7 @@
 //! vibration-control study, the convergence study and parameter sweeps.
 //!
 //! - [`scenario`]: the complete description of a case, validated into a [`PreparedRun`].
+//! - [`fields`]: every field of the scenario file: unit, meaning, default, allowed range.
 //! - [`presets`]: the scenarios that ship with boomdyn.
 //! - [`run`]: a case against its rigid, ideally tracked twin ([`run::run`], [`run::compare`]).
 //! - [`modes`]: natural modes at a pose, frequency maps, the equations at one state.
@@ -14,6 +15,7 @@
 pub(crate) mod case;
 pub mod control;
 pub mod convergence;
+pub mod fields;
 pub mod modes;
 pub mod presets;
 pub mod run;
