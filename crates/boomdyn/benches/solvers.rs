@@ -4,13 +4,11 @@
 //! `cargo bench -p boomdyn --bench solvers` (all), or with a filter, e.g.
 //! `cargo bench -p boomdyn --bench solvers -- hold_paper_10s`.
 
-use boomdyn::dynamics::DriveInputs;
+use boomdyn::internals::{accelerations as rhs, Case, Workspace};
 use boomdyn::model::{Arm, Attachment, Boom, Cylinder, Formulation, ModeFamily, Model};
-use boomdyn::simulation::{simulate, RunResult};
+use boomdyn::simulation::RunResult;
 use boomdyn::solve::{Method, OutputGrid, SolverSettings};
-use boomdyn::study::case::Drives;
 use boomdyn::study::preset;
-use boomdyn::Workspace;
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 use std::hint::black_box;
 use std::time::Duration;
@@ -71,15 +69,13 @@ fn accelerations(c: &mut Criterion) {
             let mut acc = vec![0.0; nz];
             group.bench_function(BenchmarkId::new(formulation.name(), &name), |b| {
                 b.iter(|| {
-                    model
-                        .accelerations(
-                            black_box(&z),
-                            black_box(&zd),
-                            DriveInputs::passive(),
-                            &mut ws,
-                            &mut acc,
-                        )
-                        .unwrap();
+                    assert!(rhs(
+                        &model,
+                        black_box(&z),
+                        black_box(&zd),
+                        &mut ws,
+                        &mut acc
+                    ));
                     black_box(&acc);
                 })
             });
@@ -132,9 +128,8 @@ fn hold(c: &mut Criterion, name: &str, damping_ratio: f64) {
     }
     scenario.time.t_end = 10.0;
     scenario.time.dt_out = 1e-3;
-    let prepared = scenario.prepare("hold").unwrap();
-    let model = Model::compile(&prepared.arm, Formulation::Paper).unwrap();
-    let x0 = prepared.initial_state(&model);
+    // The passive cylinders hold their initial lengths: the bare integration of the arm.
+    let case = Case::new(&scenario, Formulation::Paper).unwrap();
     let grid = OutputGrid {
         t_end: 10.0,
         dt_out: 1e-3,
@@ -142,29 +137,29 @@ fn hold(c: &mut Criterion, name: &str, damping_ratio: f64) {
     methods_at_tolerances(
         c,
         name,
-        prepared.solver,
+        scenario.solver,
         &Method::ALL,
         &[1e-4, 1e-6, 1e-8],
-        |settings| simulate(&model, &x0, grid, settings, &mut |_| {}).unwrap(),
+        |settings| case.simulate(grid, settings),
     );
 }
 
 /// The hydraulic `luffing` manoeuvre (full formulation, 2 % damping, 12.5 s): a stable, damped
 /// arm where the explicit method's step is bounded by stability, so the stiff one should win.
 fn luffing(c: &mut Criterion) {
-    let prepared = preset("luffing").unwrap().prepare("luffing").unwrap();
-    let case = prepared.case(Formulation::Full, Drives::AsGiven).unwrap();
+    let scenario = preset("luffing").unwrap();
+    let case = Case::new(&scenario, Formulation::Full).unwrap();
     let grid = OutputGrid {
-        t_end: prepared.grid.t_end,
+        t_end: scenario.time.t_end,
         dt_out: 1e-2,
     };
     methods_at_tolerances(
         c,
         "luffing_full_damping2pct",
-        prepared.solver,
+        scenario.solver,
         &[Method::Dop853, Method::Esdirk34, Method::Esdirk547],
         &[1e-4, 1e-5, 1e-6],
-        |settings| case.simulate(grid, settings, &mut |_| {}).unwrap(),
+        |settings| case.simulate(grid, settings),
     );
 }
 

@@ -37,3 +37,54 @@ pub mod study;
 #[cfg(test)]
 mod tests;
 
+/// The numerical core's internals, for the benchmarks and for research code that needs the
+/// right-hand side itself: compiled only with the `internals` feature, unstable, and not part
+/// of the documented API.
+#[cfg(feature = "internals")]
+#[doc(hidden)]
+pub mod internals {
+    use crate::model::{Formulation, Model};
+    use crate::simulation::RunResult;
+    use crate::solve::{OutputGrid, SolverSettings};
+    use crate::study::{Scenario, ScenarioError};
+
+    pub use crate::dynamics::Workspace;
+
+    /// z'' of `model` (passive cylinders only) at (z, z') into `out`, without allocating;
+    /// false if M(z) is not positive definite.
+    pub fn accelerations(
+        model: &Model,
+        z: &[f64],
+        zdot: &[f64],
+        ws: &mut Workspace,
+        out: &mut [f64],
+    ) -> bool {
+        let inputs = crate::dynamics::DriveInputs::passive();
+        model.accelerations(z, zdot, inputs, ws, out).is_ok()
+    }
+
+    /// A scenario set up once in one formulation with its drives as given, to integrate
+    /// repeatedly with other solver settings.
+    pub struct Case(crate::study::case::Case);
+
+    impl Case {
+        /// Set up `scenario` in `formulation`.
+        pub fn new(scenario: &Scenario, formulation: Formulation) -> Result<Case, ScenarioError> {
+            let prepared = scenario.prepare(&scenario.name)?;
+            prepared
+                .case(formulation, crate::study::case::Drives::AsGiven)
+                .map(Case)
+                .map_err(|source| ScenarioError::Setup {
+                    origin: scenario.name.clone(),
+                    source,
+                })
+        }
+
+        /// Integrate over `grid` with `settings`.
+        pub fn simulate(&self, grid: OutputGrid, settings: &SolverSettings) -> RunResult {
+            self.0
+                .simulate(grid, settings, &mut |_| {})
+                .expect("a case is set up with its own state layout")
+        }
+    }
+}

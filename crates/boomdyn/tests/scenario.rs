@@ -1,7 +1,6 @@
 //! Bad scenarios are refused before anything runs, with a message that names the field, the
 //! value and what is allowed.
 
-use boomdyn::simulation::StateLayout;
 use boomdyn::study::{preset, Scenario};
 
 /// The `hold` preset's TOML with `from` replaced by `to` (which must occur).
@@ -260,17 +259,15 @@ fn a_manoeuvre_with_an_s_curve_and_a_stroke_drive_prepares() {
         plan.profile,
         boomdyn::control::Profile::Trapezoidal { .. }
     ));
-    let prepared = parsed.prepare("t").unwrap();
-    let case = prepared
-        .case(
-            boomdyn::model::Formulation::Full,
-            boomdyn::study::case::Drives::AsGiven,
-        )
-        .unwrap();
-    assert!(case.tuning.is_some());
-    assert_eq!(
-        StateLayout::new(&case.model).drive_states(),
-        4,
+    // A short run is enough to see it set up: the shaper tuned, one hydraulic cylinder left.
+    let mut short = parsed;
+    short.time.t_end = 0.2;
+    let outcome = boomdyn::study::run::run(&short, "t", &mut |_, _| {}).unwrap();
+    assert!(outcome.shaper.is_some());
+    let cylinders = &outcome.run.results.cylinders;
+    assert!(cylinders[0].hydraulic.is_none() && cylinders[0].reference.is_some());
+    assert!(
+        cylinders[1].hydraulic.is_some(),
         "one hydraulic cylinder left"
     );
 }

@@ -13,4 +13,3 @@ pub use modal::{
     linearize, modal_analysis, natural_modes, static_equilibrium, AnalysisError, CylinderModel,
     Equilibrium, Linearization, ModalAnalysis, NaturalMode,
 };
-

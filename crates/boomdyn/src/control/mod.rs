@@ -12,15 +12,15 @@
 //! (s - s_f) lets the slow changes of the static load through without a command, so the
 //! feedback only acts on vibration. After an emergency stop u = 0.
 
-mod manoeuvre;
-mod profile;
-mod shaping;
+pub(crate) mod manoeuvre;
+pub(crate) mod profile;
+pub(crate) mod shaping;
 
 pub(crate) use manoeuvre::Reference;
 pub use manoeuvre::{CylinderPlan, Manoeuvre, ReferenceError, Segment};
 pub use profile::{Profile, ProfileError};
-pub(crate) use shaping::{Shaper, ShaperKind};
 pub use shaping::ShaperError;
+pub(crate) use shaping::{Shaper, ShaperKind};
 
 use crate::dynamics::Scalar;
 use crate::model::{HydraulicCylinder, Model};
@@ -185,7 +185,7 @@ impl Actuation {
     }
 
     /// Actuation that holds every driven cylinder at its length in `z0` (no manoeuvre).
-    #[cfg(any(test, feature = "internals"))]
+    #[cfg(test)]
     pub fn holding(model: &Model, z0: &[f64]) -> Actuation {
         let mut ws = crate::dynamics::Workspace::new(model);
         let zero = vec![0.0; z0.len()];

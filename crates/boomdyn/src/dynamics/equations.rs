@@ -38,7 +38,8 @@ impl Model {
     /// platform) with the point Jacobians of the kinematics module: slow (O(points n^2)), kept
     /// as the independent check of [`Model::assemble`], which condenses the same sums into
     /// inertia invariants. For arms with passive cylinders only.
-    pub fn assemble_by_points(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) {
+    #[cfg(test)]
+    pub(crate) fn assemble_by_points(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) {
         let nz = self.coordinates();
         debug_assert_eq!(z.len(), nz);
         debug_assert_eq!(zdot.len(), nz);
@@ -107,7 +108,7 @@ impl Model {
     /// with n_a the normal of the boom of coordinate a. Allocation-free, O(n^2). Time does not
     /// enter the passive model.
     /// `inputs` holds the chamber pressures of the hydraulic cylinders.
-    pub fn assemble<T: Scalar>(
+    pub(crate) fn assemble<T: Scalar>(
         &self,
         z: &[T],
         zdot: &[T],
@@ -330,6 +331,7 @@ impl Model {
     }
 
     /// Subtract the `paper` formulation's velocity terms of one mass point from `ws.force`.
+    #[cfg(test)]
     fn add_frozen_velocity_terms(
         &self,
         boom: usize,
@@ -466,7 +468,7 @@ impl Model {
     }
 
     /// M(z) of this formulation (piston masses included). Allocates; for tests and analysis.
-    pub fn mass_matrix(&self, z: &[f64], ws: &mut Workspace) -> DMatrix<f64> {
+    pub(crate) fn mass_matrix(&self, z: &[f64], ws: &mut Workspace) -> DMatrix<f64> {
         let zero = vec![0.0; self.coordinates()];
         let unloaded = super::DriveInputBuffers::unloaded(self);
         self.assemble(z, &zero, unloaded.inputs(), ws);
@@ -482,7 +484,7 @@ impl Model {
     /// W = M^-1 J^T the multipliers solve the Schur system (J W) lambda = rhs - J z0'' - J' z'
     /// and z'' = z0'' + W lambda; lambda_c is the force the servo applies (pushing positive).
     /// Also stores the cylinder forces F = F* - m_y J z'' in `ws.cylinders`.
-    pub fn accelerations<T: Scalar>(
+    pub(crate) fn accelerations<T: Scalar>(
         &self,
         z: &[T],
         zdot: &[T],

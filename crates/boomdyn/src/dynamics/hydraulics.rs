@@ -28,7 +28,7 @@ use crate::model::HydraulicCylinder;
 impl HydraulicCylinder {
     /// Chamber volumes (V_A, V_B) at cylinder length `length` (m^3). Outside the stroke the
     /// volumes are those at the nearest end stop plus the (tiny) stop compression, kept positive.
-    pub fn volumes<T: Scalar>(&self, length: T) -> (T, T) {
+    pub(crate) fn volumes<T: Scalar>(&self, length: T) -> (T, T) {
         let s = length - self.closed_length;
         let va = s * self.piston_area + self.dead_volume_piston;
         let vb = (-s + self.stroke) * self.rod_side_area + self.dead_volume_rod;
@@ -40,7 +40,7 @@ impl HydraulicCylinder {
 
     /// Oil-column stiffness with both chambers closed, k = beta (A_A^2 / V_A + A_B^2 / V_B)
     /// (N/m), at cylinder length `length` (m).
-    pub fn oil_column_stiffness(&self, length: f64) -> f64 {
+    pub(crate) fn oil_column_stiffness(&self, length: f64) -> f64 {
         let (va, vb) = self.volumes(length);
         self.bulk_modulus * (self.piston_area.powi(2) / va + self.rod_side_area.powi(2) / vb)
     }

@@ -46,6 +46,7 @@ pub enum Jacobian {
     /// Exact W(z).
     Exact,
     /// W(theta, q = 0), the `paper` formulation's frozen kinematics.
+    #[cfg(test)]
     Frozen,
 }
 
@@ -113,6 +114,7 @@ impl Model {
             }
             jacobian[b.theta_index] = match kind {
                 Jacobian::Exact => [n[0] * a - defl * e[0], n[1] * a - defl * e[1]],
+                #[cfg(test)]
                 Jacobian::Frozen => [n[0] * a, n[1] * a],
             };
             for (p, &ph) in phi.iter().enumerate() {
@@ -126,7 +128,7 @@ impl Model {
 impl Model {
     /// Points along boom `boom` at `samples` >= 2 equally spaced abscissae, deflection included
     /// (m): for drawings of the arm and for deflection metrics.
-    pub fn boom_shape(&self, z: &[f64], boom: usize, samples: usize) -> Vec<[f64; 2]> {
+    pub(crate) fn boom_shape(&self, z: &[f64], boom: usize, samples: usize) -> Vec<[f64; 2]> {
         let mut base = [0.0, 0.0];
         for (j, b) in self.booms.iter().enumerate().take(boom + 1) {
             let (s, c) = z[b.theta_index].sin_cos();
@@ -156,7 +158,7 @@ impl Model {
     }
 
     /// Largest deflection |v_k(x)| over all booms, sampled at 64 points per boom (m).
-    pub fn max_deflection(&self, z: &[f64]) -> f64 {
+    pub(crate) fn max_deflection(&self, z: &[f64]) -> f64 {
         let mut max: f64 = 0.0;
         for (k, b) in self.booms.iter().enumerate() {
             let family = self.arm.booms[k].mode_family;

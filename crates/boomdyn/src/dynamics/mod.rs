@@ -258,7 +258,7 @@ impl Model {
     }
 
     /// Position of the platform, the tip P of the last boom (m); eq. 6 for sine modes.
-    pub fn platform_position(&self, z: &[f64], ws: &mut Workspace) -> [f64; 2] {
+    pub(crate) fn platform_position(&self, z: &[f64], ws: &mut Workspace) -> [f64; 2] {
         // Positions do not depend on velocities: a zero z' from the workspace, no allocation
         // (it runs for every output sample whose accelerations failed).
         let zero = std::mem::take(&mut ws.zero_rates);
@@ -269,7 +269,8 @@ impl Model {
 
     /// Acceleration of the platform (m/s^2) for the state (z, z') and accelerations z'':
     /// W(z) z'' + the bias acceleration, with the exact kinematics.
-    pub fn platform_acceleration(
+    #[cfg(test)]
+    pub(crate) fn platform_acceleration(
         &self,
         z: &[f64],
         zdot: &[f64],
@@ -283,7 +284,7 @@ impl Model {
     /// Position (m) and acceleration (m/s^2) of the platform from one evaluation of its
     /// kinematics: [`Model::platform_position`] and [`Model::platform_acceleration`] together,
     /// for the output samples.
-    pub fn platform_position_and_acceleration(
+    pub(crate) fn platform_position_and_acceleration(
         &self,
         z: &[f64],
         zdot: &[f64],
@@ -300,12 +301,18 @@ impl Model {
     }
 
     /// Velocity of the platform (m/s) at (z, z').
-    pub fn platform_velocity(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) -> [f64; 2] {
+    #[cfg(test)]
+    pub(crate) fn platform_velocity(
+        &self,
+        z: &[f64],
+        zdot: &[f64],
+        ws: &mut Workspace,
+    ) -> [f64; 2] {
         self.platform_motion(z, zdot, ws).velocity
     }
 
     /// Lengths, rates, Jacobians of all cylinders at (z, z') (forces without z'' effects).
-    pub fn cylinder_states(
+    pub(crate) fn cylinder_states(
         &self,
         z: &[f64],
         zdot: &[f64],
@@ -319,7 +326,7 @@ impl Model {
 
     /// Energy of the state (J), consistent with this formulation's Lagrangian, so that the
     /// `free` preset conserves [`Energy::total`].
-    pub fn energy(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) -> Energy {
+    pub(crate) fn energy(&self, z: &[f64], zdot: &[f64], ws: &mut Workspace) -> Energy {
         // Only M(z) and the cylinder lengths are used: the drive forces do not enter.
         let unloaded = DriveInputBuffers::unloaded(self);
         self.assemble(z, zdot, unloaded.inputs(), ws);
@@ -431,7 +438,7 @@ pub struct EnergyReport {
 
 impl Model {
     /// Evaluate everything at (z, z'). Allocates; not for inner loops.
-    pub fn evaluate(&self, z: &[f64], zdot: &[f64]) -> Evaluation {
+    pub(crate) fn evaluate(&self, z: &[f64], zdot: &[f64]) -> Evaluation {
         let nz = self.coordinates();
         let mut ws = Workspace::new(self);
         let e = self.energy(z, zdot, &mut ws);

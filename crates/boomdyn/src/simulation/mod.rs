@@ -343,7 +343,7 @@ pub struct RunResult {
 ///
 /// `progress(t)` is called with each sample time. The result holds every sample taken, also when
 /// the solver fails.
-#[cfg(any(test, feature = "internals"))]
+#[cfg(test)]
 pub(crate) fn simulate(
     model: &Model,
     x0: &[f64],

@@ -22,6 +22,6 @@ pub mod run;
 pub mod scenario;
 pub mod sweep;
 
-pub use presets::{preset, PRESETS};
 pub use case::{CaseError, ShaperTuning};
+pub use presets::{preset, PRESETS};
 pub use scenario::{Scenario, ScenarioError};

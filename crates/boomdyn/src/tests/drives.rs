@@ -2,10 +2,13 @@
 //! frequency, the closed-chamber energy balance, reference tracking, end stops and relief valves,
 //! and what input shaping does on the presets.
 
+use crate::control::manoeuvre::JointGeometry;
 use crate::control::Profile;
-use crate::control::{Actuation, CylinderPlan, JointGeometry, Reference, Segment};
+use crate::control::{Actuation, CylinderPlan, Reference, Segment};
 use crate::dynamics::hydraulics::chamber_energy;
 use crate::dynamics::hydraulics::{initial_pressures, HydraulicState, STATES};
+use crate::dynamics::Workspace;
+use crate::model::Model;
 use crate::model::{
     Arm, Attachment, Boom, Cylinder, Drive, Formulation, HydraulicCylinder, ModeFamily, PassiveLaw,
     Platform,
@@ -16,8 +19,6 @@ use crate::solve::{Method, OutputGrid, SolverSettings};
 use crate::study::case::Drives;
 use crate::study::control::control_study;
 use crate::study::preset;
-use crate::dynamics::Workspace;
-use crate::model::Model;
 
 const THETA0: f64 = 0.5;
 
@@ -249,7 +250,7 @@ fn end_stop_and_relief_valve_hold() {
     let reference = Reference::new(&arm, 0, &plan, y0, &[THETA0], "test").unwrap();
     let actuation = Actuation::new(&model, vec![reference], None);
     assert_eq!(StateLayout::new(&model).drive_states(), STATES);
-    let hold_force = crate::analysis::hold_preloads(
+    let hold_force = crate::analysis::statics::hold_preloads(
         &Arm {
             cylinders: vec![Cylinder {
                 drive: Drive::Passive {},

@@ -3,8 +3,8 @@
 
 use super::common::uniform;
 use crate::dynamics::DriveInputs;
-use crate::model::{Arm, Formulation, Model};
 use crate::dynamics::Workspace;
+use crate::model::{Arm, Formulation, Model};
 use nalgebra::DMatrix;
 use std::f64::consts::PI;
 

@@ -51,10 +51,7 @@ fn worst_relative_error(system: &ArmSystem, x0: &[f64], t: f64, seed: u64, h: f6
         // The exact Jacobian, column by column, for the term scales.
         let jacobian = system.jacobian(t, &x).expect("a finite Jacobian");
         for _direction in 0..4 {
-            let v: Vec<f64> = x
-                .iter()
-                .map(|&xi| random() * (1.0 + xi.abs()))
-                .collect();
+            let v: Vec<f64> = x.iter().map(|&xi| random() * (1.0 + xi.abs())).collect();
             let mut exact = vec![0.0; n];
             assert!(system.jacobian_vector_product(t, &x, &v, &mut exact));
             let shifted = |sign: f64| {

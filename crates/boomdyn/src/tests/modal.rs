@@ -1,14 +1,13 @@
 //! Modal analysis and convergence against independent facts: Rayleigh-Ritz bounds, the static
 //! equilibrium, and the rigid limit EI -> infinity.
 
-use crate::analysis::{
-    hold_preloads, linearize, natural_modes, static_equilibrium, CylinderModel,
-};
+use crate::analysis::statics::hold_preloads;
+use crate::analysis::{linearize, natural_modes, static_equilibrium, CylinderModel};
 use crate::dynamics::DriveInputs;
+use crate::dynamics::Workspace;
 use crate::model::{Arm, Formulation, Model};
 use crate::simulation::simulate;
 use crate::study::preset;
-use crate::dynamics::Workspace;
 
 fn frequencies(modes: &[crate::analysis::NaturalMode]) -> Vec<f64> {
     modes.iter().map(|m| m.frequency_hz.unwrap()).collect()

@@ -7,9 +7,10 @@ use crate::simulation::Results;
 /// One channel of the results.
 type Channel = fn(&Results) -> &[f64];
 use crate::dynamics::DriveInputs;
-use crate::simulation::{simulate, RunResult};
-use crate::study::{preset, PreparedRun};
 use crate::dynamics::Workspace;
+use crate::simulation::{simulate, RunResult};
+use crate::study::preset;
+use crate::study::scenario::PreparedRun;
 
 fn run(prepared: &PreparedRun, formulation: Formulation) -> (Model, RunResult) {
     let model = Model::compile(&prepared.arm, formulation).unwrap();
