@@ -49,10 +49,9 @@ pub fn cmd_modes(
         scenario.initial.theta = p.to_vec();
     }
     let theta = &scenario.initial.theta;
-    let (model, eq, lin, modes) = (
-        &analysis.model,
+    let (eq, names, modes) = (
         &analysis.equilibrium,
-        &analysis.linearization,
+        analysis.coordinate_names(),
         &analysis.modes,
     );
     println!(
@@ -89,7 +88,7 @@ pub fn cmd_modes(
     create_dir(&case.out)?;
     write_atomically(
         &case.out.join("modes.csv"),
-        modes_csv(modes, &lin.names).as_bytes(),
+        modes_csv(modes, names).as_bytes(),
     )?;
     write_json(
         &case.out.join("modes.json"),
@@ -98,12 +97,12 @@ pub fn cmd_modes(
             formulation: scenario.formulation,
             cylinders,
             equilibrium: eq,
-            coordinates: &lin.names,
-            stiffness_asymmetry: lin.asymmetry,
+            coordinates: names,
+            stiffness_asymmetry: analysis.stiffness_asymmetry(),
             modes,
         },
     )?;
-    write_mode_shapes(&case.out.join("mode_shapes"), model, &eq.z, modes, 4)?;
+    write_mode_shapes(&case.out.join("mode_shapes"), &analysis, 4)?;
     eprintln!(
         "wrote modes.csv, modes.json and mode_shapes.png/.svg to {}",
         case.out.display()

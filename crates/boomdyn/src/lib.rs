@@ -2,22 +2,64 @@
 //!
 //! A planar chain of elastic booms in floating frames with Ritz modes, hydraulic cylinders with
 //! Q = J^T F, a platform mass and gravity, after Hu et al., *Modeling and Simulation of
-//! Folding-Boom Aerial Platform Vehicle Based on the Flexible Multi-body Dynamics*.
+//! Folding-Boom Aerial Platform Vehicle Based on the Flexible Multi-body Dynamics*. The rigid
+//! arm runs beside the flexible one, so that you see how far the platform strays from the
+//! rigid prediction.
+//!
+//! # Where to start
+//!
+//! A case is a [`study::Scenario`]: the arm (booms, cylinders and their drives, platform,
+//! gravity), the formulation, the initial state, the time span, the solver, and optionally a
+//! manoeuvre and vibration control. Take a preset ([`study::Scenario::preset`], the list in
+//! [`study::PRESETS`]), read a TOML file ([`io::read_scenario`],
+//! [`study::Scenario::from_toml_str`]) or build one in code, then
+//!
+//! - [`study::run::run`] it against its rigid, ideally tracked twin, or
+//!   [`study::run::compare`] the flexible arm with the rigid one (the seed's Figs. 3-6);
+//! - [`study::modes::modes`]: the natural modes at a static equilibrium;
+//! - [`study::control::control_study`]: input shaping and active damping of a manoeuvre;
+//! - [`study::convergence::convergence_study`]: the same case with more and more modes;
+//! - [`study::sweep::Study`] and [`io::run_study`]: a parameter study, parallel and resumable.
+//!
+//! A run gives [`simulation::RunResult`]: the samples as typed channels
+//! ([`simulation::Results`]: time, boom angles and modal coordinates, platform position and
+//! acceleration, cylinder lengths, forces and pressures, in SI units), the solver's statistics,
+//! and the reason it stopped early, if it did (the samples up to then are kept). Errors are
+//! typed and name the scenario field, the value and what is allowed. [`io`] writes the CSV and
+//! JSON files and the figures of the command-line tool from these.
+//!
+//! ```
+//! use boomdyn::study::{run::compare, Scenario};
+//!
+//! let mut scenario = Scenario::preset("hold")?;
+//! scenario.time.t_end = 0.2; // s
+//! let comparison = compare(&scenario, "preset hold", &mut |_stage, _t| {})?;
+//! let flexible = &comparison.outcome.run.results;
+//! let x = flexible.platform.x.last().unwrap();
+//! println!("platform at x = {x:.4} m, {:.2e} m below the rigid arm's at most",
+//!     comparison.deviations.max_py);
+//! assert_eq!(flexible.time.len(), 401); // every 0.5 ms
+//! assert!(comparison.deviations.max_q1_1 > 0.0); // the booms bend
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
+//!
+//! # Layers
 //!
 //! The crate is built in layers, each using only the ones above it in this list (a test,
-//! `layers_use_only_the_layers_below_them`, reads every `crate::` path to keep it so):
+//! `tests/layers.rs`, reads every `crate::` path to keep it so):
 //!
-//! 1. [`model`]: booms, modes, cylinders, drives, platform as data, compiled once into a [`Model`].
-//! 2. [`dynamics`]: the equations of motion: mass matrix, generalized forces, energy, hydraulic
-//!    flows.
-//! 3. [`solve`]: the integrator trait and its implementations.
+//! 1. [`model`]: booms, modes, cylinders, drives, platform as data, compiled once into a
+//!    [`model::Model`].
+//! 2. `dynamics` (crate-internal): the equations of motion: mass matrix, generalized forces,
+//!    energy, hydraulic flows and states, generic over f64 and dual numbers.
+//! 3. [`solve`]: the integrators behind one trait, their settings and statistics.
 //! 4. [`control`]: what drives the cylinders in time: manoeuvres, motion profiles, input
 //!    shapers, valve commands, active damping.
-//! 5. [`simulation`]: one run of a compiled model with its drives: samples and statistics.
+//! 5. [`simulation`]: one run of a compiled model with its drives: typed results.
 //! 6. [`analysis`]: statics, equilibria, linearization and natural modes, frequency maps,
 //!    flexible-against-rigid metrics.
-//! 7. [`study`]: a scenario prepared and run, compared with its rigid twin, the control study,
-//!    the convergence study and parameter sweeps.
+//! 7. [`study`]: a scenario validated, set up and run, compared with its rigid twin, the control
+//!    study, the convergence study and parameter sweeps.
 //! 8. [`io`]: files: scenario and sweep files read, results written as CSV, JSON and figures.
 
 // Numerical kernels index several arrays with the same coordinate index; iterator chains

@@ -216,7 +216,7 @@ fn a_value_out_of_range_is_refused_with_the_tables_expected_text() {
                 (p, Step::Index(i)) => p.as_array_mut().unwrap()[i] = Value::Float(bad),
             }
             let scenario: Scenario = edited.try_into().unwrap();
-            let message = match scenario.prepare(name) {
+            let message = match scenario.validate(name) {
                 Ok(_) => panic!("{name}: {path} = {bad} accepted"),
                 Err(e) => e.to_string(),
             };
@@ -235,7 +235,7 @@ fn a_value_out_of_range_is_refused_with_the_tables_expected_text() {
 fn solver_settings_out_of_range_are_settings_errors_with_the_tables_text() {
     let mut s = preset("hold").unwrap();
     s.solver.rtol = 1.0;
-    let e = s.prepare("hold").unwrap_err();
+    let e = s.validate("hold").unwrap_err();
     assert!(
         matches!(
             &e,
@@ -255,14 +255,14 @@ fn solver_settings_out_of_range_are_settings_errors_with_the_tables_text() {
     );
     let mut s = preset("hold").unwrap();
     s.solver.max_steps = 0;
-    let e = s.prepare("hold").unwrap_err().to_string();
+    let e = s.validate("hold").unwrap_err().to_string();
     assert!(
         e.contains("solver.max_steps = 0: expected an integer >= 1"),
         "{e}"
     );
     let mut s = preset("hold").unwrap();
     s.time.dt_out = s.time.t_end * 2.0;
-    let e = s.prepare("hold").unwrap_err().to_string();
+    let e = s.validate("hold").unwrap_err().to_string();
     assert!(e.contains(fields::expected("time.dt_out")), "{e}");
 }
 

@@ -12,7 +12,7 @@ fn edited(from: &str, to: &str) -> String {
 
 /// Parse and prepare; the error message.
 fn refusal(text: &str) -> String {
-    match Scenario::from_toml(text, "test.toml").and_then(|s| s.prepare("test.toml")) {
+    match Scenario::from_toml(text, "test.toml").and_then(|s| s.validate("test.toml")) {
         Ok(_) => panic!("accepted:\n{text}"),
         Err(e) => e.to_string(),
     }
@@ -28,7 +28,7 @@ fn assert_refused(from: &str, to: &str, expected: &[&str]) {
 #[test]
 fn the_preset_text_itself_is_accepted() {
     let s = Scenario::from_toml(&edited("", ""), "test.toml").unwrap();
-    s.prepare("test.toml").unwrap();
+    s.validate("test.toml").unwrap();
 }
 
 #[test]
@@ -180,7 +180,7 @@ fn drive_and_manoeuvre_errors_name_their_field() {
         let text = edit(&base);
         let e = match boomdyn::study::Scenario::from_toml(&text, "t") {
             Err(e) => e.to_string(),
-            Ok(s) => s.prepare("t").map(|_| ()).unwrap_err().to_string(),
+            Ok(s) => s.validate("t").unwrap_err().to_string(),
         };
         for x in expect {
             assert!(e.contains(x), "expected {x:?} in: {e}");

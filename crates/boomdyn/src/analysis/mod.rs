@@ -9,7 +9,5 @@ pub(crate) mod statics;
 
 pub(crate) use frequency_map::{frequencies_at, frequency_map};
 pub use metrics::{compare, Deviations};
-pub use modal::{
-    linearize, modal_analysis, natural_modes, static_equilibrium, AnalysisError, CylinderModel,
-    Equilibrium, Linearization, ModalAnalysis, NaturalMode,
-};
+pub(crate) use modal::modal_analysis;
+pub use modal::{AnalysisError, CylinderModel, Equilibrium, ModalAnalysis, NaturalMode};

@@ -188,9 +188,7 @@ pub fn static_equilibrium(
 
 /// The linearized equations M0 dz'' + C dz' + K dz = 0 at a state.
 #[derive(Debug, Clone)]
-pub struct Linearization {
-    /// The state linearized about (rad, m).
-    pub z: Vec<f64>,
+pub(crate) struct Linearization {
     /// Coordinate names.
     pub names: Vec<String>,
     /// M0 = M(z0).
@@ -244,7 +242,6 @@ pub fn linearize(model: &Model, z0: &[f64], cylinders: CylinderModel) -> Lineari
         }
     }
     Linearization {
-        z: z0.to_vec(),
         names: model.coordinate_names(),
         mass,
         stiffness,
@@ -345,13 +342,26 @@ pub fn natural_modes(
 #[derive(Debug, Clone)]
 pub struct ModalAnalysis {
     /// The model compiled with the equilibrium preloads.
-    pub model: Model,
+    pub(crate) model: Model,
     /// The static equilibrium.
     pub equilibrium: Equilibrium,
     /// The linearization about it.
-    pub linearization: Linearization,
+    pub(crate) linearization: Linearization,
     /// Natural modes, lowest first.
     pub modes: Vec<NaturalMode>,
+}
+
+impl ModalAnalysis {
+    /// Names of the coordinates the mode shapes are given in (`theta{k}`, `q{k}_{p}`).
+    pub fn coordinate_names(&self) -> &[String] {
+        &self.linearization.names
+    }
+
+    /// Largest |K - K^T| / max |K| of the linearized stiffness before symmetrization: a check
+    /// that the state is an equilibrium of a conservative system (rounding leaves 1e-15 or less).
+    pub fn stiffness_asymmetry(&self) -> f64 {
+        self.linearization.asymmetry
+    }
 }
 
 /// Static equilibrium of `arm` at `pose` (rad), linearization there with `cylinders`, and the

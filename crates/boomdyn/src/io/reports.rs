@@ -4,8 +4,7 @@
 use super::figure::{
     write_heatmaps, write_panels, Figure, FigureError, HeatMap, LineStyle, Series,
 };
-use crate::analysis::NaturalMode;
-use crate::model::Model;
+use crate::analysis::{ModalAnalysis, NaturalMode};
 use std::path::Path;
 
 /// The modes as CSV: `mode,frequency_hz,damping_ratio,eigenvalue,growth_rate`, then the shape
@@ -53,11 +52,14 @@ fn csv_text(records: impl IntoIterator<Item = Vec<String>>) -> String {
 /// point moves 6 % of the arm's reach.
 pub fn write_mode_shapes(
     stem: &Path,
-    model: &Model,
-    z0: &[f64],
-    modes: &[NaturalMode],
+    analysis: &ModalAnalysis,
     count: usize,
 ) -> Result<(), FigureError> {
+    let (model, z0, modes) = (
+        &analysis.model,
+        &analysis.equilibrium.z[..],
+        &analysis.modes[..],
+    );
     let samples = 41;
     let nb = model.boom_count();
     let reach: f64 = model.booms.iter().map(|b| b.length).sum();

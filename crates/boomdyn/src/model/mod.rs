@@ -2,7 +2,8 @@
 //!
 //! An [`Arm`] is what a user writes; [`Model::compile`] validates it once and lays it out as flat
 //! tables (quadrature points with their mode values, the coordinate layout, the strain-energy
-//! matrices) that the equations of motion in [`crate::dynamics`] read without allocating.
+//! matrices) that the equations of motion (the crate's `dynamics` layer) read without
+//! allocating.
 
 mod arm;
 mod compiled;

@@ -1,11 +1,11 @@
 //! One simulation: a compiled model, its actuation, an initial state, a solver, and the
 //! sampled [`Results`].
 //!
-//! The state handed to the solver is x = [z, z', w] with x' = [z', z'', w']: z'' from
-//! [`Model::accelerations`] (stroke constraints included) and w the states of the hydraulic
-//! cylinders, one block of [`hydraulics::STATES`] each in the order of the cylinders
-//! ([`StateLayout`]), read and written through [`HydraulicState`], with the rates of
-//! [`crate::dynamics::hydraulics`] and the valve command of [`crate::control`]. Every sample
+//! The state handed to the solver is x = [z, z', w] with x' = [z', z'', w']: z'' from the
+//! equations of motion `Model::accelerations` (stroke constraints included) and w the states of
+//! the hydraulic cylinders, one block of `hydraulics::STATES` each in the order of the
+//! cylinders (`StateLayout`), read and written through `HydraulicState`, with the rates of
+//! `dynamics::hydraulics` and the valve command of [`crate::control`]. Every sample
 //! records the coordinates and rates, the platform position and acceleration, the cylinder
 //! lengths and forces, and the references and hydraulic states of the driven cylinders.
 

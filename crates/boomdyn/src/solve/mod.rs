@@ -166,7 +166,7 @@ pub struct SolverStatistics {
     /// exact products of `jacobian_products`, which cost about 1.5 evaluations each).
     pub rhs_evaluations: usize,
     /// Exact Jacobian-vector products J v (one dual-number evaluation of g each), which form the
-    /// Jacobians when the system provides them ([`OdeSystem::jacobian_vector_product`]).
+    /// Jacobians when the system provides them (`OdeSystem::jacobian_vector_product`).
     #[serde(default)]
     pub jacobian_products: usize,
     /// Jacobian evaluations.

@@ -1,6 +1,6 @@
 //! Every field of a scenario file in one table: its documentation, unit, default and allowed
-//! range. `boomdyn config` takes its comments from here, [`super::scenario::Scenario::prepare`]
-//! its "expected ..." texts, and the README its field table ([`markdown_table`]); tests check
+//! range. `boomdyn config` takes its comments from here, the validation of
+//! [`super::scenario::Scenario::validate`] its "expected ..." texts, and the README its field table ([`markdown_table`]); tests check
 //! that the table covers every field the serde structs write and that the README is current.
 //!
 //! Paths are those of the file with `[]` for an element of an array of tables:

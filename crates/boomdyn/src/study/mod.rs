@@ -1,13 +1,12 @@
 //! Studies: a scenario set up and run, the flexible run against its rigid twin, the
 //! vibration-control study, the convergence study and parameter sweeps.
 //!
-//! - [`scenario`]: the complete description of a case, validated into a [`PreparedRun`].
+//! - [`scenario`]: the complete description of a case ([`Scenario`]), read, validated and
+//!   written as TOML.
 //! - [`fields`]: every field of the scenario file: unit, meaning, default, allowed range.
 //! - [`presets`]: the scenarios that ship with boomdyn.
 //! - [`run`]: a case against its rigid, ideally tracked twin ([`run::run`], [`run::compare`]).
 //! - [`modes`]: natural modes at a pose, frequency maps, the equations at one state.
-//! - [`case`]: a prepared run set up in one formulation (equilibrium start, hydraulic rest
-//!   states, shaper tuning) and integrated.
 //! - [`control`]: the same manoeuvre uncontrolled, shaped and actively damped.
 //! - [`convergence`]: the same case with more and more modes.
 //! - [`sweep`]: parameter studies over scenario fields, parallel and resumable.

@@ -3,7 +3,7 @@
 //!
 //! The arm analysed is the scenario's with every driven cylinder as a passive preload of its
 //! initial force, locked as its oil column (hydraulic) or as a near-rigid servo (stroke)
-//! ([`crate::analysis::statics::statics_equivalent`]).
+//! (the statics equivalent of the arm).
 
 use super::scenario::{Scenario, ScenarioError};
 use crate::analysis::{

@@ -169,6 +169,13 @@ fn turn(rest: f64, degrees: f64, duration: f64) -> Vec<Segment> {
     ]
 }
 
+impl Scenario {
+    /// The preset called `name` (see [`PRESETS`]).
+    pub fn preset(name: &str) -> Result<Scenario, ScenarioError> {
+        preset(name)
+    }
+}
+
 /// The preset called `name`.
 pub fn preset(name: &str) -> Result<Scenario, ScenarioError> {
     match name {
@@ -209,6 +216,16 @@ pub fn preset(name: &str) -> Result<Scenario, ScenarioError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Every preset goes to plain TOML and back to the same scenario.
+    #[test]
+    fn every_preset_round_trips_through_plain_toml() {
+        for (name, _) in PRESETS {
+            let scenario = Scenario::preset(name).unwrap();
+            let text = scenario.to_toml().unwrap();
+            assert_eq!(Scenario::from_toml_str(&text).unwrap(), scenario, "{name}");
+        }
+    }
 
     #[test]
     fn unknown_preset_lists_the_known_ones() {

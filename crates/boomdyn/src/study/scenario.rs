@@ -1,9 +1,10 @@
 //! Scenario files (TOML): every parameter of one run, validated before anything runs.
 //!
 //! A scenario holds the arm (booms, cylinders, platform, gravity), the formulation, the initial
-//! state, the time span and the solver settings. [`Scenario::prepare`] checks it and turns it
-//! into a [`PreparedRun`]: the [`Arm`] with its hold preloads solved, x(0), the output grid and the
-//! solver settings. Field names in errors are those of the file, with 1-based indices.
+//! state, the time span and the solver settings. [`Scenario::validate`] checks it; inside the
+//! crate `Scenario::prepare` turns it into a `PreparedRun`: the [`Arm`] with its hold preloads
+//! solved, x(0), the output grid and the solver settings. Field names in errors are those of
+//! the file, with 1-based indices.
 
 use super::fields;
 use crate::analysis::statics::hold_preloads_for;
@@ -66,6 +67,14 @@ pub enum ScenarioError {
         origin: String,
         /// What failed.
         source: super::case::CaseError,
+    },
+    /// The scenario cannot be written as TOML.
+    #[error("scenario {name:?} cannot be written as TOML: {message}")]
+    Serialize {
+        /// The scenario's name.
+        name: String,
+        /// The serializer's message.
+        message: String,
     },
     /// No preset of that name.
     #[error("unknown preset \"{name}\": expected one of {expected}")]
@@ -341,7 +350,7 @@ fn is_default_control(c: &ControlSettings) -> bool {
 
 /// A validated scenario, ready to compile and run.
 #[derive(Debug, Clone)]
-pub struct PreparedRun {
+pub(crate) struct PreparedRun {
     /// The arm with preloads and free lengths resolved.
     pub arm: Arm,
     /// Formulation asked for.
@@ -397,6 +406,20 @@ impl Scenario {
         })
     }
 
+    /// Parse a scenario from TOML text (the format of scenario files, see `boomdyn config`).
+    pub fn from_toml_str(text: &str) -> Result<Scenario, ScenarioError> {
+        Scenario::from_toml(text, "TOML text")
+    }
+
+    /// The scenario as TOML that [`Scenario::from_toml_str`] and `boomdyn run` read back to
+    /// the same scenario (plain; `boomdyn config` prints it with a comment on every field).
+    pub fn to_toml(&self) -> Result<String, ScenarioError> {
+        toml::to_string(self).map_err(|e| ScenarioError::Serialize {
+            name: self.name.clone(),
+            message: e.to_string(),
+        })
+    }
+
     /// Set every boom's mode count to `modes`, resizing given initial modal values with zeros.
     pub fn set_modes(&mut self, modes: usize) {
         for b in &mut self.booms {
@@ -409,8 +432,15 @@ impl Scenario {
         }
     }
 
+    /// Check every field and that the case can be set up (cylinder lengths, hold forces,
+    /// manoeuvre, control settings), without running anything; `origin` names the scenario in
+    /// errors (a file path or a preset name).
+    pub fn validate(&self, origin: &str) -> Result<(), ScenarioError> {
+        self.prepare(origin).map(|_| ())
+    }
+
     /// Validate everything and resolve preloads and free lengths. `origin` names the source.
-    pub fn prepare(&self, origin: &str) -> Result<PreparedRun, ScenarioError> {
+    pub(crate) fn prepare(&self, origin: &str) -> Result<PreparedRun, ScenarioError> {
         let err = invalid(origin);
         let nb = self.booms.len();
         let t = &self.time;
@@ -703,7 +733,7 @@ impl Scenario {
 }
 
 impl PreparedRun {
-    /// Set up `formulation` with the scenario's drives ([`PreparedRun::case`]) and simulate it
+    /// Set up `formulation` with the scenario's drives (`PreparedRun::case`) and simulate it
     /// from its initial state over the grid with the solver settings; `progress(t)` is called
     /// at every sample.
     pub fn simulate(

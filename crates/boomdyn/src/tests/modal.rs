@@ -1,8 +1,9 @@
 //! Modal analysis and convergence against independent facts: Rayleigh-Ritz bounds, the static
 //! equilibrium, and the rigid limit EI -> infinity.
 
+use crate::analysis::modal::{linearize, natural_modes, static_equilibrium};
 use crate::analysis::statics::hold_preloads;
-use crate::analysis::{linearize, natural_modes, static_equilibrium, CylinderModel};
+use crate::analysis::CylinderModel;
 use crate::dynamics::DriveInputs;
 use crate::dynamics::Workspace;
 use crate::model::{Arm, Formulation, Model};
