@@ -1,7 +1,7 @@
 //! `modes`, `map` and `convergence`: natural modes at a pose, frequencies over the working
 //! range, and the convergence of the results with the number of modes.
 
-use crate::case::{create_dir, CaseArgs};
+use crate::case::{create_dir, load, CaseArgs, RunArgs, ScenarioArgs};
 use anyhow::{bail, Result};
 use boomdyn::analysis::CylinderModel;
 use boomdyn::io::output::{write_atomically, write_json};
@@ -14,6 +14,7 @@ use boomdyn::study::convergence::convergence_study;
 use boomdyn::study::modes::{frequency_map, modes as modes_of};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
+use std::path::Path;
 use std::time::Instant;
 
 #[derive(Serialize)]
@@ -30,12 +31,11 @@ struct ModesReport<'a> {
 /// `boomdyn modes`.
 pub fn cmd_modes(
     case: &CaseArgs,
-    formulation: Option<Formulation>,
     pose: Option<&[f64]>,
     cylinders: CylinderModel,
     count: usize,
 ) -> Result<()> {
-    let (mut scenario, origin) = case.scenario(formulation)?;
+    let (mut scenario, origin) = case.scenario("hold")?;
     if let Some(p) = pose.filter(|p| p.len() != scenario.booms.len()) {
         bail!(
             "--pose has {} angles: expected {} (one per boom, rad)",
@@ -85,13 +85,13 @@ pub fn cmd_modes(
             dominant.join(", ")
         );
     }
-    create_dir(&case.out)?;
+    create_dir(case.out())?;
     write_atomically(
-        &case.out.join("modes.csv"),
+        &case.out().join("modes.csv"),
         modes_csv(modes, names).as_bytes(),
     )?;
     write_json(
-        &case.out.join("modes.json"),
+        &case.out().join("modes.json"),
         &ModesReport {
             scenario: &scenario,
             formulation: scenario.formulation,
@@ -102,10 +102,10 @@ pub fn cmd_modes(
             modes,
         },
     )?;
-    write_mode_shapes(&case.out.join("mode_shapes"), &analysis, 4)?;
+    write_mode_shapes(&case.out().join("mode_shapes"), &analysis, 4)?;
     eprintln!(
         "wrote modes.csv, modes.json and mode_shapes.png/.svg to {}",
-        case.out.display()
+        case.out().display()
     );
     Ok(())
 }
@@ -139,7 +139,6 @@ pub fn parse_range(s: &str) -> Result<(f64, f64), String> {
 /// `boomdyn map`.
 pub fn cmd_map(
     case: &CaseArgs,
-    formulation: Option<Formulation>,
     cylinders: CylinderModel,
     theta1: (f64, f64),
     theta2: (f64, f64),
@@ -148,7 +147,7 @@ pub fn cmd_map(
     if !(2..=201).contains(&points) {
         bail!("--grid {points}: expected 2 to 201 points per angle");
     }
-    let (scenario, origin) = case.scenario(formulation)?;
+    let (scenario, origin) = case.scenario("hold")?;
     let t1 = grid(theta1, points);
     let t2 = grid(theta2, points);
     let start = Instant::now();
@@ -160,12 +159,12 @@ pub fn cmd_map(
         start.elapsed().as_secs_f64(),
         rayon::current_num_threads()
     );
-    create_dir(&case.out)?;
+    create_dir(case.out())?;
     write_atomically(
-        &case.out.join("frequency_map.csv"),
+        &case.out().join("frequency_map.csv"),
         frequency_map_csv(&t1, &t2, &f1, &f2).as_bytes(),
     )?;
-    write_frequency_map(&case.out.join("frequency_map"), &t1, &t2, &f1, &f2)?;
+    write_frequency_map(&case.out().join("frequency_map"), &t1, &t2, &f1, &f2)?;
     let range = |v: &[f64]| {
         let f: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
         (
@@ -180,15 +179,16 @@ pub fn cmd_map(
     );
     eprintln!(
         "wrote frequency_map.csv and frequency_map.png/.svg to {}",
-        case.out.display()
+        case.out().display()
     );
     Ok(())
 }
 
 /// `boomdyn convergence`.
 pub fn cmd_convergence(
-    case: &CaseArgs,
-    formulation: Option<Formulation>,
+    source: &ScenarioArgs,
+    run: &RunArgs,
+    out: &Path,
     modes: &[usize],
 ) -> Result<()> {
     if modes.len() < 2 || modes.contains(&0) {
@@ -198,7 +198,7 @@ pub fn cmd_convergence(
     modes.sort_unstable();
     modes.dedup();
     let modes = &modes[..];
-    let (scenario, origin) = case.scenario(formulation)?;
+    let (scenario, origin) = load(source, None, Some(run), "hold")?;
     if scenario.formulation == Formulation::Rigid {
         bail!("formulation = \"rigid\": a convergence study needs \"full\" or \"paper\"");
     }
@@ -258,18 +258,18 @@ pub fn cmd_convergence(
             None => println!("{what}: not within 1 % of the {finest}-mode value"),
         }
     }
-    create_dir(&case.out)?;
+    create_dir(out)?;
     write_atomically(
-        &case.out.join("convergence.csv"),
+        &out.join("convergence.csv"),
         convergence_csv(&rows).as_bytes(),
     )?;
-    write_json(&case.out.join("convergence.json"), &rows)?;
+    write_json(&out.join("convergence.json"), &rows)?;
     if rows.len() >= 2 {
-        write_convergence(&case.out.join("convergence"), &rows)?;
+        write_convergence(&out.join("convergence"), &rows)?;
     }
     eprintln!(
         "wrote convergence.csv, convergence.json and convergence.png/.svg to {}",
-        case.out.display()
+        out.display()
     );
     if let Some(r) = rows.iter().find(|r| r.failure.is_some()) {
         bail!(

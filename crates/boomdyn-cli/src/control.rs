@@ -8,11 +8,7 @@ use boomdyn::io::reports::{control_csv, write_control_figure};
 use boomdyn::study::control::control_study;
 
 pub fn cmd_control(case: &CaseArgs) -> Result<()> {
-    let mut case = case.clone();
-    if case.scenario.is_none() && case.preset.is_none() {
-        case.preset = Some("luffing".into());
-    }
-    let (scenario, origin) = case.scenario(None)?;
+    let (scenario, origin) = case.scenario("luffing")?;
     if scenario
         .manoeuvre
         .as_ref()
@@ -20,11 +16,14 @@ pub fn cmd_control(case: &CaseArgs) -> Result<()> {
     {
         bail!("{origin} has no manoeuvre: the control study needs a [manoeuvre] table (try --preset luffing, unfold or estop)");
     }
-    create_dir(&case.out)?;
+    create_dir(case.out())?;
     let rows = control_study(&scenario, &origin, &mut |v| eprintln!("running {v} ..."))?;
-    write_atomically(&case.out.join("control.csv"), control_csv(&rows).as_bytes())?;
-    write_json(&case.out.join("control.json"), &rows)?;
-    write_control_figure(&case.out.join("control_platform"), &rows)?;
+    write_atomically(
+        &case.out().join("control.csv"),
+        control_csv(&rows).as_bytes(),
+    )?;
+    write_json(&case.out().join("control.json"), &rows)?;
+    write_control_figure(&case.out().join("control_platform"), &rows)?;
     println!(
         "{:<15} {:>7} {:>6} | {:>9} {:>6} | {:>9} {:>6} | {:>9} {:>6} | {:>9} {:>6} | mode 1 (closed loop)",
         "variant", "time s", "extra", "p-p mm", "less", "vib mm", "less", "peak m/s2", "less", "rms m/s2", "less"
@@ -51,7 +50,7 @@ pub fn cmd_control(case: &CaseArgs) -> Result<()> {
     }
     eprintln!(
         "wrote control.csv, control.json and control_platform.png/svg to {}",
-        case.out.display()
+        case.out().display()
     );
     for r in &rows {
         if let Some(e) = &r.failure {

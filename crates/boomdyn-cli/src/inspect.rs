@@ -1,17 +1,12 @@
 //! `eval`: the equations at one state as JSON.
 
-use crate::case::CaseArgs;
+use crate::case::{load, ModelArgs, ScenarioArgs};
 use anyhow::Result;
-use boomdyn::model::Formulation;
 use boomdyn::study::modes::evaluate;
 
-/// `case` selects the scenario and its overrides (file or preset, modes, damping ratio).
-pub fn cmd_eval(
-    case: CaseArgs,
-    formulation: Option<Formulation>,
-    state: Option<&[f64]>,
-) -> Result<()> {
-    let (scenario, origin) = case.scenario(formulation)?;
+/// `source` selects the scenario (file or preset, formulation), `model` its modes and damping.
+pub fn cmd_eval(source: &ScenarioArgs, model: &ModelArgs, state: Option<&[f64]>) -> Result<()> {
+    let (scenario, origin) = load(source, Some(model), None, "hold")?;
     let evaluation = evaluate(&scenario, &origin, state)?;
     println!("{}", serde_json::to_string_pretty(&evaluation)?);
     Ok(())

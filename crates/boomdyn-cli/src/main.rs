@@ -8,9 +8,8 @@ mod inspect;
 mod simulate;
 
 use boomdyn::analysis::CylinderModel;
-use boomdyn::model::Formulation;
 use boomdyn::study::{preset, PRESETS};
-use case::CaseArgs;
+use case::{CaseArgs, ModelArgs, OutArgs, RunArgs, ScenarioArgs};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -32,35 +31,20 @@ enum Command {
     Run {
         #[command(flatten)]
         case: CaseArgs,
-        /// Equations: full, paper or rigid (default: the scenario's).
-        #[arg(long)]
-        formulation: Option<Formulation>,
     },
-    /// Run the flexible and the rigid model of one case and draw the paper's Figs. 3-6.
+    /// Run the flexible (full or paper) and the rigid model of one case and draw the paper's
+    /// Figs. 3-6.
     Compare {
         #[command(flatten)]
         case: CaseArgs,
-        /// Flexible equations: full or paper (default: the scenario's, paper for the presets).
-        #[arg(long)]
-        formulation: Option<Formulation>,
     },
     /// Print M(z), f(z, z'), the cylinder lengths and Jacobians and the energy at one state as
     /// JSON (for independent checks of the equations).
     Eval {
-        /// Scenario file (TOML).
-        scenario: Option<PathBuf>,
-        /// Preset instead of a file (default: hold).
-        #[arg(long, conflicts_with = "scenario")]
-        preset: Option<String>,
-        /// Equations: full, paper or rigid (default: the scenario's).
-        #[arg(long)]
-        formulation: Option<Formulation>,
-        /// Ritz modes per boom, for every boom.
-        #[arg(long)]
-        modes: Option<usize>,
-        /// Structural damping ratio of every mode of every boom (0 in the paper).
-        #[arg(long, allow_hyphen_values = true)]
-        damping_ratio: Option<f64>,
+        #[command(flatten)]
+        source: ScenarioArgs,
+        #[command(flatten)]
+        model: ModelArgs,
         /// The state [z, z'] as comma-separated numbers (default: the scenario's initial state).
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         state: Option<Vec<f64>>,
@@ -69,9 +53,6 @@ enum Command {
     Modes {
         #[command(flatten)]
         case: CaseArgs,
-        /// Equations: full, paper or rigid (default: the scenario's).
-        #[arg(long)]
-        formulation: Option<Formulation>,
         /// Boom angles of the pose (rad), comma-separated (default: the initial angles).
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         pose: Option<Vec<f64>>,
@@ -86,9 +67,6 @@ enum Command {
     Map {
         #[command(flatten)]
         case: CaseArgs,
-        /// Equations: full, paper or rigid (default: the scenario's).
-        #[arg(long)]
-        formulation: Option<Formulation>,
         /// Cylinders locked or passive.
         #[arg(long, default_value = "locked")]
         cylinders: CylinderModel,
@@ -105,23 +83,15 @@ enum Command {
     /// Run one case with increasing modes per boom: frequencies, platform deviation, deflection,
     /// wall time; a table, convergence.csv/json and convergence.png/svg.
     Convergence {
-        /// Scenario file (TOML); see `boomdyn config`.
-        scenario: Option<PathBuf>,
-        /// Preset to run instead of a file (default: hold).
-        #[arg(long, conflicts_with = "scenario")]
-        preset: Option<String>,
-        /// Flexible equations: full or paper (default: the scenario's).
-        #[arg(long)]
-        formulation: Option<Formulation>,
+        #[command(flatten)]
+        source: ScenarioArgs,
+        #[command(flatten)]
+        run: RunArgs,
+        #[command(flatten)]
+        output: OutArgs,
         /// Mode counts per boom, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = "1,2,4,8,16")]
         modes: Vec<usize>,
-        /// End time (s).
-        #[arg(long)]
-        t_end: Option<f64>,
-        /// Output folder.
-        #[arg(long, default_value = "out")]
-        out: PathBuf,
     },
     /// A parameter study from a sweep file, in parallel on all cores; resumable.
     Sweep {
@@ -151,58 +121,32 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
-        Command::Run { case, formulation } => simulate::cmd_run(case, *formulation),
-        Command::Compare { case, formulation } => simulate::cmd_compare(case, *formulation),
+        Command::Run { case } => simulate::cmd_run(case),
+        Command::Compare { case } => simulate::cmd_compare(case),
         Command::Eval {
-            scenario,
-            preset,
-            formulation,
-            modes,
-            damping_ratio,
+            source,
+            model,
             state,
-        } => inspect::cmd_eval(
-            CaseArgs {
-                scenario: scenario.clone(),
-                preset: preset.clone(),
-                modes: *modes,
-                damping_ratio: *damping_ratio,
-                ..Default::default()
-            },
-            *formulation,
-            state.as_deref(),
-        ),
+        } => inspect::cmd_eval(source, model, state.as_deref()),
         Command::Modes {
             case,
-            formulation,
             pose,
             cylinders,
             count,
-        } => analyze::cmd_modes(case, *formulation, pose.as_deref(), *cylinders, *count),
+        } => analyze::cmd_modes(case, pose.as_deref(), *cylinders, *count),
         Command::Map {
             case,
-            formulation,
             cylinders,
             theta1,
             theta2,
             grid,
-        } => analyze::cmd_map(case, *formulation, *cylinders, *theta1, *theta2, *grid),
+        } => analyze::cmd_map(case, *cylinders, *theta1, *theta2, *grid),
         Command::Convergence {
-            scenario,
-            preset,
-            formulation,
+            source,
+            run,
+            output,
             modes,
-            t_end,
-            out,
-        } => {
-            let case = CaseArgs {
-                scenario: scenario.clone(),
-                preset: preset.clone(),
-                t_end: *t_end,
-                out: out.clone(),
-                ..Default::default()
-            };
-            analyze::cmd_convergence(&case, *formulation, modes)
-        }
+        } => analyze::cmd_convergence(source, run, &output.out, modes),
         Command::Sweep { sweep, out } => analyze::cmd_sweep(sweep, out),
         Command::Control { case } => control::cmd_control(case),
         Command::Presets => {

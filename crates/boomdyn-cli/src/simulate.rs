@@ -6,7 +6,6 @@ use boomdyn::analysis::metrics::{MotionMetrics, CAVITATION_PRESSURE};
 use boomdyn::io::output::{
     write_json, write_paper_figures, write_results, CompareSummary, RunReport, RunSummary,
 };
-use boomdyn::model::Formulation;
 use boomdyn::study::run::{compare, run, Comparison, Stage};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::time::Instant;
@@ -70,21 +69,21 @@ fn print_run(label: &str, report: &RunReport) {
     );
 }
 
-pub fn cmd_run(case: &CaseArgs, formulation: Option<Formulation>) -> Result<()> {
-    let (scenario, origin) = case.scenario(formulation)?;
+pub fn cmd_run(case: &CaseArgs) -> Result<()> {
+    let (scenario, origin) = case.scenario("hold")?;
     let name = scenario.formulation.name();
     let mut bars = Bars::new(scenario.time.t_end, name, "ideal");
     // Refused scenarios write nothing: the folder is made once the case is set up.
     let outcome = run(&scenario, &origin, &mut |stage, t| bars.update(stage, t));
     bars.finish();
     let outcome = outcome?;
-    create_dir(&case.out)?;
+    create_dir(case.out())?;
     let forces = &outcome.initial_forces;
     let report = RunReport::new(&outcome.run, name, forces.clone());
     let ideal_report = RunReport::new(&outcome.ideal, "rigid", forces.clone());
-    let csv = case.out.join("timeseries.csv");
+    let csv = case.out().join("timeseries.csv");
     write_results(&csv, &outcome.run.results)?;
-    let summary = case.out.join("summary.json");
+    let summary = case.out().join("summary.json");
     write_json(
         &summary,
         &RunSummary {
@@ -138,9 +137,9 @@ fn print_metrics(m: &MotionMetrics) {
     );
 }
 
-pub fn cmd_compare(case: &CaseArgs, formulation: Option<Formulation>) -> Result<()> {
+pub fn cmd_compare(case: &CaseArgs) -> Result<()> {
     let start = Instant::now();
-    let (scenario, origin) = case.scenario(formulation)?;
+    let (scenario, origin) = case.scenario("hold")?;
     let name = scenario.formulation.name();
     let mut bars = Bars::new(scenario.time.t_end, name, "rigid");
     let comparison = compare(&scenario, &origin, &mut |stage, t| bars.update(stage, t));
@@ -149,14 +148,14 @@ pub fn cmd_compare(case: &CaseArgs, formulation: Option<Formulation>) -> Result<
         outcome,
         deviations,
     } = comparison?;
-    create_dir(&case.out)?;
+    create_dir(case.out())?;
     let (flexible, rigid) = (&outcome.run, &outcome.ideal);
     let forces = &outcome.initial_forces;
     let flexible_report = RunReport::new(flexible, name, forces.clone());
     let rigid_report = RunReport::new(rigid, "rigid", forces.clone());
-    write_results(&case.out.join("flexible.csv"), &flexible.results)?;
-    write_results(&case.out.join("rigid.csv"), &rigid.results)?;
-    let figures = write_paper_figures(&case.out, &flexible.results, &rigid.results, name)?;
+    write_results(&case.out().join("flexible.csv"), &flexible.results)?;
+    write_results(&case.out().join("rigid.csv"), &rigid.results)?;
+    let figures = write_paper_figures(case.out(), &flexible.results, &rigid.results, name)?;
     let summary = CompareSummary {
         scenario: &scenario,
         flexible: flexible_report.clone(),
@@ -166,7 +165,7 @@ pub fn cmd_compare(case: &CaseArgs, formulation: Option<Formulation>) -> Result<
         shaper: outcome.shaper.clone(),
         wall_time_s: start.elapsed().as_secs_f64(),
     };
-    write_json(&case.out.join("summary.json"), &summary)?;
+    write_json(&case.out().join("summary.json"), &summary)?;
     print_run(name, &flexible_report);
     print_run("rigid", &rigid_report);
     print_metrics(&outcome.metrics);
@@ -177,7 +176,7 @@ pub fn cmd_compare(case: &CaseArgs, formulation: Option<Formulation>) -> Result<
     eprintln!(
         "wrote flexible.csv, rigid.csv, summary.json and {} figures (PNG and SVG) to {}",
         figures.len(),
-        case.out.display()
+        case.out().display()
     );
     for (label, run) in [(name, flexible), ("rigid", rigid)] {
         if let Some(e) = &run.failure {
