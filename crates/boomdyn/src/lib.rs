@@ -76,6 +76,8 @@ pub mod simulation;
 pub mod solve;
 pub mod study;
 
+pub use dynamics::DynamicsError;
+
 #[cfg(test)]
 mod tests;
 

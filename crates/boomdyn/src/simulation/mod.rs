@@ -318,8 +318,8 @@ impl OdeSystem for ArmSystem {
         true
     }
 
-    fn failure(&self) -> Option<String> {
-        self.failure.get().map(|e| e.to_string())
+    fn failure(&self) -> Option<DynamicsError> {
+        self.failure.get()
     }
 }
 

@@ -125,8 +125,8 @@ fn build(
 }
 
 fn translate(e: DiffsolError, t: f64, system: &dyn OdeSystem) -> SolveError {
-    if let Some(reason) = system.failure() {
-        return SolveError::System { t, reason };
+    if let Some(source) = system.failure() {
+        return SolveError::System { t, source };
     }
     match e {
         DiffsolError::OdeSolverError(OdeSolverError::StepSizeTooSmall { time }) => {
@@ -166,7 +166,7 @@ fn run<'a, S: OdeSolverMethod<'a, Equations>>(
         if (0..y.len()).any(|i| !y.get_index(i).is_finite()) {
             return Err(system
                 .failure()
-                .map(|reason| SolveError::System { t, reason })
+                .map(|source| SolveError::System { t, source })
                 .unwrap_or(SolveError::NonFinite { t }));
         }
         let done = reason == OdeSolverStopReason::TstopReached;

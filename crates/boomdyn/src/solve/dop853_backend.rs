@@ -412,7 +412,7 @@ impl Integrator for Dop853Integrator {
         let equations_failed = |t: f64| {
             system
                 .failure()
-                .map(|reason| SolveError::System { t, reason })
+                .map(|source| SolveError::System { t, source })
                 .unwrap_or(SolveError::NonFinite { t })
         };
         w.y1.copy_from_slice(&w.y);

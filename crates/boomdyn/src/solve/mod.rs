@@ -13,6 +13,7 @@ mod esdirk547;
 pub(crate) use diffsol_backend::DiffsolIntegrator;
 pub(crate) use dop853_backend::Dop853Integrator;
 
+use crate::dynamics::DynamicsError;
 use serde::{Deserialize, Serialize};
 use std::rc::Rc;
 
@@ -31,7 +32,7 @@ pub(crate) trait OdeSystem {
         false
     }
     /// Why the last evaluation failed, if it did.
-    fn failure(&self) -> Option<String> {
+    fn failure(&self) -> Option<DynamicsError> {
         None
     }
 }
@@ -203,12 +204,12 @@ pub enum SolveError {
         t: f64,
     },
     /// The equations could not be evaluated.
-    #[error("the equations failed at t = {t} s: {reason}")]
+    #[error("the equations failed at t = {t} s: {source}")]
     System {
         /// Time reached (s).
         t: f64,
         /// Why.
-        reason: String,
+        source: DynamicsError,
     },
     /// Any other solver error.
     #[error("the solver failed at t = {t} s: {message}")]

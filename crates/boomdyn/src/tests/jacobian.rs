@@ -4,6 +4,7 @@
 //! controlled hydraulics with active damping (`luffing`); and their use by the implicit solvers.
 
 use super::common::uniform;
+use crate::dynamics::DynamicsError;
 use crate::model::{Drive, Formulation};
 use crate::simulation::ArmSystem;
 use crate::solve::{Method, OdeSystem, OutputGrid, SolverSettings};
@@ -149,7 +150,10 @@ fn a_failed_product_is_nan_and_reports_why() {
     // In `full` the mass matrix overflows first: either reason will do, as long as one is kept.
     let reason = system.failure().expect("the failure is recorded");
     assert!(
-        reason.contains("non-finite") || reason.contains("positive definite"),
+        matches!(
+            reason,
+            DynamicsError::NonFinite | DynamicsError::MassMatrixNotPositiveDefinite
+        ),
         "{reason}"
     );
 }
