@@ -1,7 +1,5 @@
 //! The `modes`, `frequency_map` and `evaluate` entries.
 
-mod common;
-
 use boomdyn::analysis::CylinderModel;
 use boomdyn::study::modes::{evaluate, frequency_map, modes, ModesError};
 use boomdyn::study::Scenario;
