@@ -130,3 +130,36 @@ fn the_path_parser_reads_code_and_skips_comments() {
         ["model", "dynamics", "solve", "control", "simulation"]
     );
 }
+
+/// The README's layout section lists every layer's folder, in the order of [`LAYERS`], and
+/// every folder it lists exists.
+#[test]
+fn the_readme_layout_matches_the_code() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let readme = std::fs::read_to_string(root.join("../../README.md")).unwrap();
+    let layout = readme
+        .split("## Layout")
+        .nth(1)
+        .and_then(|s| s.split("```").nth(1))
+        .expect("a code block under ## Layout");
+    let mut listed = Vec::new();
+    for line in layout.lines() {
+        if let Some(path) = line.trim_start().strip_prefix("src/") {
+            let dir = path
+                .split_whitespace()
+                .next()
+                .unwrap()
+                .trim_end_matches('/');
+            assert!(
+                root.join("src").join(dir).exists(),
+                "README lists src/{dir}, which is gone"
+            );
+            listed.push(dir.to_string());
+        }
+    }
+    let layers: Vec<&String> = listed
+        .iter()
+        .filter(|d| LAYERS.contains(&d.as_str()))
+        .collect();
+    assert_eq!(layers, LAYERS.to_vec(), "the README's layers, in order");
+}
