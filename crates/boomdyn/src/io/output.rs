@@ -1,8 +1,6 @@
 //! Output files: time series as CSV, summaries as JSON, each written completely or not at all
-//! (to a temporary name in the same folder, then renamed).
-//!
-//! The CSV writer is hand-written: the table is numbers only, and Rust's shortest round-trip
-//! float formatting is all it needs.
+//! (to a temporary name in the same folder, then renamed). Numbers are written in Rust's
+//! shortest round-trip form, which parses back to the same values.
 
 use crate::analysis::metrics::MotionMetrics;
 use crate::analysis::Deviations;
@@ -54,21 +52,23 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
 /// The results as CSV text: a header line of column names ([`Results::columns`]), then one
 /// row per sample, every number in Rust's shortest round-trip form.
 pub fn results_csv(results: &Results) -> String {
+    use std::fmt::Write as _;
     let columns = results.columns();
-    let mut out = String::with_capacity(results.len() * columns.len() * 12);
-    let names: Vec<&str> = columns.iter().map(|c| c.name.as_str()).collect();
-    out.push_str(&names.join(","));
-    out.push('\n');
+    let bytes = Vec::with_capacity(results.len() * columns.len() * 12);
+    let mut w = csv::WriterBuilder::new().from_writer(bytes);
+    // Writing into memory cannot fail, and every cell is ASCII.
+    w.write_record(columns.iter().map(|c| c.name.as_str()))
+        .expect("CSV into memory");
+    let mut cell = String::new();
     for i in 0..results.len() {
-        for (c, col) in columns.iter().enumerate() {
-            if c > 0 {
-                out.push(',');
-            }
-            out.push_str(&format!("{}", col.values[i]));
+        for col in &columns {
+            cell.clear();
+            let _ = write!(cell, "{}", col.values[i]);
+            w.write_field(&cell).expect("CSV into memory");
         }
-        out.push('\n');
+        w.write_record(None::<&[u8]>).expect("CSV into memory");
     }
-    out
+    String::from_utf8(w.into_inner().expect("CSV into memory")).expect("ASCII cells")
 }
 
 /// Write the results to `path` as CSV.
