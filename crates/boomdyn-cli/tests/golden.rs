@@ -22,18 +22,34 @@ fn fixtures() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden")
 }
 
+/// The binary under test; recording may take another one (`BOOMDYN_GOLDEN_BINARY`, e.g. a
+/// build of the commit the values are recorded from).
+fn binary() -> PathBuf {
+    match std::env::var_os("BOOMDYN_GOLDEN_BINARY") {
+        Some(path) if std::env::var_os("BOOMDYN_GOLDEN_RECORD").is_some() => path.into(),
+        _ => env!("CARGO_BIN_EXE_boomdyn").into(),
+    }
+}
+
+/// Run the binary with `args` and `--out out`, except `eval`, which prints its result: its
+/// standard output goes to `out/stdout.json`.
 fn run(args: &[&str], out: &Path) {
-    let o = Command::new(env!("CARGO_BIN_EXE_boomdyn"))
-        .args(args)
-        .arg("--out")
-        .arg(out)
-        .output()
-        .expect("the binary runs");
+    let eval = args.first() == Some(&"eval");
+    let mut command = Command::new(binary());
+    command.args(args);
+    if !eval {
+        command.arg("--out").arg(out);
+    }
+    let o = command.output().expect("the binary runs");
     assert!(
         o.status.success(),
         "boomdyn {args:?}: {}",
         String::from_utf8_lossy(&o.stderr)
     );
+    if eval {
+        std::fs::create_dir_all(out).unwrap();
+        std::fs::write(out.join("stdout.json"), &o.stdout).unwrap();
+    }
 }
 
 /// Header, row count and, per column, the SHA-256 of the parsed values' bit patterns (of the
@@ -254,4 +270,35 @@ fn a_grid_sweep_gives_the_recorded_rows() {
         &[],
     );
     let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The frequency map, the convergence study and the equations at one state (recorded with the
+/// binary of 3caf6e8, through `BOOMDYN_GOLDEN_BINARY`).
+#[test]
+fn map_convergence_and_eval_give_the_recorded_results() {
+    check(
+        "map-hold",
+        &["map", "--grid", "3"],
+        &["frequency_map.csv"],
+        &[],
+    );
+    check(
+        "convergence-hold",
+        &["convergence", "--modes", "1,2", "--t-end", "0.2"],
+        &["convergence.csv"],
+        &["convergence.json"],
+    );
+    for (name, extra) in [("eval-hold", "paper"), ("eval-luffing", "full")] {
+        let preset = if name == "eval-hold" {
+            "hold"
+        } else {
+            "luffing"
+        };
+        check(
+            name,
+            &["eval", "--preset", preset, "--formulation", extra],
+            &[],
+            &["stdout.json"],
+        );
+    }
 }
