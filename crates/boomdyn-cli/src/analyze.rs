@@ -11,7 +11,7 @@ use boomdyn::io::reports::{
 };
 use boomdyn::model::Formulation;
 use boomdyn::study::convergence::convergence_study;
-use boomdyn::study::modes::{frequency_map, modes as modes_of};
+use boomdyn::study::modes::{frequency_map, modes as modes_of, ModesError};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::path::Path;
@@ -36,14 +36,12 @@ pub fn cmd_modes(
     count: usize,
 ) -> Result<()> {
     let (mut scenario, origin) = case.scenario("hold")?;
-    if let Some(p) = pose.filter(|p| p.len() != scenario.booms.len()) {
-        bail!(
-            "--pose has {} angles: expected {} (one per boom, rad)",
-            p.len(),
-            scenario.booms.len()
-        );
-    }
-    let analysis = modes_of(&scenario, &origin, pose, cylinders)?;
+    let analysis = match modes_of(&scenario, &origin, pose, cylinders) {
+        Err(ModesError::Pose { found, expected }) => {
+            bail!("--pose has {found} angles: expected {expected} (one per boom, rad)")
+        }
+        other => other?,
+    };
     if let Some(p) = pose {
         // The scenario as analysed, for modes.json (the length was checked).
         scenario.initial.theta = p.to_vec();

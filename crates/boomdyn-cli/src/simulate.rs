@@ -6,7 +6,7 @@ use boomdyn::analysis::metrics::{MotionMetrics, CAVITATION_PRESSURE};
 use boomdyn::io::output::{
     write_json, write_paper_figures, write_results, CompareSummary, RunReport, RunSummary,
 };
-use boomdyn::study::run::{compare, run, Comparison, Stage};
+use boomdyn::study::run::{comparable, compare, run, Comparison, Stage};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::time::Instant;
 
@@ -72,12 +72,14 @@ fn print_run(label: &str, report: &RunReport) {
 pub fn cmd_run(case: &CaseArgs) -> Result<()> {
     let (scenario, origin) = case.scenario("hold")?;
     let name = scenario.formulation.name();
+    // A refused scenario writes nothing; the folder is made before the runs, so that one that
+    // cannot be made is said before any time is spent.
+    scenario.validate(&origin)?;
+    create_dir(case.out())?;
     let mut bars = Bars::new(scenario.time.t_end, name, "ideal");
-    // Refused scenarios write nothing: the folder is made once the case is set up.
     let outcome = run(&scenario, &origin, &mut |stage, t| bars.update(stage, t));
     bars.finish();
     let outcome = outcome?;
-    create_dir(case.out())?;
     let forces = &outcome.initial_forces;
     let report = RunReport::new(&outcome.run, name, forces.clone());
     let ideal_report = RunReport::new(&outcome.ideal, "rigid", forces.clone());
@@ -141,6 +143,9 @@ pub fn cmd_compare(case: &CaseArgs) -> Result<()> {
     let start = Instant::now();
     let (scenario, origin) = case.scenario("hold")?;
     let name = scenario.formulation.name();
+    comparable(&scenario)?;
+    scenario.validate(&origin)?;
+    create_dir(case.out())?;
     let mut bars = Bars::new(scenario.time.t_end, name, "rigid");
     let comparison = compare(&scenario, &origin, &mut |stage, t| bars.update(stage, t));
     bars.finish();
@@ -148,7 +153,6 @@ pub fn cmd_compare(case: &CaseArgs) -> Result<()> {
         outcome,
         deviations,
     } = comparison?;
-    create_dir(case.out())?;
     let (flexible, rigid) = (&outcome.run, &outcome.ideal);
     let forces = &outcome.initial_forces;
     let flexible_report = RunReport::new(flexible, name, forces.clone());

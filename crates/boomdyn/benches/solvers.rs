@@ -1,8 +1,8 @@
 //! Benchmarks of the right-hand side and of every method, side by side in one run so that
 //! ratios are meaningful on a shared machine.
 //!
-//! `cargo bench -p boomdyn --bench solvers` (all), or with a filter, e.g.
-//! `cargo bench -p boomdyn --bench solvers -- hold_paper_10s`.
+//! `cargo bench -p boomdyn --features internals --bench solvers` (all), or with a filter, e.g.
+//! `cargo bench -p boomdyn --features internals --bench solvers -- hold_paper_10s`.
 
 use boomdyn::internals::{accelerations as rhs, Case, Workspace};
 use boomdyn::model::{Arm, Attachment, Boom, Cylinder, Formulation, ModeFamily, Model};

@@ -76,6 +76,7 @@ pub mod simulation;
 pub mod solve;
 pub mod study;
 
+pub use dynamics::hydraulics::RestStateError;
 pub use dynamics::DynamicsError;
 
 #[cfg(test)]
@@ -94,8 +95,8 @@ pub mod internals {
 
     pub use crate::dynamics::Workspace;
 
-    /// z'' of `model` (passive cylinders only) at (z, z') into `out`, without allocating;
-    /// false if M(z) is not positive definite.
+    /// z'' of `model` at (z, z') into `out`, without allocating; false if a cylinder is not
+    /// passive or M(z) is not positive definite.
     pub fn accelerations(
         model: &Model,
         z: &[f64],
@@ -103,6 +104,10 @@ pub mod internals {
         ws: &mut Workspace,
         out: &mut [f64],
     ) -> bool {
+        // Driven cylinders need their drive inputs, which this entry does not take.
+        if !model.cylinders.iter().all(|c| c.drive.is_passive()) {
+            return false;
+        }
         let inputs = crate::dynamics::DriveInputs::passive();
         model.accelerations(z, zdot, inputs, ws, out).is_ok()
     }

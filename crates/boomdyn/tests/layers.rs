@@ -29,32 +29,37 @@ fn sources(dir: &Path, out: &mut Vec<PathBuf>) {
     }
 }
 
-/// The top-level modules that the code (not the comments) of `text` names as `crate::NAME`.
+/// The top-level modules that the code (not the comments) of `text` names as `crate::NAME`,
+/// also inside a `crate::{...}` group that spans lines.
 fn crate_paths(text: &str) -> Vec<String> {
+    // Comments out, line by line (a `//` inside a string literal cuts the line short, which
+    // can only hide a path, never invent one), then the code as one text.
+    let code: String = text
+        .lines()
+        .map(|line| line.split("//").next().unwrap_or(""))
+        .collect::<Vec<_>>()
+        .join("\n");
     let mut found = Vec::new();
-    for line in text.lines() {
-        let code = line.split("//").next().unwrap_or("");
-        let mut rest = code;
-        while let Some(i) = rest.find("crate::") {
-            let after = &rest[i + "crate::".len()..];
-            if let Some(group) = after.strip_prefix('{') {
-                // `crate::{a::X, b}`: the first segment of every path in the group.
-                let inner = group.split('}').next().unwrap_or("");
-                for path in inner.split(',') {
-                    let name = path.trim().split("::").next().unwrap_or("").to_string();
-                    if !name.is_empty() {
-                        found.push(name);
-                    }
+    let mut rest = code.as_str();
+    while let Some(i) = rest.find("crate::") {
+        let after = &rest[i + "crate::".len()..];
+        if let Some(group) = after.strip_prefix('{') {
+            // `crate::{a::X, b}`: the first segment of every path in the group.
+            let inner = group.split('}').next().unwrap_or("");
+            for path in inner.split(',') {
+                let name = path.trim().split("::").next().unwrap_or("").to_string();
+                if !name.is_empty() {
+                    found.push(name);
                 }
-            } else {
-                let name: String = after
-                    .chars()
-                    .take_while(|c| c.is_alphanumeric() || *c == '_')
-                    .collect();
-                found.push(name);
             }
-            rest = after;
+        } else {
+            let name: String = after
+                .chars()
+                .take_while(|c| c.is_alphanumeric() || *c == '_')
+                .collect();
+            found.push(name);
         }
+        rest = after;
     }
     found
 }
@@ -124,10 +129,18 @@ fn layers_use_only_the_layers_below_them() {
 /// allowed, while any use is not).
 #[test]
 fn the_path_parser_reads_code_and_skips_comments() {
-    let text = "use crate::model::{Arm, Model};\n/// see [`crate::io`]\nlet x = crate::dynamics::f(crate::solve::g()); // crate::study\nuse crate::{control::Reference, simulation};\n";
+    let text = "use crate::model::{Arm, Model};\n/// see [`crate::io`]\nlet x = crate::dynamics::f(crate::solve::g()); // crate::study\nuse crate::{control::Reference, simulation};\nuse crate::{\n    analysis::X,\n    study::Y,\n};\n";
     assert_eq!(
         crate_paths(text),
-        ["model", "dynamics", "solve", "control", "simulation"]
+        [
+            "model",
+            "dynamics",
+            "solve",
+            "control",
+            "simulation",
+            "analysis",
+            "study"
+        ]
     );
 }
 

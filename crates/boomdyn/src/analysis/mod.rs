@@ -10,4 +10,6 @@ pub(crate) mod statics;
 pub(crate) use frequency_map::{frequencies_at, frequency_map};
 pub use metrics::{compare, Deviations};
 pub(crate) use modal::modal_analysis;
-pub use modal::{AnalysisError, CylinderModel, Equilibrium, ModalAnalysis, NaturalMode};
+pub use modal::{
+    AnalysisError, CylinderModel, Equilibrium, ModalAnalysis, NaturalMode, OscillatoryMode,
+};

@@ -110,6 +110,60 @@ mod tests {
     use crate::simulation::simulate;
     use crate::solve::{OutputGrid, SolverSettings};
 
+    /// A driven cylinder with a given preload pushes with it in the hold statics (its solver
+    /// states are set from that force at the start): with the solved preloads of the two hold
+    /// cylinders, every generalized force of the rigid arm at the pose balances to rounding when
+    /// all three cylinders are written as plain preloads of the passive law (no spring), and the
+    /// given force changes the solved ones.
+    #[test]
+    fn a_driven_cylinder_with_a_given_preload_counts_in_the_hold_statics() {
+        use crate::model::{Attachment, Cylinder, HydraulicCylinder, PassiveLaw};
+        let pose = [2.09, 0.52];
+        let with_third = |preload: f64, drive: Drive| {
+            let mut arm = Arm::seed(0, [0.0, 0.0]);
+            arm.cylinders.push(Cylinder {
+                base: Attachment::Ground { x: 0.6, y: -0.8 },
+                rod: Attachment::Boom {
+                    boom: 0,
+                    abscissa: 3.0,
+                },
+                law: PassiveLaw {
+                    preload,
+                    stiffness: 0.0,
+                    damping: 0.0,
+                    piston_mass: 20.0,
+                    free_length: 3.0,
+                },
+                locked_stiffness: 1.2e7,
+                drive,
+            });
+            arm
+        };
+        let hydraulic = Drive::Hydraulic(HydraulicCylinder::typical(7.854e-3, 5.391e-3, 2.0, 1.0));
+        let hold = [true, true, false];
+        for drive in [Drive::Stroke {}, hydraulic] {
+            let arm = with_third(8e3, drive);
+            let f0 = hold_preloads_for(&arm, &pose, &hold).unwrap();
+            assert_eq!(f0[2], 8e3);
+            let mut passive = with_third(8e3, Drive::Passive {});
+            for (c, f) in passive.cylinders.iter_mut().zip(&f0) {
+                c.law.preload = *f;
+                c.law.stiffness = 0.0;
+            }
+            let model = Model::compile(&passive, Formulation::Rigid).unwrap();
+            let mut ws = Workspace::new(&model);
+            model.assemble(&pose, &[0.0; 2], DriveInputs::passive(), &mut ws);
+            let scale = f0.iter().fold(0.0f64, |m, f| m.max(f.abs()));
+            assert!(
+                ws.force.iter().all(|f| f.abs() < 1e-9 * scale),
+                "{drive:?}: residual {:?}",
+                ws.force
+            );
+            let without = hold_preloads_for(&with_third(0.0, drive), &pose, &hold).unwrap();
+            assert!((without[0] - f0[0]).abs() > 1.0, "{without:?} vs {f0:?}");
+        }
+    }
+
     /// The rigid arm stays at rest with the solved preloads, also with a stiff spring whose
     /// free length differs from the pose's length and with one cylinder's preload given.
     #[test]

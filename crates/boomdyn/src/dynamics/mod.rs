@@ -421,7 +421,7 @@ pub struct Evaluation {
     pub energy: EnergyReport,
 }
 
-/// [`Energy`] with its total, for reports.
+/// The energy split of a state with its total, for reports (J).
 #[derive(Debug, Clone, Copy, serde::Serialize)]
 pub struct EnergyReport {
     /// Kinetic (J).

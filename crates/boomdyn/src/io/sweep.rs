@@ -28,7 +28,7 @@ pub enum SweepFileError {
     Output(#[from] OutputError),
     /// A journal from a different sweep is in the output folder.
     #[error(
-        "{path} belongs to a different sweep definition: use another --out folder or delete it"
+        "{path} belongs to a different sweep definition, or was written by a boomdyn from before the journal signature became a SHA-256: use another --out folder or delete it"
     )]
     ForeignJournal {
         /// The journal.
@@ -63,7 +63,7 @@ fn row(r: &CaseResult) -> Vec<String> {
         Err(e) => {
             cells.extend(std::iter::repeat_n(String::new(), CaseMetrics::NAMES.len()));
             // Kept by hand: an error on one line, so that every case is one line of the files.
-            cells.push(e.replace('\n', " "));
+            cells.push(e.replace(['\r', '\n'], " "));
         }
     }
     cells
@@ -155,18 +155,17 @@ pub fn run_study(
         .append(true)
         .open(&journal_path)
         .map_err(io_err)?;
-    let fresh = file.metadata().map_err(io_err)?.len() == 0;
-    if fresh {
-        // Written by hand: the signature line comes before the CSV and is not a record.
-        writeln!(file, "{signature}").map_err(io_err)?;
-    }
-    let mut journal = csv::Writer::from_writer(file);
-    if fresh {
-        journal
-            .write_record(header(study))
+    if file.metadata().map_err(io_err)?.len() == 0 {
+        // The signature line (by hand: it comes before the CSV and is not a record) and the
+        // header in one write, so that an interruption cannot leave one without the other.
+        let mut head = csv::Writer::from_writer(format!("{signature}\n").into_bytes());
+        head.write_record(header(study))
             .map_err(|e| io_err(e.into()))?;
-        journal.flush().map_err(io_err)?;
+        let head = head.into_inner().map_err(|e| io_err(e.into_error()))?;
+        file.write_all(&head).map_err(io_err)?;
+        file.flush().map_err(io_err)?;
     }
+    let journal = csv::Writer::from_writer(file);
     let journal = Mutex::new(journal);
     let todo: Vec<usize> = (0..study.cases.len())
         .filter(|i| !done.contains_key(i))

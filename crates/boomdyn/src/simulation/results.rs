@@ -156,6 +156,9 @@ impl Results {
 
     /// The generalized coordinates z of sample `i`: the angles, then each boom's modal
     /// coordinates (rad, m).
+    ///
+    /// # Panics
+    /// If `i` is not below [`Results::len`].
     pub fn z(&self, i: usize) -> Vec<f64> {
         let mut z: Vec<f64> = self.booms.iter().map(|b| b.angle[i]).collect();
         for b in &self.booms {
@@ -165,6 +168,9 @@ impl Results {
     }
 
     /// The state x = [z, z'] of sample `i` (rad, m, rad/s, m/s).
+    ///
+    /// # Panics
+    /// If `i` is not below [`Results::len`].
     pub fn state(&self, i: usize) -> Vec<f64> {
         let mut x = self.z(i);
         x.extend(self.booms.iter().map(|b| b.angular_velocity[i]));

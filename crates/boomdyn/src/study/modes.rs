@@ -9,7 +9,7 @@ use super::scenario::{Scenario, ScenarioError};
 use crate::analysis::{
     frequency_map as map, modal_analysis, AnalysisError, CylinderModel, ModalAnalysis,
 };
-use crate::dynamics::Evaluation;
+pub use crate::dynamics::{EnergyReport, Evaluation};
 use crate::model::{Model, ModelError};
 
 /// Why an analysis of a scenario cannot be made.

@@ -121,6 +121,17 @@ pub fn run(
     })
 }
 
+/// Whether `scenario` has deflection to compare: a flexible formulation and modes on some boom.
+pub fn comparable(scenario: &Scenario) -> Result<(), CompareError> {
+    if scenario.formulation == Formulation::Rigid {
+        return Err(CompareError::RigidFormulation);
+    }
+    if scenario.booms.iter().all(|b| b.modes == 0) {
+        return Err(CompareError::NoModes);
+    }
+    Ok(())
+}
+
 /// Run the flexible `scenario` against the rigid arm (the ideally tracked twin on a manoeuvre):
 /// [`run`] with the deviations of the seed's Figs. 3-6.
 pub fn compare(
@@ -128,12 +139,7 @@ pub fn compare(
     origin: &str,
     progress: Progress<'_>,
 ) -> Result<Comparison, CompareError> {
-    if scenario.formulation == Formulation::Rigid {
-        return Err(CompareError::RigidFormulation);
-    }
-    if scenario.booms.iter().all(|b| b.modes == 0) {
-        return Err(CompareError::NoModes);
-    }
+    comparable(scenario)?;
     let outcome = run(scenario, origin, progress)?;
     let deviations = deviations(&outcome.run.results, &outcome.ideal.results);
     Ok(Comparison {

@@ -432,11 +432,24 @@ impl Scenario {
         }
     }
 
-    /// Check every field and that the case can be set up (cylinder lengths, hold forces,
-    /// manoeuvre, control settings), without running anything; `origin` names the scenario in
-    /// errors (a file path or a preset name).
+    /// Check every field and that the case can be set up without running anything: the
+    /// cylinder lengths and hold forces, the manoeuvre and control settings, and both runs of a
+    /// case (the scenario's formulation with its drives, and the rigid, ideally tracked twin):
+    /// equilibrium start, hydraulic rest states and strokes, shaper tuning. `origin` names the
+    /// scenario in errors (a file path or a preset name).
     pub fn validate(&self, origin: &str) -> Result<(), ScenarioError> {
-        self.prepare(origin).map(|_| ())
+        let prepared = self.prepare(origin)?;
+        let setup = |source| ScenarioError::Setup {
+            origin: origin.to_string(),
+            source,
+        };
+        prepared
+            .case(prepared.formulation, super::case::Drives::AsGiven)
+            .map_err(setup)?;
+        prepared
+            .case(Formulation::Rigid, super::case::Drives::Ideal)
+            .map_err(setup)?;
+        Ok(())
     }
 
     /// Validate everything and resolve preloads and free lengths. `origin` names the source.

@@ -249,8 +249,20 @@ impl Study {
 
     /// The scenario of case `i`.
     pub fn scenario(&self, i: usize) -> Result<Scenario, String> {
+        let case = self
+            .cases
+            .get(i)
+            .ok_or_else(|| format!("no case {}: the study has {}", i + 1, self.cases.len()))?;
+        if case.len() != self.fields.len() {
+            return Err(format!(
+                "case {} has {} values for {} fields",
+                i + 1,
+                case.len(),
+                self.fields.len()
+            ));
+        }
         let mut s = self.base.clone();
-        for (field, value) in self.fields.iter().zip(&self.cases[i]) {
+        for (field, value) in self.fields.iter().zip(case) {
             s = set_field(&s, field, *value)?;
         }
         Ok(s)
@@ -410,7 +422,7 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
     };
     CaseResult {
         index,
-        inputs: study.cases[index].clone(),
+        inputs: study.cases.get(index).cloned().unwrap_or_default(),
         outcome: attempt(),
     }
 }
