@@ -1,7 +1,7 @@
 //! The sweep entry: cases drawn from a definition and run in parallel, a failed case kept
 //! with its error while the others go on.
 
-use boomdyn::study::sweep::{run_cases, CaseResult, Study};
+use boomdyn::study::sweep::{run_cases, CaseFailure, CaseResult, Study};
 use boomdyn::study::{Scenario, ScenarioError};
 use std::path::Path;
 use std::sync::Mutex;
@@ -25,8 +25,13 @@ fn a_list_sweep_runs_every_case_and_keeps_a_failed_one_with_its_error() {
     results.sort_by_key(|r| r.index);
     let failed = results[1].outcome.as_ref().unwrap_err();
     assert!(
-        failed.contains("platform.mass") && failed.contains("-5"),
+        matches!(failed, CaseFailure::Scenario(ScenarioError::Invalid { .. })),
         "{failed}"
+    );
+    let text = failed.to_string();
+    assert!(
+        text.contains("platform.mass") && text.contains("-5"),
+        "{text}"
     );
     let (light, heavy) = (
         results[0].outcome.as_ref().unwrap(),

@@ -63,7 +63,7 @@ fn row(r: &CaseResult) -> Vec<String> {
         Err(e) => {
             cells.extend(std::iter::repeat_n(String::new(), CaseMetrics::NAMES.len()));
             // Kept by hand: an error on one line, so that every case is one line of the files.
-            cells.push(e.replace(['\r', '\n'], " "));
+            cells.push(e.to_string().replace(['\r', '\n'], " "));
         }
     }
     cells
@@ -210,6 +210,7 @@ pub fn run_study(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::study::sweep::{CaseFailure, FieldError};
     use crate::study::{Scenario, ScenarioError};
 
     fn no_file(path: &Path) -> Result<Scenario, ScenarioError> {
@@ -247,7 +248,10 @@ mod tests {
         let failed_case = CaseResult {
             index: 1,
             inputs: vec![-1.0, 0.1],
-            outcome: Err("bad \"mass\", -1\nsee above".into()),
+            outcome: Err(CaseFailure::Field(FieldError::NoCase {
+                case: 2,
+                reason: "bad \"mass\", -1\nsee above".into(),
+            })),
         };
         let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record(header(&st)).unwrap();
@@ -255,12 +259,15 @@ mod tests {
         let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
         assert_eq!(text.lines().count(), 2, "{text}");
         assert!(
-            text.ends_with(",\"bad \"\"mass\"\", -1 see above\"\n"),
+            text.ends_with(",\"case 2 does not fit the study: bad \"\"mass\"\", -1 see above\"\n"),
             "{text}"
         );
         let rows = journal_rows(&text, &st);
         assert_eq!(rows.len(), 1);
-        assert_eq!(rows[&1].last().unwrap(), "bad \"mass\", -1 see above");
+        assert_eq!(
+            rows[&1].last().unwrap(),
+            "case 2 does not fit the study: bad \"mass\", -1 see above"
+        );
         assert!(failed(&rows[&1]));
         assert!(!failed(&row(&crate::study::sweep::run_case(&st, 0))));
     }

@@ -9,12 +9,11 @@
 //! cases are appended to a journal as they complete, so an interrupted study resumes where it
 //! stopped; the final table is written completely or not at all.
 
-use super::case::Drives;
 use super::presets::preset;
+use super::run::run;
 use super::scenario::{Scenario, ScenarioError};
 use crate::analysis::compare;
-use crate::analysis::metrics::motion_metrics;
-use crate::model::Formulation;
+use crate::solve::SolveError;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;
@@ -248,18 +247,16 @@ impl Study {
     }
 
     /// The scenario of case `i`.
-    pub fn scenario(&self, i: usize) -> Result<Scenario, String> {
-        let case = self
-            .cases
-            .get(i)
-            .ok_or_else(|| format!("no case {}: the study has {}", i + 1, self.cases.len()))?;
+    pub fn scenario(&self, i: usize) -> Result<Scenario, FieldError> {
+        let case = self.cases.get(i).ok_or_else(|| FieldError::NoCase {
+            case: i + 1,
+            reason: format!("the study has {} cases", self.cases.len()),
+        })?;
         if case.len() != self.fields.len() {
-            return Err(format!(
-                "case {} has {} values for {} fields",
-                i + 1,
-                case.len(),
-                self.fields.len()
-            ));
+            return Err(FieldError::NoCase {
+                case: i + 1,
+                reason: format!("{} values for {} fields", case.len(), self.fields.len()),
+            });
         }
         let mut s = self.base.clone();
         for (field, value) in self.fields.iter().zip(case) {
@@ -269,9 +266,89 @@ impl Study {
     }
 }
 
+/// Why a field of the scenario cannot be set; `path` is the field as the sweep file names it.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum FieldError {
+    /// An index that is not a number from 1.
+    #[error("{path:?}: bad index in {part:?} (indices start at 1)")]
+    BadIndex {
+        /// The field.
+        path: String,
+        /// The part with the index.
+        part: String,
+    },
+    /// No such field.
+    #[error("{path:?}: the scenario has no field {key:?}")]
+    NoField {
+        /// The field.
+        path: String,
+        /// The key that is not there.
+        key: String,
+    },
+    /// An index past the end of a list.
+    #[error("{path:?}: {key} has {len} entries, no entry {index}")]
+    NoEntry {
+        /// The field.
+        path: String,
+        /// The list.
+        key: String,
+        /// Its length.
+        len: usize,
+        /// The index asked for, from 1.
+        index: usize,
+    },
+    /// The field is not a number.
+    #[error("{path:?} is {kind}, not a number")]
+    NotANumber {
+        /// The field.
+        path: String,
+        /// What it is ("string", "table", ...).
+        kind: String,
+    },
+    /// The value is not allowed there (an integer field given a fraction, say).
+    #[error("{path:?} = {value}: {message}")]
+    Refused {
+        /// The field.
+        path: String,
+        /// The value.
+        value: f64,
+        /// The scenario parser's message.
+        message: String,
+    },
+    /// The scenario has no TOML form (cannot happen for a scenario read from TOML).
+    #[error("the scenario cannot be written as TOML: {0}")]
+    Unwritable(String),
+    /// A case index past the cases, or a case with the wrong number of values.
+    #[error("case {case} does not fit the study: {reason}")]
+    NoCase {
+        /// Case number, from 1.
+        case: usize,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// Why a case of a sweep has no metrics (its text goes into the case's row).
+#[derive(Debug, thiserror::Error)]
+pub enum CaseFailure {
+    /// The case's parameters cannot be set.
+    #[error(transparent)]
+    Field(#[from] FieldError),
+    /// The case's scenario is refused or cannot be set up.
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// The flexible run stopped early.
+    #[error("{0}")]
+    Solver(SolveError),
+    /// The rigid twin stopped early.
+    #[error("rigid run: {0}")]
+    RigidSolver(SolveError),
+}
+
 /// `scenario` with the field at `path` (dotted, 1-based indices) set to `value`.
-pub fn set_field(scenario: &Scenario, path: &str, value: f64) -> Result<Scenario, String> {
-    let mut tree = toml::Value::try_from(scenario).map_err(|e| e.to_string())?;
+pub fn set_field(scenario: &Scenario, path: &str, value: f64) -> Result<Scenario, FieldError> {
+    let mut tree =
+        toml::Value::try_from(scenario).map_err(|e| FieldError::Unwritable(e.to_string()))?;
     let mut node = &mut tree;
     for part in path.split('.') {
         let (key, index) = match part.split_once('[') {
@@ -280,41 +357,55 @@ pub fn set_field(scenario: &Scenario, path: &str, value: f64) -> Result<Scenario
                     .strip_suffix(']')
                     .and_then(|n| n.parse().ok())
                     .filter(|&i| i >= 1)
-                    .ok_or_else(|| {
-                        format!("{path:?}: bad index in {part:?} (indices start at 1)")
+                    .ok_or_else(|| FieldError::BadIndex {
+                        path: path.to_string(),
+                        part: part.to_string(),
                     })?;
                 (k, Some(i))
             }
             None => (part, None),
         };
-        node = node
-            .get_mut(key)
-            .ok_or_else(|| format!("{path:?}: the scenario has no field {key:?}"))?;
+        node = node.get_mut(key).ok_or_else(|| FieldError::NoField {
+            path: path.to_string(),
+            key: key.to_string(),
+        })?;
         if let Some(i) = index {
             let len = node.as_array().map_or(0, Vec::len);
-            node = node
-                .get_mut(i - 1)
-                .ok_or_else(|| format!("{path:?}: {key} has {len} entries, no entry {i}"))?;
+            node = node.get_mut(i - 1).ok_or_else(|| FieldError::NoEntry {
+                path: path.to_string(),
+                key: key.to_string(),
+                len,
+                index: i,
+            })?;
         }
     }
     *node = match node {
         toml::Value::Integer(_) if value.fract() == 0.0 => toml::Value::Integer(value as i64),
         toml::Value::Float(_) | toml::Value::Integer(_) => toml::Value::Float(value),
-        other => return Err(format!("{path:?} is {}, not a number", other.type_str())),
+        other => {
+            return Err(FieldError::NotANumber {
+                path: path.to_string(),
+                kind: other.type_str().to_string(),
+            })
+        }
     };
     tree.try_into()
-        .map_err(|e: toml::de::Error| format!("{path:?} = {value}: {e}"))
+        .map_err(|e: toml::de::Error| FieldError::Refused {
+            path: path.to_string(),
+            value,
+            message: e.to_string(),
+        })
 }
 
 /// The metrics of one case, or its error.
-#[derive(Debug, Clone)]
+#[derive(Debug)]
 pub struct CaseResult {
     /// Case index.
     pub index: usize,
     /// Parameter values.
     pub inputs: Vec<f64>,
-    /// The metrics if the case ran, else the error.
-    pub outcome: Result<CaseMetrics, String>,
+    /// The metrics if the case ran, else why not.
+    pub outcome: Result<CaseMetrics, CaseFailure>,
 }
 
 /// Declares [`CaseMetrics`] from one line per metric: the field, whose name is the column name,
@@ -378,30 +469,18 @@ case_metrics! {
 /// Run one case: the flexible model with the scenario's drives and its rigid, ideally tracked
 /// twin (the rigid model itself when every cylinder is passive), metrics from their comparison.
 pub fn run_case(study: &Study, index: usize) -> CaseResult {
-    let attempt = || -> Result<CaseMetrics, String> {
+    let attempt = || -> Result<CaseMetrics, CaseFailure> {
         let scenario = study.scenario(index)?;
-        let prepared = scenario
-            .prepare(&format!("case {}", index + 1))
-            .map_err(|e| e.to_string())?;
-        let run = |formulation, drives| {
-            prepared
-                .case(formulation, drives)
-                .and_then(|c| {
-                    let r = c.simulate(prepared.grid, &prepared.solver, &mut |_| {})?;
-                    Ok((c, r))
-                })
-                .map_err(|e| e.to_string())
-        };
-        let (case, f) = run(prepared.formulation, Drives::AsGiven)?;
+        let outcome = run(&scenario, &format!("case {}", index + 1), &mut |_, _| {})?;
+        let (f, r) = (&outcome.run, &outcome.ideal);
         if let Some(e) = &f.failure {
-            return Err(e.to_string());
+            return Err(CaseFailure::Solver(e.clone()));
         }
-        let (_, r) = run(Formulation::Rigid, Drives::Ideal)?;
         if let Some(e) = &r.failure {
-            return Err(format!("rigid run: {e}"));
+            return Err(CaseFailure::RigidSolver(e.clone()));
         }
         let d = compare(&f.results, &r.results);
-        let m = motion_metrics(&f.results, &r.results, case.actuation.motion_end());
+        let m = &outcome.metrics;
         Ok(CaseMetrics {
             t_reached_s: f.results.t_reached(),
             max_theta2_deviation_rad: d.max_theta2,
