@@ -445,3 +445,45 @@ fn manoeuvres_run_and_the_control_study_writes_its_outputs() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("no manoeuvre"), "{}", stderr(&o));
 }
+
+/// The case arguments are declared once and shared: convergence takes the solver overrides,
+/// eval the formulation and the damping ratio, and every one lands in the scenario as run.
+#[test]
+fn the_shared_case_arguments_reach_every_command() {
+    let out = scratch("shared-arguments");
+    let o = boomdyn(&[
+        "convergence",
+        "--modes",
+        "1,2",
+        "--t-end",
+        "0.1",
+        "--method",
+        "dop853",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("convergence.json")).unwrap())
+            .unwrap();
+    assert_eq!(rows.as_array().unwrap().len(), 2);
+    let o = boomdyn(&["eval", "--formulation", "full", "--damping-ratio", "0.02"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let eval: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(eval["formulation"], "full");
+    assert_eq!(eval["arm"]["booms"][1]["damping_ratio"], 0.02);
+    let o = boomdyn(&[
+        "compare",
+        "--formulation",
+        "rigid",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("compare needs a flexible formulation"),
+        "{}",
+        stderr(&o)
+    );
+    let _ = std::fs::remove_dir_all(&out);
+}
