@@ -6,7 +6,7 @@ use boomdyn::analysis::metrics::{MotionMetrics, CAVITATION_PRESSURE};
 use boomdyn::io::output::{
     write_json, write_paper_figures, write_results, CompareSummary, RunReport, RunSummary,
 };
-use boomdyn::study::run::{comparable, compare, run, Comparison, Stage};
+use boomdyn::study::run::{comparable, compare_set_up, Comparison, SetUp, Stage};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::time::Instant;
 
@@ -74,10 +74,10 @@ pub fn cmd_run(case: &CaseArgs) -> Result<()> {
     let name = scenario.formulation.name();
     // A refused scenario writes nothing; the folder is made before the runs, so that one that
     // cannot be made is said before any time is spent.
-    scenario.validate(&origin)?;
+    let set_up = SetUp::new(&scenario, &origin)?;
     create_dir(case.out())?;
     let mut bars = Bars::new(scenario.time.t_end, name, "ideal");
-    let outcome = run(&scenario, &origin, &mut |stage, t| bars.update(stage, t));
+    let outcome = set_up.run(&mut |stage, t| bars.update(stage, t));
     bars.finish();
     let outcome = outcome?;
     let forces = &outcome.initial_forces;
@@ -144,10 +144,10 @@ pub fn cmd_compare(case: &CaseArgs) -> Result<()> {
     let (scenario, origin) = case.scenario("hold")?;
     let name = scenario.formulation.name();
     comparable(&scenario)?;
-    scenario.validate(&origin)?;
+    let set_up = SetUp::new(&scenario, &origin)?;
     create_dir(case.out())?;
     let mut bars = Bars::new(scenario.time.t_end, name, "rigid");
-    let comparison = compare(&scenario, &origin, &mut |stage, t| bars.update(stage, t));
+    let comparison = compare_set_up(set_up, &mut |stage, t| bars.update(stage, t));
     bars.finish();
     let Comparison {
         outcome,

@@ -6,7 +6,7 @@
 //! A solver failure is not an error here: the run keeps the samples up to the time reached,
 //! and [`RunResult::failure`] says why it stopped ([`crate::solve::SolveError::time_reached`]).
 
-use super::case::{CaseError, Drives, ShaperTuning};
+use super::case::{Case, CaseError, Drives, ShaperTuning};
 use super::scenario::{PreparedRun, Scenario, ScenarioError};
 use crate::analysis::metrics::{compare as deviations, motion_metrics, Deviations, MotionMetrics};
 use crate::model::Formulation;
@@ -76,19 +76,64 @@ fn setup(origin: &str) -> impl Fn(CaseError) -> ScenarioError + '_ {
     }
 }
 
-/// Integrate `prepared` in `formulation` with `drives`.
-fn integrate(
-    prepared: &PreparedRun,
-    formulation: Formulation,
-    drives: Drives,
-    origin: &str,
-    progress: &mut dyn FnMut(f64),
-) -> Result<(super::case::Case, RunResult), ScenarioError> {
-    let case = prepared.case(formulation, drives).map_err(setup(origin))?;
-    let run = case
-        .simulate(prepared.grid, &prepared.solver, progress)
-        .map_err(setup(origin))?;
-    Ok((case, run))
+/// A scenario validated and both runs of its case set up (equilibrium start, hydraulic rest
+/// states and strokes, shaper tuning), ready to integrate: what [`run`] does before it
+/// integrates, for a caller that has something to do in between (make the output folder).
+pub struct SetUp {
+    scenario: Scenario,
+    origin: String,
+    prepared: PreparedRun,
+    case: Case,
+    twin: Case,
+}
+
+impl SetUp {
+    /// Validate `scenario` and set up the scenario's formulation with its drives and the rigid,
+    /// ideally tracked twin; `origin` names the scenario in errors.
+    pub fn new(scenario: &Scenario, origin: &str) -> Result<SetUp, ScenarioError> {
+        let prepared = scenario.prepare(origin)?;
+        let case = prepared
+            .case(prepared.formulation, Drives::AsGiven)
+            .map_err(setup(origin))?;
+        let twin = prepared
+            .case(Formulation::Rigid, Drives::Ideal)
+            .map_err(setup(origin))?;
+        Ok(SetUp {
+            scenario: scenario.clone(),
+            origin: origin.to_string(),
+            prepared,
+            case,
+            twin,
+        })
+    }
+
+    /// Integrate both runs and measure the one against the other.
+    pub fn run(self, progress: Progress<'_>) -> Result<RunOutcome, ScenarioError> {
+        let SetUp {
+            scenario,
+            origin,
+            prepared,
+            case,
+            twin,
+        } = self;
+        let (grid, solver) = (prepared.grid, &prepared.solver);
+        let run = case
+            .simulate(grid, solver, &mut |t| progress(Stage::Run, t))
+            .map_err(setup(&origin))?;
+        let ideal = twin
+            .simulate(grid, solver, &mut |t| progress(Stage::Ideal, t))
+            .map_err(setup(&origin))?;
+        let metrics = motion_metrics(&run.results, &ideal.results, case.actuation.motion_end());
+        Ok(RunOutcome {
+            scenario,
+            formulation: prepared.formulation,
+            run,
+            ideal,
+            metrics,
+            shaper: case.tuning,
+            initial_forces: case.initial_forces,
+        })
+    }
 }
 
 /// Run `scenario` and its rigid, ideally tracked twin; `origin` names the scenario in errors.
@@ -97,28 +142,7 @@ pub fn run(
     origin: &str,
     progress: Progress<'_>,
 ) -> Result<RunOutcome, ScenarioError> {
-    let prepared = scenario.prepare(origin)?;
-    let formulation = prepared.formulation;
-    let (case, run) = integrate(&prepared, formulation, Drives::AsGiven, origin, &mut |t| {
-        progress(Stage::Run, t)
-    })?;
-    let (_, ideal) = integrate(
-        &prepared,
-        Formulation::Rigid,
-        Drives::Ideal,
-        origin,
-        &mut |t| progress(Stage::Ideal, t),
-    )?;
-    let metrics = motion_metrics(&run.results, &ideal.results, case.actuation.motion_end());
-    Ok(RunOutcome {
-        scenario: scenario.clone(),
-        formulation,
-        run,
-        ideal,
-        metrics,
-        shaper: case.tuning,
-        initial_forces: case.initial_forces,
-    })
+    SetUp::new(scenario, origin)?.run(progress)
 }
 
 /// Whether `scenario` has deflection to compare: a flexible formulation and modes on some boom.
@@ -140,7 +164,12 @@ pub fn compare(
     progress: Progress<'_>,
 ) -> Result<Comparison, CompareError> {
     comparable(scenario)?;
-    let outcome = run(scenario, origin, progress)?;
+    compare_set_up(SetUp::new(scenario, origin)?, progress)
+}
+
+/// [`compare`] of a case already set up (its scenario checked with [`comparable`]).
+pub fn compare_set_up(set_up: SetUp, progress: Progress<'_>) -> Result<Comparison, CompareError> {
+    let outcome = set_up.run(progress)?;
     let deviations = deviations(&outcome.run.results, &outcome.ideal.results);
     Ok(Comparison {
         outcome,

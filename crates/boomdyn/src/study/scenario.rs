@@ -438,18 +438,7 @@ impl Scenario {
     /// equilibrium start, hydraulic rest states and strokes, shaper tuning. `origin` names the
     /// scenario in errors (a file path or a preset name).
     pub fn validate(&self, origin: &str) -> Result<(), ScenarioError> {
-        let prepared = self.prepare(origin)?;
-        let setup = |source| ScenarioError::Setup {
-            origin: origin.to_string(),
-            source,
-        };
-        prepared
-            .case(prepared.formulation, super::case::Drives::AsGiven)
-            .map_err(setup)?;
-        prepared
-            .case(Formulation::Rigid, super::case::Drives::Ideal)
-            .map_err(setup)?;
-        Ok(())
+        super::run::SetUp::new(self, origin).map(|_| ())
     }
 
     /// Validate everything and resolve preloads and free lengths. `origin` names the source.
