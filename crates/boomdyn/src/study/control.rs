@@ -1,12 +1,12 @@
 //! The vibration-control study of a manoeuvre: the same motion uncontrolled, with each input
 //! shaper, and with active damping, each against its own rigid, ideally tracked twin.
 
-use super::case::{CaseError, Drives, ShaperTuning};
+use super::case::ShaperTuning;
+use super::run::{RunOutcome, SetUp};
 use super::scenario::{Scenario, ScenarioError};
-use crate::analysis::metrics::{motion_metrics, MotionMetrics};
+use crate::analysis::metrics::MotionMetrics;
 use crate::analysis::modal::OscillatoryMode;
 use crate::control::{ActiveDamping, DampingSignal, ShaperChoice};
-use crate::model::Formulation;
 use crate::simulation::RunResult;
 use serde::Serialize;
 
@@ -62,10 +62,6 @@ pub fn control_study(
     origin: &str,
     progress: &mut dyn FnMut(&str),
 ) -> Result<Vec<StudyRow>, ScenarioError> {
-    let setup = |source: CaseError| ScenarioError::Setup {
-        origin: origin.to_string(),
-        source,
-    };
     let mut variants: Vec<(String, Scenario)> = Vec::new();
     for shaper in ShaperChoice::ALL {
         let mut s = scenario.clone();
@@ -90,22 +86,17 @@ pub fn control_study(
     let mut rows: Vec<StudyRow> = Vec::new();
     for (name, s) in variants {
         progress(&name);
-        let prepared = s.prepare(origin)?;
-        let run_of = |drives, formulation| -> Result<_, ScenarioError> {
-            let case = prepared.case(formulation, drives).map_err(setup)?;
-            let run = case
-                .simulate(prepared.grid, &prepared.solver, &mut |_| {})
-                .map_err(setup)?;
-            Ok((case, run))
-        };
-        let (case, run) = run_of(Drives::AsGiven, prepared.formulation)?;
-        let (_, ideal) = run_of(Drives::Ideal, Formulation::Rigid)?;
-        let metrics = motion_metrics(&run.results, &ideal.results, case.actuation.motion_end());
-        let motion_start_s = case.actuation.motion_start();
-        let (_, spectrum) = prepared
-            .final_modes(&case.actuation.references)
-            .map_err(setup)?;
+        let set_up = SetUp::new(&s, origin)?;
+        let motion_start_s = set_up.motion_start();
+        let spectrum = set_up.final_modes()?;
         let closed_loop_modes = spectrum.modes.into_iter().take(3).collect();
+        let RunOutcome {
+            run,
+            ideal,
+            metrics,
+            shaper,
+            ..
+        } = set_up.run(&mut |_, _| {})?;
         rows.push(StudyRow {
             variant: name,
             motion_start_s,
@@ -116,7 +107,7 @@ pub fn control_study(
             acceleration_reduction_percent: 0.0,
             rms_acceleration_reduction_percent: 0.0,
             metrics,
-            shaper: case.tuning,
+            shaper,
             closed_loop_modes,
             failure: run
                 .failure

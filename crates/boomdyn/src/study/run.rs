@@ -9,6 +9,7 @@
 use super::case::{Case, CaseError, Drives, ShaperTuning};
 use super::scenario::{PreparedRun, Scenario, ScenarioError};
 use crate::analysis::metrics::{compare as deviations, motion_metrics, Deviations, MotionMetrics};
+use crate::analysis::modal::ClosedLoop;
 use crate::model::Formulation;
 use crate::simulation::RunResult;
 
@@ -105,6 +106,20 @@ impl SetUp {
             case,
             twin,
         })
+    }
+
+    /// When the first reference starts moving (s); 0 without a manoeuvre.
+    pub(crate) fn motion_start(&self) -> f64 {
+        self.case.actuation.motion_start()
+    }
+
+    /// The closed loop at rest at the manoeuvre's final pose (its oscillatory modes, lowest
+    /// first): what the shaper cancels and what active damping damps.
+    pub(crate) fn final_modes(&self) -> Result<ClosedLoop, ScenarioError> {
+        self.prepared
+            .final_modes(&self.case.actuation.references)
+            .map(|(_, spectrum)| spectrum)
+            .map_err(setup(&self.origin))
     }
 
     /// Integrate both runs and measure the one against the other.
