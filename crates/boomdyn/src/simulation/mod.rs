@@ -97,6 +97,19 @@ impl StateLayout {
         self.dimension - 2 * self.coordinates
     }
 
+    /// Whether `x` has this layout's length.
+    pub fn check(&self, x: &[f64]) -> Result<(), SimulationError> {
+        if x.len() == self.dimension {
+            Ok(())
+        } else {
+            Err(SimulationError::InitialState {
+                found: x.len(),
+                expected: self.dimension,
+                drive_states: self.drive_states(),
+            })
+        }
+    }
+
     /// The block of cylinder `j`'s hydraulic states in x, if it has a hydraulic drive.
     pub fn hydraulic(&self, j: usize) -> Option<Range<usize>> {
         self.hydraulic[j].map(|o| o..o + hydraulics::STATES)
@@ -351,15 +364,9 @@ pub(crate) fn simulate(
     settings: &SolverSettings,
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunResult, SimulationError> {
-    let nz = model.coordinates();
-    if x0.len() < nz {
-        return Err(SimulationError::InitialState {
-            found: x0.len(),
-            expected: StateLayout::new(model).dimension(),
-            drive_states: StateLayout::new(model).drive_states(),
-        });
-    }
-    let actuation = Actuation::holding(model, &x0[..nz]);
+    let layout = StateLayout::new(model);
+    layout.check(x0)?;
+    let actuation = Actuation::holding(model, &x0[..layout.coordinates()]);
     simulate_driven(model, actuation, x0, grid, settings, progress)
 }
 
@@ -378,13 +385,7 @@ pub(crate) fn simulate_driven(
     let nz = model.coordinates();
     let system = Rc::new(ArmSystem::driven(model.clone(), actuation)?);
     let layout = system.layout().clone();
-    if x0.len() != layout.dimension() {
-        return Err(SimulationError::InitialState {
-            found: x0.len(),
-            expected: layout.dimension(),
-            drive_states: layout.drive_states(),
-        });
-    }
+    layout.check(x0)?;
     // Every channel holds grid.len() samples at the end: reserved once rather than grown by
     // copies (up to 2^20 samples, 8 MiB a channel; beyond that they grow as they fill).
     let mut results = Results::for_model(model, grid.len().min(1 << 20));
