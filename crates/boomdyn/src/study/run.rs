@@ -28,10 +28,8 @@ pub type Progress<'a> = &'a mut dyn FnMut(Stage, f64);
 /// A case and its rigid, ideally tracked twin.
 #[derive(Debug, Clone)]
 pub struct RunOutcome {
-    /// The scenario as run.
+    /// The scenario as run (its formulation is that of [`RunOutcome::run`]).
     pub scenario: Scenario,
-    /// The formulation of [`RunOutcome::run`].
-    pub formulation: Formulation,
     /// The scenario's formulation with its drives as given.
     pub run: RunResult,
     /// The rigid arm with every driven cylinder an ideal servo on the same references (the
@@ -141,7 +139,6 @@ impl SetUp {
         let metrics = motion_metrics(&run.results, &ideal.results, case.actuation.motion_end());
         Ok(RunOutcome {
             scenario,
-            formulation: prepared.formulation,
             run,
             ideal,
             metrics,
