@@ -8,6 +8,7 @@ use boomdyn::io::output::{
 };
 use boomdyn::study::run::{comparable, compare_set_up, Comparison, SetUp, Stage};
 use indicatif::{ProgressBar, ProgressStyle};
+use std::ops::ControlFlow;
 use std::time::Instant;
 
 /// Progress bars on a terminal, one per stage of a run, labelled `labels[stage]`.
@@ -26,7 +27,7 @@ impl Bars {
         }
     }
 
-    fn update(&mut self, stage: Stage, t: f64) {
+    fn update(&mut self, stage: Stage, t: f64) -> ControlFlow<()> {
         if self.current.as_ref().is_none_or(|(s, _)| *s != stage) {
             if let Some((_, bar)) = self.current.take() {
                 bar.finish_and_clear();
@@ -51,6 +52,7 @@ impl Bars {
             bar.set_position((1000.0 * t / self.t_end) as u64);
             bar.set_message(format!("t = {t:.3} s"));
         }
+        ControlFlow::Continue(())
     }
 
     fn finish(&mut self) {

@@ -68,7 +68,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         manoeuvre: None,
         control: ControlSettings::default(),
     };
-    let comparison = compare(&scenario, "example", &mut |_, _| {})?;
+    let comparison = compare(&scenario, "example", &mut boomdyn::study::run::quiet)?;
     let outcome = &comparison.outcome;
     println!(
         "hold preloads: f0_1 = {:.1} N, f0_2 = {:.1} N",

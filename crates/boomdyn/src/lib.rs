@@ -29,11 +29,11 @@
 //! JSON files and the figures of the command-line tool from these.
 //!
 //! ```
-//! use boomdyn::study::{run::compare, Scenario};
+//! use boomdyn::study::{run::{compare, quiet}, Scenario};
 //!
 //! let mut scenario = Scenario::preset("hold")?;
 //! scenario.time.t_end = 0.2; // s
-//! let comparison = compare(&scenario, "preset hold", &mut |_stage, _t| {})?;
+//! let comparison = compare(&scenario, "preset hold", &mut quiet)?;
 //! let flexible = &comparison.outcome.run.results;
 //! let x = flexible.platform.x.last().unwrap();
 //! println!("platform at x = {x:.4} m, {:.2e} m below the rigid arm's at most",
@@ -132,7 +132,7 @@ pub mod internals {
         /// Integrate over `grid` with `settings`.
         pub fn simulate(&self, grid: OutputGrid, settings: &SolverSettings) -> RunResult {
             self.0
-                .simulate(grid, settings, &mut |_| {})
+                .simulate(grid, settings, &mut crate::simulation::unobserved)
                 .expect("a case is set up with its own state layout")
         }
     }

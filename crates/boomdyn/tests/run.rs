@@ -6,6 +6,7 @@ use boomdyn::simulation::Results;
 use boomdyn::solve::SolveError;
 use boomdyn::study::run::{compare, run, CompareError, Stage};
 use common::{max_difference, preset_until};
+use std::ops::ControlFlow;
 
 /// Every channel has one value per sample time.
 fn assert_complete(r: &Results) {
@@ -23,9 +24,12 @@ fn assert_complete(r: &Results) {
 fn run_gives_the_case_its_twin_and_the_metrics_of_the_one_against_the_other() {
     let scenario = preset_until("hold", 0.5);
     let mut reached = [0.0f64; 2];
-    let outcome = run(&scenario, "hold", &mut |stage, t| match stage {
-        Stage::Run => reached[0] = t,
-        Stage::Ideal => reached[1] = t,
+    let outcome = run(&scenario, "hold", &mut |stage, t| {
+        match stage {
+            Stage::Run => reached[0] = t,
+            Stage::Ideal => reached[1] = t,
+        }
+        ControlFlow::Continue(())
     })
     .unwrap();
     assert_eq!(reached, [0.5, 0.5]);
@@ -54,12 +58,43 @@ fn run_gives_the_case_its_twin_and_the_metrics_of_the_one_against_the_other() {
     assert!(deviation > 1e-4, "the flexible arm sags: {deviation} m");
 }
 
+/// A progress callback that breaks interrupts the run at that sample: the samples up to it are
+/// kept and complete, the failure says where, and the twin stops at its first sample while the
+/// callback keeps breaking.
+#[test]
+fn a_progress_callback_that_breaks_interrupts_the_run_and_keeps_its_samples() {
+    let scenario = preset_until("hold", 1.0);
+    // Like an interruption flag: once set, it stays.
+    let mut interrupted = false;
+    let outcome = run(&scenario, "hold", &mut |_, t| {
+        interrupted |= t >= 0.25;
+        if interrupted {
+            ControlFlow::Break(())
+        } else {
+            ControlFlow::Continue(())
+        }
+    })
+    .unwrap();
+    let r = &outcome.run.results;
+    assert_complete(r);
+    assert_eq!(
+        outcome.run.failure,
+        Some(SolveError::Interrupted { t: r.t_reached() })
+    );
+    assert!((r.t_reached() - 0.25).abs() < 1e-9, "{}", r.t_reached());
+    assert_eq!(
+        outcome.ideal.failure,
+        Some(SolveError::Interrupted { t: 0.0 })
+    );
+    assert_eq!(outcome.ideal.results.len(), 1);
+}
+
 /// A solver that gives up keeps the samples up to where it stopped and says when.
 #[test]
 fn a_solver_failure_keeps_the_samples_and_the_time_reached() {
     let mut scenario = preset_until("hold", 1.0);
     scenario.solver.max_steps = 200;
-    let outcome = run(&scenario, "hold", &mut |_, _| {}).unwrap();
+    let outcome = run(&scenario, "hold", &mut boomdyn::study::run::quiet).unwrap();
     let failure = outcome.run.failure.expect("200 steps do not reach 1 s");
     assert!(
         matches!(failure, SolveError::TooManySteps { steps: 200, .. }),
@@ -77,7 +112,7 @@ fn a_solver_failure_keeps_the_samples_and_the_time_reached() {
 #[test]
 fn compare_measures_the_flexible_arm_against_the_rigid_one() {
     let scenario = preset_until("hold", 0.3);
-    let c = compare(&scenario, "hold", &mut |_, _| {}).unwrap();
+    let c = compare(&scenario, "hold", &mut boomdyn::study::run::quiet).unwrap();
     let (f, r) = (&c.outcome.run.results, &c.outcome.ideal.results);
     assert_eq!(
         c.deviations.max_py,
@@ -91,13 +126,13 @@ fn compare_measures_the_flexible_arm_against_the_rigid_one() {
     let mut rigid = scenario.clone();
     rigid.formulation = boomdyn::model::Formulation::Rigid;
     assert!(matches!(
-        compare(&rigid, "t", &mut |_, _| {}),
+        compare(&rigid, "t", &mut boomdyn::study::run::quiet),
         Err(CompareError::RigidFormulation)
     ));
     let mut stiff = scenario;
     stiff.set_modes(0);
     assert!(matches!(
-        compare(&stiff, "t", &mut |_, _| {}),
+        compare(&stiff, "t", &mut boomdyn::study::run::quiet),
         Err(CompareError::NoModes)
     ));
 }

@@ -262,7 +262,7 @@ fn a_manoeuvre_with_an_s_curve_and_a_stroke_drive_prepares() {
     // A short run is enough to see it set up: the shaper tuned, one hydraulic cylinder left.
     let mut short = parsed;
     short.time.t_end = 0.2;
-    let outcome = boomdyn::study::run::run(&short, "t", &mut |_, _| {}).unwrap();
+    let outcome = boomdyn::study::run::run(&short, "t", &mut boomdyn::study::run::quiet).unwrap();
     assert!(outcome.shaper.is_some());
     let cylinders = &outcome.run.results.cylinders;
     assert!(cylinders[0].hydraulic.is_none() && cylinders[0].reference.is_some());

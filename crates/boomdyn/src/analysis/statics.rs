@@ -199,7 +199,7 @@ mod tests {
                 &[2.09, 0.52, 0.0, 0.0],
                 grid,
                 &SolverSettings::default(),
-                &mut |_| {},
+                &mut crate::simulation::unobserved,
             )
             .unwrap();
             let moved = run.results.booms[0]

@@ -18,7 +18,7 @@ use crate::solve::{
 };
 use num_dual::Dual64;
 use std::cell::{Cell, RefCell};
-use std::ops::Range;
+use std::ops::{ControlFlow, Range};
 use std::rc::Rc;
 use std::time::Instant;
 
@@ -336,6 +336,11 @@ impl OdeSystem for ArmSystem {
     }
 }
 
+/// A progress callback that never stops the run.
+pub(crate) fn unobserved(_t: f64) -> ControlFlow<()> {
+    ControlFlow::Continue(())
+}
+
 /// The outcome of one run: samples up to the end or up to the failure.
 #[derive(Debug, Clone)]
 pub struct RunResult {
@@ -354,15 +359,16 @@ pub struct RunResult {
 /// Integrate `model` from x(0) = `x0` = [z(0), z'(0)] over `grid` with `settings`, every
 /// cylinder holding its length at z(0) (so the model may have no hydraulic drives).
 ///
-/// `progress(t)` is called with each sample time. The result holds every sample taken, also when
-/// the solver fails.
+/// `progress(t)` is called with each sample time; `ControlFlow::Break` stops the run there
+/// ([`SolveError::Interrupted`]). The result holds every sample taken, also when the solver
+/// fails.
 #[cfg(test)]
 pub(crate) fn simulate(
     model: &Model,
     x0: &[f64],
     grid: OutputGrid,
     settings: &SolverSettings,
-    progress: &mut dyn FnMut(f64),
+    progress: &mut dyn FnMut(f64) -> ControlFlow<()>,
 ) -> Result<RunResult, SimulationError> {
     let layout = StateLayout::new(model);
     layout.check(x0)?;
@@ -372,15 +378,16 @@ pub(crate) fn simulate(
 
 /// Integrate `model` driven by `actuation` from x(0) = `x0` = [z(0), z'(0), w(0)] over `grid`.
 ///
-/// `progress(t)` is called with each sample time. The result holds every sample taken, also when
-/// the solver fails.
+/// `progress(t)` is called with each sample time; `ControlFlow::Break` stops the run there
+/// ([`SolveError::Interrupted`]). The result holds every sample taken, also when the solver
+/// fails.
 pub(crate) fn simulate_driven(
     model: &Model,
     actuation: Actuation,
     x0: &[f64],
     grid: OutputGrid,
     settings: &SolverSettings,
-    progress: &mut dyn FnMut(f64),
+    progress: &mut dyn FnMut(f64) -> ControlFlow<()>,
 ) -> Result<RunResult, SimulationError> {
     let nz = model.coordinates();
     let system = Rc::new(ArmSystem::driven(model.clone(), actuation)?);
@@ -441,7 +448,7 @@ pub(crate) fn simulate_driven(
                 h.spool.push(state.spool);
             }
         }
-        progress(t);
+        progress(t)
     });
     let wall_time = start.elapsed().as_secs_f64();
     let (statistics, failure) = match outcome {

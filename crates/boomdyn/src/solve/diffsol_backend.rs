@@ -9,7 +9,7 @@
 //! with g(t, x) cached per Jacobian, so that one Jacobian costs n + 1 evaluations of g.
 
 use super::{
-    Integrator, Method, OdeSystem, OutputGrid, SolveError, SolveFailure, SolverSettings,
+    Integrator, Method, Observer, OdeSystem, OutputGrid, SolveError, SolveFailure, SolverSettings,
     SolverStatistics,
 };
 use diffsol::error::OdeSolverError;
@@ -150,10 +150,12 @@ fn run<'a, S: OdeSolverMethod<'a, Equations>>(
     solver: &mut S,
     grid: OutputGrid,
     system: &dyn OdeSystem,
-    observer: &mut dyn FnMut(f64, &[f64]),
+    observer: Observer<'_>,
 ) -> Result<(), SolveError> {
     let samples = grid.len();
-    observer(0.0, &solver.state().y.clone_as_vec());
+    if observer(0.0, &solver.state().y.clone_as_vec()).is_break() {
+        return Err(SolveError::Interrupted { t: 0.0 });
+    }
     let mut k = 1;
     solver
         .set_stop_time(grid.t_end)
@@ -175,8 +177,10 @@ fn run<'a, S: OdeSolverMethod<'a, Equations>>(
             let x = solver
                 .interpolate(tk)
                 .map_err(|e| translate(e, t, system))?;
-            observer(tk, &x.clone_as_vec());
             k += 1;
+            if observer(tk, &x.clone_as_vec()).is_break() {
+                return Err(SolveError::Interrupted { t: tk });
+            }
         }
     }
     Ok(())
@@ -193,7 +197,7 @@ impl Integrator for DiffsolIntegrator {
         x0: &[f64],
         grid: OutputGrid,
         settings: &SolverSettings,
-        observer: &mut dyn FnMut(f64, &[f64]),
+        observer: Observer<'_>,
     ) -> Result<SolverStatistics, SolveFailure> {
         let counters = Rc::new(Counters::default());
         let fail = |error: SolveError| SolveFailure {

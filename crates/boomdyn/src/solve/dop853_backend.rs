@@ -22,7 +22,8 @@
 #![allow(clippy::excessive_precision)]
 
 use super::{
-    Integrator, OdeSystem, OutputGrid, SolveError, SolveFailure, SolverSettings, SolverStatistics,
+    Integrator, Observer, OdeSystem, OutputGrid, SolveError, SolveFailure, SolverSettings,
+    SolverStatistics,
 };
 use std::rc::Rc;
 
@@ -383,7 +384,7 @@ impl Integrator for Dop853Integrator {
         x0: &[f64],
         grid: OutputGrid,
         settings: &SolverSettings,
-        observer: &mut dyn FnMut(f64, &[f64]),
+        observer: Observer<'_>,
     ) -> Result<SolverStatistics, SolveFailure> {
         let n = x0.len();
         let system = &*system;
@@ -400,7 +401,6 @@ impl Integrator for Dop853Integrator {
         let mut stats = SolverStatistics::default();
         let samples = grid.len();
         let t_end = grid.t_end;
-        observer(0.0, x0);
         let mut next_sample = 1;
         let fail = |error: SolveError, w: &Work, stats: &SolverStatistics| SolveFailure {
             error,
@@ -409,6 +409,9 @@ impl Integrator for Dop853Integrator {
                 ..*stats
             },
         };
+        if observer(0.0, x0).is_break() {
+            return Err(fail(SolveError::Interrupted { t: 0.0 }, &w, &stats));
+        }
         let equations_failed = |t: f64| {
             system
                 .failure()
@@ -498,13 +501,16 @@ impl Integrator for Dop853Integrator {
                     }
                     while next_sample < samples && grid.time(next_sample) <= t_new {
                         let ts = grid.time(next_sample);
-                        if next_sample + 1 == samples && last {
-                            observer(t_end, &w.y1);
+                        let flow = if next_sample + 1 == samples && last {
+                            observer(t_end, &w.y1)
                         } else {
                             w.interpolate((ts - t) / h);
-                            observer(ts, &w.sample);
-                        }
+                            observer(ts, &w.sample)
+                        };
                         next_sample += 1;
+                        if flow.is_break() {
+                            return Err(fail(SolveError::Interrupted { t: ts }, &w, &stats));
+                        }
                     }
                 }
                 w.y.copy_from_slice(&w.y1);

@@ -15,6 +15,7 @@ pub(crate) use dop853_backend::Dop853Integrator;
 
 use crate::dynamics::DynamicsError;
 use serde::{Deserialize, Serialize};
+use std::ops::ControlFlow;
 use std::rc::Rc;
 
 /// A first-order system x' = g(t, x).
@@ -211,6 +212,12 @@ pub enum SolveError {
         /// Why.
         source: DynamicsError,
     },
+    /// The observer asked to stop (an interruption: Ctrl-C, a cancelled job).
+    #[error("interrupted at t = {t} s")]
+    Interrupted {
+        /// Time of the last sample delivered (s).
+        t: f64,
+    },
     /// Any other solver error.
     #[error("the solver failed at t = {t} s: {message}")]
     Solver {
@@ -229,6 +236,7 @@ impl SolveError {
             | SolveError::TooManySteps { t, .. }
             | SolveError::NonFinite { t }
             | SolveError::System { t, .. }
+            | SolveError::Interrupted { t }
             | SolveError::Solver { t, .. } => *t,
         }
     }
@@ -280,19 +288,23 @@ impl OutputGrid {
     }
 }
 
+/// Receives every sample (t, x) in order; `ControlFlow::Break` stops the integration there
+/// with [`SolveError::Interrupted`] (the sample it was given stays valid).
+pub(crate) type Observer<'a> = &'a mut dyn FnMut(f64, &[f64]) -> ControlFlow<()>;
+
 /// An integration method that advances x' = g(t, x) from t = 0 and reports samples.
 pub(crate) trait Integrator {
     /// Name for reports.
     fn name(&self) -> &'static str;
     /// Integrate from x(0) = `x0` over `grid`, calling `observer(t, x)` at every sample time in
-    /// order (t = 0 first). On failure the samples already delivered stay valid.
+    /// order (t = 0 first) until it breaks. On failure the samples already delivered stay valid.
     fn integrate(
         &self,
         system: Rc<dyn OdeSystem>,
         x0: &[f64],
         grid: OutputGrid,
         settings: &SolverSettings,
-        observer: &mut dyn FnMut(f64, &[f64]),
+        observer: Observer<'_>,
     ) -> Result<SolverStatistics, SolveFailure>;
 }
 
@@ -392,6 +404,7 @@ mod tests {
             .integrate(sys.clone(), &[1.0, 0.0], grid, &settings, &mut |t, x| {
                 samples += 1;
                 max_err = max_err.max((x[0] - (omega * t).cos()).abs());
+                ControlFlow::Continue(())
             })
             .unwrap();
         (stats, max_err, samples, sys.calls.get())
@@ -470,6 +483,7 @@ mod tests {
                     .integrate(sys, &[1.0, 0.0], grid, &settings, &mut |t, x| {
                         last_t = t;
                         errors.push((x[0] - (omega * t).cos()).abs());
+                        ControlFlow::Continue(())
                     })
                     .unwrap();
                 assert_eq!(last_t, t_end, "{method:?}");
@@ -516,7 +530,10 @@ mod tests {
                         dt_out: 0.05,
                     },
                     &settings,
-                    &mut |t, x| max_err = max_err.max((x[0] - t.sin().exp()).abs()),
+                    &mut |t, x| {
+                        max_err = max_err.max((x[0] - t.sin().exp()).abs());
+                        ControlFlow::Continue(())
+                    },
                 )
                 .unwrap();
             assert!(
@@ -566,10 +583,53 @@ mod tests {
                         dt_out: 0.001,
                     },
                     &SolverSettings::default(),
-                    &mut |_, x| bad += x.iter().filter(|v| !v.is_finite()).count(),
+                    &mut |_, x| {
+                        bad += x.iter().filter(|v| !v.is_finite()).count();
+                        ControlFlow::Continue(())
+                    },
                 );
                 assert_eq!(bad, 0, "{method:?}, NaN at evaluation {at}");
             }
+        }
+    }
+
+    /// An observer that breaks stops every method at that sample, with the time reached, the
+    /// samples before it delivered and nothing after it.
+    #[test]
+    fn an_observer_that_breaks_interrupts_every_method_at_its_sample() {
+        for method in Method::ALL {
+            let sys = Rc::new(Oscillator {
+                omega: 2.0,
+                calls: Cell::new(0),
+            });
+            let mut seen = Vec::new();
+            let failure = integrator(method)
+                .integrate(
+                    sys,
+                    &[1.0, 0.0],
+                    OutputGrid {
+                        t_end: 2.0,
+                        dt_out: 0.1,
+                    },
+                    &SolverSettings::default(),
+                    &mut |t, _| {
+                        seen.push(t);
+                        if t >= 0.45 {
+                            ControlFlow::Break(())
+                        } else {
+                            ControlFlow::Continue(())
+                        }
+                    },
+                )
+                .unwrap_err();
+            assert_eq!(seen.len(), 6, "{method:?}: {seen:?}");
+            assert!((seen[5] - 0.5).abs() < 1e-12, "{method:?}: {seen:?}");
+            assert_eq!(
+                failure.error,
+                SolveError::Interrupted { t: seen[5] },
+                "{method:?}"
+            );
+            assert!(failure.statistics.steps > 0, "{method:?}");
         }
     }
 
@@ -607,6 +667,7 @@ mod tests {
                     if t < 0.95 {
                         assert!((x[0] - 1.0 / (1.0 - t)).abs() < 1e-3 / (1.0 - t).powi(2));
                     }
+                    ControlFlow::Continue(())
                 },
             )
             .unwrap_err();

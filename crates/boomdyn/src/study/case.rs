@@ -165,7 +165,7 @@ impl Case {
         &self,
         grid: crate::solve::OutputGrid,
         settings: &crate::solve::SolverSettings,
-        progress: &mut dyn FnMut(f64),
+        progress: &mut dyn FnMut(f64) -> std::ops::ControlFlow<()>,
     ) -> Result<crate::simulation::RunResult, CaseError> {
         Ok(crate::simulation::simulate_driven(
             &self.model,

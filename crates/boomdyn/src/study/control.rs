@@ -96,7 +96,7 @@ pub fn control_study(
             metrics,
             shaper,
             ..
-        } = set_up.run(&mut |_, _| {})?;
+        } = set_up.run(&mut super::run::quiet)?;
         rows.push(StudyRow {
             variant: name,
             motion_start_s,

@@ -43,7 +43,7 @@ pub fn convergence_study(
         source,
     };
     let (_, rigid) = base
-        .simulate(Formulation::Rigid, &mut |_| {})
+        .simulate(Formulation::Rigid, &mut crate::simulation::unobserved)
         .map_err(invalid)?;
     let rigid_p = (rigid.results.platform.x, rigid.results.platform.y);
     let mut rows = Vec::new();
@@ -66,7 +66,7 @@ pub fn convergence_study(
         );
         let start = Instant::now();
         let (model, run) = prepared
-            .simulate(prepared.formulation, &mut |_| {})
+            .simulate(prepared.formulation, &mut crate::simulation::unobserved)
             .map_err(invalid)?;
         let wall_time_s = start.elapsed().as_secs_f64();
         let mut max_deflection: f64 = 0.0;

@@ -12,6 +12,7 @@ use crate::analysis::metrics::{compare as deviations, motion_metrics, Deviations
 use crate::analysis::modal::ClosedLoop;
 use crate::model::Formulation;
 use crate::simulation::RunResult;
+use std::ops::ControlFlow;
 
 /// Which of the two runs of a case is being integrated, for progress reports.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -22,8 +23,17 @@ pub enum Stage {
     Ideal,
 }
 
-/// Called with the stage and the time reached (s) at every output sample.
-pub type Progress<'a> = &'a mut dyn FnMut(Stage, f64);
+/// Called with the stage and the time reached (s) at every output sample; `ControlFlow::Break`
+/// interrupts the run there: it keeps its samples, and its
+/// [`RunResult::failure`] is [`crate::solve::SolveError::Interrupted`] (the ideal twin, run after
+/// it, is then interrupted at its first sample as long as the callback keeps breaking).
+pub type Progress<'a> = &'a mut dyn FnMut(Stage, f64) -> ControlFlow<()>;
+
+/// The progress callback of a caller that neither reports nor interrupts:
+/// `run(&scenario, "name", &mut quiet)`.
+pub fn quiet(_stage: Stage, _t: f64) -> ControlFlow<()> {
+    ControlFlow::Continue(())
+}
 
 /// A case and its rigid, ideally tracked twin.
 #[derive(Debug, Clone)]

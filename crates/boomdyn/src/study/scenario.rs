@@ -741,7 +741,7 @@ impl PreparedRun {
     pub fn simulate(
         &self,
         formulation: Formulation,
-        progress: &mut dyn FnMut(f64),
+        progress: &mut dyn FnMut(f64) -> std::ops::ControlFlow<()>,
     ) -> Result<(Model, crate::simulation::RunResult), super::case::CaseError> {
         let case = self.case(formulation, super::case::Drives::AsGiven)?;
         let run = case.simulate(self.grid, &self.solver, progress)?;

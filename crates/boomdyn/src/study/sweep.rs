@@ -471,7 +471,11 @@ case_metrics! {
 pub fn run_case(study: &Study, index: usize) -> CaseResult {
     let attempt = || -> Result<CaseMetrics, CaseFailure> {
         let scenario = study.scenario(index)?;
-        let outcome = run(&scenario, &format!("case {}", index + 1), &mut |_, _| {})?;
+        let outcome = run(
+            &scenario,
+            &format!("case {}", index + 1),
+            &mut super::run::quiet,
+        )?;
         let (f, r) = (&outcome.run, &outcome.ideal);
         if let Some(e) = &f.failure {
             return Err(CaseFailure::Solver(e.clone()));

@@ -94,7 +94,15 @@ fn closed_valve_run(
         ..Default::default()
     };
     let grid = OutputGrid { t_end, dt_out };
-    let run = simulate_driven(model, actuation, x0, grid, &settings, &mut |_| {}).unwrap();
+    let run = simulate_driven(
+        model,
+        actuation,
+        x0,
+        grid,
+        &settings,
+        &mut crate::simulation::unobserved,
+    )
+    .unwrap();
     assert!(run.failure.is_none(), "{:?}", run.failure);
     run
 }
@@ -197,7 +205,11 @@ fn stroke_drives_track_their_references_to_solver_tolerance() {
     ] {
         let case = prepared.case(formulation, drives).unwrap();
         let run = case
-            .simulate(prepared.grid, &prepared.solver, &mut |_| {})
+            .simulate(
+                prepared.grid,
+                &prepared.solver,
+                &mut crate::simulation::unobserved,
+            )
             .unwrap();
         assert!(run.failure.is_none(), "{:?}", run.failure);
         let ts = &run.results;
@@ -272,7 +284,15 @@ fn end_stop_and_relief_valve_hold() {
         atol: 1e-10,
         ..Default::default()
     };
-    let run = simulate_driven(&model, actuation, &x0, grid, &settings, &mut |_| {}).unwrap();
+    let run = simulate_driven(
+        &model,
+        actuation,
+        &x0,
+        grid,
+        &settings,
+        &mut crate::simulation::unobserved,
+    )
+    .unwrap();
     assert!(run.failure.is_none(), "{:?}", run.failure);
     let ts = &run.results;
     let y = &ts.cylinders[0].length;
@@ -400,10 +420,18 @@ fn active_damping_and_flow_feedforward_do_their_jobs() {
         let case = prepared.case(Formulation::Full, Drives::AsGiven).unwrap();
         let ideal = prepared.case(Formulation::Rigid, Drives::Ideal).unwrap();
         let run = case
-            .simulate(prepared.grid, &prepared.solver, &mut |_| {})
+            .simulate(
+                prepared.grid,
+                &prepared.solver,
+                &mut crate::simulation::unobserved,
+            )
             .unwrap();
         let twin = ideal
-            .simulate(prepared.grid, &prepared.solver, &mut |_| {})
+            .simulate(
+                prepared.grid,
+                &prepared.solver,
+                &mut crate::simulation::unobserved,
+            )
             .unwrap();
         crate::analysis::metrics::motion_metrics(&run.results, &twin.results, 6.5)
             .platform_max_deviation_m

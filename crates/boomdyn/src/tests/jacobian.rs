@@ -179,7 +179,9 @@ fn implicit_solvers_form_jacobians_from_exact_products() {
             method,
             ..prepared.solver
         };
-        let run = case.simulate(grid, &settings, &mut |_| {}).unwrap();
+        let run = case
+            .simulate(grid, &settings, &mut crate::simulation::unobserved)
+            .unwrap();
         assert!(run.failure.is_none(), "{method:?}: {:?}", run.failure);
         let s = run.statistics;
         assert_eq!(s.jacobian_products, s.jacobians * n, "{method:?}: {s:?}");

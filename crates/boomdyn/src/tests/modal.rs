@@ -119,7 +119,7 @@ fn stiffer_booms_converge_to_the_rigid_trajectory_at_first_order() {
         &base.initial_state(&rigid_model),
         base.grid,
         &base.solver,
-        &mut |_| {},
+        &mut crate::simulation::unobserved,
     )
     .unwrap();
     let rigid_py = rigid.results.platform.y.clone();
@@ -135,7 +135,7 @@ fn stiffer_booms_converge_to_the_rigid_trajectory_at_first_order() {
             &base.initial_state(&model),
             base.grid,
             &base.solver,
-            &mut |_| {},
+            &mut crate::simulation::unobserved,
         )
         .unwrap();
         assert!(run.failure.is_none());

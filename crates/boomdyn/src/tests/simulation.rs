@@ -15,7 +15,14 @@ use crate::study::scenario::PreparedRun;
 fn run(prepared: &PreparedRun, formulation: Formulation) -> (Model, RunResult) {
     let model = Model::compile(&prepared.arm, formulation).unwrap();
     let x0 = prepared.initial_state(&model);
-    let result = simulate(&model, &x0, prepared.grid, &prepared.solver, &mut |_| {}).unwrap();
+    let result = simulate(
+        &model,
+        &x0,
+        prepared.grid,
+        &prepared.solver,
+        &mut crate::simulation::unobserved,
+    )
+    .unwrap();
     assert!(result.failure.is_none(), "{:?}", result.failure);
     (model, result)
 }
