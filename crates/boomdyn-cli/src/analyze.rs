@@ -12,6 +12,7 @@ use boomdyn::io::reports::{
 use boomdyn::model::Formulation;
 use boomdyn::study::convergence::convergence_study;
 use boomdyn::study::modes::{frequency_map, modes as modes_of, ModesError};
+use boomdyn::study::sweep::Shard;
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 use std::path::Path;
@@ -280,25 +281,49 @@ pub fn cmd_convergence(
 }
 
 /// `boomdyn sweep`.
-pub fn cmd_sweep(path: &std::path::Path, out: &std::path::Path) -> Result<()> {
+pub fn cmd_sweep(path: &std::path::Path, shard: Shard, out: &std::path::Path) -> Result<()> {
     let study = boomdyn::io::read_sweep(path)?;
     let total = study.cases.len();
-    eprintln!("{total} cases on {} threads", rayon::current_num_threads());
-    let bar = ProgressBar::new(total as u64);
+    let part = if shard.is_whole() {
+        String::new()
+    } else {
+        format!(", shard {shard}")
+    };
+    eprintln!(
+        "{total} cases{part} on {} threads",
+        rayon::current_num_threads()
+    );
+    let bar = ProgressBar::new(0);
     bar.set_style(
         ProgressStyle::with_template("[{bar:40}] {pos}/{len} cases ({elapsed}, ETA {eta})")
             .expect("static template")
             .progress_chars("=> "),
     );
     let start = Instant::now();
-    let (ran, failed) =
-        boomdyn::io::run_study(&study, out, &|done, _| bar.set_position(done as u64))?;
+    let tally = boomdyn::io::run_study(&study, out, shard, &|done, of| {
+        bar.set_length(of as u64);
+        bar.set_position(done as u64)
+    })?;
     bar.finish_and_clear();
     eprintln!(
-        "{ran} cases run now ({} done before) in {:.2} s; {failed} failed; wrote {}",
-        total - ran,
+        "{} cases run now ({} done before) in {:.2} s; {} failed; wrote {}",
+        tally.ran,
+        tally.rows - tally.ran,
         start.elapsed().as_secs_f64(),
-        out.join("sweep.csv").display()
+        tally.failed,
+        out.join(boomdyn::io::sweep::TABLE).display()
+    );
+    Ok(())
+}
+
+pub fn cmd_sweep_merge(dirs: &[std::path::PathBuf], out: &std::path::Path) -> Result<()> {
+    let tally = boomdyn::io::merge_shards(dirs, out)?;
+    eprintln!(
+        "{} cases from {} shards, {} failed; wrote {}",
+        tally.rows,
+        dirs.len(),
+        tally.failed,
+        out.join(boomdyn::io::sweep::TABLE).display()
     );
     Ok(())
 }

@@ -8,6 +8,7 @@ mod inspect;
 mod simulate;
 
 use boomdyn::analysis::CylinderModel;
+use boomdyn::study::sweep::Shard;
 use boomdyn::study::{preset, PRESETS};
 use case::{CaseArgs, ModelArgs, OutArgs, RunArgs, ScenarioArgs};
 use clap::{Parser, Subcommand};
@@ -23,6 +24,38 @@ use std::process::ExitCode;
 struct Cli {
     #[command(subcommand)]
     command: Command,
+}
+
+/// `boomdyn sweep STUDY.toml [--shard I/N] [--out DIR]` or `boomdyn sweep merge DIR... --out DIR`.
+#[derive(clap::Args)]
+#[command(args_conflicts_with_subcommands = true, subcommand_negates_reqs = true)]
+struct SweepArgs {
+    #[command(subcommand)]
+    merge: Option<SweepCommand>,
+    /// Sweep file (TOML): base scenario, parameters, sampling.
+    #[arg(required = true)]
+    sweep: Option<PathBuf>,
+    /// Run only shard I of N: the cases whose number minus 1 is congruent to I-1 modulo N
+    /// (e.g. `--shard $((SLURM_ARRAY_TASK_ID+1))/N`); each shard into its own --out folder.
+    #[arg(long, value_name = "I/N")]
+    shard: Option<Shard>,
+    /// Output folder: sweep.csv and the journal sweep.journal.csv.
+    #[arg(long, default_value = "out")]
+    out: PathBuf,
+}
+
+#[derive(Subcommand)]
+enum SweepCommand {
+    /// Join the --out folders of `boomdyn sweep --shard I/N` (every shard of one study) into the
+    /// sweep.csv one unsharded run writes.
+    Merge {
+        /// The shards' output folders.
+        #[arg(required = true)]
+        dirs: Vec<PathBuf>,
+        /// Output folder for the merged sweep.csv.
+        #[arg(long, default_value = "out")]
+        out: PathBuf,
+    },
 }
 
 #[derive(Subcommand)]
@@ -93,14 +126,9 @@ enum Command {
         #[arg(long, value_delimiter = ',', default_value = "1,2,4,8,16")]
         modes: Vec<usize>,
     },
-    /// A parameter study from a sweep file, in parallel on all cores; resumable.
-    Sweep {
-        /// Sweep file (TOML): base scenario, parameters, sampling.
-        sweep: PathBuf,
-        /// Output folder: sweep.csv and the journal sweep.journal.csv.
-        #[arg(long, default_value = "out")]
-        out: PathBuf,
-    },
+    /// A parameter study from a sweep file, in parallel on all cores; resumable; split into
+    /// shards for a cluster with --shard I/N, joined again with `boomdyn sweep merge`.
+    Sweep(SweepArgs),
     /// Vibration control of a manoeuvre: uncontrolled, ZV, ZVD and EI input shaping, and
     /// active damping, each against its rigid, ideally tracked path (default preset: luffing);
     /// writes control.csv, control.json and control_platform.png/svg.
@@ -147,7 +175,17 @@ fn main() -> ExitCode {
             output,
             modes,
         } => analyze::cmd_convergence(source, run, &output.out, modes),
-        Command::Sweep { sweep, out } => analyze::cmd_sweep(sweep, out),
+        Command::Sweep(SweepArgs {
+            merge: Some(SweepCommand::Merge { dirs, out }),
+            ..
+        }) => analyze::cmd_sweep_merge(dirs, out),
+        Command::Sweep(SweepArgs {
+            sweep, shard, out, ..
+        }) => analyze::cmd_sweep(
+            sweep.as_deref().expect("clap requires the sweep file"),
+            shard.unwrap_or(Shard::WHOLE),
+            out,
+        ),
         Command::Control { case } => control::cmd_control(case),
         Command::Presets => {
             for (name, description) in PRESETS {

@@ -393,6 +393,80 @@ fn sweep_runs_every_case_records_failures_and_resumes() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// A Latin-hypercube study in three shards, merged: the table of one unsharded run (every
+/// shard regenerates the same design from the seed), wall times aside; an incomplete set of
+/// shards is refused naming the missing cases.
+#[test]
+fn three_shards_merged_equal_the_unsharded_sweep() {
+    let dir = scratch("shard-in");
+    std::fs::create_dir_all(&dir).unwrap();
+    let sweep = "sampling = \"latin-hypercube\"\ncount = 7\nseed = 11\nbase = { preset = \"hold\" }\n\
+        [[parameters]]\nfield = \"platform.mass\"\nrange = [100.0, 300.0]\n\
+        [[parameters]]\nfield = \"time.t_end\"\nrange = [0.02, 0.05]\n";
+    let file = dir.join("sweep.toml");
+    std::fs::write(&file, sweep).unwrap();
+    let file = file.to_str().unwrap();
+    let run = |extra: &[&str], out: &Path| {
+        let mut args = vec!["sweep", file, "--out", out.to_str().unwrap()];
+        args.extend_from_slice(extra);
+        let o = boomdyn(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
+    let whole = dir.join("whole");
+    run(&[], &whole);
+    let shards: Vec<PathBuf> = (1..=3).map(|i| dir.join(format!("shard{i}"))).collect();
+    for (i, out) in shards.iter().enumerate() {
+        run(&["--shard", &format!("{}/3", i + 1)], out);
+    }
+    let merged = dir.join("merged");
+    let mut args = vec!["sweep", "merge"];
+    args.extend(shards.iter().map(|p| p.to_str().unwrap()));
+    args.extend(["--out", merged.to_str().unwrap()]);
+    let o = boomdyn(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(stderr(&o).contains("7 cases from 3 shards"), "{}", stderr(&o));
+    let table = |p: &Path| -> Vec<Vec<String>> {
+        let mut reader = csv::Reader::from_path(p.join("sweep.csv")).unwrap();
+        let wall = reader
+            .headers()
+            .unwrap()
+            .iter()
+            .position(|h| h == "wall_time_s")
+            .unwrap();
+        reader
+            .records()
+            .map(|r| {
+                let mut cells: Vec<String> = r.unwrap().iter().map(str::to_string).collect();
+                cells.remove(wall);
+                cells
+            })
+            .collect()
+    };
+    let expected = table(&whole);
+    assert_eq!(expected.len(), 7);
+    assert_eq!(table(&merged), expected);
+    assert_eq!(
+        table(&shards[1]),
+        vec![expected[1].clone(), expected[4].clone()],
+        "shard 2/3 runs cases 2 and 5"
+    );
+    let o = boomdyn(&[
+        "sweep",
+        "merge",
+        shards[0].to_str().unwrap(),
+        shards[2].to_str().unwrap(),
+        "--out",
+        dir.join("incomplete").to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("2 of 7 cases are missing: 2, 5 (shards 2/3 not given)"),
+        "{}",
+        stderr(&o)
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 /// A hydraulic manoeuvre end to end: `run` writes the drive columns and the metrics,
 /// `control` writes its table, CSV, JSON and figure with one row per variant.
 #[test]

@@ -9,4 +9,4 @@ pub mod scenario_file;
 pub mod sweep;
 
 pub use scenario_file::read_scenario;
-pub use sweep::{read_sweep, run_study};
+pub use sweep::{merge_shards, read_sweep, run_study};

@@ -1,13 +1,25 @@
 //! Sweep files and their results: a sweep definition read with its base scenario, every
 //! finished case appended to a journal as it completes (so that an interrupted study resumes
 //! where it stopped), and the final table `sweep.csv` written completely or not at all.
+//!
+//! A study can be split into shards ([`Shard`]: case i belongs to shard i mod N + 1) that run
+//! anywhere, each into its own folder; [`merge_shards`] joins their journals into the
+//! `sweep.csv` a single run writes. The journal's first line is its signature: `# boomdyn sweep
+//! <fingerprint>` for a whole study, with ` shard I/N of C cases` appended for a shard, so that
+//! a resume or a merge never mixes two studies.
 
 use super::output::{write_atomically, OutputError};
 use super::scenario_file::read_scenario;
-use crate::study::sweep::{run_cases, CaseMetrics, CaseResult, Study, SweepError};
+use crate::study::sweep::{run_cases, CaseMetrics, CaseResult, Shard, Study, SweepError};
+use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
+
+/// The journal's file name in a study's folder.
+pub const JOURNAL: &str = "sweep.journal.csv";
+/// The table's file name in a study's folder.
+pub const TABLE: &str = "sweep.csv";
 
 /// Why a sweep could not run or its results could not be kept.
 #[derive(Debug, thiserror::Error)]
@@ -28,11 +40,67 @@ pub enum SweepFileError {
     Output(#[from] OutputError),
     /// A journal from a different sweep is in the output folder.
     #[error(
-        "{path} belongs to a different sweep definition, or was written by a boomdyn from before the journal signature became a SHA-256: use another --out folder or delete it"
+        "{path} belongs to a different sweep definition or shard, or was written by a boomdyn from before the journal signature became a SHA-256: use another --out folder or delete it"
     )]
     ForeignJournal {
         /// The journal.
         path: PathBuf,
+    },
+    /// A row handed to [`Journal::record_row`] does not fit the study.
+    #[error("a row for case {case:?} with {cells} cells does not fit this study ({expected} cells, case numbers of shard {shard} from 1 to {cases})")]
+    ForeignRow {
+        /// The row's case cell.
+        case: String,
+        /// Cells in the row.
+        cells: usize,
+        /// Cells of a row of this study.
+        expected: usize,
+        /// The journal's shard.
+        shard: Shard,
+        /// Cases of the study.
+        cases: usize,
+    },
+    /// A folder given to [`merge_shards`] holds no shard journal.
+    #[error("{path}: not a shard of a study ({reason}); give the --out folders of `boomdyn sweep --shard I/N`")]
+    NotAShard {
+        /// The journal looked for.
+        path: PathBuf,
+        /// What is missing.
+        reason: String,
+    },
+    /// The shards given to [`merge_shards`] are not of one study.
+    #[error("{path} is shard {found} of another study than {first} ({what} differs): merge only the shards of one sweep")]
+    MixedShards {
+        /// The journal that differs.
+        path: PathBuf,
+        /// Its signature.
+        found: String,
+        /// The first journal.
+        first: PathBuf,
+        /// What differs.
+        what: &'static str,
+    },
+    /// The same shard was given twice.
+    #[error("shard {shard} is given twice: {first} and {second}")]
+    DuplicateShard {
+        /// The shard.
+        shard: Shard,
+        /// Its first folder.
+        first: PathBuf,
+        /// Its second folder.
+        second: PathBuf,
+    },
+    /// Cases are missing from the shards given to [`merge_shards`].
+    #[error("{count} of {cases} cases are missing: {list}{shards}; run those shards (again) and merge all of them")]
+    MissingCases {
+        /// How many.
+        count: usize,
+        /// Cases of the study.
+        cases: usize,
+        /// The case numbers (from 1), as ranges.
+        list: String,
+        /// The shards not given at all, if any.
+        shards: String,
     },
 }
 
@@ -50,9 +118,9 @@ pub fn read_sweep(path: &Path) -> Result<Study, SweepFileError> {
     )?)
 }
 
-/// The cells of a case's row: its number, inputs, metrics (empty if it failed) and error (empty
-/// if it ran).
-fn row(r: &CaseResult) -> Vec<String> {
+/// The cells of a case's row: its number (from 1), inputs, metrics (empty if it failed) and
+/// error (empty if it ran): one line of `sweep.csv`.
+pub fn case_row(r: &CaseResult) -> Vec<String> {
     let mut cells = vec![(r.index + 1).to_string()];
     cells.extend(r.inputs.iter().map(|v| v.to_string()));
     match &r.outcome {
@@ -69,8 +137,8 @@ fn row(r: &CaseResult) -> Vec<String> {
     cells
 }
 
-/// The column names: case number, varied fields, metrics and error.
-fn header(study: &Study) -> Vec<String> {
+/// The column names of `sweep.csv`: case number, varied fields, metrics and error.
+pub fn header(study: &Study) -> Vec<String> {
     let mut h = vec!["case".to_string()];
     h.extend(study.fields.iter().cloned());
     h.extend(CaseMetrics::NAMES.iter().map(|m| m.to_string()));
@@ -83,128 +151,387 @@ fn failed(cells: &[String]) -> bool {
     cells.last().is_some_and(|e| !e.is_empty())
 }
 
-/// The rows of the complete lines of a journal's `body` (the text after its signature line:
-/// the header, then one row per finished case), by case index. A row of another width or with
-/// a case number out of range is left out, so that its case runs again.
-fn journal_rows(body: &str, study: &Study) -> std::collections::BTreeMap<usize, Vec<String>> {
-    let width = header(study).len();
+/// The journal signature of `study` run as `shard`.
+fn signature(study: &Study, shard: Shard) -> String {
+    let whole = format!("# boomdyn sweep {:016x}", study.fingerprint);
+    if shard.is_whole() {
+        whole
+    } else {
+        format!("{whole} shard {shard} of {} cases", study.cases.len())
+    }
+}
+
+/// A shard journal's signature: fingerprint, shard and case count.
+fn parse_signature(line: &str) -> Option<(u64, Shard, usize)> {
+    let rest = line.strip_prefix("# boomdyn sweep ")?;
+    let mut words = rest.split(' ');
+    let fingerprint = u64::from_str_radix(words.next()?, 16).ok()?;
+    let (Some("shard"), Some(shard), Some("of"), Some(cases), Some("cases"), None) = (
+        words.next(),
+        words.next(),
+        words.next(),
+        words.next(),
+        words.next(),
+        words.next(),
+    ) else {
+        return None;
+    };
+    Some((fingerprint, shard.parse().ok()?, cases.parse().ok()?))
+}
+
+/// The header and the rows of the complete lines of a journal's `body` (the text after its
+/// signature line: the header, then one row per finished case), by case index from 0. A row of
+/// another width or with a case number out of `1..=cases` is left out, so that its case runs
+/// again; of two rows of one case (a case run again after a torn line) the last is kept.
+fn journal_rows(body: &str, cases: usize) -> (Vec<String>, BTreeMap<usize, Vec<String>>) {
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
         .from_reader(body.as_bytes());
-    let mut done = std::collections::BTreeMap::new();
-    // The first record is the header.
-    for record in reader.records().skip(1).flatten() {
-        if record.len() != width {
+    let mut records = reader.records().flatten();
+    let header: Vec<String> = records
+        .next()
+        .map(|r| r.iter().map(str::to_string).collect())
+        .unwrap_or_default();
+    let mut done = BTreeMap::new();
+    for record in records {
+        if record.len() != header.len() {
             continue;
         }
         if let Ok(index) = record[0].parse::<usize>() {
-            if index >= 1 && index <= study.cases.len() {
+            if index >= 1 && index <= cases {
                 done.insert(index - 1, record.iter().map(str::to_string).collect());
             }
         }
     }
-    done
+    (header, done)
 }
 
-/// Run every case not yet in the journal `dir/sweep.journal.csv`, in parallel, appending each
-/// result as it finishes; then write `dir/sweep.csv` with all cases in order. `progress(done,
-/// total)` is called after each case. Returns (cases run now, cases failed overall).
-pub fn run_study(
-    study: &Study,
-    dir: &Path,
-    progress: &(dyn Fn(usize, usize) + Sync),
-) -> Result<(usize, usize), SweepFileError> {
-    std::fs::create_dir_all(dir).map_err(|source| OutputError {
-        path: dir.to_owned(),
-        source,
-    })?;
-    let journal_path = dir.join("sweep.journal.csv");
-    let signature = format!("# boomdyn sweep {:016x}", study.fingerprint);
-    let mut done = Default::default();
-    if let Ok(text) = std::fs::read_to_string(&journal_path) {
-        if text.lines().next() != Some(signature.as_str()) {
-            return Err(SweepFileError::ForeignJournal { path: journal_path });
-        }
-        // A line is complete only with its newline: drop a line torn by an interruption, so
-        // that appends start on a fresh line and its case is run again (kept by hand: a csv
-        // reader takes a torn last record for a complete, shorter one).
-        let keep = text.rfind('\n').map_or(0, |i| i + 1);
-        if keep < text.len() {
-            let f = std::fs::OpenOptions::new()
-                .write(true)
-                .open(&journal_path)
-                .map_err(|source| OutputError {
-                    path: journal_path.clone(),
-                    source,
-                })?;
-            f.set_len(keep as u64).map_err(|source| OutputError {
-                path: journal_path.clone(),
-                source,
-            })?;
-        }
-        let body = text[..keep].split_once('\n').map_or("", |(_, rest)| rest);
-        done = journal_rows(body, study);
-    }
-    let io_err = |source| OutputError {
-        path: journal_path.clone(),
-        source,
-    };
-    let mut file = std::fs::OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&journal_path)
-        .map_err(io_err)?;
-    if file.metadata().map_err(io_err)?.len() == 0 {
-        // The signature line (by hand: it comes before the CSV and is not a record) and the
-        // header in one write, so that an interruption cannot leave one without the other.
-        let mut head = csv::Writer::from_writer(format!("{signature}\n").into_bytes());
-        head.write_record(header(study))
-            .map_err(|e| io_err(e.into()))?;
-        let head = head.into_inner().map_err(|e| io_err(e.into_error()))?;
-        file.write_all(&head).map_err(io_err)?;
-        file.flush().map_err(io_err)?;
-    }
-    let journal = csv::Writer::from_writer(file);
-    let journal = Mutex::new(journal);
-    let todo: Vec<usize> = (0..study.cases.len())
-        .filter(|i| !done.contains_key(i))
-        .collect();
-    let total = study.cases.len();
-    let finished = std::sync::atomic::AtomicUsize::new(done.len());
-    let done = Mutex::new(done);
-    run_cases(
-        study,
-        &todo,
-        &|result: CaseResult| -> Result<(), std::io::Error> {
-            let cells = row(&result);
-            {
-                let mut w = journal.lock().expect("journal lock");
-                w.write_record(&cells)?;
-                w.flush()?;
-            }
-            done.lock().expect("rows lock").insert(result.index, cells);
-            let n = finished.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
-            progress(n, total);
-            Ok(())
-        },
-    )
-    .map_err(io_err)?;
-    let done = done.into_inner().expect("rows lock");
-    let failed = done.values().filter(|cells| failed(cells)).count();
-    let table_path = dir.join("sweep.csv");
-    let table_err = |source| OutputError {
-        path: table_path.clone(),
+/// Write the table: `header`, then `rows` in case order, atomically.
+fn write_table<'a>(
+    path: &Path,
+    header: &[String],
+    rows: impl Iterator<Item = &'a Vec<String>>,
+) -> Result<(), OutputError> {
+    let fail = |source| OutputError {
+        path: path.to_owned(),
         source,
     };
     let mut table = csv::Writer::from_writer(Vec::new());
-    std::iter::once(header(study))
-        .chain(done.into_values())
-        .try_for_each(|cells| table.write_record(cells))
-        .map_err(|e| table_err(e.into()))?;
-    let table = table.into_inner().map_err(|e| table_err(e.into_error()))?;
-    write_atomically(&table_path, &table)?;
-    Ok((todo.len(), failed))
+    table.write_record(header).map_err(|e| fail(e.into()))?;
+    for cells in rows {
+        table.write_record(cells).map_err(|e| fail(e.into()))?;
+    }
+    let table = table.into_inner().map_err(|e| fail(e.into_error()))?;
+    write_atomically(path, &table)
+}
+
+/// The journal of a study (or one shard of it) in its folder: the rows of the cases finished
+/// so far, the cases still to run, and the file every finished case is appended to as it
+/// completes. Shared between threads: [`Journal::record`] takes `&self`.
+pub struct Journal {
+    path: PathBuf,
+    table: PathBuf,
+    header: Vec<String>,
+    shard: Shard,
+    cases: usize,
+    pending: Vec<usize>,
+    writer: Mutex<csv::Writer<std::fs::File>>,
+    rows: Mutex<BTreeMap<usize, Vec<String>>>,
+}
+
+/// What a finished study left: the cases run now, and those failed overall.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StudyTally {
+    /// Cases run by this process (the others were in the journal already).
+    pub ran: usize,
+    /// Cases of the table that failed (rows with an error).
+    pub failed: usize,
+    /// Rows of the table.
+    pub rows: usize,
+}
+
+impl Journal {
+    /// Open (or start) the journal of `study` run as `shard` in `dir`, creating the folder. A
+    /// journal of another study or shard is refused; a line torn by an interruption is cut off,
+    /// so that its case runs again.
+    pub fn open(study: &Study, dir: &Path, shard: Shard) -> Result<Journal, SweepFileError> {
+        std::fs::create_dir_all(dir).map_err(|source| OutputError {
+            path: dir.to_owned(),
+            source,
+        })?;
+        let path = dir.join(JOURNAL);
+        let io_err = |source| OutputError {
+            path: path.clone(),
+            source,
+        };
+        let signature = signature(study, shard);
+        let header = header(study);
+        let mut done = BTreeMap::new();
+        if let Ok(text) = std::fs::read_to_string(&path) {
+            if text.lines().next() != Some(signature.as_str()) {
+                return Err(SweepFileError::ForeignJournal { path });
+            }
+            // A line is complete only with its newline: drop a line torn by an interruption,
+            // so that appends start on a fresh line and its case is run again (kept by hand: a
+            // csv reader takes a torn last record for a complete, shorter one).
+            let keep = text.rfind('\n').map_or(0, |i| i + 1);
+            if keep < text.len() {
+                let f = std::fs::OpenOptions::new()
+                    .write(true)
+                    .open(&path)
+                    .map_err(io_err)?;
+                f.set_len(keep as u64).map_err(io_err)?;
+            }
+            let body = text[..keep].split_once('\n').map_or("", |(_, rest)| rest);
+            let (found, rows) = journal_rows(body, study.cases.len());
+            if !found.is_empty() && found != header {
+                return Err(SweepFileError::ForeignJournal { path });
+            }
+            done = rows;
+            done.retain(|&i, _| shard.contains(i));
+        }
+        let mut file = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(io_err)?;
+        if file.metadata().map_err(io_err)?.len() == 0 {
+            // The signature line (by hand: it comes before the CSV and is not a record) and
+            // the header in one write, so that an interruption cannot leave one without the
+            // other.
+            let mut head = csv::Writer::from_writer(format!("{signature}\n").into_bytes());
+            head.write_record(&header).map_err(|e| io_err(e.into()))?;
+            let head = head.into_inner().map_err(|e| io_err(e.into_error()))?;
+            file.write_all(&head).map_err(io_err)?;
+            file.flush().map_err(io_err)?;
+        }
+        let pending = (0..study.cases.len())
+            .filter(|&i| shard.contains(i) && !done.contains_key(&i))
+            .collect();
+        Ok(Journal {
+            table: dir.join(TABLE),
+            path,
+            header,
+            shard,
+            cases: study.cases.len(),
+            pending,
+            writer: Mutex::new(csv::Writer::from_writer(file)),
+            rows: Mutex::new(done),
+        })
+    }
+
+    /// The cases (from 0) of this shard not in the journal when it was opened, in order.
+    pub fn pending(&self) -> &[usize] {
+        &self.pending
+    }
+
+    /// Cases of this shard finished so far (in the journal).
+    pub fn finished(&self) -> usize {
+        self.rows.lock().expect("rows lock").len()
+    }
+
+    /// Cases of this shard in all.
+    pub fn shard_cases(&self) -> usize {
+        (0..self.cases).filter(|&i| self.shard.contains(i)).count()
+    }
+
+    /// Append a finished case; returns the cases finished so far.
+    pub fn record(&self, result: &CaseResult) -> Result<usize, SweepFileError> {
+        self.record_row(case_row(result))
+    }
+
+    /// Append the row of a case run elsewhere (by [`case_row`]: a worker of a cluster); a row
+    /// that does not fit this study or shard is refused. Returns the cases finished so far.
+    pub fn record_row(&self, cells: Vec<String>) -> Result<usize, SweepFileError> {
+        let index = cells
+            .first()
+            .and_then(|c| c.parse::<usize>().ok())
+            .filter(|&n| n >= 1 && n <= self.cases && self.shard.contains(n - 1));
+        let Some(number) = index.filter(|_| cells.len() == self.header.len()) else {
+            return Err(SweepFileError::ForeignRow {
+                case: cells.first().cloned().unwrap_or_default(),
+                cells: cells.len(),
+                expected: self.header.len(),
+                shard: self.shard,
+                cases: self.cases,
+            });
+        };
+        let io_err = |source| OutputError {
+            path: self.path.clone(),
+            source,
+        };
+        {
+            let mut w = self.writer.lock().expect("journal lock");
+            w.write_record(&cells).map_err(|e| io_err(e.into()))?;
+            w.flush().map_err(io_err)?;
+        }
+        let mut rows = self.rows.lock().expect("rows lock");
+        rows.insert(number - 1, cells);
+        Ok(rows.len())
+    }
+
+    /// Write `sweep.csv` beside the journal: the header and every finished case of this shard
+    /// in case order (all of them unless cases are still pending).
+    pub fn finish(self) -> Result<StudyTally, SweepFileError> {
+        let rows = self.rows.into_inner().expect("rows lock");
+        write_table(&self.table, &self.header, rows.values())?;
+        let ran = self.pending.iter().filter(|i| rows.contains_key(i)).count();
+        Ok(StudyTally {
+            ran,
+            failed: rows.values().filter(|cells| failed(cells)).count(),
+            rows: rows.len(),
+        })
+    }
+}
+
+/// Run every case of `shard` not yet in the journal `dir/sweep.journal.csv`, in parallel on
+/// all cores, appending each result as it finishes; then write `dir/sweep.csv` with the
+/// shard's cases in order. `progress(done, total)` is called after each case, with the cases
+/// of the shard finished and in all.
+pub fn run_study(
+    study: &Study,
+    dir: &Path,
+    shard: Shard,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<StudyTally, SweepFileError> {
+    let journal = Journal::open(study, dir, shard)?;
+    let total = journal.shard_cases();
+    run_cases(study, journal.pending(), &|result: CaseResult| -> Result<
+        (),
+        SweepFileError,
+    > {
+        progress(journal.record(&result)?, total);
+        Ok(())
+    })?;
+    journal.finish()
+}
+
+/// Case numbers (from 1) as ranges: `3, 5-9, 12`.
+fn ranges(cases: &[usize]) -> String {
+    let mut parts: Vec<String> = Vec::new();
+    let mut i = 0;
+    while i < cases.len() {
+        let mut j = i;
+        while j + 1 < cases.len() && cases[j + 1] == cases[j] + 1 {
+            j += 1;
+        }
+        parts.push(if j > i {
+            format!("{}-{}", cases[i], cases[j])
+        } else {
+            cases[i].to_string()
+        });
+        i = j + 1;
+    }
+    parts.join(", ")
+}
+
+/// Join the journals of the shard folders `dirs` (the `--out` folders of `boomdyn sweep --shard
+/// I/N`, finished or not) into `out/sweep.csv`, the table one unsharded run writes: the same
+/// rows in case order. Refused, naming them: folders without a shard journal, shards of
+/// different studies, a shard given twice, and missing cases.
+pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<StudyTally, SweepFileError> {
+    struct Part {
+        path: PathBuf,
+        signature: String,
+        fingerprint: u64,
+        shard: Shard,
+        cases: usize,
+        header: Vec<String>,
+    }
+    let mut parts: Vec<Part> = Vec::new();
+    let mut rows = BTreeMap::new();
+    for dir in dirs {
+        let path = dir.join(JOURNAL);
+        let not_a_shard = |reason: String| SweepFileError::NotAShard {
+            path: path.clone(),
+            reason,
+        };
+        let text = std::fs::read_to_string(&path).map_err(|e| not_a_shard(e.to_string()))?;
+        let (first, body) = text.split_once('\n').unwrap_or((&text, ""));
+        let (fingerprint, shard, cases) = parse_signature(first).ok_or_else(|| {
+            not_a_shard(format!(
+                "its first line is {first:?}, not \"# boomdyn sweep <fingerprint> shard I/N of C cases\""
+            ))
+        })?;
+        // Only complete lines: a torn last line is a case not finished.
+        let body = &body[..body.rfind('\n').map_or(0, |i| i + 1)];
+        let (header, part_rows) = journal_rows(body, cases);
+        let part = Part {
+            path,
+            signature: first.to_string(),
+            fingerprint,
+            shard,
+            cases,
+            header,
+        };
+        if let Some(p) = parts.first() {
+            let what = if part.fingerprint != p.fingerprint {
+                Some("the sweep definition")
+            } else if part.shard.count != p.shard.count {
+                Some("the number of shards")
+            } else if part.cases != p.cases {
+                Some("the number of cases")
+            } else if part.header != p.header {
+                Some("the columns")
+            } else {
+                None
+            };
+            if let Some(what) = what {
+                return Err(SweepFileError::MixedShards {
+                    path: part.path,
+                    found: part.signature,
+                    first: p.path.clone(),
+                    what,
+                });
+            }
+        }
+        if let Some(p) = parts.iter().find(|p| p.shard == part.shard) {
+            return Err(SweepFileError::DuplicateShard {
+                shard: part.shard,
+                first: p.path.clone(),
+                second: part.path,
+            });
+        }
+        rows.extend(part_rows.into_iter().filter(|(i, _)| shard.contains(*i)));
+        parts.push(part);
+    }
+    let Some(first) = parts.first() else {
+        return Err(SweepFileError::NotAShard {
+            path: out.to_owned(),
+            reason: "no shard folders given".into(),
+        });
+    };
+    let missing: Vec<usize> = (0..first.cases)
+        .filter(|i| !rows.contains_key(i))
+        .map(|i| i + 1)
+        .collect();
+    if !missing.is_empty() {
+        let absent: Vec<String> = (1..=first.shard.count)
+            .filter(|&i| parts.iter().all(|p| p.shard.index != i))
+            .map(|i| format!("{i}/{}", first.shard.count))
+            .collect();
+        return Err(SweepFileError::MissingCases {
+            count: missing.len(),
+            cases: first.cases,
+            list: ranges(&missing),
+            shards: if absent.is_empty() {
+                String::new()
+            } else {
+                format!(" (shards {} not given)", absent.join(", "))
+            },
+        });
+    }
+    std::fs::create_dir_all(out).map_err(|source| OutputError {
+        path: out.to_owned(),
+        source,
+    })?;
+    write_table(&out.join(TABLE), &first.header, rows.values())?;
+    Ok(StudyTally {
+        ran: 0,
+        failed: rows.values().filter(|cells| failed(cells)).count(),
+        rows: rows.len(),
+    })
 }
 
 #[cfg(test)]
@@ -255,28 +582,36 @@ mod tests {
         };
         let mut w = csv::Writer::from_writer(Vec::new());
         w.write_record(header(&st)).unwrap();
-        w.write_record(row(&failed_case)).unwrap();
+        w.write_record(case_row(&failed_case)).unwrap();
         let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
         assert_eq!(text.lines().count(), 2, "{text}");
         assert!(
             text.ends_with(",\"case 2 does not fit the study: bad \"\"mass\"\", -1 see above\"\n"),
             "{text}"
         );
-        let rows = journal_rows(&text, &st);
+        let (found, rows) = journal_rows(&text, st.cases.len());
+        assert_eq!(found, header(&st));
         assert_eq!(rows.len(), 1);
         assert_eq!(
             rows[&1].last().unwrap(),
             "case 2 does not fit the study: bad \"mass\", -1 see above"
         );
         assert!(failed(&rows[&1]));
-        assert!(!failed(&row(&crate::study::sweep::run_case(&st, 0))));
+        assert!(!failed(&case_row(&crate::study::sweep::run_case(&st, 0))));
     }
 
     #[test]
     fn a_journal_with_a_torn_last_line_is_resumed_and_the_torn_case_runs_again() {
         let st = short_study();
         let out = scratch("torn");
-        assert_eq!(run_study(&st, &out, &|_, _| {}).unwrap(), (3, 1));
+        assert_eq!(
+            run_study(&st, &out, Shard::WHOLE, &|_, _| {}).unwrap(),
+            StudyTally {
+                ran: 3,
+                failed: 1,
+                rows: 3
+            }
+        );
         let first = table(&out.join("sweep.csv"));
         assert_eq!(first.len(), 3);
         assert_eq!(
@@ -286,7 +621,7 @@ mod tests {
         assert!(first[1].last().unwrap().contains("platform.mass = -1"));
 
         // Interrupted while writing case 3: its line is torn, the others are complete.
-        let journal = out.join("sweep.journal.csv");
+        let journal = out.join(JOURNAL);
         let text = std::fs::read_to_string(&journal).unwrap();
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 5);
@@ -296,7 +631,14 @@ mod tests {
         let torn = format!("{}\n{}", torn.join("\n"), &third[..third.len() / 2]);
         std::fs::write(&journal, torn).unwrap();
 
-        assert_eq!(run_study(&st, &out, &|_, _| {}).unwrap(), (1, 1));
+        assert_eq!(
+            run_study(&st, &out, Shard::WHOLE, &|_, _| {}).unwrap(),
+            StudyTally {
+                ran: 1,
+                failed: 1,
+                rows: 3
+            }
+        );
         let text = std::fs::read_to_string(&journal).unwrap();
         assert!(text.ends_with('\n'));
         let lines: Vec<&str> = text.lines().collect();
@@ -318,5 +660,152 @@ mod tests {
         };
         assert_eq!(without_wall(&again), without_wall(&first));
         let _ = std::fs::remove_dir_all(&out);
+    }
+
+    /// Five short cases of the hold preset, the second failing; `mass` changes the definition.
+    fn five_cases(mass: f64) -> Study {
+        Study::from_toml(
+            &format!("sampling = \"list\"\nbase = {{ preset = \"hold\" }}\n[[parameters]]\nfield = \"platform.mass\"\nvalues = [150.0, -1.0, {mass}, 160.0, 170.0]\n[[parameters]]\nfield = \"time.t_end\"\nvalues = [0.05, 0.05, 0.05, 0.05, 0.05]\n"),
+            "test.toml",
+            &no_file,
+        )
+        .unwrap()
+    }
+
+    fn without_wall_time(study: &Study, t: &[Vec<String>]) -> Vec<Vec<String>> {
+        let wall = header(study)
+            .iter()
+            .position(|h| h == "wall_time_s")
+            .unwrap();
+        t.iter()
+            .map(|r| {
+                let mut r = r.clone();
+                r.remove(wall);
+                r
+            })
+            .collect()
+    }
+
+    #[test]
+    fn merged_shards_equal_the_whole_study_and_incomplete_or_mixed_sets_are_refused() {
+        let st = five_cases(200.0);
+        let root = scratch("shards");
+        let whole = root.join("whole");
+        run_study(&st, &whole, Shard::WHOLE, &|_, _| {}).unwrap();
+        let shard_dirs: Vec<PathBuf> = (1..=2).map(|i| root.join(format!("s{i}"))).collect();
+        for (i, dir) in shard_dirs.iter().enumerate() {
+            let shard = Shard {
+                index: i + 1,
+                count: 2,
+            };
+            let tally = run_study(&st, dir, shard, &|_, _| {}).unwrap();
+            assert_eq!(tally.rows, [3, 2][i]);
+            let cases: Vec<String> = table(&dir.join(TABLE))
+                .iter()
+                .map(|r| r[0].clone())
+                .collect();
+            assert_eq!(cases, [vec!["1", "3", "5"], vec!["2", "4"]][i]);
+        }
+        let merged = root.join("merged");
+        // Given in any order.
+        let tally = merge_shards(&[shard_dirs[1].clone(), shard_dirs[0].clone()], &merged).unwrap();
+        assert_eq!((tally.rows, tally.failed), (5, 1));
+        assert_eq!(
+            without_wall_time(&st, &table(&merged.join(TABLE))),
+            without_wall_time(&st, &table(&whole.join(TABLE)))
+        );
+        let header_line = |p: &Path| {
+            std::fs::read_to_string(p)
+                .unwrap()
+                .lines()
+                .next()
+                .unwrap()
+                .to_string()
+        };
+        assert_eq!(
+            header_line(&merged.join(TABLE)),
+            header_line(&whole.join(TABLE))
+        );
+
+        let e = merge_shards(&shard_dirs[..1], &root.join("m1"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("2 of 5 cases are missing: 2, 4 (shards 2/2 not given)"),
+            "{e}"
+        );
+        assert!(!root.join("m1").exists(), "nothing written on refusal");
+        let e = merge_shards(
+            &[shard_dirs[0].clone(), shard_dirs[0].clone()],
+            &root.join("m2"),
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("shard 1/2 is given twice"), "{e}");
+        let e = merge_shards(&[shard_dirs[0].clone(), whole.clone()], &root.join("m3"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("not a shard of a study"), "{e}");
+        let other = root.join("other");
+        run_study(
+            &five_cases(201.0),
+            &other,
+            Shard { index: 2, count: 2 },
+            &|_, _| {},
+        )
+        .unwrap();
+        let e = merge_shards(&[shard_dirs[0].clone(), other.clone()], &root.join("m4"))
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("the sweep definition differs"), "{e}");
+        // A shard's folder does not resume as the whole study or as another shard.
+        assert!(matches!(
+            Journal::open(&st, &shard_dirs[0], Shard::WHOLE),
+            Err(SweepFileError::ForeignJournal { .. })
+        ));
+        assert!(matches!(
+            Journal::open(&st, &shard_dirs[0], Shard { index: 2, count: 2 }),
+            Err(SweepFileError::ForeignJournal { .. })
+        ));
+        let _ = std::fs::remove_dir_all(&root);
+    }
+
+    /// Rows from elsewhere (a cluster's workers) are taken when they are this shard's and
+    /// have this study's width, and refused otherwise.
+    #[test]
+    fn a_journal_takes_rows_of_its_own_shard_only() {
+        let st = five_cases(200.0);
+        let dir = scratch("rows");
+        let journal = Journal::open(&st, &dir, Shard { index: 2, count: 2 }).unwrap();
+        assert_eq!(journal.pending(), [1, 3]);
+        let row = case_row(&crate::study::sweep::run_case(&st, 3));
+        assert_eq!(row[0], "4");
+        assert_eq!(journal.record_row(row.clone()).unwrap(), 1);
+        let mut first = row.clone();
+        first[0] = "1".into();
+        let e = journal.record_row(first).unwrap_err().to_string();
+        assert!(e.contains("case \"1\""), "{e}");
+        let e = journal
+            .record_row(row[..5].to_vec())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("with 5 cells"), "{e}");
+        assert_eq!(journal.finish().unwrap().rows, 1);
+        // Reopened: case 4 is done, case 2 still pending.
+        let journal = Journal::open(&st, &dir, Shard { index: 2, count: 2 }).unwrap();
+        assert_eq!(journal.pending(), [1]);
+        assert_eq!(journal.finished(), 1);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn missing_cases_are_listed_as_ranges() {
+        assert_eq!(ranges(&[3, 5, 6, 7, 8, 9, 12]), "3, 5-9, 12");
+        assert_eq!(ranges(&[1]), "1");
+        assert_eq!(
+            parse_signature("# boomdyn sweep 00000000000000ff shard 2/3 of 10 cases"),
+            Some((255, Shard { index: 2, count: 3 }, 10))
+        );
+        assert_eq!(parse_signature("# boomdyn sweep 00000000000000ff"), None);
     }
 }

@@ -101,6 +101,64 @@ pub struct Sweep {
 /// One case: the values of the parameters.
 pub type Case = Vec<f64>;
 
+/// The part of a study's cases that one process runs: shard `index` of `count` (from 1) takes
+/// the cases whose 0-based number is congruent to `index - 1` modulo `count`, so that shards
+/// of any size cover every case exactly once and each gets cases from all over the study.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Shard {
+    /// Which shard, from 1.
+    pub index: usize,
+    /// How many shards.
+    pub count: usize,
+}
+
+/// Why a shard specification is refused.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("shard {given:?}: expected I/N with 1 <= I <= N, e.g. 2/8")]
+pub struct ShardError {
+    /// The text given.
+    pub given: String,
+}
+
+impl Shard {
+    /// The whole study: shard 1 of 1.
+    pub const WHOLE: Shard = Shard { index: 1, count: 1 };
+
+    /// Whether case `i` (from 0) belongs to this shard.
+    pub fn contains(&self, i: usize) -> bool {
+        i % self.count == self.index - 1
+    }
+
+    /// Whether this is the whole study.
+    pub fn is_whole(&self) -> bool {
+        self.count == 1
+    }
+}
+
+impl std::str::FromStr for Shard {
+    type Err = ShardError;
+
+    /// `I/N`, e.g. `2/8`.
+    fn from_str(text: &str) -> Result<Shard, ShardError> {
+        let refuse = || ShardError {
+            given: text.to_string(),
+        };
+        let (i, n) = text.split_once('/').ok_or_else(refuse)?;
+        let index: usize = i.trim().parse().map_err(|_| refuse())?;
+        let count: usize = n.trim().parse().map_err(|_| refuse())?;
+        if index == 0 || index > count {
+            return Err(refuse());
+        }
+        Ok(Shard { index, count })
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
 /// A loaded sweep: its definition text (for the journal check), base scenario and cases.
 #[derive(Debug, Clone)]
 pub struct Study {
@@ -592,6 +650,29 @@ mod tests {
         assert!(a
             .iter()
             .all(|c| (100.0..200.0).contains(&c[0]) && (2.0..2.2).contains(&c[1])));
+    }
+
+    #[test]
+    fn shards_cover_every_case_once_and_bad_specifications_are_refused() {
+        let shards: Vec<Shard> = ["1/3", "2/3", "3/3"]
+            .iter()
+            .map(|s| s.parse().unwrap())
+            .collect();
+        for i in 0..10 {
+            assert_eq!(
+                shards.iter().filter(|s| s.contains(i)).count(),
+                1,
+                "case {i}"
+            );
+        }
+        assert!(shards[1].contains(4) && !shards[1].contains(5));
+        assert_eq!(shards[2].to_string(), "3/3");
+        assert!(Shard::WHOLE.contains(7) && Shard::WHOLE.is_whole());
+        for bad in ["0/3", "4/3", "3", "a/b", "1/0", "-1/3", ""] {
+            let e = bad.parse::<Shard>().unwrap_err().to_string();
+            assert!(e.contains("expected I/N with 1 <= I <= N"), "{bad}: {e}");
+            assert!(e.contains(&format!("{bad:?}")), "{bad}: {e}");
+        }
     }
 
     #[test]
