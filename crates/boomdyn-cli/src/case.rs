@@ -6,7 +6,7 @@ use boomdyn::control::ShaperChoice;
 use boomdyn::io::read_scenario;
 use boomdyn::model::Formulation;
 use boomdyn::solve::Method;
-use boomdyn::study::Scenario;
+use boomdyn::study::{Overrides, Scenario};
 use clap::Args;
 use std::path::{Path, PathBuf};
 
@@ -108,42 +108,21 @@ pub fn load(
             (Scenario::preset(name)?, format!("preset \"{name}\""))
         }
     };
-    if let Some(f) = source.formulation {
-        s.formulation = f;
-    }
-    if let Some(m) = model {
-        if let Some(n) = m.modes {
-            s.set_modes(n);
-        }
-        if let Some(z) = m.damping_ratio {
-            for b in &mut s.booms {
-                b.damping_ratio = z;
-            }
-        }
-    }
-    if let Some(r) = run {
-        if let Some(t) = r.t_end {
-            s.time.t_end = t;
-        }
-        if let Some(dt) = r.dt_out {
-            s.time.dt_out = dt;
-        }
-        if let Some(x) = r.rtol {
-            s.solver.rtol = x;
-        }
-        if let Some(x) = r.atol {
-            s.solver.atol = x;
-        }
-        if let Some(m) = r.method {
-            s.solver.method = m;
-        }
-        if let Some(k) = r.shaper {
-            s.control.shaper = k;
-        }
-        if let Some(n) = r.shaped_modes {
-            s.control.shaped_modes = n;
-        }
-    }
+    let model = model.cloned().unwrap_or_default();
+    let run = run.cloned().unwrap_or_default();
+    let overrides = Overrides {
+        formulation: source.formulation,
+        modes: model.modes,
+        damping_ratio: model.damping_ratio,
+        t_end: run.t_end,
+        dt_out: run.dt_out,
+        rtol: run.rtol,
+        atol: run.atol,
+        method: run.method,
+        shaper: run.shaper,
+        shaped_modes: run.shaped_modes,
+    };
+    overrides.apply(&mut s);
     Ok((s, origin))
 }
 

@@ -400,7 +400,8 @@ fn sweep_runs_every_case_records_failures_and_resumes() {
 fn three_shards_merged_equal_the_unsharded_sweep() {
     let dir = scratch("shard-in");
     std::fs::create_dir_all(&dir).unwrap();
-    let sweep = "sampling = \"latin-hypercube\"\ncount = 7\nseed = 11\nbase = { preset = \"hold\" }\n\
+    let sweep =
+        "sampling = \"latin-hypercube\"\ncount = 7\nseed = 11\nbase = { preset = \"hold\" }\n\
         [[parameters]]\nfield = \"platform.mass\"\nrange = [100.0, 300.0]\n\
         [[parameters]]\nfield = \"time.t_end\"\nrange = [0.02, 0.05]\n";
     let file = dir.join("sweep.toml");
@@ -424,7 +425,11 @@ fn three_shards_merged_equal_the_unsharded_sweep() {
     args.extend(["--out", merged.to_str().unwrap()]);
     let o = boomdyn(&args);
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(stderr(&o).contains("7 cases from 3 shards"), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("7 cases from 3 shards"),
+        "{}",
+        stderr(&o)
+    );
     let table = |p: &Path| -> Vec<Vec<String>> {
         let mut reader = csv::Reader::from_path(p.join("sweep.csv")).unwrap();
         let wall = reader

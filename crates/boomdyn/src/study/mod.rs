@@ -23,4 +23,4 @@ pub mod sweep;
 
 pub use case::{CaseError, ShaperTuning};
 pub use presets::{preset, PRESETS};
-pub use scenario::{Scenario, ScenarioError};
+pub use scenario::{Overrides, Scenario, ScenarioError};

@@ -420,6 +420,12 @@ impl Scenario {
         })
     }
 
+    /// The scenario with `overrides` applied (those given replace the scenario's values).
+    pub fn with(mut self, overrides: &Overrides) -> Scenario {
+        overrides.apply(&mut self);
+        self
+    }
+
     /// Set every boom's mode count to `modes`, resizing given initial modal values with zeros.
     pub fn set_modes(&mut self, modes: usize) {
         for b in &mut self.booms {
@@ -746,5 +752,70 @@ impl PreparedRun {
         let case = self.case(formulation, super::case::Drives::AsGiven)?;
         let run = case.simulate(self.grid, &self.solver, progress)?;
         Ok((case.model, run))
+    }
+}
+
+/// The settings a command line (`--modes`, `--t-end`, ...) or a script (`boomdyn.run(...,
+/// t_end=2.0)`) overrides in a scenario; `None` keeps the scenario's own. Applied as given: the
+/// scenario's validation checks the values.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    /// Equations: full, paper or rigid.
+    pub formulation: Option<Formulation>,
+    /// Ritz modes per boom, for every boom.
+    pub modes: Option<usize>,
+    /// Structural damping ratio of every mode of every boom (1).
+    pub damping_ratio: Option<f64>,
+    /// End time (s).
+    pub t_end: Option<f64>,
+    /// Output interval (s).
+    pub dt_out: Option<f64>,
+    /// Relative tolerance of the solver (1).
+    pub rtol: Option<f64>,
+    /// Absolute tolerance of the solver (units of the state).
+    pub atol: Option<f64>,
+    /// Integration method.
+    pub method: Option<crate::solve::Method>,
+    /// Input shaper of the manoeuvre.
+    pub shaper: Option<crate::control::ShaperChoice>,
+    /// Lowest modes the shaper cancels.
+    pub shaped_modes: Option<usize>,
+}
+
+impl Overrides {
+    /// Replace the scenario's values by those given.
+    pub fn apply(&self, s: &mut Scenario) {
+        if let Some(f) = self.formulation {
+            s.formulation = f;
+        }
+        if let Some(n) = self.modes {
+            s.set_modes(n);
+        }
+        if let Some(z) = self.damping_ratio {
+            for b in &mut s.booms {
+                b.damping_ratio = z;
+            }
+        }
+        if let Some(t) = self.t_end {
+            s.time.t_end = t;
+        }
+        if let Some(dt) = self.dt_out {
+            s.time.dt_out = dt;
+        }
+        if let Some(x) = self.rtol {
+            s.solver.rtol = x;
+        }
+        if let Some(x) = self.atol {
+            s.solver.atol = x;
+        }
+        if let Some(m) = self.method {
+            s.solver.method = m;
+        }
+        if let Some(k) = self.shaper {
+            s.control.shaper = k;
+        }
+        if let Some(n) = self.shaped_modes {
+            s.control.shaped_modes = n;
+        }
     }
 }
