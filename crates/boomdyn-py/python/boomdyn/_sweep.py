@@ -55,6 +55,7 @@ def _run_batch(indices: Sequence[int], text: str, origin: str, base_toml: str) -
 
 
 def _batches(cases: Sequence[int], size: int) -> List[List[int]]:
+    """``cases`` in consecutive batches of ``size`` (the last one shorter)."""
     return [list(cases[i : i + size]) for i in range(0, len(cases), size)]
 
 
