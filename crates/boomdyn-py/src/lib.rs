@@ -262,6 +262,19 @@ fn modes<'py>(
     })
 }
 
+/// For the tests: panic, on the calling thread or inside work run off the GIL (`in_work`), to
+/// show that a panic arrives as InternalError and the interpreter goes on.
+#[pyfunction]
+fn _panic_for_tests(py: Python<'_>, in_work: bool) -> PyResult<()> {
+    guarded(|| {
+        if in_work {
+            interruptible(py, |_| -> () { panic!("a test panic off the GIL") })
+        } else {
+            panic!("a test panic on the calling thread")
+        }
+    })
+}
+
 /// The module.
 #[pymodule]
 fn _boomdyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -279,6 +292,7 @@ fn _boomdyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(compare, m)?)?;
     m.add_function(wrap_pyfunction!(run_many, m)?)?;
     m.add_function(wrap_pyfunction!(modes, m)?)?;
+    m.add_function(wrap_pyfunction!(_panic_for_tests, m)?)?;
     m.add_class::<Outcome>()?;
     m.add_class::<sweep::PyStudy>()?;
     m.add_class::<sweep::PyJournal>()?;

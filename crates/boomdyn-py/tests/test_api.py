@@ -220,12 +220,19 @@ def test_run_many_runs_in_parallel_without_the_gil_and_keeps_failures_apart():
 
 
 def test_a_panic_in_rust_becomes_an_exception_not_a_crash():
-    # modes = 2**62 overflows a capacity inside the library (a known hole): the panic must
-    # arrive as boomdyn.InternalError (or, once the hole is closed, as a ScenarioError).
-    with pytest.raises((boomdyn.InternalError, boomdyn.ScenarioError)) as e:
-        boomdyn.run(preset="hold", modes=2**62)
-    assert "modes" in str(e.value) or "internal error" in str(e.value)
+    for in_work in (False, True):
+        with pytest.raises(boomdyn.InternalError, match="internal error in boomdyn.*a test panic"):
+            boomdyn._boomdyn._panic_for_tests(in_work)
+    assert issubclass(boomdyn.InternalError, RuntimeError)
+    # The interpreter and the library go on.
     assert boomdyn.run(preset="hold", t_end=0.01).t_reached == pytest.approx(0.01)
+
+
+def test_an_absurd_mode_count_is_refused_naming_the_field():
+    # It once overflowed a capacity inside the library (a panic).
+    for modes in (65, 2**62):
+        with pytest.raises(boomdyn.ScenarioError, match=r"booms\[1\]\.modes = .*expected an integer from 0 to 64"):
+            boomdyn.run(preset="hold", modes=modes)
 
 
 def test_ctrl_c_interrupts_a_long_run_quickly(tmp_path):

@@ -271,3 +271,28 @@ fn a_manoeuvre_with_an_s_curve_and_a_stroke_drive_prepares() {
         "one hydraulic cylinder left"
     );
 }
+
+/// A mode count far beyond the limit (as `--modes` or a script may give it) is refused naming
+/// the field before anything is sized by it: once it overflowed a capacity (a panic) or ran out
+/// of memory (an abort).
+#[test]
+fn an_absurd_mode_count_is_refused_before_anything_is_allocated() {
+    for modes in [65, 4_294_967_296, usize::MAX] {
+        let mut s = preset("hold").unwrap();
+        s.set_modes(modes);
+        let e = s.validate("t").unwrap_err().to_string();
+        assert!(
+            e.contains("booms[1].modes") && e.contains("expected an integer from 0 to 64"),
+            "{modes}: {e}"
+        );
+    }
+    let mut s = preset("hold").unwrap();
+    s.initial.q = vec![vec![1e-3, 0.0], vec![0.0, 0.0]];
+    s.set_modes(3);
+    assert_eq!(
+        s.initial.q[0],
+        [1e-3, 0.0, 0.0],
+        "given values kept, zeros added"
+    );
+    s.validate("t").unwrap();
+}

@@ -38,6 +38,9 @@ def modes(
     cylinders: str = "locked",
 ) -> Dict[str, Any]: ...
 
+def _panic_for_tests(in_work: bool) -> None:
+    """For the tests: a Rust panic, which arrives as InternalError."""
+
 class Outcome:
     """One case run (the scenario's formulation and its rigid twin), kept in Rust."""
 

@@ -268,7 +268,11 @@ impl Journal {
         let signature = signature(study, shard);
         let header = header(study);
         let mut done = BTreeMap::new();
-        if let Ok(text) = std::fs::read_to_string(&path) {
+        // An empty journal (a kill between its creation and its first write) starts afresh.
+        if let Some(text) = std::fs::read_to_string(&path)
+            .ok()
+            .filter(|t| !t.is_empty())
+        {
             if text.lines().next() != Some(signature.as_str()) {
                 return Err(SweepFileError::ForeignJournal { path });
             }
@@ -796,6 +800,21 @@ mod tests {
         assert_eq!(journal.pending(), [1]);
         assert_eq!(journal.finished(), 1);
         let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A kill between the journal's creation and its first write leaves it empty: the study
+    /// starts afresh there instead of calling it foreign.
+    #[test]
+    fn an_empty_journal_starts_the_study_afresh() {
+        let st = short_study();
+        let out = scratch("empty");
+        std::fs::create_dir_all(&out).unwrap();
+        std::fs::write(out.join(JOURNAL), "").unwrap();
+        let tally = run_study(&st, &out, Shard::WHOLE, &|_, _| {}).unwrap();
+        assert_eq!((tally.ran, tally.rows), (3, 3));
+        let text = std::fs::read_to_string(out.join(JOURNAL)).unwrap();
+        assert!(text.starts_with("# boomdyn sweep "), "{text}");
+        let _ = std::fs::remove_dir_all(&out);
     }
 
     #[test]

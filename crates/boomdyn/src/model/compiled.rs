@@ -243,6 +243,22 @@ impl Model {
     }
 }
 
+/// The most Ritz modes a boom may have: beyond it the quadrature and the mass matrix grow
+/// without a gain in accuracy that the convergence study could show.
+pub const MAX_MODES: usize = 64;
+
+/// Check a boom's mode count (named `field` in the error) before anything is sized by it.
+pub(crate) fn mode_count(field: String, modes: usize) -> Result<(), ModelError> {
+    if modes > MAX_MODES {
+        return Err(ModelError::OutOfRange {
+            field,
+            value: modes as f64,
+            expected: "an integer from 0 to 64",
+        });
+    }
+    Ok(())
+}
+
 /// Check every parameter of `arm`; field names are those of the scenario file (1-based).
 pub(crate) fn validate(arm: &Arm) -> Result<(), ModelError> {
     if arm.booms.is_empty() {
@@ -257,13 +273,7 @@ pub(crate) fn validate(arm: &Arm) -> Result<(), ModelError> {
         positive(f("mass"), b.mass)?;
         positive(f("bending_stiffness"), b.bending_stiffness)?;
         non_negative(f("damping_ratio"), b.damping_ratio)?;
-        if b.modes > 64 {
-            return Err(ModelError::OutOfRange {
-                field: f("modes"),
-                value: b.modes as f64,
-                expected: "an integer from 0 to 64",
-            });
-        }
+        mode_count(f("modes"), b.modes)?;
     }
     non_negative("platform.mass", arm.platform.mass)?;
     non_negative("gravity", arm.gravity)?;

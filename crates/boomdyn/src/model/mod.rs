@@ -14,9 +14,10 @@ mod mode;
 mod quadrature;
 
 pub use arm::{Arm, Attachment, Boom, Cylinder, PassiveLaw, Platform, DEFAULT_LOCKED_STIFFNESS};
+pub(crate) use compiled::mode_count;
 pub(crate) use compiled::validate;
 pub(crate) use compiled::CylinderEnd;
-pub use compiled::Model;
+pub use compiled::{Model, MAX_MODES};
 pub use drive::{typical as typical_hydraulics, Drive, HydraulicCylinder};
 pub use error::ModelError;
 pub(crate) use error::{finite, non_negative, positive};

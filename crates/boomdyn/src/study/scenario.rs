@@ -426,10 +426,15 @@ impl Scenario {
         self
     }
 
-    /// Set every boom's mode count to `modes`, resizing given initial modal values with zeros.
+    /// Set every boom's mode count to `modes`, resizing given initial modal values with zeros
+    /// (left as they are for a count beyond [`crate::model::MAX_MODES`], which validation
+    /// refuses).
     pub fn set_modes(&mut self, modes: usize) {
         for b in &mut self.booms {
             b.modes = modes;
+        }
+        if modes > crate::model::MAX_MODES {
+            return;
         }
         for list in [&mut self.initial.q, &mut self.initial.dq] {
             for v in list.iter_mut() {
@@ -468,6 +473,10 @@ impl Scenario {
                 }))
             }
         };
+        // Mode counts size the state: checked before anything is allocated from them.
+        for (i, b) in self.booms.iter().enumerate() {
+            crate::model::mode_count(format!("booms[{}].modes", i + 1), b.modes).map_err(&err)?;
+        }
         len(
             "initial.theta",
             self.initial.theta.len(),

@@ -401,6 +401,9 @@ pub enum CaseFailure {
     /// The rigid twin stopped early.
     #[error("rigid run: {0}")]
     RigidSolver(SolveError),
+    /// The case hit a bug (a panic, caught so that the study goes on); please report it.
+    #[error("internal error (please report it): {0}")]
+    Internal(String),
 }
 
 /// `scenario` with the field at `path` (dotted, 1-based indices) set to `value`.
@@ -561,10 +564,20 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
             wall_time_s: f.wall_time,
         })
     };
+    // A panic is one case's failure, recorded like any other, never the study's end.
+    let outcome =
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(attempt)).unwrap_or_else(|panic| {
+            let message = panic
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| panic.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "a panic without a message".into());
+            Err(CaseFailure::Internal(message))
+        });
     CaseResult {
         index,
         inputs: study.cases.get(index).cloned().unwrap_or_default(),
-        outcome: attempt(),
+        outcome,
     }
 }
 
@@ -650,6 +663,17 @@ mod tests {
         assert!(a
             .iter()
             .all(|c| (100.0..200.0).contains(&c[0]) && (2.0..2.2).contains(&c[1])));
+    }
+
+    /// A mode count of 9.2e18 in one case (it once overflowed a capacity and killed the
+    /// study) is that case's error row, naming the field; the other case runs.
+    #[test]
+    fn an_absurd_mode_count_fails_its_case_only_and_names_the_field() {
+        let st = study("sampling = \"list\"\nbase = { preset = \"hold\" }\n[[parameters]]\nfield = \"booms[1].modes\"\nvalues = [1, 9.2e18]\n[[parameters]]\nfield = \"time.t_end\"\nvalues = [0.02, 0.02]\n");
+        assert!(run_case(&st, 0).outcome.is_ok());
+        let e = run_case(&st, 1).outcome.unwrap_err().to_string();
+        assert!(e.contains("booms[1].modes"), "{e}");
+        assert!(e.contains("0 to 64"), "{e}");
     }
 
     #[test]
