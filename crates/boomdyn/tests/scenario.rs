@@ -296,3 +296,35 @@ fn an_absurd_mode_count_is_refused_before_anything_is_allocated() {
     );
     s.validate("t").unwrap();
 }
+
+/// A sampling that passes the 1e8-sample bound but whose results would take tens of GB is
+/// refused up front with the interval that would fit; one just inside the limit is taken.
+#[test]
+fn an_output_grid_beyond_the_memory_limit_is_refused_with_the_interval_that_fits() {
+    let mut s = preset("hold").unwrap();
+    s.time.t_end = 0.1;
+    s.time.dt_out = 1e-9;
+    let e = s.validate("t").unwrap_err().to_string();
+    assert!(
+        e.contains("time.dt_out = 0.000000001: 100000001 samples of 21 channels"),
+        "{e}"
+    );
+    assert!(e.contains("over the limit of 2 GiB"), "{e}");
+    let fit: f64 = e
+        .split("raise time.dt_out to ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    // The interval named fits (the estimate is linear in the samples), a tenth of it not.
+    s.time.dt_out = fit * 1.01;
+    s.validate("t").unwrap();
+    s.time.dt_out = fit / 10.0;
+    assert!(s.validate("t").unwrap_err().to_string().contains("GiB"));
+    // The channels counted are those of the run's CSV.
+    let mut short = preset("hold").unwrap();
+    short.time.t_end = 0.01;
+    let outcome = boomdyn::study::run::run(&short, "t", &mut boomdyn::study::run::quiet).unwrap();
+    assert_eq!(outcome.run.results.columns().len(), 21);
+}

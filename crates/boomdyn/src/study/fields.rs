@@ -181,7 +181,7 @@ pub const FIELDS: &[FieldDoc] = &[
         "s",
         "Output interval: samples by dense output, not forced steps",
         Required,
-        Allowed::Text("a finite number > 0, no longer than time.t_end and at most 1e8 samples over it"),
+        Allowed::Text("a finite number > 0, no longer than time.t_end, at most 1e8 samples over it, and samples that fit 2 GiB (both runs and the CSV)"),
     ),
     table("solver", "Solver settings.", Required),
     f(

@@ -110,6 +110,22 @@ pub enum SettingsError {
         /// What is allowed.
         expected: &'static str,
     },
+    /// The samples would not fit the memory limit.
+    #[error("time.dt_out = {dt_out}: {samples} samples of {channels} channels would need about {gigabytes:.1} GB for the results and their CSV, over the limit of {limit_gib} GiB: raise time.dt_out to {dt_min:.2e} s or more, or shorten time.t_end")]
+    Memory {
+        /// The interval given (s).
+        dt_out: f64,
+        /// Samples over the run.
+        samples: usize,
+        /// Channels of the run.
+        channels: usize,
+        /// The estimate (GB, 1e9 bytes).
+        gigabytes: f64,
+        /// The limit (GiB).
+        limit_gib: usize,
+        /// The smallest interval that fits (s).
+        dt_min: f64,
+    },
     /// `solver.max_steps`.
     #[error("solver.max_steps = {value}: expected {expected}")]
     MaxSteps {
@@ -477,6 +493,11 @@ impl Scenario {
         for (i, b) in self.booms.iter().enumerate() {
             crate::model::mode_count(format!("booms[{}].modes", i + 1), b.modes).map_err(&err)?;
         }
+        self.check_memory()
+            .map_err(|source| ScenarioError::Settings {
+                origin: origin.to_string(),
+                source,
+            })?;
         len(
             "initial.theta",
             self.initial.theta.len(),
@@ -647,7 +668,52 @@ impl Scenario {
     }
 }
 
+/// The most memory the samples of one case may take (bytes): both runs' channels and the CSV
+/// text of the run (2 GiB, within reach of a laptop; a finer record is a shorter run).
+pub const MAX_RESULT_BYTES: usize = 2 << 30;
+
 impl Scenario {
+    /// Refuse an output grid whose samples would not fit [`MAX_RESULT_BYTES`]: per sample, 8
+    /// bytes for every channel of the run and of its rigid twin, and about 24 bytes of CSV text
+    /// for every channel of the run. Checked before anything is allocated (mode counts
+    /// checked).
+    fn check_memory(&self) -> Result<(), SettingsError> {
+        let modes: usize = self.booms.iter().map(|b| b.modes).sum();
+        // The columns of `Results`: t, angles and rates, modal coordinates and rates, the
+        // platform's x, y, ax, ay, and per cylinder its length and force, the reference of a
+        // driven one and the three hydraulic states of a hydraulic one. The rigid twin has
+        // no modes and at most as many cylinder channels.
+        let cylinder_channels: usize = self
+            .cylinders
+            .iter()
+            .map(|c| match c.drive {
+                Drive::Passive {} => 2,
+                Drive::Stroke {} => 3,
+                Drive::Hydraulic(_) => 6,
+            })
+            .sum();
+        let twin = 1 + 2 * self.booms.len() + 4 + cylinder_channels;
+        let channels = twin + 2 * modes;
+        let per_sample = 8 * (channels + twin) + 24 * channels;
+        let grid = OutputGrid {
+            t_end: self.time.t_end,
+            dt_out: self.time.dt_out,
+        };
+        let samples = grid.len();
+        let bytes = samples as f64 * per_sample as f64;
+        if bytes <= MAX_RESULT_BYTES as f64 {
+            return Ok(());
+        }
+        Err(SettingsError::Memory {
+            dt_out: self.time.dt_out,
+            samples,
+            channels,
+            gigabytes: bytes / 1e9,
+            limit_gib: MAX_RESULT_BYTES >> 30,
+            dt_min: self.time.t_end * per_sample as f64 / MAX_RESULT_BYTES as f64,
+        })
+    }
+
     /// Check the manoeuvre, the control settings and the equilibrium start against the arm.
     fn check_drives(
         &self,

@@ -101,6 +101,10 @@ pub struct Sweep {
 /// One case: the values of the parameters.
 pub type Case = Vec<f64>;
 
+/// The most cases one sweep definition may draw (they are all drawn up front): 10 million,
+/// about a gigabyte of case values and journal rows, and months of runs on one machine.
+pub const MAX_CASES: usize = 10_000_000;
+
 /// The part of a study's cases that one process runs: shard `index` of `count` (from 1) takes
 /// the cases whose 0-based number is congruent to `index - 1` modulo `count`, so that shards
 /// of any size cover every case exactly once and each gets cases from all over the study.
@@ -238,6 +242,24 @@ impl Study {
             set_field(&base, &p.field, values[0])
                 .map_err(|m| err(format!("parameters[{}].field: {m}", i + 1)))?;
             axes.push(values);
+        }
+        // Every case is drawn before any runs: bounded before anything is allocated.
+        let count = match sweep.sampling {
+            Sampling::Grid => axes
+                .iter()
+                .try_fold(1usize, |n, a| n.checked_mul(a.len()))
+                .unwrap_or(usize::MAX),
+            Sampling::List => axes[0].len(),
+            Sampling::LatinHypercube => sweep.count.unwrap_or(0),
+        };
+        if count > MAX_CASES {
+            let what = match sweep.sampling {
+                Sampling::LatinHypercube => "count",
+                _ => "parameters",
+            };
+            return Err(err(format!(
+                "{what}: the study has {count} cases, more than the {MAX_CASES} one definition may draw: split it into several studies (different seeds or ranges)"
+            )));
         }
         let cases: Vec<Case> = match sweep.sampling {
             Sampling::Grid => axes.iter().fold(vec![Vec::new()], |acc, axis| {
@@ -674,6 +696,33 @@ mod tests {
         let e = run_case(&st, 1).outcome.unwrap_err().to_string();
         assert!(e.contains("booms[1].modes"), "{e}");
         assert!(e.contains("0 to 64"), "{e}");
+    }
+
+    /// A hypercube of 1e12 cases or a grid of 1e11 points (once out-of-memory aborts) are
+    /// refused before any case is drawn.
+    #[test]
+    fn studies_beyond_the_case_limit_are_refused_before_drawing() {
+        let e = Study::from_toml("sampling = \"latin-hypercube\"\ncount = 1000000000000\nbase = { preset = \"hold\" }\n[[parameters]]\nfield = \"platform.mass\"\nrange = [100, 200]\n", "t", &no_file).unwrap_err().to_string();
+        assert!(
+            e.contains("count: the study has 1000000000000 cases, more than the 10000000"),
+            "{e}"
+        );
+        let axis =
+            "[[parameters]]\nfield = \"platform.mass\"\nrange = [100, 200]\npoints = 100000\n";
+        let e = Study::from_toml(
+            &format!(
+                "sampling = \"grid\"\nbase = {{ preset = \"hold\" }}\n{axis}{}{axis}",
+                axis.replace("platform.mass", "initial.theta[1]")
+            ),
+            "t",
+            &no_file,
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("parameters: the study has 1000000000000000 cases"),
+            "{e}"
+        );
     }
 
     #[test]
