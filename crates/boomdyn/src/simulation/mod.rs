@@ -22,7 +22,9 @@ use std::ops::Range;
 use std::rc::Rc;
 use std::time::Instant;
 
+mod pose;
 mod results;
+pub use pose::ArmPose;
 pub use results::{
     BoomResults, Column, CylinderResults, HydraulicResults, ModeResults, PlatformResults, Results,
 };

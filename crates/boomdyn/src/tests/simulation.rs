@@ -195,3 +195,80 @@ fn hold_at_rtol_1e_8_agrees_with_rtol_1e_10() {
         }
     }
 }
+
+/// The drawn arm is the simulated one: the tip of the last centre line is the platform position
+/// the run recorded (from the platform's own kinematics), and the distance between each
+/// cylinder's drawn ends is the length it recorded, at every sample of a vibrating `hold` run.
+#[test]
+fn arm_pose_tip_is_the_recorded_platform_and_cylinder_ends_the_recorded_lengths() {
+    use crate::simulation::ArmPose;
+    let mut s = preset("hold").unwrap();
+    s.formulation = Formulation::Full;
+    s.time.t_end = 0.05;
+    let p = s.prepare("hold").unwrap();
+    let (model, result) = run(&p, Formulation::Full);
+    let r = &result.results;
+    assert!(
+        r.max_first_mode() > 1e-7,
+        "the booms must vibrate for this test"
+    );
+    for i in 0..r.len() {
+        let pose = ArmPose::new(&model, &r.z(i), 17);
+        let (px, py) = (r.platform.x[i], r.platform.y[i]);
+        assert!(
+            (pose.platform[0] - px).abs() < 1e-12 && (pose.platform[1] - py).abs() < 1e-12,
+            "sample {i}: drawn tip {:?}, recorded platform ({px}, {py})",
+            pose.platform
+        );
+        for (j, [a, b]) in pose.cylinders.iter().enumerate() {
+            let drawn = (b[0] - a[0]).hypot(b[1] - a[1]);
+            let recorded = r.cylinders[j].length[i];
+            assert!(
+                (drawn - recorded).abs() < 1e-12,
+                "sample {i}, cylinder {}: drawn {drawn} m, recorded {recorded} m",
+                j + 1
+            );
+        }
+    }
+}
+
+/// With the modal coordinates zeroed each boom is a straight chord of its length from the tip
+/// of the boom below; the deflected pose differs from it by q_11 sin(pi x / l_1) along n_1.
+#[test]
+fn rigid_arm_pose_is_straight_chords_and_the_deflection_is_the_mode_along_the_normal() {
+    use crate::model::Arm;
+    use crate::simulation::ArmPose;
+    let model = Model::compile(&Arm::seed(2, [0.0, 0.0]), Formulation::Full).unwrap();
+    let (th1, th2, q11) = (2.09, 0.52, 0.01);
+    let z = [th1, th2, q11, 0.0, 0.003, -0.002];
+    let rigid = ArmPose::rigid(&model, &z, 9);
+    let mut root = [0.0, 0.0];
+    for (k, (points, theta)) in rigid.booms.iter().zip([th1, th2]).enumerate() {
+        let length = model.booms[k].length;
+        let (s, c) = f64::sin_cos(theta);
+        for (i, p) in points.iter().enumerate() {
+            let x = length * i as f64 / 8.0;
+            assert!(
+                (p[0] - root[0] - x * c).abs() < 1e-12,
+                "boom {k}, point {i}"
+            );
+            assert!(
+                (p[1] - root[1] - x * s).abs() < 1e-12,
+                "boom {k}, point {i}"
+            );
+        }
+        root = *points.last().unwrap();
+    }
+    assert_eq!(rigid.platform, root);
+    let flexible = ArmPose::new(&model, &z, 9);
+    let (mid_f, mid_r) = (flexible.booms[0][4], rigid.booms[0][4]);
+    let n1 = [-th1.sin(), th1.cos()];
+    assert!((mid_f[0] - mid_r[0] - q11 * n1[0]).abs() < 1e-12);
+    assert!((mid_f[1] - mid_r[1] - q11 * n1[1]).abs() < 1e-12);
+    // Sine modes leave the tips where the chords put them.
+    for k in 0..2 {
+        let (tf, tr) = (flexible.booms[k][8], rigid.booms[k][8]);
+        assert!((tf[0] - tr[0]).abs() < 1e-12 && (tf[1] - tr[1]).abs() < 1e-12);
+    }
+    assert_eq!(flexible.points().len(), 2 * 9 + 2 * 2 + 1);
+}
