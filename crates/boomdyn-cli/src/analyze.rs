@@ -1,10 +1,11 @@
 //! `modes`, `map` and `convergence`: natural modes at a pose, frequencies over the working
 //! range, and the convergence of the results with the number of modes.
 
-use crate::case::{create_dir, load, CaseArgs, RunArgs, ScenarioArgs};
+use crate::case::{create_dir, load, CaseArgs, ReportArgs, RunArgs, ScenarioArgs};
 use anyhow::{bail, Result};
 use boomdyn::analysis::CylinderModel;
 use boomdyn::io::output::{write_atomically, write_json};
+use boomdyn::io::report::Report;
 use boomdyn::io::reports::{
     convergence_csv, frequency_map_csv, modes_csv, relative_to_finest, write_convergence,
     write_frequency_map, write_mode_shapes,
@@ -31,6 +32,7 @@ struct ModesReport<'a> {
 /// `boomdyn modes`.
 pub fn cmd_modes(
     case: &CaseArgs,
+    report: &ReportArgs,
     pose: Option<&[f64]>,
     cylinders: CylinderModel,
     count: usize,
@@ -88,23 +90,29 @@ pub fn cmd_modes(
         &case.out().join("modes.csv"),
         modes_csv(modes, names).as_bytes(),
     )?;
-    write_json(
-        &case.out().join("modes.json"),
-        &ModesReport {
-            scenario: &scenario,
-            formulation: scenario.formulation,
-            cylinders,
-            equilibrium: eq,
-            coordinates: names,
-            stiffness_asymmetry: analysis.stiffness_asymmetry(),
-            modes,
-        },
-    )?;
-    write_mode_shapes(&case.out().join("mode_shapes"), &analysis, 4)?;
+    let modes_report = ModesReport {
+        scenario: &scenario,
+        formulation: scenario.formulation,
+        cylinders,
+        equilibrium: eq,
+        coordinates: names,
+        stiffness_asymmetry: analysis.stiffness_asymmetry(),
+        modes,
+    };
+    write_json(&case.out().join("modes.json"), &modes_report)?;
+    let shapes = case.out().join("mode_shapes");
+    write_mode_shapes(&shapes, &analysis, 4)?;
     eprintln!(
         "wrote modes.csv, modes.json and mode_shapes.png/.svg to {}",
         case.out().display()
     );
+    if !report.no_report {
+        let path = Report::modes(&scenario, &origin, &analysis, count.min(6))
+            .with_summary(&modes_report)?
+            .with_figure_files(&[shapes.with_extension("svg")])?
+            .write(case.out())?;
+        eprintln!("wrote {}", path.display());
+    }
     Ok(())
 }
 

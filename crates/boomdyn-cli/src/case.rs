@@ -68,6 +68,31 @@ pub struct OutArgs {
     pub out: PathBuf,
 }
 
+/// The HTML report of `run`, `compare`, `control` and `modes`.
+#[derive(Args, Clone, Default)]
+pub struct ReportArgs {
+    /// Do not write report.html (the animated, self-contained page of the results).
+    #[arg(long)]
+    pub no_report: bool,
+}
+
+/// The HTML report and the animation as a GIF, for `run` and `compare`.
+#[derive(Args, Clone, Default)]
+pub struct AnimationArgs {
+    #[command(flatten)]
+    pub report: ReportArgs,
+    /// Also write the animation as an animated GIF to this file.
+    #[arg(long, value_name = "FILE")]
+    pub gif: Option<PathBuf>,
+}
+
+impl AnimationArgs {
+    /// Whether a report is needed at all (for the page or the GIF).
+    pub fn wanted(&self) -> bool {
+        !self.report.no_report || self.gif.is_some()
+    }
+}
+
 /// A case with every override: what `run`, `compare`, `modes`, `map` and `control` take.
 #[derive(Args, Clone)]
 pub struct CaseArgs {

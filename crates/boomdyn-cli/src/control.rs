@@ -1,13 +1,14 @@
 //! `control`: the vibration-control study of a manoeuvre (uncontrolled, ZV, ZVD, EI, active
-//! damping): a table, control.csv, control.json and control_platform.png/svg.
+//! damping): a table, control.csv, control.json, control_platform.png/svg and report.html.
 
-use crate::case::{create_dir, CaseArgs};
+use crate::case::{create_dir, CaseArgs, ReportArgs};
 use anyhow::{bail, Result};
 use boomdyn::io::output::{write_atomically, write_json};
+use boomdyn::io::report::Report;
 use boomdyn::io::reports::{control_csv, write_control_figure};
 use boomdyn::study::control::control_study;
 
-pub fn cmd_control(case: &CaseArgs) -> Result<()> {
+pub fn cmd_control(case: &CaseArgs, report: &ReportArgs) -> Result<()> {
     let (scenario, origin) = case.scenario("luffing")?;
     if scenario
         .manoeuvre
@@ -23,7 +24,8 @@ pub fn cmd_control(case: &CaseArgs) -> Result<()> {
         control_csv(&rows).as_bytes(),
     )?;
     write_json(&case.out().join("control.json"), &rows)?;
-    write_control_figure(&case.out().join("control_platform"), &rows)?;
+    let figure = case.out().join("control_platform");
+    write_control_figure(&figure, &rows)?;
     println!(
         "{:<15} {:>7} {:>6} | {:>9} {:>6} | {:>9} {:>6} | {:>9} {:>6} | {:>9} {:>6} | mode 1 (closed loop)",
         "variant", "time s", "extra", "p-p mm", "less", "vib mm", "less", "peak m/s2", "less", "rms m/s2", "less"
@@ -52,6 +54,13 @@ pub fn cmd_control(case: &CaseArgs) -> Result<()> {
         "wrote control.csv, control.json and control_platform.png/svg to {}",
         case.out().display()
     );
+    if !report.no_report {
+        let path = Report::control(&scenario, &origin, &rows)?
+            .with_summary(&rows)?
+            .with_figure_files(&[figure.with_extension("svg")])?
+            .write(case.out())?;
+        eprintln!("wrote {}", path.display());
+    }
     for r in &rows {
         if let Some(e) = &r.failure {
             bail!("{} run: {e}", r.variant);

@@ -9,7 +9,7 @@ mod simulate;
 
 use boomdyn::analysis::CylinderModel;
 use boomdyn::study::{preset, PRESETS};
-use case::{CaseArgs, ModelArgs, OutArgs, RunArgs, ScenarioArgs};
+use case::{AnimationArgs, CaseArgs, ModelArgs, OutArgs, ReportArgs, RunArgs, ScenarioArgs};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -27,16 +27,20 @@ struct Cli {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Simulate one case; writes DIR/timeseries.csv and DIR/summary.json.
+    /// Simulate one case; writes DIR/timeseries.csv, DIR/summary.json and DIR/report.html.
     Run {
         #[command(flatten)]
         case: CaseArgs,
+        #[command(flatten)]
+        animation: AnimationArgs,
     },
     /// Run the flexible (full or paper) and the rigid model of one case and draw the paper's
-    /// Figs. 3-6.
+    /// Figs. 3-6; writes DIR/report.html with the arm animated.
     Compare {
         #[command(flatten)]
         case: CaseArgs,
+        #[command(flatten)]
+        animation: AnimationArgs,
     },
     /// Print M(z), f(z, z'), the cylinder lengths and Jacobians and the energy at one state as
     /// JSON (for independent checks of the equations).
@@ -49,10 +53,13 @@ enum Command {
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         state: Option<Vec<f64>>,
     },
-    /// Natural modes at a static equilibrium: a table, modes.csv, modes.json, mode_shapes.png/svg.
+    /// Natural modes at a static equilibrium: a table, modes.csv, modes.json, mode_shapes.png/svg
+    /// and report.html.
     Modes {
         #[command(flatten)]
         case: CaseArgs,
+        #[command(flatten)]
+        report: ReportArgs,
         /// Boom angles of the pose (rad), comma-separated (default: the initial angles).
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true)]
         pose: Option<Vec<f64>>,
@@ -103,10 +110,12 @@ enum Command {
     },
     /// Vibration control of a manoeuvre: uncontrolled, ZV, ZVD and EI input shaping, and
     /// active damping, each against its rigid, ideally tracked path (default preset: luffing);
-    /// writes control.csv, control.json and control_platform.png/svg.
+    /// writes control.csv, control.json, control_platform.png/svg and report.html.
     Control {
         #[command(flatten)]
         case: CaseArgs,
+        #[command(flatten)]
+        report: ReportArgs,
     },
     /// List the presets.
     Presets,
@@ -121,8 +130,8 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
-        Command::Run { case } => simulate::cmd_run(case),
-        Command::Compare { case } => simulate::cmd_compare(case),
+        Command::Run { case, animation } => simulate::cmd_run(case, animation),
+        Command::Compare { case, animation } => simulate::cmd_compare(case, animation),
         Command::Eval {
             source,
             model,
@@ -130,10 +139,11 @@ fn main() -> ExitCode {
         } => inspect::cmd_eval(source, model, state.as_deref()),
         Command::Modes {
             case,
+            report,
             pose,
             cylinders,
             count,
-        } => analyze::cmd_modes(case, pose.as_deref(), *cylinders, *count),
+        } => analyze::cmd_modes(case, report, pose.as_deref(), *cylinders, *count),
         Command::Map {
             case,
             cylinders,
@@ -148,7 +158,7 @@ fn main() -> ExitCode {
             modes,
         } => analyze::cmd_convergence(source, run, &output.out, modes),
         Command::Sweep { sweep, out } => analyze::cmd_sweep(sweep, out),
-        Command::Control { case } => control::cmd_control(case),
+        Command::Control { case, report } => control::cmd_control(case, report),
         Command::Presets => {
             for (name, description) in PRESETS {
                 println!("{name:<9} {description}");

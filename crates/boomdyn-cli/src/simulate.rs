@@ -1,11 +1,12 @@
 //! `run` and `compare`: simulations with progress bars, outputs and messages.
 
-use crate::case::{create_dir, CaseArgs};
+use crate::case::{create_dir, AnimationArgs, CaseArgs};
 use anyhow::{bail, Result};
-use boomdyn::analysis::metrics::{MotionMetrics, CAVITATION_PRESSURE};
+use boomdyn::analysis::metrics::MotionMetrics;
 use boomdyn::io::output::{
     write_json, write_paper_figures, write_results, CompareSummary, RunReport, RunSummary,
 };
+use boomdyn::io::report::Report;
 use boomdyn::study::run::{comparable, compare_set_up, Comparison, SetUp, Stage};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::time::Instant;
@@ -69,7 +70,21 @@ fn print_run(label: &str, report: &RunReport) {
     );
 }
 
-pub fn cmd_run(case: &CaseArgs) -> Result<()> {
+/// Write the page of `report` into `dir` and the GIF asked for, as `animation` says; says
+/// what it wrote.
+fn write_report(report: Report, dir: &std::path::Path, animation: &AnimationArgs) -> Result<()> {
+    if !animation.report.no_report {
+        let path = report.write(dir)?;
+        eprintln!("wrote {}", path.display());
+    }
+    if let Some(gif) = &animation.gif {
+        report.write_gif(gif)?;
+        eprintln!("wrote {}", gif.display());
+    }
+    Ok(())
+}
+
+pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
     let (scenario, origin) = case.scenario("hold")?;
     let name = scenario.formulation.name();
     // A refused scenario writes nothing; the folder is made before the runs, so that one that
@@ -86,19 +101,22 @@ pub fn cmd_run(case: &CaseArgs) -> Result<()> {
     let csv = case.out().join("timeseries.csv");
     write_results(&csv, &outcome.run.results)?;
     let summary = case.out().join("summary.json");
-    write_json(
-        &summary,
-        &RunSummary {
-            scenario: &scenario,
-            run: report.clone(),
-            ideal: ideal_report,
-            metrics: outcome.metrics.clone(),
-            shaper: outcome.shaper.clone(),
-        },
-    )?;
+    let run_summary = RunSummary {
+        scenario: &scenario,
+        run: report.clone(),
+        ideal: ideal_report,
+        metrics: outcome.metrics.clone(),
+        shaper: outcome.shaper.clone(),
+    };
+    write_json(&summary, &run_summary)?;
     print_run(name, &report);
     print_metrics(&outcome.metrics);
     eprintln!("wrote {} and {}", csv.display(), summary.display());
+    // After the other outputs, so that a report that cannot be written loses none of them.
+    if animation.wanted() {
+        let page = Report::run(&outcome, &origin)?.with_summary(&run_summary)?;
+        write_report(page, case.out(), animation)?;
+    }
     for (label, r) in [(name, &outcome.run), ("ideal", &outcome.ideal)] {
         if let Some(e) = &r.failure {
             bail!(
@@ -112,21 +130,8 @@ pub fn cmd_run(case: &CaseArgs) -> Result<()> {
 }
 
 fn print_metrics(m: &MotionMetrics) {
-    for c in &m.cylinders {
-        if let Some(p) = c.min_pressure_pa.filter(|p| *p < CAVITATION_PRESSURE) {
-            eprintln!(
-                "warning: cylinder {} reaches {:.1} bar (gauge), below vacuum: the oil would cavitate there, which the model does not represent",
-                c.cylinder,
-                p / 1e5
-            );
-        }
-    }
-    let window = m.residual_window_s[1] - m.residual_window_s[0];
-    if window < 0.99 * boomdyn::analysis::metrics::RESIDUAL_WINDOW {
-        eprintln!(
-            "warning: the residual window is only {window:.2} s long (the run ends {:.2} s after the motion): raise t_end for the full 5 s",
-            window
-        );
+    for w in m.warnings() {
+        eprintln!("warning: {w}");
     }
     eprintln!(
         "platform vs rigid ideal path: max {:.3e} m, RMS {:.3e} m; residual vibration over [{:.2}, {:.2}] s: {:.3e} m peak to peak, {:.3e} m/s^2 peak",
@@ -139,7 +144,7 @@ fn print_metrics(m: &MotionMetrics) {
     );
 }
 
-pub fn cmd_compare(case: &CaseArgs) -> Result<()> {
+pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
     let start = Instant::now();
     let (scenario, origin) = case.scenario("hold")?;
     let name = scenario.formulation.name();
@@ -149,10 +154,12 @@ pub fn cmd_compare(case: &CaseArgs) -> Result<()> {
     let mut bars = Bars::new(scenario.time.t_end, name, "rigid");
     let comparison = compare_set_up(set_up, &mut |stage, t| bars.update(stage, t));
     bars.finish();
+    let comparison = comparison?;
     let Comparison {
         outcome,
         deviations,
-    } = comparison?;
+    } = &comparison;
+    let deviations = *deviations;
     let (flexible, rigid) = (&outcome.run, &outcome.ideal);
     let forces = &outcome.initial_forces;
     let flexible_report = RunReport::new(flexible, name, forces.clone());
@@ -182,6 +189,13 @@ pub fn cmd_compare(case: &CaseArgs) -> Result<()> {
         figures.len(),
         case.out().display()
     );
+    if animation.wanted() {
+        let svgs: Vec<_> = figures.iter().map(|f| f.with_extension("svg")).collect();
+        let page = Report::compare(&comparison, &origin)?
+            .with_summary(&summary)?
+            .with_figure_files(&svgs)?;
+        write_report(page, case.out(), animation)?;
+    }
     for (label, run) in [(name, flexible), ("rigid", rigid)] {
         if let Some(e) = &run.failure {
             bail!("{label} run: {e}; the samples up to then are written");

@@ -94,6 +94,31 @@ pub const CAVITATION_PRESSURE: f64 = -1e5;
 /// Residual vibration is measured over this long after the motion (s).
 pub const RESIDUAL_WINDOW: f64 = 5.0;
 
+impl MotionMetrics {
+    /// What a reader of these metrics must be told: a chamber below the cavitation pressure
+    /// (which the model does not represent), and a residual window cut short by the end of
+    /// the run. One sentence each; none when all is well.
+    pub fn warnings(&self) -> Vec<String> {
+        let mut out = Vec::new();
+        for c in &self.cylinders {
+            if let Some(p) = c.min_pressure_pa.filter(|p| *p < CAVITATION_PRESSURE) {
+                out.push(format!(
+                    "cylinder {} reaches {:.1} bar (gauge), below vacuum: the oil would cavitate there, which the model does not represent",
+                    c.cylinder,
+                    p / 1e5
+                ));
+            }
+        }
+        let window = self.residual_window_s[1] - self.residual_window_s[0];
+        if window < 0.99 * RESIDUAL_WINDOW {
+            out.push(format!(
+                "the residual window is only {window:.2} s long (the run ends {window:.2} s after the motion): raise t_end for the full 5 s"
+            ));
+        }
+        out
+    }
+}
+
 fn range(v: impl Iterator<Item = f64>) -> f64 {
     let (lo, hi) = v.fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), x| {
         (lo.min(x), hi.max(x))

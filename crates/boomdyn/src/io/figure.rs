@@ -168,6 +168,24 @@ impl Figure<'_> {
     /// file is touched; invalid data (length mismatch, no finite point)
     /// returns an error without creating any file.
     pub fn write_png_and_svg(&self, stem: &Path) -> Result<(), FigureError> {
+        let (scene, size) = self.scene(stem)?;
+        render_and_write(stem, size, &scene)
+    }
+
+    /// The figure as SVG text (1200x750 pixels, or taller with the zoom panel), written nowhere:
+    /// for pages that inline it. `stem` names the figure in errors.
+    pub fn svg(&self, stem: &Path) -> Result<String, FigureError> {
+        let (scene, size) = self.scene(stem)?;
+        let path = append_extension(stem, "svg");
+        // The layout measures text with the embedded font.
+        if !ensure_font_registered() {
+            return Err(FigureError::Font { path });
+        }
+        render_svg(&path, size, &scene)
+    }
+
+    /// The scene to draw and its size in pixels.
+    fn scene(&self, stem: &Path) -> Result<(FigureScene<'_, '_>, (u32, u32)), FigureError> {
         let data = self.prepare(stem, None)?;
         // A zoom window without data is left out rather than failing the figure.
         let zoom = self.zoom.and_then(|(x0, x1, title)| {
@@ -185,7 +203,7 @@ impl Figure<'_> {
             data,
             zoom,
         };
-        render_and_write(stem, (WIDTH, height), &scene)
+        Ok((scene, (WIDTH, height)))
     }
 
     fn prepare(&self, stem: &Path, window: Option<(f64, f64)>) -> Result<Prepared, FigureError> {
@@ -593,16 +611,20 @@ fn render_and_write(stem: &Path, size: (u32, u32), scene: &impl Scene) -> Result
         path: png_path.clone(),
         message: format!("PNG encoding failed: {e}"),
     })?;
-    let mut svg = String::new();
-    {
-        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
-        scene
-            .draw_on(&root, 0)
-            .map_err(|e| render_error(&svg_path, e))?;
-    }
+    let svg = render_svg(&svg_path, size, scene)?;
     write_atomically(&png_path, &png)?;
     write_atomically(&svg_path, svg.as_bytes())?;
     Ok(())
+}
+
+/// Render `scene` at `size` pixels as SVG text; `path` names it in errors.
+fn render_svg(path: &Path, size: (u32, u32), scene: &impl Scene) -> Result<String, FigureError> {
+    let mut svg = String::new();
+    {
+        let root = SVGBackend::with_string(&mut svg, size).into_drawing_area();
+        scene.draw_on(&root, 0).map_err(|e| render_error(path, e))?;
+    }
+    Ok(svg)
 }
 
 /// A line chart with its optional zoom panel below.
@@ -769,7 +791,7 @@ fn bitmap_legend_dy(font_px: f64) -> i32 {
 }
 
 /// Registers the embedded font once per process; false if it failed to parse.
-fn ensure_font_registered() -> bool {
+pub(crate) fn ensure_font_registered() -> bool {
     static REGISTERED: OnceLock<bool> = OnceLock::new();
     *REGISTERED.get_or_init(|| register_font(FONT, FontStyle::Normal, FONT_BYTES).is_ok())
 }

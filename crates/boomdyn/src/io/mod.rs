@@ -1,9 +1,11 @@
-//! Files: reading scenario and sweep files, writing CSV and JSON results, figures, and the
-//! commented TOML form of a scenario. Nothing here computes a result.
+//! Files: reading scenario and sweep files, writing CSV and JSON results, figures, the
+//! self-contained HTML report and its GIF, and the commented TOML form of a scenario. Nothing
+//! here computes a result.
 
 pub mod config;
 pub(crate) mod figure;
 pub mod output;
+pub mod report;
 pub mod reports;
 pub mod scenario_file;
 pub mod sweep;
