@@ -99,7 +99,6 @@ pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
     let report = RunReport::new(&outcome.run, name, forces.clone());
     let ideal_report = RunReport::new(&outcome.ideal, "rigid", forces.clone());
     let csv = case.out().join("timeseries.csv");
-    write_results(&csv, &outcome.run.results)?;
     let summary = case.out().join("summary.json");
     let run_summary = RunSummary {
         scenario: &scenario,
@@ -108,14 +107,22 @@ pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
         metrics: outcome.metrics.clone(),
         shaper: outcome.shaper.clone(),
     };
-    write_json(&summary, &run_summary)?;
+    // The page is drawn on a second core while the CSV is formatted; it is written after the
+    // other outputs, so that a report that cannot be made loses none of them.
+    let (written, page) = rayon::join(
+        || -> Result<()> {
+            write_results(&csv, &outcome.run.results)?;
+            write_json(&summary, &run_summary)?;
+            Ok(())
+        },
+        || animation.wanted().then(|| Report::run(&outcome, &origin)),
+    );
+    written?;
     print_run(name, &report);
     print_metrics(&outcome.metrics);
     eprintln!("wrote {} and {}", csv.display(), summary.display());
-    // After the other outputs, so that a report that cannot be written loses none of them.
-    if animation.wanted() {
-        let page = Report::run(&outcome, &origin)?.with_summary(&run_summary)?;
-        write_report(page, case.out(), animation)?;
+    if let Some(page) = page {
+        write_report(page?.with_summary(&run_summary)?, case.out(), animation)?;
     }
     for (label, r) in [(name, &outcome.run), ("ideal", &outcome.ideal)] {
         if let Some(e) = &r.failure {
@@ -164,9 +171,25 @@ pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
     let forces = &outcome.initial_forces;
     let flexible_report = RunReport::new(flexible, name, forces.clone());
     let rigid_report = RunReport::new(rigid, "rigid", forces.clone());
-    write_results(&case.out().join("flexible.csv"), &flexible.results)?;
-    write_results(&case.out().join("rigid.csv"), &rigid.results)?;
-    let figures = write_paper_figures(case.out(), &flexible.results, &rigid.results, name)?;
+    // The page is drawn on a second core while the files are written (see cmd_run).
+    let (figures, page) = rayon::join(
+        || -> Result<Vec<std::path::PathBuf>> {
+            write_results(&case.out().join("flexible.csv"), &flexible.results)?;
+            write_results(&case.out().join("rigid.csv"), &rigid.results)?;
+            Ok(write_paper_figures(
+                case.out(),
+                &flexible.results,
+                &rigid.results,
+                name,
+            )?)
+        },
+        || {
+            animation
+                .wanted()
+                .then(|| Report::compare(&comparison, &origin))
+        },
+    );
+    let figures = figures?;
     let summary = CompareSummary {
         scenario: &scenario,
         flexible: flexible_report.clone(),
@@ -189,11 +212,9 @@ pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
         figures.len(),
         case.out().display()
     );
-    if animation.wanted() {
+    if let Some(page) = page {
         let svgs: Vec<_> = figures.iter().map(|f| f.with_extension("svg")).collect();
-        let page = Report::compare(&comparison, &origin)?
-            .with_summary(&summary)?
-            .with_figure_files(&svgs)?;
+        let page = page?.with_summary(&summary)?.with_figure_files(&svgs)?;
         write_report(page, case.out(), animation)?;
     }
     for (label, run) in [(name, flexible), ("rigid", rigid)] {

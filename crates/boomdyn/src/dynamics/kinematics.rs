@@ -129,15 +129,6 @@ impl Model {
     /// Points along boom `boom` at `samples` >= 2 equally spaced abscissae, deflection included
     /// (m): for drawings of the arm and for deflection metrics.
     pub(crate) fn boom_shape(&self, z: &[f64], boom: usize, samples: usize) -> Vec<[f64; 2]> {
-        let n = samples.max(2);
-        let length = self.booms[boom].length;
-        let abscissae: Vec<f64> = (0..n).map(|i| length * i as f64 / (n - 1) as f64).collect();
-        self.boom_points(z, boom, &abscissae)
-    }
-
-    /// The points of boom `boom` at chord abscissae `abscissae` (m), deflection included (m):
-    /// R_k(x) of the module documentation, evaluated with the mode family's own functions.
-    pub(crate) fn boom_points(&self, z: &[f64], boom: usize, abscissae: &[f64]) -> Vec<[f64; 2]> {
         let mut base = [0.0, 0.0];
         for (j, b) in self.booms.iter().enumerate().take(boom + 1) {
             let (s, c) = z[b.theta_index].sin_cos();
@@ -149,9 +140,9 @@ impl Model {
                     .sum()
             };
             if j == boom {
-                return abscissae
-                    .iter()
-                    .map(|&x| {
+                return (0..samples.max(2))
+                    .map(|i| {
+                        let x = b.length * i as f64 / (samples.max(2) - 1) as f64;
                         let v = deflection(x);
                         [base[0] + x * e[0] + v * n[0], base[1] + x * e[1] + v * n[1]]
                     })

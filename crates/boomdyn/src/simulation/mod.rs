@@ -24,7 +24,7 @@ use std::time::Instant;
 
 mod pose;
 mod results;
-pub use pose::ArmPose;
+pub use pose::{ArmPose, PoseDrawer};
 pub use results::{
     BoomResults, Column, CylinderResults, HydraulicResults, ModeResults, PlatformResults, Results,
 };

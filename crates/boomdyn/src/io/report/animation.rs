@@ -9,7 +9,7 @@
 
 use crate::analysis::ModalAnalysis;
 use crate::model::{CylinderEnd, Model};
-use crate::simulation::{ArmPose, Results};
+use crate::simulation::{ArmPose, PoseDrawer, Results};
 use serde::Serialize;
 
 /// Unit of the stored rigid positions (m).
@@ -17,10 +17,11 @@ pub(crate) const RIGID_UNIT: f64 = 1e-4;
 /// Largest stored deflection integer.
 const DEFLECTION_STEPS: f64 = 30_000.0;
 /// Budget of stored numbers over all tracks (r and d of every point of every frame): about
-/// 6 characters each in the page, so the animation stays under 2 MB whatever the run's length.
-const NUMBER_BUDGET: usize = 300_000;
-/// At most this many frames per track (more than a screen shows at any playback speed).
-const MAX_FRAMES: usize = 1250;
+/// 6 characters each in the page, so the animation stays near 1 MB whatever the run's length.
+const NUMBER_BUDGET: usize = 180_000;
+/// At most this many frames per track: 60 per second over a 12.5 s run; the page interpolates
+/// between them.
+const MAX_FRAMES: usize = 750;
 /// At least this many frames when the run has them.
 const MIN_FRAMES: usize = 50;
 /// The default magnification draws the largest deflection as this fraction of its boom's length.
@@ -179,13 +180,20 @@ fn display(v: f64) -> f64 {
 /// The rigid parts and deflections of every point at the samples `indices`, unquantized.
 fn poses(input: &TrackInput<'_>, indices: &[usize], points: usize) -> (Vec<f64>, Vec<f64>) {
     let (mut rigid, mut deflection) = (Vec::new(), Vec::new());
+    let flexible = input.model.booms.iter().any(|b| b.modes > 0);
+    let drawer = PoseDrawer::new(input.model, points);
     for &i in indices {
         let z = input.results.z(i);
-        let r = ArmPose::rigid(input.model, &z, points).points();
-        let p = ArmPose::new(input.model, &z, points).points();
-        for (a, b) in r.iter().zip(&p) {
-            rigid.extend_from_slice(a);
-            deflection.extend([b[0] - a[0], b[1] - a[1]]);
+        let r = drawer.rigid(&z).points();
+        if flexible {
+            let p = drawer.pose(&z).points();
+            for (a, b) in r.iter().zip(&p) {
+                rigid.extend_from_slice(a);
+                deflection.extend([b[0] - a[0], b[1] - a[1]]);
+            }
+        } else {
+            rigid.extend(r.iter().flatten());
+            deflection.resize(rigid.len(), 0.0);
         }
     }
     (rigid, deflection)

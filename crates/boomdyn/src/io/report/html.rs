@@ -216,6 +216,38 @@ fn inline_svg(svg: &str) -> String {
     }
 }
 
+/// At most `2 buckets` points of (x, y) that keep its envelope: per bucket of consecutive
+/// samples, its lowest and its highest point in time order (a vibration keeps its amplitude,
+/// which plain decimation would not).
+fn envelope(x: &[f64], y: &[f64], buckets: usize) -> (Vec<f64>, Vec<f64>) {
+    let n = x.len().min(y.len());
+    let size = n.div_ceil(buckets.max(1)).max(1);
+    if size <= 2 {
+        return (x[..n].to_vec(), y[..n].to_vec());
+    }
+    let (mut ox, mut oy) = (Vec::new(), Vec::new());
+    for start in (0..n).step_by(size) {
+        let end = (start + size).min(n);
+        let (mut lo, mut hi) = (start, start);
+        for i in start..end {
+            if y[i] < y[lo] {
+                lo = i;
+            }
+            if y[i] > y[hi] {
+                hi = i;
+            }
+        }
+        for i in [lo.min(hi), lo.max(hi)] {
+            ox.push(x[i]);
+            oy.push(y[i]);
+        }
+    }
+    (ox, oy)
+}
+
+/// Points per figure line on the page: two per pixel column of the 1200 px figure.
+const FIGURE_BUCKETS: usize = 1200;
+
 /// Figures of a run for its page: the platform's distance from the rigid, ideally tracked
 /// path, and the cylinder forces.
 pub(crate) fn run_figures(
@@ -230,6 +262,7 @@ pub(crate) fn run_figures(
                 .hypot(run.platform.y[i] - ideal.platform.y[i])
         })
         .collect();
+    let (t, deviation) = envelope(t, &deviation, FIGURE_BUCKETS);
     let mut figures = Vec::new();
     if n > 0 {
         let title = "Platform: distance from the rigid, ideally tracked path";
@@ -239,7 +272,7 @@ pub(crate) fn run_figures(
             y_label: "|P - P_ideal| [mm]",
             series: vec![Series {
                 label: "|P - P_ideal|",
-                x: t,
+                x: &t,
                 y: &deviation,
                 style: LineStyle::solid(0),
             }],
@@ -250,10 +283,13 @@ pub(crate) fn run_figures(
             svg: figure.svg(Path::new("platform_deviation"))?,
         });
     }
-    let forces: Vec<Vec<f64>> = run
+    let forces: Vec<(Vec<f64>, Vec<f64>)> = run
         .cylinders
         .iter()
-        .map(|c| c.force.iter().map(|f| f / 1e3).collect())
+        .map(|c| {
+            let kn: Vec<f64> = c.force.iter().map(|f| f / 1e3).collect();
+            envelope(&run.time, &kn, FIGURE_BUCKETS)
+        })
         .collect();
     let labels: Vec<String> = (1..=forces.len())
         .map(|j| format!("cylinder {j}"))
@@ -268,9 +304,9 @@ pub(crate) fn run_figures(
                 .iter()
                 .zip(&labels)
                 .enumerate()
-                .map(|(j, (f, label))| Series {
+                .map(|(j, ((t, f), label))| Series {
                     label,
-                    x: &run.time,
+                    x: t,
                     y: f,
                     style: LineStyle::solid(j),
                 })
@@ -376,6 +412,21 @@ mod tests {
         assert_eq!(number(0.123456), "0.12346");
         assert_eq!(number(1234.5678), "1234.6");
         assert_eq!(number(1.5e-7), "1.5000e-7");
+    }
+
+    #[test]
+    fn envelope_keeps_every_peak_of_a_fast_vibration() {
+        let x: Vec<f64> = (0..10_000).map(|i| i as f64 * 1e-3).collect();
+        let y: Vec<f64> = x
+            .iter()
+            .map(|t| (2.0 * std::f64::consts::PI * 80.0 * t).sin() * (1.0 + t))
+            .collect();
+        let (ex, ey) = envelope(&x, &y, 100);
+        assert!(ex.len() <= 200 && ex.windows(2).all(|w| w[0] <= w[1]));
+        let max = |v: &[f64]| v.iter().fold(f64::NEG_INFINITY, |m, a| m.max(*a));
+        let min = |v: &[f64]| v.iter().fold(f64::INFINITY, |m, a| m.min(*a));
+        assert_eq!(max(&ey), max(&y));
+        assert_eq!(min(&ey), min(&y));
     }
 
     #[test]
