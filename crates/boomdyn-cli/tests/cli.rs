@@ -210,7 +210,67 @@ fn a_solver_failure_reports_the_time_reached_and_keeps_the_samples() {
         (100..=300).contains(&steps),
         "the work before the failure is reported: {steps} steps"
     );
+    // The report animates the samples kept and says why they end.
+    let page = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        page.contains("run stopped at t = "),
+        "the warning in the report"
+    );
     let _ = std::fs::remove_dir_all(&out);
+}
+
+#[test]
+fn run_writes_the_report_unless_told_not_to_and_the_gif_on_request() {
+    let out = scratch("report");
+    let gif = out.join("arm.gif");
+    let o = boomdyn(&[
+        "run",
+        "--t-end",
+        "0.3",
+        "--out",
+        out.to_str().unwrap(),
+        "--gif",
+        gif.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let page = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(page.starts_with("<!DOCTYPE html>") && page.trim_end().ends_with("</html>"));
+    assert!(std::fs::read(&gif).unwrap().starts_with(b"GIF89a"));
+    assert!(stderr(&o).contains("report.html"), "{}", stderr(&o));
+
+    let quiet = scratch("no-report");
+    let o = boomdyn(&[
+        "run",
+        "--t-end",
+        "0.3",
+        "--out",
+        quiet.to_str().unwrap(),
+        "--no-report",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(quiet.join("timeseries.csv").exists());
+    assert!(!quiet.join("report.html").exists());
+
+    // A GIF that cannot be written is an error naming it; the other outputs are kept.
+    let lost = scratch("gif-nowhere");
+    let nowhere = lost.join("missing").join("arm.gif");
+    let o = boomdyn(&[
+        "compare",
+        "--t-end",
+        "0.2",
+        "--out",
+        lost.to_str().unwrap(),
+        "--gif",
+        nowhere.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("arm.gif"), "{}", stderr(&o));
+    for kept in ["flexible.csv", "rigid.csv", "summary.json", "report.html"] {
+        assert!(lost.join(kept).exists(), "{kept} is kept");
+    }
+    for dir in [out, quiet, lost] {
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }
 
 #[test]
@@ -261,6 +321,16 @@ fn modes_prints_the_table_and_writes_csv_json_and_the_mode_shapes() {
                 > 10_000
         );
     }
+    // The page embeds the mode-shape figure and animates the modes of the table.
+    let page = std::fs::read_to_string(out.join("report.html")).unwrap();
+    assert!(
+        page.contains("<figure class=\"plot\"><svg"),
+        "the figure inline"
+    );
+    assert!(
+        page.contains(&format!("mode 1: {:.3} Hz", f[0])),
+        "the first mode labelled"
+    );
     let o = boomdyn(&["modes", "--pose", "2.0", "--out", out.to_str().unwrap()]);
     assert!(
         stderr(&o).contains("--pose has 1 angles: expected 2"),
@@ -434,6 +504,13 @@ fn manoeuvres_run_and_the_control_study_writes_its_outputs() {
             .unwrap()
             .len();
         assert!(size > 10_000, "control_platform.{ext} has {size} bytes");
+    }
+    let page = std::fs::read_to_string(out.join("report.html")).unwrap();
+    for variant in ["uncontrolled", "zv", "zvd", "ei", "active damping"] {
+        assert!(
+            page.contains(&format!("\"title\":\"{variant}\"")),
+            "panel {variant}"
+        );
     }
     let o = boomdyn(&[
         "control",
