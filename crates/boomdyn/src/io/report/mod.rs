@@ -2,7 +2,7 @@
 //! the arm animated to scale and everything else the command wrote, readable offline.
 //!
 //! The page holds, inline and nothing else (no network, no external fonts, images or scripts):
-//! - the animation ([`animation`]): each boom's deflected centre line, the cylinders between
+//! - the animation ([`Animation`]): each boom's deflected centre line, the cylinders between
 //!   their ends coloured by force (or piston pressure), the platform and its path; the
 //!   deflection magnified (by default the largest deflection drawn as 5 % of its boom's
 //!   length); the rigid arm as a grey ghost (`run`, `compare`), the control variants side by
@@ -12,7 +12,7 @@
 //! - the figures as inline SVG, the summary (solver statistics, deviations, metrics) as
 //!   tables, the warnings, and the scenario as run (TOML).
 //!
-//! [`gif`] draws the same animation as an animated GIF. Nothing here computes a result: the
+//! [`Report::write_gif`] draws the same animation as an animated GIF. Nothing here computes a result: the
 //! drawings come from [`crate::simulation::ArmPose`] and the runs as given.
 
 mod animation;
