@@ -18,10 +18,10 @@ pub(crate) const RIGID_UNIT: f64 = 1e-4;
 const DEFLECTION_STEPS: f64 = 30_000.0;
 /// Budget of stored numbers over all tracks (r and d of every point of every frame): about
 /// 6 characters each in the page, so the animation stays near 1 MB whatever the run's length.
-const NUMBER_BUDGET: usize = 180_000;
-/// At most this many frames per track: 60 per second over a 12.5 s run; the page interpolates
+const NUMBER_BUDGET: usize = 150_000;
+/// At most this many frames per track: 48 per second over a 12.5 s run; the page interpolates
 /// between them.
-const MAX_FRAMES: usize = 750;
+const MAX_FRAMES: usize = 600;
 /// At least this many frames when the run has them.
 const MIN_FRAMES: usize = 50;
 /// The default magnification draws the largest deflection as this fraction of its boom's length.
@@ -118,15 +118,15 @@ pub struct Track {
     pub cylinders: Vec<CylinderTrack>,
 }
 
-/// What one cylinder carries over the frames.
+/// What one cylinder carries over the frames, rounded for display.
 #[derive(Debug, Clone, Serialize)]
 pub struct CylinderTrack {
-    /// Force on the arm, pushing positive (N).
-    pub force: Vec<f64>,
-    /// Piston-side pressure (Pa), for a hydraulic cylinder.
-    pub piston_pressure: Option<Vec<f64>>,
-    /// Rod-side pressure (Pa), for a hydraulic cylinder.
-    pub rod_pressure: Option<Vec<f64>>,
+    /// Force on the arm, pushing positive (N, to 1 N).
+    pub force_n: Vec<i64>,
+    /// Piston-side pressure (kPa, to 1 kPa), for a hydraulic cylinder.
+    pub piston_pressure_kpa: Option<Vec<i64>>,
+    /// Rod-side pressure (kPa, to 1 kPa), for a hydraulic cylinder.
+    pub rod_pressure_kpa: Option<Vec<i64>>,
 }
 
 /// One arm to animate: its samples and the model that draws them.
@@ -162,19 +162,11 @@ fn fixed_points(model: Option<&Model>) -> Vec<[f64; 2]> {
     out
 }
 
-/// Round `v` to the nearest multiple of `unit`, as an integer.
+/// Round `v` to the nearest multiple of `unit`, as an integer (half away from zero; a cast
+/// rather than a call of `round`, for the hundreds of thousands of stored numbers).
 fn quantize(v: f64, unit: f64) -> i64 {
-    (v / unit).round() as i64
-}
-
-/// Round to 4 significant digits (forces and pressures for display).
-fn display(v: f64) -> f64 {
-    if v == 0.0 || !v.is_finite() {
-        return 0.0;
-    }
-    let e = v.abs().log10().floor() as i32 - 3;
-    let f = 10f64.powi(e);
-    (v / f).round() * f
+    let x = v / unit;
+    (x + 0.5f64.copysign(x)) as i64
 }
 
 /// The rigid parts and deflections of every point at the samples `indices`, unquantized.
@@ -232,15 +224,20 @@ impl Track {
         } else {
             Vec::new()
         };
-        let pick = |v: &[f64]| indices.iter().map(|&i| display(v[i])).collect::<Vec<_>>();
+        let pick = |v: &[f64], unit: f64| {
+            indices
+                .iter()
+                .map(|&i| quantize(v[i], unit))
+                .collect::<Vec<_>>()
+        };
         let cylinders = input
             .results
             .cylinders
             .iter()
             .map(|c| CylinderTrack {
-                force: pick(&c.force),
-                piston_pressure: c.hydraulic.as_ref().map(|h| pick(&h.piston_pressure)),
-                rod_pressure: c.hydraulic.as_ref().map(|h| pick(&h.rod_pressure)),
+                force_n: pick(&c.force, 1.0),
+                piston_pressure_kpa: c.hydraulic.as_ref().map(|h| pick(&h.piston_pressure, 1e3)),
+                rod_pressure_kpa: c.hydraulic.as_ref().map(|h| pick(&h.rod_pressure, 1e3)),
             })
             .collect();
         let track = Track {

@@ -144,8 +144,8 @@ pub(crate) fn encode(animation: &Animation) -> Result<Vec<u8>, String> {
     let force_max = panel
         .tracks
         .iter()
-        .flat_map(|t| t.cylinders.iter().flat_map(|c| c.force.iter()))
-        .fold(0.0f64, |m, f| m.max(f.abs()))
+        .flat_map(|t| t.cylinders.iter().flat_map(|c| c.force_n.iter()))
+        .fold(0.0f64, |m, &f| m.max((f as f64).abs()))
         .max(1.0);
     let main = panel.tracks.iter().position(|t| !t.ghost).unwrap_or(0);
     let (nb, ppb, nc) = (
@@ -207,7 +207,11 @@ pub(crate) fn encode(animation: &Animation) -> Result<Vec<u8>, String> {
                         let barrel = if t.ghost {
                             GHOST
                         } else {
-                            let f = t.cylinders.get(j).and_then(|c| c.force.get(frame)).copied();
+                            let f = t
+                                .cylinders
+                                .get(j)
+                                .and_then(|c| c.force_n.get(frame))
+                                .map(|&f| f as f64);
                             match f {
                                 Some(f) if f >= 0.0 => mix(NEUTRAL, PUSH, f / force_max),
                                 Some(f) => mix(NEUTRAL, PULL, -f / force_max),

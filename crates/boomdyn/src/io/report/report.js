@@ -37,6 +37,12 @@
         : null;
       delete track.rigid;
       delete track.deflection;
+      // Forces in N, pressures in Pa (stored in kPa).
+      for (const c of track.cylinders) {
+        c.force = c.force_n;
+        c.piston_pressure = c.piston_pressure_kpa && c.piston_pressure_kpa.map((p) => 1e3 * p);
+        c.rod_pressure = c.rod_pressure_kpa && c.rod_pressure_kpa.map((p) => 1e3 * p);
+      }
     }
   }
 
@@ -295,14 +301,14 @@
     ctx.fillText(length + ' m', x + length * metre + 6 * unit, y + 4 * unit);
   }
 
-  function drawLabels(ctx, px, track, s, unit) {
+  function drawLabels(ctx, px, track, i, w, s, unit) {
     ctx.font = 13 * unit + 'px sans-serif';
     ctx.fillStyle = ARM;
     for (let k = 0; k < booms; k++) {
       // Beside the middle of the boom, on the side its normal points to (left of the chord).
-      const a = px(point(track, 0, 0, s, k * perBoom));
-      const b = px(point(track, 0, 0, s, (k + 1) * perBoom - 1));
-      const m = px(point(track, 0, 0, s, k * perBoom + (perBoom >> 1)));
+      const a = px(point(track, i, w, s, k * perBoom));
+      const b = px(point(track, i, w, s, (k + 1) * perBoom - 1));
+      const m = px(point(track, i, w, s, k * perBoom + (perBoom >> 1)));
       const length = Math.hypot(b[0] - a[0], b[1] - a[1]) || 1;
       const n = [(b[1] - a[1]) / length, -(b[0] - a[0]) / length];
       const label = 'boom ' + (k + 1);
@@ -310,7 +316,7 @@
       const x = m[0] + 16 * unit * n[0] - (n[0] < 0 ? width : 0);
       ctx.fillText(label, x, m[1] + 16 * unit * n[1] + 4 * unit);
     }
-    const p = px(point(track, 0, 0, s, platformIndex));
+    const p = px(point(track, i, w, s, platformIndex));
     ctx.fillStyle = PLATFORM;
     ctx.fillText('platform', p[0] + 12 * unit, p[1] - 4 * unit);
   }
@@ -350,7 +356,8 @@
         const [i, w] = panel.oscillation ? [0, 0] : frameAt(state.t, track.frames);
         drawTrack(ctx, px, track, i, w, track.d ? s : 0, track.ghost, unit);
       }
-      drawLabels(ctx, px, main, panel.oscillation ? 0 : s, unit);
+      const [i, w] = panel.oscillation ? [0, 0] : frameAt(state.t, main.frames);
+      drawLabels(ctx, px, main, i, w, main.d ? s : 0, unit);
       drawLegend(ctx, panel, unit);
       drawScaleBar(ctx, metre, canvas.height, unit);
     }
