@@ -192,8 +192,19 @@ impl Report {
     /// The page of `boomdyn run`: the run beside its rigid, ideally tracked twin (a ghost),
     /// with figures of the platform's deviation from that path and the cylinder forces.
     pub fn run(outcome: &RunOutcome, origin: &str) -> Result<Report, ReportError> {
-        let mut report =
-            Report::with_twin(Kind::Run, "run", outcome, origin, "rigid, ideally tracked")?;
+        // With every cylinder passive the twin is the rigid arm itself.
+        let driven = outcome
+            .run
+            .results
+            .cylinders
+            .iter()
+            .any(|c| c.reference.is_some());
+        let twin = if driven {
+            "rigid, ideally tracked"
+        } else {
+            "rigid"
+        };
+        let mut report = Report::with_twin(Kind::Run, "run", outcome, origin, twin)?;
         report.figures = html::run_figures(&outcome.run.results, &outcome.ideal.results)?;
         Ok(report)
     }
