@@ -1,7 +1,8 @@
 //! The animation as an animated GIF, for slides and issue trackers: the first panel at the
 //! default magnification, in real time at 12.5 frames per second (evenly slower for runs
 //! longer than 20 s, at most 250 frames), 640 x 400 pixels. Each frame is drawn with plotters
-//! into a pixel buffer and encoded with the `gif` crate, all in memory.
+//! into a pixel buffer, mapped to one fixed palette (the drawing's colours exactly, a colour
+//! cube for the rest) and encoded with the `gif` crate, all in memory.
 
 use super::animation::{Animation, Panel, Track};
 use crate::io::figure::ensure_font_registered;
@@ -42,6 +43,32 @@ fn points(animation: &Animation, track: &Track, frame: usize, s: f64) -> Vec<[f6
             }
         })
         .collect()
+}
+
+/// The drawing's own colours, kept exact in the palette.
+const EXACT: [RGBColor; 7] = [WHITE, BLACK, ARM, GHOST, PLATFORM, ROD, GROUND];
+
+/// The GIF's one global palette: the drawing's own colours, then a 6 x 6 x 6 colour cube for
+/// the rest (the barrels' shades, the edges of anti-aliased text); 223 entries.
+fn palette() -> Vec<u8> {
+    let mut out: Vec<u8> = EXACT.iter().flat_map(|c| [c.0, c.1, c.2]).collect();
+    for r in 0..6u8 {
+        for g in 0..6u8 {
+            for b in 0..6u8 {
+                out.extend([r * 51, g * 51, b * 51]);
+            }
+        }
+    }
+    out
+}
+
+/// The palette index of an RGB pixel: its exact colour, or the nearest cube entry.
+fn palette_index(p: &[u8]) -> u8 {
+    if let Some(i) = EXACT.iter().position(|c| [c.0, c.1, c.2] == p[..3]) {
+        return i as u8;
+    }
+    let level = |v: u8| (u16::from(v) + 25) / 51;
+    (EXACT.len() as u16 + 36 * level(p[0]) + 6 * level(p[1]) + level(p[2])) as u8
 }
 
 /// The stored frame nearest to time `t` (s).
@@ -155,7 +182,7 @@ pub(crate) fn encode(animation: &Animation) -> Result<Vec<u8>, String> {
     );
     let mut out = Vec::new();
     {
-        let mut encoder = ::gif::Encoder::new(&mut out, WIDTH as u16, HEIGHT as u16, &[])
+        let mut encoder = ::gif::Encoder::new(&mut out, WIDTH as u16, HEIGHT as u16, &palette())
             .map_err(|e| e.to_string())?;
         encoder
             .set_repeat(::gif::Repeat::Infinite)
@@ -257,8 +284,14 @@ pub(crate) fn encode(animation: &Animation) -> Result<Vec<u8>, String> {
                     .map_err(fail)?;
                 root.present().map_err(fail)?;
             }
-            let mut frame = ::gif::Frame::from_rgb_speed(WIDTH as u16, HEIGHT as u16, &rgb, 30);
-            frame.delay = DELAY;
+            let indices: Vec<u8> = rgb.chunks_exact(3).map(palette_index).collect();
+            let frame = ::gif::Frame {
+                width: WIDTH as u16,
+                height: HEIGHT as u16,
+                delay: DELAY,
+                buffer: std::borrow::Cow::Owned(indices),
+                ..::gif::Frame::default()
+            };
             encoder.write_frame(&frame).map_err(|e| e.to_string())?;
         }
     }
