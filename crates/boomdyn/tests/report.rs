@@ -41,26 +41,9 @@ fn assert_self_contained(html: &str) {
     );
 }
 
-/// The platform of frame `k` of track `track` of the first panel, at magnification 1 (m).
-fn platform(data: &Value, track: usize, k: usize) -> [f64; 2] {
-    let points = data["boom_lengths"].as_array().unwrap().len()
-        * data["points_per_boom"].as_u64().unwrap() as usize
-        + 2 * data["cylinders"].as_u64().unwrap() as usize
-        + 1;
-    let t = &data["panels"][0]["tracks"][track];
-    let unit = data["rigid_unit"].as_f64().unwrap();
-    let du = t["deflection_unit"].as_f64().unwrap();
-    let i = 2 * (k * points + points - 1);
-    let get = |key: &str, j: usize| t[key].get(j).and_then(Value::as_f64).unwrap_or(0.0);
-    [
-        get("rigid", i) * unit + get("deflection", i) * du,
-        get("rigid", i + 1) * unit + get("deflection", i + 1) * du,
-    ]
-}
-
 /// The 12.5 s luffing manoeuvre: a page under 3 MB that fetches nothing, with its summary
 /// tables, figures and scenario, whose every frame puts the platform where the run recorded
-/// it (to the 0.1 mm of the stored positions), and whose default magnification draws the
+/// it (to 0.1 mm; the stored angles are rounded to 1 urad), and whose default magnification draws the
 /// largest deflection as 5 % of its boom (two significant digits).
 #[test]
 fn luffing_report_is_self_contained_under_3_mb_and_draws_the_recorded_platform() {
@@ -87,12 +70,18 @@ fn luffing_report_is_self_contained_under_3_mb_and_draws_the_recorded_platform()
     assert!((50..=1250).contains(&times.len()), "{} frames", times.len());
     assert_eq!(times.last().copied(), Some(12.5));
     let r = &outcome.run.results;
-    let tracks = data["panels"][0]["tracks"].as_array().unwrap();
-    let main = tracks.iter().position(|t| t["ghost"] == false).unwrap();
+    let animation: &Animation = &report.animation;
+    let main = animation.panels[0]
+        .tracks
+        .iter()
+        .find(|t| !t.ghost)
+        .unwrap();
+    assert_eq!(main.frames, times.len());
+    let platform = animation.points_per_frame() - 1;
     let (mut drawn, mut recorded) = ([Vec::new(), Vec::new()], [Vec::new(), Vec::new()]);
     for (k, t) in times.iter().enumerate() {
         let i = r.time.iter().position(|s| (s - t).abs() < 1e-9).unwrap();
-        let p = platform(&data, main, k);
+        let p = animation.point(main, k, 1.0, platform);
         drawn[0].push(p[0]);
         drawn[1].push(p[1]);
         recorded[0].push(r.platform.x[i]);
@@ -105,7 +94,6 @@ fn luffing_report_is_self_contained_under_3_mb_and_draws_the_recorded_platform()
             "axis {axis}: drawn platform {error} m from the recorded one"
         );
     }
-    let animation: &Animation = &report.animation;
     let scale = animation.default_scale;
     assert!(scale > 10.0, "{scale}");
     let largest = largest_relative_deflection(animation);

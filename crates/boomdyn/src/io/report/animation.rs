@@ -1,23 +1,26 @@
 //! The animation's data: the arm at a decimated set of frames, embedded in the page as JSON
 //! and drawn by `report.js` (and by [`super::gif`]).
 //!
-//! Each frame of a track stores every point of the arm ([`ArmPose::points`]) twice: its rigid
-//! part r (the pose with the modal coordinates zeroed) and its deflection d = pose - r, so that
-//! a viewer draws the deflection magnified s times as r + s d, exactly (the positions are
-//! linear in the modal coordinates at fixed angles). r is stored in units of 0.1 mm and d in
-//! units of the track's largest |d| / 30 000, as integers, to keep a 12.5 s run's page small.
+//! A point of the arm ([`ArmPose::points`]) is its rigid part r (the pose with the modal
+//! coordinates zeroed) plus its deflection d = pose - r, and a viewer draws the deflection
+//! magnified s times as r + s d, exactly (the positions are linear in the modal coordinates at
+//! fixed angles). r follows from the boom angles and the point's [`Anchor`] (chord geometry:
+//! r = sum_{j<k} l_j e_j + x e_k), so each frame stores the angles (in microradians) and d of
+//! every point (in units of the track's largest |d| / 30 000), as integers, to keep a 12.5 s
+//! run's page small. [`Animation::point`] reads a point back.
 
 use crate::analysis::ModalAnalysis;
 use crate::model::{CylinderEnd, Model};
 use crate::simulation::{ArmPose, PoseDrawer, Results};
 use serde::Serialize;
 
-/// Unit of the stored rigid positions (m).
-pub(crate) const RIGID_UNIT: f64 = 1e-4;
+/// Unit of the stored boom angles (rad): 16 um at the tip of a 16 m arm.
+const ANGLE_UNIT: f64 = 1e-6;
 /// Largest stored deflection integer.
 const DEFLECTION_STEPS: f64 = 30_000.0;
-/// Budget of stored numbers over all tracks (r and d of every point of every frame): about
-/// 6 characters each in the page, so the animation stays near 1 MB whatever the run's length.
+/// Budget of stored numbers over all tracks (the angles and d of every point of every frame):
+/// about 6 characters each in the page, so the animation stays near 1 MB whatever the run's
+/// length.
 const NUMBER_BUDGET: usize = 150_000;
 /// At most this many frames per track: 48 per second over a 12.5 s run; the page interpolates
 /// between them.
@@ -63,8 +66,10 @@ pub struct Animation {
     pub points_per_boom: usize,
     /// Number of cylinders.
     pub cylinders: usize,
-    /// Unit of the stored rigid positions (m).
-    pub rigid_unit: f64,
+    /// Unit of the stored boom angles (rad).
+    pub angle_unit: f64,
+    /// Where each point of a frame sits on the arm, in the order of [`ArmPose::points`].
+    pub anchors: Vec<Anchor>,
     /// The points fixed to the ground (m): the pivot of boom 1 and the ground ends of the
     /// cylinders.
     pub fixed_points: Vec<[f64; 2]>,
@@ -73,6 +78,15 @@ pub struct Animation {
     pub default_scale: f64,
     /// The panels, side by side.
     pub panels: Vec<Panel>,
+}
+
+/// Where a point sits: at an abscissa of a boom's chord, or fixed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Anchor {
+    /// The boom (0-based), or none for a point fixed to the ground.
+    pub boom: Option<usize>,
+    /// On a boom: [chord abscissa (m), 0]; fixed: the point (m).
+    pub at: [f64; 2],
 }
 
 /// One drawing area.
@@ -108,9 +122,10 @@ pub struct Track {
     pub ghost: bool,
     /// Frames stored (fewer than the animation's when the run stopped early).
     pub frames: usize,
-    /// Rigid positions, frame by frame, point by point, x then y, in units of `rigid_unit`.
-    pub rigid: Vec<i64>,
-    /// Deflections, laid out as `rigid`, in units of `deflection_unit`; empty when none.
+    /// Boom angles theta_k, frame by frame, in units of `angle_unit`.
+    pub angles: Vec<i64>,
+    /// Deflections d, frame by frame, point by point, x then y, in units of
+    /// `deflection_unit`; empty when none.
     pub deflection: Vec<i64>,
     /// Unit of `deflection` (m).
     pub deflection_unit: f64,
@@ -162,6 +177,29 @@ fn fixed_points(model: Option<&Model>) -> Vec<[f64; 2]> {
     out
 }
 
+/// The anchors of the points of [`ArmPose::points`] for `model` with `points` per boom.
+fn anchors(model: &Model, points: usize) -> Vec<Anchor> {
+    let on = |boom: usize, x: f64| Anchor {
+        boom: Some(boom),
+        at: [x, 0.0],
+    };
+    let mut out = Vec::new();
+    for (k, b) in model.booms.iter().enumerate() {
+        out.extend((0..points).map(|i| on(k, b.length * i as f64 / (points - 1) as f64)));
+    }
+    for c in &model.cylinders {
+        for end in c.ends {
+            out.push(match end {
+                CylinderEnd::Ground(p) => Anchor { boom: None, at: p },
+                CylinderEnd::Boom { boom, abscissa, .. } => on(boom, abscissa),
+            });
+        }
+    }
+    let last = model.booms.len().saturating_sub(1);
+    out.push(on(last, model.booms.get(last).map_or(0.0, |b| b.length)));
+    out
+}
+
 /// Round `v` to the nearest multiple of `unit`, as an integer (half away from zero; a cast
 /// rather than a call of `round`, for the hundreds of thousands of stored numbers).
 fn quantize(v: f64, unit: f64) -> i64 {
@@ -169,26 +207,25 @@ fn quantize(v: f64, unit: f64) -> i64 {
     (x + 0.5f64.copysign(x)) as i64
 }
 
-/// The rigid parts and deflections of every point at the samples `indices`, unquantized.
+/// The boom angles and the deflections of every point at the samples `indices`, unquantized
+/// (no deflections for a rigid model).
 fn poses(input: &TrackInput<'_>, indices: &[usize], points: usize) -> (Vec<f64>, Vec<f64>) {
-    let (mut rigid, mut deflection) = (Vec::new(), Vec::new());
+    let (mut angles, mut deflection) = (Vec::new(), Vec::new());
     let flexible = input.model.booms.iter().any(|b| b.modes > 0);
     let drawer = PoseDrawer::new(input.model, points);
+    let nb = input.model.booms.len();
     for &i in indices {
         let z = input.results.z(i);
-        let r = drawer.rigid(&z).points();
+        angles.extend_from_slice(&z[..nb]);
         if flexible {
+            let r = drawer.rigid(&z).points();
             let p = drawer.pose(&z).points();
             for (a, b) in r.iter().zip(&p) {
-                rigid.extend_from_slice(a);
                 deflection.extend([b[0] - a[0], b[1] - a[1]]);
             }
-        } else {
-            rigid.extend(r.iter().flatten());
-            deflection.resize(rigid.len(), 0.0);
         }
     }
-    (rigid, deflection)
+    (angles, deflection)
 }
 
 /// The largest |d| of a boom's centre-line points over all frames, relative to the boom's
@@ -213,7 +250,7 @@ fn largest_relative_deflection(
 
 impl Track {
     fn new(input: &TrackInput<'_>, indices: &[usize], points: usize) -> (Track, Vec<f64>) {
-        let (rigid, deflection) = poses(input, indices, points);
+        let (angles, deflection) = poses(input, indices, points);
         let largest = deflection.iter().fold(0.0f64, |m, v| m.max(v.abs()));
         let deflection_unit = largest / DEFLECTION_STEPS;
         let stored = if largest > 0.0 {
@@ -244,7 +281,7 @@ impl Track {
             label: input.label.clone(),
             ghost: input.ghost,
             frames: indices.len(),
-            rigid: rigid.iter().map(|&v| quantize(v, RIGID_UNIT)).collect(),
+            angles: angles.iter().map(|&v| quantize(v, ANGLE_UNIT)).collect(),
             deflection: stored,
             deflection_unit,
             cylinders,
@@ -284,7 +321,7 @@ impl Animation {
             .iter()
             .map(|t| {
                 let flexible = t.model.booms.iter().any(|b| b.modes > 0);
-                2 * per_frame_points * if flexible { 2 } else { 1 }
+                boom_lengths.len() + if flexible { 2 * per_frame_points } else { 0 }
             })
             .sum();
         let frames = (NUMBER_BUDGET / per_frame.max(1))
@@ -338,7 +375,8 @@ impl Animation {
             boom_lengths,
             points_per_boom: points,
             cylinders,
-            rigid_unit: RIGID_UNIT,
+            angle_unit: ANGLE_UNIT,
+            anchors: model.map_or(Vec::new(), |m| anchors(m, points)),
             fixed_points: fixed_points(model),
             default_scale: default_scale(largest),
             panels: out_panels,
@@ -367,10 +405,8 @@ impl Animation {
             let eps = if big > 0.0 { 1e-6 / big } else { 0.0 };
             let z: Vec<f64> = z0.iter().zip(&m.shape).map(|(a, p)| a + eps * p).collect();
             let moved = ArmPose::new(model, &z, points).points();
-            let mut rigid = Vec::new();
             let mut deflection = Vec::new();
             for (a, b) in rest.iter().zip(&moved) {
-                rigid.extend_from_slice(a);
                 if eps > 0.0 {
                     deflection.extend([(b[0] - a[0]) / eps, (b[1] - a[1]) / eps]);
                 } else {
@@ -401,7 +437,10 @@ impl Animation {
             let display_hz = MODE_DISPLAY_HZ
                 * m.frequency_hz
                     .map_or(1.0, |f| (f / lowest).max(0.0).sqrt().clamp(1.0, 6.0));
-            let quantized: Vec<i64> = rigid.iter().map(|&v| quantize(v, RIGID_UNIT)).collect();
+            let quantized: Vec<i64> = z0[..model.booms.len()]
+                .iter()
+                .map(|&v| quantize(v, ANGLE_UNIT))
+                .collect();
             panels.push(Panel {
                 title: label,
                 tracks: vec![
@@ -409,7 +448,7 @@ impl Animation {
                         label: "at rest".into(),
                         ghost: true,
                         frames: 1,
-                        rigid: quantized.clone(),
+                        angles: quantized.clone(),
                         deflection: Vec::new(),
                         deflection_unit: 0.0,
                         cylinders: Vec::new(),
@@ -418,7 +457,7 @@ impl Animation {
                         label: "mode shape (magnified)".into(),
                         ghost: false,
                         frames: 1,
-                        rigid: quantized,
+                        angles: quantized,
                         deflection: if unit > 0.0 {
                             deflection.iter().map(|&v| quantize(v, unit)).collect()
                         } else {
@@ -444,11 +483,46 @@ impl Animation {
             boom_lengths,
             points_per_boom: points,
             cylinders: model.cylinders.len(),
-            rigid_unit: RIGID_UNIT,
+            angle_unit: ANGLE_UNIT,
+            anchors: anchors(model, points),
             fixed_points: fixed_points(Some(model)),
             default_scale: default_scale(largest),
             panels,
         }
+    }
+
+    /// Point `k` of `track` at its stored frame `frame` (the last one beyond), deflection
+    /// magnified `s` times: r + s d (m), as `report.js` draws it.
+    ///
+    /// # Panics
+    /// If `k` is not below [`Animation::points_per_frame`].
+    pub fn point(&self, track: &Track, frame: usize, s: f64, k: usize) -> [f64; 2] {
+        let frame = frame.min(track.frames.saturating_sub(1));
+        let nb = self.boom_lengths.len();
+        let angle = |j: usize| track.angles[frame * nb + j] as f64 * self.angle_unit;
+        let anchor = self.anchors[k];
+        let mut p = match anchor.boom {
+            None => anchor.at,
+            Some(b) => {
+                let mut p = [0.0, 0.0];
+                for j in 0..=b {
+                    let length = if j < b {
+                        self.boom_lengths[j]
+                    } else {
+                        anchor.at[0]
+                    };
+                    let (sin, cos) = angle(j).sin_cos();
+                    p = [p[0] + length * cos, p[1] + length * sin];
+                }
+                p
+            }
+        };
+        let a = 2 * (frame * self.points_per_frame() + k);
+        if let Some(d) = track.deflection.get(a..a + 2) {
+            p[0] += s * d[0] as f64 * track.deflection_unit;
+            p[1] += s * d[1] as f64 * track.deflection_unit;
+        }
+        p
     }
 
     /// Points of one frame: every boom's, two per cylinder, the platform.

@@ -25,23 +25,8 @@ const PULL: [f64; 3] = [106.0, 27.0, 154.0];
 
 /// A track's points in metres at one stored frame, deflection magnified `s` times.
 fn points(animation: &Animation, track: &Track, frame: usize, s: f64) -> Vec<[f64; 2]> {
-    let n = animation.points_per_frame();
-    let frame = frame.min(track.frames.saturating_sub(1));
-    (0..n)
-        .map(|k| {
-            let a = 2 * (frame * n + k);
-            let r = [
-                track.rigid[a] as f64 * animation.rigid_unit,
-                track.rigid[a + 1] as f64 * animation.rigid_unit,
-            ];
-            match track.deflection.get(a..a + 2) {
-                Some(d) => [
-                    r[0] + s * d[0] as f64 * track.deflection_unit,
-                    r[1] + s * d[1] as f64 * track.deflection_unit,
-                ],
-                None => r,
-            }
-        })
+    (0..animation.points_per_frame())
+        .map(|k| animation.point(track, frame, s, k))
         .collect()
 }
 

@@ -1,8 +1,9 @@
 // boomdyn report: draws the arm of the embedded animation data (see animation.rs) on one
 // canvas per panel and wires the controls. No libraries; runs from the file system.
 //
-// A point of a track at frame i is r + s d: r its rigid part, d its deflection, s the
-// magnification. Frames are interpolated linearly in time. URL fragment, for deep links and
+// A point of a track at frame i is r + s d: r its rigid part (from the boom angles and the
+// point's anchor on a chord), d its deflection, s the magnification. Frames are interpolated
+// linearly in time. URL fragment, for deep links and
 // tests: #t=2.5&scale=200&paused (also speed=0.25, colour=pressure).
 'use strict';
 
@@ -27,15 +28,17 @@
   const perFrame = booms * perBoom + 2 * cylinders + 1;
   const platformIndex = perFrame - 1;
   const times = data.time;
+  const lengths = data.boom_lengths;
+  const anchors = data.anchors;
 
-  // Decode the tracks once: rigid parts and deflections in metres.
+  // Decode the tracks once: angles in radians, deflections in metres.
   for (const panel of data.panels) {
     for (const track of panel.tracks) {
-      track.r = Float64Array.from(track.rigid, (v) => v * data.rigid_unit);
+      track.a = Float64Array.from(track.angles, (v) => v * data.angle_unit);
       track.d = track.deflection.length
         ? Float64Array.from(track.deflection, (v) => v * track.deflection_unit)
         : null;
-      delete track.rigid;
+      delete track.angles;
       delete track.deflection;
       // Forces in N, pressures in Pa (stored in kPa).
       for (const c of track.cylinders) {
@@ -101,11 +104,24 @@
 
   // Point k of track at frame (i, w) with deflection factor s, in metres.
   function point(track, i, w, s, k) {
+    const anchor = anchors[k];
+    let x = anchor.at[0];
+    let y = anchor.at[1];
+    if (anchor.boom !== null) {
+      // The rigid part: along the chords of the booms up to this one.
+      const angles = track.a;
+      const next = w > 0 ? i + 1 : i;
+      x = 0;
+      y = 0;
+      for (let j = 0; j <= anchor.boom; j++) {
+        const theta = angles[i * booms + j] + w * (angles[next * booms + j] - angles[i * booms + j]);
+        const length = j < anchor.boom ? lengths[j] : anchor.at[0];
+        x += length * Math.cos(theta);
+        y += length * Math.sin(theta);
+      }
+    }
     const a = 2 * (i * perFrame + k);
     const b = w > 0 ? a + 2 * perFrame : a;
-    const r = track.r;
-    let x = r[a] + w * (r[b] - r[a]);
-    let y = r[a + 1] + w * (r[b + 1] - r[a + 1]);
     if (track.d) {
       const d = track.d;
       x += s * (d[a] + w * (d[b] - d[a]));
