@@ -11,6 +11,11 @@
 //! moment EI v''(l/2) at the middle of the boom that carries the rod end (N m). The high pass
 //! (s - s_f) lets the slow changes of the static load through without a command, so the
 //! feedback only acts on vibration. After an emergency stop u = 0.
+//!
+//! A master outside the scenario (a co-simulation, see [`crate::study::plant`]) may override
+//! each cylinder's drive through [`Overrides`]: the valve command u of a hydraulic cylinder
+//! (replacing the controller above, saturated to [-1, 1]), the reference length of a stroke
+//! drive (held, with zero rate and acceleration) and a force offset added to f0 of a passive one.
 
 pub(crate) mod manoeuvre;
 pub(crate) mod profile;
@@ -25,6 +30,7 @@ pub(crate) use shaping::{Shaper, ShaperKind};
 use crate::dynamics::Scalar;
 use crate::model::{HydraulicCylinder, Model};
 use serde::{Deserialize, Serialize};
+use std::cell::Cell;
 
 /// The signal fed back by active damping.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -148,6 +154,71 @@ pub(crate) struct Actuation {
     pub active_damping: Option<ActiveDamping>,
     /// Strain-signal coefficients of each cylinder: (coordinate index, EI phi_p''(l/2)).
     strain_coefficients: Vec<Vec<(usize, f64)>>,
+    /// Inputs set from outside the scenario; none set by default.
+    pub overrides: Overrides,
+}
+
+/// Drive inputs set from outside the scenario, one entry per cylinder, each held until it is
+/// set again. They are cells so that a master can change them between communication points
+/// while the system is shared with its integrator; nothing set means the scenario's own
+/// behaviour.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Overrides {
+    valve_command: Vec<Cell<Option<f64>>>,
+    reference_length: Vec<Cell<Option<f64>>>,
+    force_offset: Vec<Cell<f64>>,
+}
+
+impl Overrides {
+    /// Nothing overridden, for `cylinders` cylinders.
+    fn none(cylinders: usize) -> Overrides {
+        Overrides {
+            valve_command: vec![Cell::new(None); cylinders],
+            reference_length: vec![Cell::new(None); cylinders],
+            force_offset: vec![Cell::new(0.0); cylinders],
+        }
+    }
+
+    /// Replace cylinder `j`'s controller by the valve command `u` (saturated to [-1, 1]).
+    pub fn set_valve_command(&self, j: usize, u: f64) {
+        self.valve_command[j].set(Some(u));
+    }
+
+    /// The valve command set for cylinder `j`, if any.
+    pub fn valve_command(&self, j: usize) -> Option<f64> {
+        self.valve_command[j].get()
+    }
+
+    /// Replace cylinder `j`'s reference by the fixed length `y` (m).
+    pub fn set_reference_length(&self, j: usize, y: f64) {
+        self.reference_length[j].set(Some(y));
+    }
+
+    /// The reference length set for cylinder `j` (m), if any.
+    pub fn reference_length(&self, j: usize) -> Option<f64> {
+        self.reference_length[j].get()
+    }
+
+    /// Add `f` (N) to cylinder `j`'s preload f0.
+    pub fn set_force_offset(&self, j: usize, f: f64) {
+        self.force_offset[j].set(f);
+    }
+
+    /// Set the valve commands and reference lengths of every cylinder as given (None: not
+    /// overridden).
+    pub fn restore(&self, valve_commands: &[Option<f64>], reference_lengths: &[Option<f64>]) {
+        for (cell, &u) in self.valve_command.iter().zip(valve_commands) {
+            cell.set(u);
+        }
+        for (cell, &y) in self.reference_length.iter().zip(reference_lengths) {
+            cell.set(y);
+        }
+    }
+
+    /// The force offset of cylinder `j` (N), 0 unless set.
+    pub fn force_offset(&self, j: usize) -> f64 {
+        self.force_offset[j].get()
+    }
 }
 
 impl Actuation {
@@ -181,6 +252,16 @@ impl Actuation {
             references,
             active_damping,
             strain_coefficients,
+            overrides: Overrides::none(model.cylinders.len()),
+        }
+    }
+
+    /// (y_ref, y_ref', y_ref'') of cylinder `cylinder` at time `t` (s): its reference, or the
+    /// overriding length held with zero rate and acceleration (m, m/s, m/s^2).
+    pub fn stroke_reference(&self, cylinder: usize, t: f64) -> [f64; 3] {
+        match self.overrides.reference_length(cylinder) {
+            Some(y) => [y, 0.0, 0.0],
+            None => self.references[cylinder].sample(t),
         }
     }
 
@@ -235,7 +316,8 @@ impl Actuation {
     }
 
     /// Valve command u in [-1, 1] of hydraulic cylinder `cylinder` at time `t` (s), length
-    /// `length` (m), chamber pressures `p` (Pa) and high-passed damping signal `highpassed`.
+    /// `length` (m), chamber pressures `p` (Pa) and high-passed damping signal `highpassed`; the
+    /// overriding command instead, once one is set.
     pub fn valve_command<T: Scalar>(
         &self,
         cylinder: usize,
@@ -245,6 +327,9 @@ impl Actuation {
         p: [T; 2],
         highpassed: T,
     ) -> T {
+        if let Some(u) = self.overrides.valve_command(cylinder) {
+            return T::from(u.clamp(-1.0, 1.0));
+        }
         let r = &self.references[cylinder];
         if r.stopped(t) {
             return T::zero();

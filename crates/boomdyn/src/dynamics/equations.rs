@@ -294,7 +294,12 @@ impl Model {
             let law = &cylinder.law;
             let drive_force = match &cylinder.drive {
                 Drive::Passive {} => {
-                    T::from(law.preload)
+                    // f0 plus the offset a master may add; exactly f0 without one.
+                    let preload = match inputs.force_offsets.get(index) {
+                        Some(&offset) if offset != 0.0 => law.preload + offset,
+                        _ => law.preload,
+                    };
+                    T::from(preload)
                         - (state.length - law.free_length) * law.stiffness
                         - state.rate * law.damping
                 }
@@ -696,6 +701,7 @@ mod tests {
                         let inputs = DriveInputs {
                             chamber_pressures: &[],
                             stroke_references: &references,
+                            force_offsets: &[],
                         };
                         let mut out = vec![0.0; nz];
                         if dispatched {
@@ -726,6 +732,7 @@ mod tests {
                         let inputs = DriveInputs {
                             chamber_pressures: &[],
                             stroke_references: &references,
+                            force_offsets: &[],
                         };
                         let zd: Vec<Dual64> = z.iter().map(|&x| Dual64::new(x, 1.0)).collect();
                         let vd: Vec<Dual64> = zdot.iter().map(|&x| Dual64::new(x, -0.5)).collect();

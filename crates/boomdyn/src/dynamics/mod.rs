@@ -82,6 +82,8 @@ pub struct DriveInputs<'a, T = f64> {
     pub chamber_pressures: &'a [[T; 2]],
     /// (y_ref, y_ref', y_ref'') of each cylinder (m, m/s, m/s^2).
     pub stroke_references: &'a [[f64; 3]],
+    /// Force added to the preload f0 of each passive cylinder (N); none when empty.
+    pub force_offsets: &'a [f64],
 }
 
 impl<T> DriveInputs<'_, T> {
@@ -90,6 +92,7 @@ impl<T> DriveInputs<'_, T> {
         DriveInputs {
             chamber_pressures: &[],
             stroke_references: &[],
+            force_offsets: &[],
         }
     }
 }
@@ -101,6 +104,8 @@ pub struct DriveInputBuffers<T = f64> {
     pub chamber_pressures: Vec<[T; 2]>,
     /// (y_ref, y_ref', y_ref'') of each cylinder (m, m/s, m/s^2).
     pub stroke_references: Vec<[f64; 3]>,
+    /// Force added to the preload f0 of each passive cylinder (N).
+    pub force_offsets: Vec<f64>,
 }
 
 impl<T: Scalar> DriveInputBuffers<T> {
@@ -110,6 +115,7 @@ impl<T: Scalar> DriveInputBuffers<T> {
         DriveInputBuffers {
             chamber_pressures: vec![[T::zero(); 2]; model.cylinders.len()],
             stroke_references: vec![[0.0; 3]; model.cylinders.len()],
+            force_offsets: vec![0.0; model.cylinders.len()],
         }
     }
 
@@ -118,6 +124,7 @@ impl<T: Scalar> DriveInputBuffers<T> {
         DriveInputs {
             chamber_pressures: &self.chamber_pressures,
             stroke_references: &self.stroke_references,
+            force_offsets: &self.force_offsets,
         }
     }
 }

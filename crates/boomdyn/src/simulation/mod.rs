@@ -24,7 +24,8 @@ use std::time::Instant;
 
 mod results;
 pub use results::{
-    BoomResults, Column, CylinderResults, HydraulicResults, ModeResults, PlatformResults, Results,
+    BoomResults, BoomSample, Column, CylinderResults, CylinderSample, HydraulicResults,
+    HydraulicSample, ModeResults, PlatformResults, PlatformSample, Results, Sample,
 };
 
 /// Why a simulation could not start.
@@ -203,6 +204,32 @@ impl ArmSystem {
         &self.layout
     }
 
+    /// The compiled model.
+    pub fn model(&self) -> &Model {
+        &self.model
+    }
+
+    /// The actuation, whose [`Actuation::overrides`] a master may change between steps.
+    pub fn actuation(&self) -> &Actuation {
+        &self.actuation
+    }
+
+    /// `settings` with [`crate::solve::Method::Auto`] resolved for this model by the smallest
+    /// structural damping ratio of its booms with modes.
+    pub fn resolved(&self, settings: &SolverSettings) -> SolverSettings {
+        let min_damping = self
+            .model
+            .booms
+            .iter()
+            .zip(&self.model.arm.booms)
+            .filter(|(b, _)| b.modes > 0)
+            .map(|(_, a)| a.damping_ratio)
+            .reduce(f64::min);
+        let mut settings = *settings;
+        settings.method = settings.method.resolve(min_damping);
+        settings
+    }
+
     /// The Jacobian dg/dx at (t, x), column by column from the exact products J e_i of
     /// [`OdeSystem::jacobian_vector_product`]; `None` if an evaluation fails (the reason is in
     /// [`OdeSystem::failure`]).
@@ -249,7 +276,10 @@ impl ArmSystem {
                     inputs.chamber_pressures[j] = HydraulicState::read(&x[block]).pressures;
                 }
                 (Drive::Stroke {}, _) => {
-                    inputs.stroke_references[j] = act.references[j].sample(t);
+                    inputs.stroke_references[j] = act.stroke_reference(j, t);
+                }
+                (Drive::Passive {}, _) => {
+                    inputs.force_offsets[j] = act.overrides.force_offset(j);
                 }
                 _ => {}
             }
@@ -336,6 +366,78 @@ impl OdeSystem for ArmSystem {
     }
 }
 
+/// Forms the [`Sample`] of a state: the coordinates and rates, the platform position and
+/// acceleration (from z'' of one evaluation of the system), the cylinder lengths, rates and
+/// forces, the references of the driven cylinders and the hydraulic states.
+pub(crate) struct Sampler {
+    system: Rc<ArmSystem>,
+    scratch: Scratch,
+    dx: Vec<f64>,
+    sample: Sample,
+}
+
+impl Sampler {
+    /// A sampler of `system`'s states.
+    pub fn new(system: Rc<ArmSystem>) -> Sampler {
+        Sampler {
+            scratch: system.scratch(),
+            dx: vec![0.0; system.dimension()],
+            sample: Sample::for_model(&system.model),
+            system,
+        }
+    }
+
+    /// The sample of state `x` at time `t` (s).
+    pub fn sample(&mut self, t: f64, x: &[f64]) -> &Sample {
+        let (model, system) = (&self.system.model, &*self.system);
+        let nz = model.coordinates();
+        let z = &x[..nz];
+        let r = &mut self.sample;
+        r.time = t;
+        for (b, boom) in model.booms.iter().zip(&mut r.booms) {
+            boom.angle = x[b.theta_index];
+            boom.angular_velocity = x[nz + b.theta_index];
+            for p in 0..b.modes {
+                boom.q[p] = x[b.mode_offset + p];
+                boom.dq[p] = x[nz + b.mode_offset + p];
+            }
+        }
+        let ok = system
+            .derivative(t, x, &mut self.scratch, &mut self.dx)
+            .is_ok();
+        let ws = &mut self.scratch.workspace;
+        let (p, a) = if ok {
+            model.platform_position_and_acceleration(z, &x[nz..2 * nz], &self.dx[nz..2 * nz], ws)
+        } else {
+            (model.platform_position(z, ws), [f64::NAN; 2])
+        };
+        r.platform = PlatformSample {
+            x: p[0],
+            y: p[1],
+            ax: a[0],
+            ay: a[1],
+        };
+        let act = &system.actuation;
+        for (j, (s, c)) in ws.cylinders.iter().zip(&mut r.cylinders).enumerate() {
+            c.length = s.length;
+            c.velocity = s.rate;
+            c.force = if ok { s.force } else { f64::NAN };
+            if let Some(reference) = &mut c.reference {
+                *reference = act.stroke_reference(j, t)[0];
+            }
+            if let (Some(h), Some(block)) = (&mut c.hydraulic, system.layout.hydraulic(j)) {
+                let state = HydraulicState::read(&x[block]);
+                *h = HydraulicSample {
+                    piston_pressure: state.pressures[0],
+                    rod_pressure: state.pressures[1],
+                    spool: state.spool,
+                };
+            }
+        }
+        &self.sample
+    }
+}
+
 /// The outcome of one run: samples up to the end or up to the failure.
 #[derive(Debug, Clone)]
 pub struct RunResult {
@@ -382,65 +484,17 @@ pub(crate) fn simulate_driven(
     settings: &SolverSettings,
     progress: &mut dyn FnMut(f64),
 ) -> Result<RunResult, SimulationError> {
-    let nz = model.coordinates();
     let system = Rc::new(ArmSystem::driven(model.clone(), actuation)?);
-    let layout = system.layout().clone();
-    layout.check(x0)?;
+    system.layout().check(x0)?;
     // Every channel holds grid.len() samples at the end: reserved once rather than grown by
     // copies (up to 2^20 samples, 8 MiB a channel; beyond that they grow as they fill).
     let mut results = Results::for_model(model, grid.len().min(1 << 20));
-    let mut scratch = system.scratch();
-    let mut dx = vec![0.0; x0.len()];
-    let min_damping = model
-        .booms
-        .iter()
-        .zip(&model.arm.booms)
-        .filter(|(b, _)| b.modes > 0)
-        .map(|(_, a)| a.damping_ratio)
-        .reduce(f64::min);
-    let mut settings = *settings;
-    settings.method = settings.method.resolve(min_damping);
-    let settings = &settings;
+    let mut sampler = Sampler::new(system.clone());
+    let settings = &system.resolved(settings);
     let method = integrator(settings.method);
-    let sampler = system.clone();
     let start = Instant::now();
     let outcome = method.integrate(system, x0, grid, settings, &mut |t, x| {
-        let z = &x[..nz];
-        let r = &mut results;
-        r.time.push(t);
-        for (b, boom) in model.booms.iter().zip(&mut r.booms) {
-            boom.angle.push(x[b.theta_index]);
-            boom.angular_velocity.push(x[nz + b.theta_index]);
-            for (p, mode) in boom.modes.iter_mut().enumerate() {
-                mode.coordinate.push(x[b.mode_offset + p]);
-                mode.rate.push(x[nz + b.mode_offset + p]);
-            }
-        }
-        let ok = sampler.derivative(t, x, &mut scratch, &mut dx).is_ok();
-        let ws = &mut scratch.workspace;
-        let (p, a) = if ok {
-            model.platform_position_and_acceleration(z, &x[nz..2 * nz], &dx[nz..2 * nz], ws)
-        } else {
-            (model.platform_position(z, ws), [f64::NAN; 2])
-        };
-        r.platform.x.push(p[0]);
-        r.platform.y.push(p[1]);
-        r.platform.ax.push(a[0]);
-        r.platform.ay.push(a[1]);
-        let act = &sampler.actuation;
-        for (j, (s, c)) in ws.cylinders.iter().zip(&mut r.cylinders).enumerate() {
-            c.length.push(s.length);
-            c.force.push(if ok { s.force } else { f64::NAN });
-            if let Some(reference) = &mut c.reference {
-                reference.push(act.references[j].sample(t)[0]);
-            }
-            if let (Some(h), Some(block)) = (&mut c.hydraulic, layout.hydraulic(j)) {
-                let state = HydraulicState::read(&x[block]);
-                h.piston_pressure.push(state.pressures[0]);
-                h.rod_pressure.push(state.pressures[1]);
-                h.spool.push(state.spool);
-            }
-        }
+        results.push(sampler.sample(t, x));
         progress(t);
     });
     let wall_time = start.elapsed().as_secs_f64();

@@ -80,6 +80,103 @@ pub struct HydraulicResults {
     pub spool: Vec<f64>,
 }
 
+/// The state of the arm and its drives at one instant: what one sample of [`Results`] holds,
+/// plus the cylinder velocities. SI units, radians.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Sample {
+    /// Time t (s).
+    pub time: f64,
+    /// One entry per boom, from the turret outwards.
+    pub booms: Vec<BoomSample>,
+    /// Platform position x, y (m) and acceleration ax, ay (m/s^2, NaN if the accelerations
+    /// failed).
+    pub platform: PlatformSample,
+    /// One entry per cylinder, in scenario order.
+    pub cylinders: Vec<CylinderSample>,
+}
+
+/// One boom at one instant.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct BoomSample {
+    /// Absolute chord angle theta_k (rad).
+    pub angle: f64,
+    /// Angular velocity theta_k' (rad/s).
+    pub angular_velocity: f64,
+    /// Modal coordinates q_kp (m), one per mode.
+    pub q: Vec<f64>,
+    /// Their rates q_kp' (m/s).
+    pub dq: Vec<f64>,
+}
+
+/// The platform at one instant.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct PlatformSample {
+    /// X coordinate (m).
+    pub x: f64,
+    /// Y coordinate (m), up.
+    pub y: f64,
+    /// Acceleration along X (m/s^2).
+    pub ax: f64,
+    /// Acceleration along Y (m/s^2).
+    pub ay: f64,
+}
+
+/// One cylinder at one instant.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct CylinderSample {
+    /// Length y (m).
+    pub length: f64,
+    /// Rate y' (m/s), extending positive.
+    pub velocity: f64,
+    /// Force on the arm along its axis, pushing positive, piston inertia included (N; NaN if
+    /// the accelerations failed).
+    pub force: f64,
+    /// Reference length y_ref (m), for a driven cylinder.
+    pub reference: Option<f64>,
+    /// Chamber pressures and spool, for a hydraulic cylinder.
+    pub hydraulic: Option<HydraulicSample>,
+}
+
+/// The states of a hydraulic cylinder at one instant.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct HydraulicSample {
+    /// Piston-side pressure p_A (Pa, gauge).
+    pub piston_pressure: f64,
+    /// Rod-side pressure p_B (Pa, gauge).
+    pub rod_pressure: f64,
+    /// Spool position x in [-1, 1] (fraction of the rated opening).
+    pub spool: f64,
+}
+
+impl Sample {
+    /// A zero sample with the channels of `model`.
+    pub(crate) fn for_model(model: &Model) -> Sample {
+        Sample {
+            time: 0.0,
+            booms: model
+                .booms
+                .iter()
+                .map(|b| BoomSample {
+                    q: vec![0.0; b.modes],
+                    dq: vec![0.0; b.modes],
+                    ..Default::default()
+                })
+                .collect(),
+            platform: PlatformSample::default(),
+            cylinders: model
+                .cylinders
+                .iter()
+                .map(|c| CylinderSample {
+                    reference: (!c.drive.is_passive()).then_some(0.0),
+                    hydraulic: matches!(c.drive, Drive::Hydraulic(_))
+                        .then(HydraulicSample::default),
+                    ..Default::default()
+                })
+                .collect(),
+        }
+    }
+}
+
 /// One column of [`Results::columns`]: its name in files, its unit and its values.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Column<'a> {
@@ -131,6 +228,36 @@ impl Results {
                     }),
                 })
                 .collect(),
+        }
+    }
+
+    /// Append `sample`, which has the channels of these results.
+    pub(crate) fn push(&mut self, sample: &Sample) {
+        self.time.push(sample.time);
+        for (b, r) in sample.booms.iter().zip(&mut self.booms) {
+            r.angle.push(b.angle);
+            r.angular_velocity.push(b.angular_velocity);
+            for ((q, dq), mode) in b.q.iter().zip(&b.dq).zip(&mut r.modes) {
+                mode.coordinate.push(*q);
+                mode.rate.push(*dq);
+            }
+        }
+        let p = &sample.platform;
+        self.platform.x.push(p.x);
+        self.platform.y.push(p.y);
+        self.platform.ax.push(p.ax);
+        self.platform.ay.push(p.ay);
+        for (c, r) in sample.cylinders.iter().zip(&mut self.cylinders) {
+            r.length.push(c.length);
+            r.force.push(c.force);
+            if let (Some(reference), Some(y)) = (&mut r.reference, c.reference) {
+                reference.push(y);
+            }
+            if let (Some(h), Some(s)) = (&mut r.hydraulic, c.hydraulic) {
+                h.piston_pressure.push(s.piston_pressure);
+                h.rod_pressure.push(s.rod_pressure);
+                h.spool.push(s.spool);
+            }
         }
     }
 

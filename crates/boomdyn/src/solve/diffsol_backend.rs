@@ -27,7 +27,7 @@ type RhsFn = Box<dyn Fn(&[f64], &[f64], f64, &mut [f64])>;
 type JacFn = Box<dyn Fn(&[f64], &[f64], f64, &[f64], &mut [f64])>;
 type InitFn = Box<dyn Fn(&[f64], f64, &mut [f64])>;
 type Unit = UnitCallable<Mat>;
-type Equations = OdeSolverEquations<
+pub(super) type Equations = OdeSolverEquations<
     Mat,
     Closure<Mat, RhsFn, JacFn>,
     ConstantClosure<Mat, InitFn>,
@@ -53,13 +53,15 @@ struct JacobianCache {
 
 /// Evaluations of g (`calls`) and exact Jacobian-vector products (`products`) so far.
 #[derive(Default)]
-struct Counters {
-    calls: Cell<usize>,
-    products: Cell<usize>,
+pub(super) struct Counters {
+    pub calls: Cell<usize>,
+    pub products: Cell<usize>,
 }
 
-fn build(
+/// The diffsol problem of `system` from x(`t0`) = `x0` (s).
+pub(super) fn build(
     system: Rc<dyn OdeSystem>,
+    t0: f64,
     x0: &[f64],
     settings: &SolverSettings,
     counters: Rc<Counters>,
@@ -114,7 +116,7 @@ fn build(
     let x0 = x0.to_vec();
     let init: InitFn = Box::new(move |_p, _t, y| y.copy_from_slice(&x0));
     let mut problem = OdeBuilder::<Mat>::new()
-        .t0(0.0)
+        .t0(t0)
         .rtol(settings.rtol)
         .atol(vec![settings.atol])
         .rhs_implicit(rhs, jac)
@@ -124,7 +126,7 @@ fn build(
     Ok(problem)
 }
 
-fn translate(e: DiffsolError, t: f64, system: &dyn OdeSystem) -> SolveError {
+pub(super) fn translate(e: DiffsolError, t: f64, system: &dyn OdeSystem) -> SolveError {
     if let Some(source) = system.failure() {
         return SolveError::System { t, source };
     }
@@ -200,7 +202,7 @@ impl Integrator for DiffsolIntegrator {
             error,
             statistics: SolverStatistics::default(),
         };
-        let problem = build(system.clone(), x0, settings, counters.clone()).map_err(|e| {
+        let problem = build(system.clone(), 0.0, x0, settings, counters.clone()).map_err(|e| {
             fail(SolveError::Solver {
                 t: 0.0,
                 message: e.to_string(),

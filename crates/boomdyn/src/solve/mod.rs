@@ -9,9 +9,11 @@
 mod diffsol_backend;
 mod dop853_backend;
 mod esdirk547;
+mod stepper;
 
 pub(crate) use diffsol_backend::DiffsolIntegrator;
 pub(crate) use dop853_backend::Dop853Integrator;
+pub(crate) use stepper::{stepper, Stepper};
 
 use crate::dynamics::DynamicsError;
 use serde::{Deserialize, Serialize};

@@ -7,6 +7,8 @@
 //! - [`presets`]: the scenarios that ship with boomdyn.
 //! - [`run`]: a case against its rigid, ideally tracked twin ([`run::run`], [`run::compare`]).
 //! - [`modes`]: natural modes at a pose, frequency maps, the equations at one state.
+//! - [`plant`]: a case stepped from outside with inputs held between communication points
+//!   (co-simulation, the FMU).
 //! - [`control`]: the same manoeuvre uncontrolled, shaped and actively damped.
 //! - [`convergence`]: the same case with more and more modes.
 //! - [`sweep`]: parameter studies over scenario fields, parallel and resumable.
@@ -16,6 +18,7 @@ pub mod control;
 pub mod convergence;
 pub mod fields;
 pub mod modes;
+pub mod plant;
 pub mod presets;
 pub mod run;
 pub mod scenario;

@@ -491,6 +491,7 @@ fn accelerations_match_the_values_recorded_before_the_fixed_size_code() {
         let inputs = DriveInputs {
             chamber_pressures: &[],
             stroke_references: &references,
+            force_offsets: &[],
         };
         let mut out = vec![0.0; nz];
         model

@@ -7,4 +7,5 @@ mod drives;
 mod equations;
 mod jacobian;
 mod modal;
+mod plant;
 mod simulation;
