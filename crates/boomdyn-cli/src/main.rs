@@ -4,6 +4,7 @@
 mod analyze;
 mod case;
 mod control;
+mod fmu;
 mod inspect;
 mod simulate;
 
@@ -108,6 +109,22 @@ enum Command {
         #[command(flatten)]
         case: CaseArgs,
     },
+    /// Write the case as a Co-Simulation FMU (FMI 2.0 or 3.0) for Simulink, OpenModelica,
+    /// fmpy and other importers: the variables are listed in the README.
+    Fmu {
+        #[command(flatten)]
+        source: ScenarioArgs,
+        #[command(flatten)]
+        model: ModelArgs,
+        #[command(flatten)]
+        run: RunArgs,
+        /// FMI version: 2 (2.0, what every importer takes) or 3 (3.0).
+        #[arg(long, default_value_t = 2, value_parser = clap::value_parser!(u8).range(2..=3))]
+        fmi: u8,
+        /// The FMU file to write.
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// List the presets.
     Presets,
     /// Print a preset as a complete, commented TOML scenario.
@@ -149,6 +166,13 @@ fn main() -> ExitCode {
         } => analyze::cmd_convergence(source, run, &output.out, modes),
         Command::Sweep { sweep, out } => analyze::cmd_sweep(sweep, out),
         Command::Control { case } => control::cmd_control(case),
+        Command::Fmu {
+            source,
+            model,
+            run,
+            fmi,
+            out,
+        } => fmu::cmd_fmu(source, model, run, *fmi, out),
         Command::Presets => {
             for (name, description) in PRESETS {
                 println!("{name:<9} {description}");

@@ -1,0 +1,136 @@
+//! boomdyn as a Functional Mock-up Unit: the flexible arm with its drives as a Co-Simulation
+//! FMU for FMI 2.0 and FMI 3.0.
+//!
+//! The shared library exports the `fmi2*` functions ([`fmi2`]) and the `fmi3*` functions
+//! ([`fmi3`]), both on the same [`instance::Instance`]; `boomdyn fmu` writes the FMU around it:
+//! `modelDescription.xml` from [`description`], the library under the name of the model
+//! identifier, and the scenario as `resources/scenario.toml`, read at instantiation.
+//!
+//! The signatures follow the standard's headers (`fmi2FunctionTypes.h`, `fmi2TypesPlatform.h`,
+//! `fmi3FunctionTypes.h`, `fmi3PlatformTypes.h`). Every export catches panics, so that none
+//! crosses the C boundary: a panic becomes an `Error` status with its message logged.
+//! Functions of Model Exchange, Scheduled Execution, clocks and the types other than Float64
+//! are not supported: the FMU declares none of them, and those that exist in the Co-Simulation
+//! interface return `Error` with a message.
+
+pub mod description;
+pub mod fmi2;
+pub mod fmi3;
+pub mod instance;
+
+use instance::{Instance, Status};
+use std::ffi::{c_char, c_void, CStr};
+use std::panic::{catch_unwind, AssertUnwindSafe};
+
+/// The text of a C string, lossy; empty for a null pointer.
+///
+/// # Safety
+/// `s` is null or a NUL-terminated string.
+unsafe fn text(s: *const c_char) -> String {
+    if s.is_null() {
+        String::new()
+    } else {
+        CStr::from_ptr(s).to_string_lossy().into_owned()
+    }
+}
+
+/// The message of a caught panic.
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "a panic without a message".into())
+}
+
+/// Run `f` on the instance behind the handle `c`, catching panics: a null handle or a panic
+/// gives [`Status::Error`] (the panic logged, the instance in its error state).
+///
+/// # Safety
+/// `c` is null or a handle returned by an instantiate function and not freed.
+unsafe fn with_instance(c: *mut c_void, f: impl FnOnce(&mut Instance) -> Status) -> i32 {
+    let Some(instance) = (c as *mut Instance).as_mut() else {
+        return Status::Error as i32;
+    };
+    match catch_unwind(AssertUnwindSafe(|| f(&mut *instance))) {
+        Ok(status) => status as i32,
+        Err(payload) => {
+            let message = format!("internal error: {}", panic_message(&*payload));
+            let _ = catch_unwind(AssertUnwindSafe(|| instance.fail(&message)));
+            Status::Error as i32
+        }
+    }
+}
+
+/// The slices of `n` value references and values; empty for n = 0 (the pointers may be null).
+///
+/// # Safety
+/// For n > 0 both pointers point to at least n elements.
+unsafe fn slices<'a, T>(vr: *const u32, values: *mut T, n: usize) -> (&'a [u32], &'a mut [T]) {
+    if n == 0 || vr.is_null() || values.is_null() {
+        (&[], &mut [])
+    } else {
+        (
+            std::slice::from_raw_parts(vr, n),
+            std::slice::from_raw_parts_mut(values, n),
+        )
+    }
+}
+
+/// Free an instance made by an instantiate function, catching panics.
+///
+/// # Safety
+/// `c` is null or a handle returned by an instantiate function and not freed.
+unsafe fn free_instance(c: *mut c_void) {
+    if !c.is_null() {
+        let _ = catch_unwind(AssertUnwindSafe(|| drop(Box::from_raw(c as *mut Instance))));
+    }
+}
+
+/// Save the state of the instance into `*state` (a new box, or the one already there).
+///
+/// # Safety
+/// `c` as for [`with_instance`]; `state` is null or points to null or to a state of this FMU.
+unsafe fn get_state(c: *mut c_void, state: *mut *mut c_void) -> i32 {
+    with_instance(c, |i| {
+        if state.is_null() {
+            return i.fail("getFMUState: the pointer to the state is null");
+        }
+        match i.save() {
+            Ok(snapshot) => {
+                let existing = *state as *mut instance::Snapshot;
+                match existing.as_mut() {
+                    Some(old) => *old = snapshot,
+                    None => *state = Box::into_raw(Box::new(snapshot)) as *mut c_void,
+                }
+                Status::Ok
+            }
+            Err(status) => status,
+        }
+    })
+}
+
+/// Restore the state `state` saved by [`get_state`].
+///
+/// # Safety
+/// `c` as for [`with_instance`]; `state` is null or a state of this FMU not freed.
+unsafe fn set_state(c: *mut c_void, state: *mut c_void) -> i32 {
+    with_instance(c, |i| match (state as *const instance::Snapshot).as_ref() {
+        Some(snapshot) => i.restore(snapshot),
+        None => i.fail("setFMUState: the state is null"),
+    })
+}
+
+/// Free the state `*state` and set it to null.
+///
+/// # Safety
+/// `state` is null or points to null or to a state of this FMU not freed.
+unsafe fn free_state(c: *mut c_void, state: *mut *mut c_void) -> i32 {
+    with_instance(c, |_| {
+        if !state.is_null() && !(*state).is_null() {
+            drop(Box::from_raw(*state as *mut instance::Snapshot));
+            *state = std::ptr::null_mut();
+        }
+        Status::Ok
+    })
+}
