@@ -487,3 +487,96 @@ fn the_shared_case_arguments_reach_every_command() {
     );
     let _ = std::fs::remove_dir_all(&out);
 }
+
+/// `boomdyn fmu` with `BOOMDYN_FMU_LIBRARY` set to `library`.
+fn fmu(library: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_boomdyn"))
+        .arg("fmu")
+        .args(args)
+        .env("BOOMDYN_FMU_LIBRARY", library)
+        .output()
+        .expect("the binary runs")
+}
+
+/// The FMU is the standard zip: the description, the library under the model identifier in
+/// the platform folder of the FMI version, and the scenario; without the library nothing is
+/// written. (The library here is a stand-in: the fmpy tests load the real one.)
+#[test]
+fn fmu_packs_the_description_the_library_and_the_scenario() {
+    let out = scratch("fmu");
+    std::fs::create_dir_all(&out).unwrap();
+    let library = out.join("libstand_in.so");
+    std::fs::write(&library, b"a stand-in for the shared library").unwrap();
+    for (version, folder) in [("2", "binaries/linux64"), ("3", "binaries/x86_64-linux")] {
+        let path = out.join(format!("luffing{version}.fmu"));
+        let o = fmu(
+            &library,
+            &[
+                "--preset",
+                "luffing",
+                "--fmi",
+                version,
+                "--out",
+                path.to_str().unwrap(),
+            ],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        let mut archive = zip::ZipArchive::new(std::fs::File::open(&path).unwrap()).unwrap();
+        let names: Vec<String> = (0..archive.len())
+            .map(|i| archive.by_index(i).unwrap().name().unwrap().to_string())
+            .collect();
+        let so = format!("{folder}/boomdyn_luffing.so");
+        assert_eq!(
+            names,
+            [
+                "modelDescription.xml",
+                so.as_str(),
+                "resources/scenario.toml"
+            ]
+        );
+        let read = |archive: &mut zip::ZipArchive<std::fs::File>, name: &str| {
+            let mut bytes = Vec::new();
+            std::io::Read::read_to_end(&mut archive.by_name(name).unwrap(), &mut bytes).unwrap();
+            bytes
+        };
+        assert_eq!(
+            read(&mut archive, &so),
+            b"a stand-in for the shared library"
+        );
+        let xml = String::from_utf8(read(&mut archive, "modelDescription.xml")).unwrap();
+        assert!(
+            xml.contains(&format!(r#"fmiVersion="{version}.0""#)),
+            "{xml}"
+        );
+        for name in [
+            "cylinder[1].valve_command",
+            "cylinder[2].position_gain",
+            "boom[2].q[2]",
+            "cylinder[2].pressure_b",
+        ] {
+            assert!(xml.contains(&format!(r#"name="{name}""#)), "{name} missing");
+        }
+        assert!(xml.contains(r#"<Unit name="Pa">"#));
+        let toml = String::from_utf8(read(&mut archive, "resources/scenario.toml")).unwrap();
+        let scenario = boomdyn::study::Scenario::from_toml_str(&toml).unwrap();
+        assert_eq!(scenario.name, "luffing");
+    }
+    let missing = out.join("none.fmu");
+    let o = fmu(
+        &out.join("libmissing.so"),
+        &["--preset", "luffing", "--out", missing.to_str().unwrap()],
+    );
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("libmissing.so: no such file"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!missing.exists());
+    let o = fmu(
+        &library,
+        &["--fmi", "4", "--out", missing.to_str().unwrap()],
+    );
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--fmi"), "{}", stderr(&o));
+}

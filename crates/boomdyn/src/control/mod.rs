@@ -13,7 +13,7 @@
 //! feedback only acts on vibration. After an emergency stop u = 0.
 //!
 //! A master outside the scenario (a co-simulation, see [`crate::study::plant`]) may override
-//! each cylinder's drive through [`Overrides`]: the valve command u of a hydraulic cylinder
+//! each cylinder's drive through `Overrides`: the valve command u of a hydraulic cylinder
 //! (replacing the controller above, saturated to [-1, 1]), the reference length of a stroke
 //! drive (held, with zero rate and acceleration) and a force offset added to f0 of a passive one.
 
