@@ -310,7 +310,10 @@ impl Stepper for Restarting {
             x,
             grid,
             &self.settings,
-            &mut |_, xs| last.copy_from_slice(xs),
+            &mut |_, xs| {
+                last.copy_from_slice(xs);
+                std::ops::ControlFlow::Continue(())
+            },
         );
         let add = |total: &mut SolverStatistics, s: SolverStatistics| {
             total.steps += s.steps;
@@ -350,5 +353,6 @@ fn shift_error(error: SolveError, t0: f64) -> SolveError {
         SolveError::NonFinite { t } => SolveError::NonFinite { t: t0 + t },
         SolveError::System { t, source } => SolveError::System { t: t0 + t, source },
         SolveError::Solver { t, message } => SolveError::Solver { t: t0 + t, message },
+        SolveError::Interrupted { t } => SolveError::Interrupted { t: t0 + t },
     }
 }

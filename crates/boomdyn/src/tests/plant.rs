@@ -3,7 +3,8 @@
 
 use crate::simulation::Results;
 use crate::study::plant::{Parameter, Plant, PlantError};
-use crate::study::{preset, run::run, Scenario};
+use crate::study::run::{quiet, run};
+use crate::study::{preset, Scenario};
 
 /// The preset `name` cut to `t_end` (s).
 fn scenario(name: &str, t_end: f64) -> Scenario {
@@ -16,7 +17,7 @@ fn scenario(name: &str, t_end: f64) -> Scenario {
 /// Largest difference between the plant stepped every `h` s and the run's samples at the same
 /// times, over the boom angles (rad), the cylinder lengths (m) and the platform x (m).
 fn stepped_against_run(s: &Scenario, h: f64) -> f64 {
-    let outcome = run(s, &s.name, &mut |_, _| {}).unwrap();
+    let outcome = run(s, &s.name, &mut quiet).unwrap();
     let r: &Results = &outcome.run.results;
     let mut plant = Plant::new(s, &s.name).unwrap();
     let per_sample = (s.time.dt_out / h).round() as usize;
