@@ -164,11 +164,15 @@ pub unsafe extern "C" fn fmi2SetupExperiment(
     _tolerance_defined: c_int,
     _tolerance: f64,
     start_time: f64,
-    _stop_time_defined: c_int,
-    _stop_time: f64,
+    stop_time_defined: c_int,
+    stop_time: f64,
 ) -> c_int {
-    // The tolerance is the parameter solver.rtol; the start time is kept for initialization.
-    with_instance(c, |i| i.set_start_time(start_time))
+    // The tolerance is the parameter solver.rtol; the start and stop times are kept for
+    // initialization.
+    with_instance(c, |i| match i.set_start_time(start_time) {
+        Status::Ok if stop_time_defined != 0 => i.set_stop_time(stop_time),
+        status => status,
+    })
 }
 
 #[no_mangle]

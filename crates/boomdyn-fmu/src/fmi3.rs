@@ -138,11 +138,14 @@ pub unsafe extern "C" fn fmi3EnterInitializationMode(
     _tolerance_defined: bool,
     _tolerance: f64,
     start_time: f64,
-    _stop_time_defined: bool,
-    _stop_time: f64,
+    stop_time_defined: bool,
+    stop_time: f64,
 ) -> c_int {
     // The tolerance is the parameter solver.rtol.
-    with_instance(instance, |i| i.enter_initialization(start_time))
+    with_instance(instance, |i| match i.enter_initialization(start_time) {
+        Status::Ok if stop_time_defined => i.set_stop_time(stop_time),
+        status => status,
+    })
 }
 
 #[no_mangle]

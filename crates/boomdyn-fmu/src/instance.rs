@@ -63,6 +63,8 @@ pub struct Instance {
     /// Whether parameters changed since the plant was set up.
     stale: bool,
     start_time: f64,
+    /// The master's stop time (s), if it declared one.
+    stop_time: Option<f64>,
     mode: Mode,
 }
 
@@ -97,6 +99,7 @@ impl Instance {
             plant,
             stale: false,
             start_time: 0.0,
+            stop_time: None,
             mode: Mode::Instantiated,
         })
     }
@@ -171,6 +174,20 @@ impl Instance {
         Status::Ok
     }
 
+    /// The master's stop time (s), before initialization: the solver shortens the step that
+    /// would pass it, as `boomdyn run` ends its last step at its end time.
+    pub fn set_stop_time(&mut self, stop_time: f64) -> Status {
+        let modes = [Mode::Instantiated, Mode::Initialization];
+        if let Err(s) = self.in_mode(&modes, "setting the stop time") {
+            return s;
+        }
+        if !stop_time.is_finite() {
+            return self.refuse(&format!("stopTime = {stop_time}: expected a finite time"));
+        }
+        self.stop_time = Some(stop_time);
+        Status::Ok
+    }
+
     /// The start time (s): the FMU time of the scenario's t = 0.
     pub fn start_time(&self) -> f64 {
         self.start_time
@@ -197,6 +214,9 @@ impl Instance {
         if let Err(s) = self.fresh() {
             return s;
         }
+        if let Some(stop) = self.stop_time {
+            self.plant.set_stop_time(stop - self.start_time);
+        }
         self.mode = Mode::Step;
         Status::Ok
     }
@@ -216,6 +236,7 @@ impl Instance {
         self.inputs.iter_mut().for_each(|i| *i = None);
         self.stale = true;
         self.start_time = 0.0;
+        self.stop_time = None;
         self.mode = Mode::Instantiated;
         match self.fresh() {
             Ok(()) => Status::Ok,

@@ -122,9 +122,11 @@ def test_fmpy_validation_reports_no_problem(fmu):
 def test_simulate_fmu_equals_boomdyn_run_within_the_solver_tolerance(fmu):
     """Inputs unset, output interval 0.01 s: every output equals timeseries.csv at the same
     times to rtol times the channel's largest magnitude (the scale at which the solver's
-    local error test, rtol |x| + atol, holds each state). With inputs unset the FMU's solver
-    takes the very steps of the run, so the differences are far below that: the bound is what
-    the FMU promises, not what it happens to reach. The cylinder velocities, not in the CSV,
+    local error test, rtol |x| + atol, holds each state): two integrations of the same
+    equations at the same tolerance may differ by that much. With inputs unset and fmpy's stop
+    time passed on, the FMU's solver takes the very steps of the run, so the differences are
+    at rounding (measured 3e-15 of the channel's largest value); the bound is what the FMU
+    promises, not what it happens to reach. The cylinder velocities, not in the CSV,
     are checked against central differences of the lengths at 2 ms, whose error is of order
     dt^2 y''' (bound 1e-3 of the largest velocity)."""
     md = read_model_description(str(fmu))

@@ -30,6 +30,10 @@ pub(crate) trait Stepper {
     fn advance(&mut self, t_end: f64, inputs_changed: bool) -> Result<(), SolveError>;
     /// Work done so far.
     fn statistics(&self) -> SolverStatistics;
+    /// Let no step pass `t` (s), the end of the whole run, as [`super::Integrator::integrate`]
+    /// stops its last step at the end of its grid (no effect on a restarting method, whose
+    /// steps end at every communication point anyway).
+    fn set_stop_time(&mut self, t: f64);
 }
 
 /// A stepper of `system` from x(`t0`) = `x0` with the concrete method of `settings`.
@@ -155,6 +159,8 @@ struct Persistent {
     /// Whether the inputs changed at the previous communication point too: then steps stop at
     /// the next one.
     driven: bool,
+    /// No step passes this time (s), if set.
+    stop: Option<f64>,
     scratch: Vec<f64>,
 }
 
@@ -183,6 +189,7 @@ impl Persistent {
             t: t0,
             x: x0.to_vec(),
             driven: false,
+            stop: None,
         })
     }
 }
@@ -201,6 +208,7 @@ impl Stepper for Persistent {
         let (t, x, scratch) = (self.t, &mut self.x, &mut self.scratch);
         let driven = inputs_changed && self.driven;
         self.driven = inputs_changed;
+        let stop = self.stop;
         self.solver.with_dependent_mut(|_, solver| {
             let fail = |e, at| translate(e, at, system);
             if inputs_changed {
@@ -218,16 +226,24 @@ impl Stepper for Persistent {
                 }
                 solver.set_derivative(scratch);
             }
-            // (A stop time within rounding of the solver's time is refused by diffsol.)
-            if driven && t_end - solver.internal_time() > 1e-12 * t_end.abs().max(1.0) {
-                solver.set_stop_time(t_end).map_err(|e| fail(e, t))?;
+            // Steps stop at t_end while the master keeps changing the inputs, else at the end
+            // of the run if one is set. (A stop time within rounding of the solver's time is
+            // refused by diffsol; once reached, diffsol forgets it.)
+            let ahead = |at: f64, solver: &CoreBox<'_>| {
+                at - solver.internal_time() > 1e-12 * at.abs().max(1.0)
+            };
+            match (driven, stop) {
+                (true, _) if ahead(t_end, solver) => {
+                    solver.set_stop_time(t_end).map_err(|e| fail(e, t))?
+                }
+                (false, Some(stop)) if ahead(stop, solver) => {
+                    solver.set_stop_time(stop).map_err(|e| fail(e, t))?
+                }
+                _ => {}
             }
             while solver.internal_time() < t_end {
                 let before = solver.internal_time();
-                let reason = solver.step().map_err(|e| fail(e, before))?;
-                if reason == OdeSolverStopReason::TstopReached {
-                    break;
-                }
+                solver.step().map_err(|e| fail(e, before))?;
             }
             let reached = solver.internal_time();
             if reached == t_end {
@@ -251,6 +267,10 @@ impl Stepper for Persistent {
         let counters = &*self.counters;
         self.solver
             .with_dependent(|_, solver| solver.statistics(counters))
+    }
+
+    fn set_stop_time(&mut self, t: f64) {
+        self.stop = Some(t);
     }
 }
 
@@ -343,6 +363,8 @@ impl Stepper for Restarting {
     fn statistics(&self) -> SolverStatistics {
         self.statistics
     }
+
+    fn set_stop_time(&mut self, _t: f64) {}
 }
 
 /// `error` of an integration in the time since `t0` with the absolute time (s).

@@ -221,6 +221,8 @@ pub struct Plant {
     layout: PlantLayout,
     /// Whether an input changed since the last step.
     inputs_changed: bool,
+    /// The end of the run, if known (s).
+    stop_time: Option<f64>,
 }
 
 impl Plant {
@@ -260,6 +262,7 @@ impl Plant {
             settings,
             layout,
             inputs_changed: false,
+            stop_time: None,
         })
     }
 
@@ -355,6 +358,14 @@ impl Plant {
         }
     }
 
+    /// Tell the plant where the whole run ends (s): its solver then shortens the step that
+    /// would pass it, as [`super::run::run`] ends its last step at the end time, so that a plant
+    /// stepped to there with inputs unset gives the very samples of the run.
+    pub fn set_stop_time(&mut self, t: f64) {
+        self.stop_time = Some(t);
+        self.stepper.set_stop_time(t);
+    }
+
     /// Integrate with the inputs held from [`Plant::time`] to `t_end` (s), ending exactly there.
     /// On a solver failure the plant cannot go on (restore a saved state or build a new one).
     pub fn advance_to(&mut self, t_end: f64) -> Result<(), PlantError> {
@@ -405,6 +416,9 @@ impl Plant {
         }
         overrides.restore(&state.valve_commands, &state.reference_lengths);
         self.stepper = stepper(self.system.clone(), state.t, &state.x, &self.settings)?;
+        if let Some(t) = self.stop_time {
+            self.stepper.set_stop_time(t);
+        }
         self.inputs_changed = false;
         Ok(())
     }

@@ -20,6 +20,7 @@ fn stepped_against_run(s: &Scenario, h: f64) -> f64 {
     let outcome = run(s, &s.name, &mut quiet).unwrap();
     let r: &Results = &outcome.run.results;
     let mut plant = Plant::new(s, &s.name).unwrap();
+    plant.set_stop_time(s.time.t_end);
     let per_sample = (s.time.dt_out / h).round() as usize;
     let mut worst: f64 = 0.0;
     for i in 0..r.len() {
@@ -46,13 +47,14 @@ fn stepped_against_run(s: &Scenario, h: f64) -> f64 {
     worst
 }
 
-/// With the inputs unset, the diffsol solver kept across communication points takes the steps
-/// of one run, so 1 ms pieces of `luffing` (esdirk547) equal `boomdyn run` to 1e-9 (measured
-/// 9e-11: the run stops its last step at its end time, the plant steps past it).
+/// With the inputs unset and the end time known, the diffsol solver kept across communication
+/// points takes the very steps of one run, so 1 ms pieces of `luffing` (esdirk547) give the
+/// samples of `boomdyn run` to rounding (measured 4e-14: the plant's communication times are
+/// sums of steps, the run's multiples of its interval).
 #[test]
 fn luffing_stepped_at_1_ms_equals_one_run() {
     let worst = stepped_against_run(&scenario("luffing", 2.0), 0.001);
-    assert!(worst < 1e-9, "largest difference {worst:e}");
+    assert!(worst < 1e-12, "largest difference {worst:e}");
 }
 
 /// DOP853 (`hold`, undamped booms) is restarted at every communication point: the pieces
