@@ -345,3 +345,35 @@ def test_luffing_stepped_at_1_ms_runs_at_least_100_times_faster_than_real_time(t
         )
     total, _ = report[True]
     assert steps * h / total >= 100, f"only {steps * h / total:.0f}x real time"
+
+
+def test_parameters_set_before_initialization_change_the_plant_and_are_fixed_after(tmp_path):
+    unzipped = extract(FMU2, tmp_path / "u")
+    md = read_model_description(str(unzipped))
+    vrs = {v.name: v.valueReference for v in md.modelVariables}
+    log = Log()
+    fmu = FMU2Slave(
+        guid=md.guid,
+        unzipDirectory=str(unzipped),
+        modelIdentifier=md.coSimulation.modelIdentifier,
+        instanceName="heavy",
+    )
+    fmu.instantiate(callbacks=log.callbacks)
+    force = vrs["cylinder[2].force"]
+    light = fmu.getReal([force])[0]
+    fmu.setupExperiment(startTime=0.0)
+    fmu.setReal([vrs["platform.mass"]], [300.0])
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    assert fmu.getReal([vrs["platform.mass"]])[0] == 300.0
+    # The equilibrium start carries 150 kg more at the tip: cylinder 2 pushes harder.
+    heavy = fmu.getReal([force])[0]
+    assert heavy > light + 1000.0, (light, heavy)
+    with pytest.raises(FMICallException):
+        fmu.setReal([vrs["platform.mass"]], [400.0])
+    assert "setting a parameter is not allowed" in log.messages[-1][1]
+    # A reset goes back to the scenario's values.
+    fmu.reset()
+    assert fmu.getReal([vrs["platform.mass"]])[0] == 150.0
+    assert fmu.getReal([force])[0] == light
+    fmu.freeInstance()

@@ -214,3 +214,30 @@ fn parameters_set_the_scenario_and_bad_ones_are_refused_at_set_up() {
     let e = Plant::new(&s, "luffing").err().unwrap();
     assert!(e.to_string().contains("platform.mass"), "{e}");
 }
+
+/// A reference length set on a stroke drive holds the cylinder there (Baumgarte-stabilized
+/// to 1e-9 m within 1 s) instead of following the manoeuvre, which moves it by centimetres.
+#[test]
+fn a_reference_length_holds_a_stroke_cylinder() {
+    let mut s = scenario("luffing", 1.5);
+    for c in &mut s.cylinders {
+        c.drive = crate::model::Drive::Stroke {};
+    }
+    let mut free = Plant::new(&s, "stroke").unwrap();
+    let mut held = Plant::new(&s, "stroke").unwrap();
+    let y0 = held.outputs().cylinders[0].length;
+    held.set_reference_length(0, y0 + 0.01).unwrap();
+    free.advance_to(1.5).unwrap();
+    held.advance_to(1.5).unwrap();
+    let (f, h) = (free.outputs().clone(), held.outputs().clone());
+    assert!(
+        (h.cylinders[0].length - (y0 + 0.01)).abs() < 1e-9,
+        "{}",
+        h.cylinders[0].length
+    );
+    assert_eq!(h.cylinders[0].reference, Some(y0 + 0.01));
+    assert!(
+        (f.cylinders[0].length - y0).abs() > 0.01,
+        "the manoeuvre moves it"
+    );
+}
