@@ -13,7 +13,7 @@
 //! feedback only acts on vibration. After an emergency stop u = 0.
 //!
 //! A master outside the scenario (a co-simulation, see [`crate::study::plant`]) may override
-//! each cylinder's drive through `Overrides`: the valve command u of a hydraulic cylinder
+//! each cylinder's drive through `ExternalInputs`: the valve command u of a hydraulic cylinder
 //! (replacing the controller above, saturated to [-1, 1]), the reference length of a stroke
 //! drive (held, with zero rate and acceleration) and a force offset added to f0 of a passive one.
 
@@ -155,7 +155,7 @@ pub(crate) struct Actuation {
     /// Strain-signal coefficients of each cylinder: (coordinate index, EI phi_p''(l/2)).
     strain_coefficients: Vec<Vec<(usize, f64)>>,
     /// Inputs set from outside the scenario; none set by default.
-    pub overrides: Overrides,
+    pub external: ExternalInputs,
 }
 
 /// Drive inputs set from outside the scenario, one entry per cylinder, each held until it is
@@ -163,16 +163,16 @@ pub(crate) struct Actuation {
 /// while the system is shared with its integrator; nothing set means the scenario's own
 /// behaviour.
 #[derive(Debug, Clone, Default)]
-pub(crate) struct Overrides {
+pub(crate) struct ExternalInputs {
     valve_command: Vec<Cell<Option<f64>>>,
     reference_length: Vec<Cell<Option<f64>>>,
     force_offset: Vec<Cell<f64>>,
 }
 
-impl Overrides {
+impl ExternalInputs {
     /// Nothing overridden, for `cylinders` cylinders.
-    fn none(cylinders: usize) -> Overrides {
-        Overrides {
+    fn none(cylinders: usize) -> ExternalInputs {
+        ExternalInputs {
             valve_command: vec![Cell::new(None); cylinders],
             reference_length: vec![Cell::new(None); cylinders],
             force_offset: vec![Cell::new(0.0); cylinders],
@@ -252,14 +252,14 @@ impl Actuation {
             references,
             active_damping,
             strain_coefficients,
-            overrides: Overrides::none(model.cylinders.len()),
+            external: ExternalInputs::none(model.cylinders.len()),
         }
     }
 
     /// (y_ref, y_ref', y_ref'') of cylinder `cylinder` at time `t` (s): its reference, or the
     /// overriding length held with zero rate and acceleration (m, m/s, m/s^2).
     pub fn stroke_reference(&self, cylinder: usize, t: f64) -> [f64; 3] {
-        match self.overrides.reference_length(cylinder) {
+        match self.external.reference_length(cylinder) {
             Some(y) => [y, 0.0, 0.0],
             None => self.references[cylinder].sample(t),
         }
@@ -327,7 +327,7 @@ impl Actuation {
         p: [T; 2],
         highpassed: T,
     ) -> T {
-        if let Some(u) = self.overrides.valve_command(cylinder) {
+        if let Some(u) = self.external.valve_command(cylinder) {
             return T::from(u.clamp(-1.0, 1.0));
         }
         let r = &self.references[cylinder];

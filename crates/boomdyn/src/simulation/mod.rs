@@ -209,7 +209,7 @@ impl ArmSystem {
         &self.model
     }
 
-    /// The actuation, whose [`Actuation::overrides`] a master may change between steps.
+    /// The actuation, whose [`Actuation::external`] a master may change between steps.
     pub fn actuation(&self) -> &Actuation {
         &self.actuation
     }
@@ -279,7 +279,7 @@ impl ArmSystem {
                     inputs.stroke_references[j] = act.stroke_reference(j, t);
                 }
                 (Drive::Passive {}, _) => {
-                    inputs.force_offsets[j] = act.overrides.force_offset(j);
+                    inputs.force_offsets[j] = act.external.force_offset(j);
                 }
                 _ => {}
             }

@@ -323,38 +323,38 @@ impl Plant {
     /// `u` (fraction of the rated opening, saturated to [-1, 1]) from now on.
     pub fn set_valve_command(&mut self, cylinder: usize, u: f64) -> Result<(), PlantError> {
         self.check_input(cylinder, "valve_command", DriveKind::Hydraulic, u)?;
-        let overrides = &self.system.actuation().overrides;
-        self.inputs_changed |= overrides.valve_command(cylinder) != Some(u);
-        overrides.set_valve_command(cylinder, u);
+        let external = &self.system.actuation().external;
+        self.inputs_changed |= external.valve_command(cylinder) != Some(u);
+        external.set_valve_command(cylinder, u);
         Ok(())
     }
 
     /// Hold stroke cylinder `cylinder` (from 0) at the reference length `y` (m) from now on.
     pub fn set_reference_length(&mut self, cylinder: usize, y: f64) -> Result<(), PlantError> {
         self.check_input(cylinder, "reference_length", DriveKind::Stroke, y)?;
-        let overrides = &self.system.actuation().overrides;
-        self.inputs_changed |= overrides.reference_length(cylinder) != Some(y);
-        overrides.set_reference_length(cylinder, y);
+        let external = &self.system.actuation().external;
+        self.inputs_changed |= external.reference_length(cylinder) != Some(y);
+        external.set_reference_length(cylinder, y);
         Ok(())
     }
 
     /// Add `f` (N) to the preload f0 of passive cylinder `cylinder` (from 0) from now on.
     pub fn set_force_offset(&mut self, cylinder: usize, f: f64) -> Result<(), PlantError> {
         self.check_input(cylinder, "force_offset", DriveKind::Passive, f)?;
-        let overrides = &self.system.actuation().overrides;
-        self.inputs_changed |= overrides.force_offset(cylinder) != f;
-        overrides.set_force_offset(cylinder, f);
+        let external = &self.system.actuation().external;
+        self.inputs_changed |= external.force_offset(cylinder) != f;
+        external.set_force_offset(cylinder, f);
         Ok(())
     }
 
     /// The input of cylinder `cylinder` (from 0) as set, if it was: valve command, reference
     /// length (m) or force offset (N), by its drive.
     pub fn input(&self, cylinder: usize) -> Option<f64> {
-        let overrides = &self.system.actuation().overrides;
+        let external = &self.system.actuation().external;
         match self.layout.drives.get(cylinder)? {
-            DriveKind::Hydraulic => overrides.valve_command(cylinder),
-            DriveKind::Stroke => overrides.reference_length(cylinder),
-            DriveKind::Passive => Some(overrides.force_offset(cylinder)),
+            DriveKind::Hydraulic => external.valve_command(cylinder),
+            DriveKind::Stroke => external.reference_length(cylinder),
+            DriveKind::Passive => Some(external.force_offset(cylinder)),
         }
     }
 
@@ -397,24 +397,24 @@ impl Plant {
 
     /// The state to come back to with [`Plant::restore`]: time, solver state and inputs.
     pub fn save(&self) -> PlantState {
-        let overrides = &self.system.actuation().overrides;
+        let external = &self.system.actuation().external;
         let n = self.layout.drives.len();
         PlantState {
             t: self.time(),
             x: self.stepper.state().to_vec(),
-            valve_commands: (0..n).map(|j| overrides.valve_command(j)).collect(),
-            reference_lengths: (0..n).map(|j| overrides.reference_length(j)).collect(),
-            force_offsets: (0..n).map(|j| overrides.force_offset(j)).collect(),
+            valve_commands: (0..n).map(|j| external.valve_command(j)).collect(),
+            reference_lengths: (0..n).map(|j| external.reference_length(j)).collect(),
+            force_offsets: (0..n).map(|j| external.force_offset(j)).collect(),
         }
     }
 
     /// Go back (or forward) to a state saved from this plant; the solver starts anew there.
     pub fn restore(&mut self, state: &PlantState) -> Result<(), PlantError> {
-        let overrides = &self.system.actuation().overrides;
+        let external = &self.system.actuation().external;
         for (j, &f) in state.force_offsets.iter().enumerate() {
-            overrides.set_force_offset(j, f);
+            external.set_force_offset(j, f);
         }
-        overrides.restore(&state.valve_commands, &state.reference_lengths);
+        external.restore(&state.valve_commands, &state.reference_lengths);
         self.stepper = stepper(self.system.clone(), state.t, &state.x, &self.settings)?;
         if let Some(t) = self.stop_time {
             self.stepper.set_stop_time(t);
