@@ -65,6 +65,15 @@ pub fn cmd_fmu(
         3 => FmiVersion::Fmi3,
         v => bail!("--fmi {v}: expected 2 or 3"),
     };
+    // The archive's binary folders are those of Linux on x86-64: a library built for another
+    // platform would be packaged under the wrong name.
+    if !cfg!(all(target_os = "linux", target_arch = "x86_64")) {
+        bail!(
+            "boomdyn fmu packages Linux x86-64 binaries only (binaries/linux64, binaries/x86_64-linux): this build is for {} {}",
+            std::env::consts::OS,
+            std::env::consts::ARCH
+        );
+    }
     let (scenario, origin) = load(source, Some(model), Some(run), "hold")?;
     let mut plant = Plant::new(&scenario, &origin)?;
     let toml = scenario.to_toml()?;

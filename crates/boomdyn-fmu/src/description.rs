@@ -303,9 +303,12 @@ pub fn escape(text: &str) -> String {
             '>' => s.push_str("&gt;"),
             '"' => s.push_str("&quot;"),
             '\'' => s.push_str("&apos;"),
-            c if (c as u32) < 0x20 => {
+            // Tab, newline and carriage return as references (kept in attribute values); the
+            // other control characters are not allowed in XML 1.0 at all: left out.
+            '\t' | '\n' | '\r' => {
                 let _ = write!(s, "&#{};", c as u32);
             }
+            c if (c as u32) < 0x20 => {}
             c => s.push(c),
         }
     }
@@ -487,6 +490,8 @@ mod tests {
             "a&lt;b &amp; &quot;c&quot; &apos;d&apos;&gt;"
         );
         assert_eq!(escape("line\nbreak"), "line&#10;break");
+        // Control characters other than tab, newline and return are not XML 1.0: left out.
+        assert_eq!(escape("bell\u{7}tab\t"), "belltab&#9;");
     }
 
     #[test]

@@ -10,7 +10,10 @@
 #![allow(clippy::missing_safety_doc)]
 
 use crate::instance::{Instance, Logger, Status};
-use crate::{free_instance, free_state, get_state, set_state, slices, text, with_instance};
+use crate::{
+    free_instance, free_state, get_state, set_state, text, values_in, values_out, with_instance,
+    NULL_ARRAY,
+};
 use std::ffi::{c_char, c_int, c_void, CString};
 use std::path::PathBuf;
 
@@ -205,8 +208,11 @@ pub unsafe extern "C" fn fmi2GetReal(
     nvr: usize,
     value: *mut f64,
 ) -> c_int {
-    let (vr, value) = slices(vr, value, nvr);
-    with_instance(c, |i| i.get(vr, value))
+    let arrays = values_out(vr, value, nvr);
+    with_instance(c, |i| match arrays {
+        Some((vr, value)) => i.get(vr, value),
+        None => i.refuse(&format!("fmi2GetReal: {NULL_ARRAY}")),
+    })
 }
 
 #[no_mangle]
@@ -216,8 +222,11 @@ pub unsafe extern "C" fn fmi2SetReal(
     nvr: usize,
     value: *const f64,
 ) -> c_int {
-    let (vr, value) = slices(vr, value as *mut f64, nvr);
-    with_instance(c, |i| i.set(vr, value))
+    let arrays = values_in(vr, value, nvr);
+    with_instance(c, |i| match arrays {
+        Some((vr, value)) => i.set(vr, value),
+        None => i.refuse(&format!("fmi2SetReal: {NULL_ARRAY}")),
+    })
 }
 
 /// The FMU has Real variables only: any other type with value references is refused.

@@ -9,7 +9,10 @@
 #![allow(clippy::missing_safety_doc)]
 
 use crate::instance::{Instance, Logger, Status};
-use crate::{free_instance, free_state, get_state, set_state, slices, text, with_instance};
+use crate::{
+    free_instance, free_state, get_state, set_state, text, values_in, values_out, with_instance,
+    NULL_ARRAY,
+};
 use std::ffi::{c_char, c_int, c_void, CString};
 use std::path::PathBuf;
 
@@ -177,8 +180,19 @@ pub unsafe extern "C" fn fmi3GetFloat64(
     values: *mut f64,
     n_values: usize,
 ) -> c_int {
-    let (vr, values) = slices(vr, values, n_vr.min(n_values));
-    with_instance(instance, |i| i.get(vr, values))
+    // Slices only of a consistent call: a shorter values array must not be read as n_vr long.
+    let arrays = (n_values == n_vr)
+        .then(|| values_out(vr, values, n_vr))
+        .flatten();
+    with_instance(instance, |i| {
+        match arrays {
+        _ if n_values != n_vr => i.refuse(&format!(
+            "fmi3GetFloat64: {n_values} values for {n_vr} value references: this FMU has no array variables"
+        )),
+        Some((vr, values)) => i.get(vr, values),
+        None => i.refuse(&format!("fmi3GetFloat64: {NULL_ARRAY}")),
+    }
+    })
 }
 
 #[no_mangle]
@@ -189,8 +203,18 @@ pub unsafe extern "C" fn fmi3SetFloat64(
     values: *const f64,
     n_values: usize,
 ) -> c_int {
-    let (vr, values) = slices(vr, values as *mut f64, n_vr.min(n_values));
-    with_instance(instance, |i| i.set(vr, values))
+    let arrays = (n_values == n_vr)
+        .then(|| values_in(vr, values, n_vr))
+        .flatten();
+    with_instance(instance, |i| {
+        match arrays {
+        _ if n_values != n_vr => i.refuse(&format!(
+            "fmi3SetFloat64: {n_values} values for {n_vr} value references: this FMU has no array variables"
+        )),
+        Some((vr, values)) => i.set(vr, values),
+        None => i.refuse(&format!("fmi3SetFloat64: {NULL_ARRAY}")),
+    }
+    })
 }
 
 #[no_mangle]

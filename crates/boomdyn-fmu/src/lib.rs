@@ -62,20 +62,51 @@ unsafe fn with_instance(c: *mut c_void, f: impl FnOnce(&mut Instance) -> Status)
     }
 }
 
-/// The slices of `n` value references and values; empty for n = 0 (the pointers may be null).
+/// The `n` value references and the values to fill; empty for n = 0 (the pointers may then be
+/// null), `None` when n > 0 and a pointer is null (the call is refused, not silently ignored).
 ///
 /// # Safety
-/// For n > 0 both pointers point to at least n elements.
-unsafe fn slices<'a, T>(vr: *const u32, values: *mut T, n: usize) -> (&'a [u32], &'a mut [T]) {
-    if n == 0 || vr.is_null() || values.is_null() {
-        (&[], &mut [])
+/// For n > 0 non-null pointers point to at least n elements.
+unsafe fn values_out<'a, T>(
+    vr: *const u32,
+    values: *mut T,
+    n: usize,
+) -> Option<(&'a [u32], &'a mut [T])> {
+    if n == 0 {
+        Some((&[], &mut []))
+    } else if vr.is_null() || values.is_null() {
+        None
     } else {
-        (
+        Some((
             std::slice::from_raw_parts(vr, n),
             std::slice::from_raw_parts_mut(values, n),
-        )
+        ))
     }
 }
+
+/// The `n` value references and the values given (read only); as [`values_out`].
+///
+/// # Safety
+/// For n > 0 non-null pointers point to at least n elements.
+unsafe fn values_in<'a, T>(
+    vr: *const u32,
+    values: *const T,
+    n: usize,
+) -> Option<(&'a [u32], &'a [T])> {
+    if n == 0 {
+        Some((&[], &[]))
+    } else if vr.is_null() || values.is_null() {
+        None
+    } else {
+        Some((
+            std::slice::from_raw_parts(vr, n),
+            std::slice::from_raw_parts(values, n),
+        ))
+    }
+}
+
+/// The message of a get or set call given a null array.
+const NULL_ARRAY: &str = "a null array of value references or values with a non-zero count";
 
 /// Free an instance made by an instantiate function, catching panics.
 ///

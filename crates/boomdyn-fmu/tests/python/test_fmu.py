@@ -248,6 +248,22 @@ def test_a_saved_fmu_state_rolls_back(tmp_path):
     fmu.freeInstance()
 
 
+def test_null_arrays_with_a_count_are_refused_not_ignored(tmp_path):
+    log = Log()
+    fmu, vrs = slave2(extract(FMU2, tmp_path / "u"), log=log)
+    dll = fmu.dll
+    for name in ("fmi2GetReal", "fmi2SetReal"):
+        call = getattr(dll, name)
+        call.restype = ctypes.c_int
+        status = call(ctypes.c_void_p(fmu.component), None, ctypes.c_size_t(1), None)
+        assert status == 3, f"{name} with null arrays gave status {status}"  # fmi2Error
+        assert "null array" in log.messages[-1][1], log.messages[-1]
+    # A zero count with null arrays is a valid empty call.
+    status = dll.fmi2GetReal(ctypes.c_void_p(fmu.component), None, ctypes.c_size_t(0), None)
+    assert status == 0
+    fmu.freeInstance()
+
+
 def test_an_invalid_scenario_gives_an_error_and_a_logged_message(tmp_path):
     unzipped = extract(FMU2, tmp_path / "u")
     path = unzipped / "resources" / "scenario.toml"
