@@ -76,6 +76,9 @@ pub struct Animation {
     /// The magnification that draws the largest deflection as 5 % of its boom's length; 1
     /// without deflection.
     pub default_scale: f64,
+    /// The largest deflection over its boom's length at magnification 1 (1): the page shows
+    /// the fraction drawn at the magnification chosen.
+    pub largest_deflection: f64,
     /// The panels, side by side.
     pub panels: Vec<Panel>,
 }
@@ -379,6 +382,7 @@ impl Animation {
             anchors: model.map_or(Vec::new(), |m| anchors(m, points)),
             fixed_points: fixed_points(model),
             default_scale: default_scale(largest),
+            largest_deflection: largest,
             panels: out_panels,
         }
     }
@@ -487,6 +491,7 @@ impl Animation {
             anchors: anchors(model, points),
             fixed_points: fixed_points(Some(model)),
             default_scale: default_scale(largest),
+            largest_deflection: largest,
             panels,
         }
     }

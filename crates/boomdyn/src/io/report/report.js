@@ -419,7 +419,7 @@
     timeReadout.textContent = 't = ' + state.t.toFixed(3) + ' s of ' + data.duration.toFixed(3) + ' s';
     play.textContent = state.playing ? 'Pause' : 'Play';
     scale.value = String(toSlider(state.scale));
-    const largestShown = (100 * data.default_scale > 0 ? 5 * state.scale / data.default_scale : 0);
+    const largestShown = 100 * state.scale * data.largest_deflection;
     scaleReadout.textContent = hasDeflection
       ? '×' + round(state.scale).toLocaleString('en') + ' (largest deflection drawn as ' +
         largestShown.toPrecision(2) + ' % of its boom)'
