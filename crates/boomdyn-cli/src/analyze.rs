@@ -161,10 +161,10 @@ pub fn cmd_map(
     let (f1, f2) = frequency_map(&scenario, &origin, cylinders, &t1, &t2)?;
     let failed = f1.iter().filter(|v| !v.is_finite()).count();
     eprintln!(
-        "{} poses in {:.2} s on {} threads; {failed} without a stable equilibrium",
+        "{} poses in {:.2} s on {}; {failed} without a stable equilibrium",
         f1.len(),
         start.elapsed().as_secs_f64(),
-        rayon::current_num_threads()
+        threads(rayon::current_num_threads())
     );
     create_dir(case.out())?;
     write_atomically(
@@ -298,8 +298,8 @@ pub fn cmd_sweep(path: &std::path::Path, shard: Shard, out: &std::path::Path) ->
         format!(", shard {shard}")
     };
     eprintln!(
-        "{total} cases{part} on {} threads",
-        rayon::current_num_threads()
+        "{total} cases{part} on {}",
+        threads(rayon::current_num_threads())
     );
     let bar = ProgressBar::new(0);
     bar.set_style(
@@ -334,4 +334,13 @@ pub fn cmd_sweep_merge(dirs: &[std::path::PathBuf], out: &std::path::Path) -> Re
         out.join(boomdyn::io::sweep::TABLE).display()
     );
     Ok(())
+}
+
+/// "1 thread", "2 threads".
+fn threads(n: usize) -> String {
+    if n == 1 {
+        "1 thread".into()
+    } else {
+        format!("{n} threads")
+    }
 }

@@ -151,8 +151,9 @@ pub fn load(
     Ok((s, origin))
 }
 
-/// Create the output folder (and its parents).
+/// Make the output folder ready before any work: create it (and its parents), remove what
+/// killed runs left in it, check that it can be written into.
 pub fn create_dir(dir: &Path) -> Result<()> {
-    std::fs::create_dir_all(dir)
-        .with_context(|| format!("cannot create output folder {}", dir.display()))
+    boomdyn::io::output::prepare_folder(dir)
+        .with_context(|| format!("cannot use output folder {}", dir.display()))
 }

@@ -17,6 +17,8 @@ pub fn cmd_control(case: &CaseArgs, report: &ReportArgs) -> Result<()> {
     {
         bail!("{origin} has no manoeuvre: the control study needs a [manoeuvre] table (try --preset luffing, unfold or estop)");
     }
+    // A refused scenario writes nothing: checked before the folder is made.
+    scenario.validate(&origin)?;
     create_dir(case.out())?;
     let rows = control_study(&scenario, &origin, &mut |v| eprintln!("running {v} ..."))?;
     write_atomically(

@@ -191,6 +191,68 @@ fn a_bad_scenario_is_refused_and_nothing_is_written() {
     assert!(stderr(&o).contains("unknown preset \"nope\""));
 }
 
+/// A scenario refused in its set-up (here a cylinder whose closed length exceeds its length at
+/// the pose) makes no output folder in the commands that run it (`modes` analyses the arm with
+/// its cylinders locked and does not set the drives up), and an existing folder with a killed
+/// run's temporary file gets it removed by the next run.
+#[test]
+fn every_writing_command_refuses_before_making_its_folder_and_cleans_up_after_killed_runs() {
+    let dir = scratch("refusals");
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = boomdyn(&["config", "--preset", "luffing"]);
+    let text = String::from_utf8(config.stdout).unwrap();
+    assert!(text.contains("closed_length = 2.0"));
+    let file = dir.join("bad.toml");
+    std::fs::write(
+        &file,
+        text.replacen("closed_length = 2.0", "closed_length = 10.0", 1),
+    )
+    .unwrap();
+    for command in ["run", "compare", "control"] {
+        let out = dir.join(format!("out-{command}"));
+        let o = boomdyn(&[
+            command,
+            file.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ]);
+        assert!(!o.status.success(), "{command}");
+        assert!(
+            stderr(&o).contains("closed_length"),
+            "{command}: {}",
+            stderr(&o)
+        );
+        assert!(
+            !out.exists(),
+            "{command} made its folder for a refused scenario"
+        );
+    }
+    let out = dir.join("out");
+    std::fs::create_dir_all(&out).unwrap();
+    let stale = out.join(".timeseries.csv.999999999.AbC123.boomdyn.tmp");
+    std::fs::write(&stale, "partial").unwrap();
+    let o = boomdyn(&[
+        "run",
+        "--preset",
+        "hold",
+        "--t-end",
+        "0.01",
+        "--out",
+        out.to_str().unwrap(),
+        "--no-report",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!stale.exists(), "a killed run's temporary file is removed");
+    let leftovers: Vec<_> = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|n| n.starts_with('.'))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
 #[test]
 fn a_solver_failure_reports_the_time_reached_and_keeps_the_samples() {
     let out = scratch("fail");

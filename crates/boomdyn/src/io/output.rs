@@ -22,6 +22,46 @@ pub struct OutputError {
     pub source: io::Error,
 }
 
+/// The ending of the temporary files of [`write_atomically`].
+const TEMPORARY_SUFFIX: &str = ".boomdyn.tmp";
+
+/// The process id in the name of a temporary file of [`write_atomically`], if it is one.
+fn temporary_owner(name: &str) -> Option<u32> {
+    let inner = name.strip_prefix('.')?.strip_suffix(TEMPORARY_SUFFIX)?;
+    // NAME.PID.RANDOM: the id is the second field from the end (NAME may hold dots).
+    let mut fields = inner.rsplit('.');
+    let _random = fields.next()?;
+    fields.next()?.parse().ok()
+}
+
+/// Make the output folder `dir` ready before any work is done: create it, remove the temporary
+/// files that killed runs left there (those of processes no longer running; Linux, by
+/// `/proc`), and check that a file can be written into it, so that an unwritable folder is
+/// found before the simulation, not after it.
+pub fn prepare_folder(dir: &Path) -> Result<(), OutputError> {
+    let fail = |source| OutputError {
+        path: dir.to_owned(),
+        source,
+    };
+    std::fs::create_dir_all(dir).map_err(fail)?;
+    if Path::new("/proc/self").exists() {
+        for entry in std::fs::read_dir(dir).map_err(fail)?.flatten() {
+            let name = entry.file_name();
+            let Some(pid) = temporary_owner(&name.to_string_lossy()) else {
+                continue;
+            };
+            if !Path::new("/proc").join(pid.to_string()).exists() {
+                let _ = std::fs::remove_file(entry.path());
+            }
+        }
+    }
+    tempfile::Builder::new()
+        .prefix(".boomdyn-write-check.")
+        .tempfile_in(dir)
+        .map(drop)
+        .map_err(fail)
+}
+
 /// Write `bytes` to `path` through a temporary file in the same folder and a rename, so that
 /// readers see the old file or the complete new one, never a part.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
@@ -37,6 +77,14 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
         _ => Path::new("."),
     };
     let mut builder = tempfile::Builder::new();
+    // `.NAME.PID.RANDOM.tmp`: a file left by a killed run is recognised and removed by the
+    // next [`prepare_folder`] once its process is gone.
+    let prefix = format!(
+        ".{}.{}.",
+        path.file_name().unwrap_or_default().to_string_lossy(),
+        std::process::id()
+    );
+    builder.prefix(&prefix).suffix(TEMPORARY_SUFFIX);
     // The same permissions as a file created with `File::create` (0o666 less the umask), not
     // the temporary file's private 0o600.
     #[cfg(unix)]
@@ -258,4 +306,58 @@ pub fn write_paper_figures(
         written.push(path);
     }
     Ok(written)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scratch(name: &str) -> PathBuf {
+        let dir =
+            std::env::temp_dir().join(format!("boomdyn-io-output-{name}-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        dir
+    }
+
+    /// A run killed while writing leaves `.NAME.PID.RANDOM.boomdyn.tmp`: the next run's
+    /// folder preparation removes it once that process is gone, and keeps a live one's.
+    #[test]
+    fn stale_temporary_files_of_dead_processes_are_removed_and_live_ones_kept() {
+        let dir = scratch("stale");
+        std::fs::create_dir_all(&dir).unwrap();
+        // No process has an id this large (Linux caps them at 2^22).
+        let dead = dir.join(".timeseries.csv.999999999.AbC123.boomdyn.tmp");
+        let live = dir.join(format!(
+            ".summary.json.{}.XyZ789.boomdyn.tmp",
+            std::process::id()
+        ));
+        let other = dir.join(".hidden.tmp");
+        for f in [&dead, &live, &other] {
+            std::fs::write(f, "partial").unwrap();
+        }
+        prepare_folder(&dir).unwrap();
+        assert!(!dead.exists(), "a dead run's temporary file is removed");
+        assert!(live.exists(), "a running process's temporary file is kept");
+        assert!(other.exists(), "files that are not ours are kept");
+        // write_atomically's own temporary names are recognised.
+        write_atomically(&dir.join("a.b.csv"), b"x").unwrap();
+        assert_eq!(
+            temporary_owner(&format!(".a.b.csv.{}.Q1w2E3.boomdyn.tmp", 42)),
+            Some(42)
+        );
+        assert_eq!(temporary_owner(".a.b.csv.tmp"), None);
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    /// A folder that cannot be made is reported before any work, naming it.
+    #[test]
+    fn a_folder_that_cannot_be_made_is_refused_naming_it() {
+        let dir = scratch("blocked");
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("a-file");
+        std::fs::write(&file, "").unwrap();
+        let e = prepare_folder(&file.join("out")).unwrap_err().to_string();
+        assert!(e.contains("a-file/out"), "{e}");
+        let _ = std::fs::remove_dir_all(&dir);
+    }
 }

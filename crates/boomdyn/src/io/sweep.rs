@@ -256,10 +256,7 @@ impl Journal {
     /// journal of another study or shard is refused; a line torn by an interruption is cut off,
     /// so that its case runs again.
     pub fn open(study: &Study, dir: &Path, shard: Shard) -> Result<Journal, SweepFileError> {
-        std::fs::create_dir_all(dir).map_err(|source| OutputError {
-            path: dir.to_owned(),
-            source,
-        })?;
+        super::output::prepare_folder(dir)?;
         let path = dir.join(JOURNAL);
         let io_err = |source| OutputError {
             path: path.clone(),
