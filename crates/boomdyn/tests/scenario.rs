@@ -148,11 +148,7 @@ fn bad_time_and_tolerances_are_refused() {
         &["time.dt_out = 10", "no longer than time.t_end"],
     );
     assert_refused("rtol = 1e-6", "rtol = 0.0", &["solver.rtol = 0", "> 0"]);
-    assert_refused(
-        "atol = 1e-9",
-        "atol = -1e-9",
-        &["solver.atol = -0.000000001"],
-    );
+    assert_refused("atol = 1e-9", "atol = -1e-9", &["solver.atol = -1e-9"]);
 }
 
 #[test]
@@ -306,7 +302,7 @@ fn an_output_grid_beyond_the_memory_limit_is_refused_with_the_interval_that_fits
     s.time.dt_out = 1e-9;
     let e = s.validate("t").unwrap_err().to_string();
     assert!(
-        e.contains("time.dt_out = 0.000000001: 100000001 samples of 21 channels"),
+        e.contains("time.dt_out = 1e-9: 100000001 samples of 21 channels"),
         "{e}"
     );
     assert!(e.contains("over the limit of 2 GiB"), "{e}");

@@ -159,7 +159,7 @@ pub enum ReferenceError {
         field: String,
     },
     /// A segment without a positive finite duration.
-    #[error("{field}.duration = {value}: expected a finite duration > 0 s")]
+    #[error("{field}.duration = {}: expected a finite duration > 0 s", crate::model::Short(*value))]
     Duration {
         /// The segment.
         field: String,
@@ -175,7 +175,7 @@ pub enum ReferenceError {
         source: super::profile::ProfileError,
     },
     /// A change that is not a finite number.
-    #[error("{field}: {value} is not a finite change")]
+    #[error("{field}: {} is not a finite change", crate::model::Short(*value))]
     NotFinite {
         /// The segment.
         field: String,

@@ -88,13 +88,13 @@ fn s_curve_first_half(ta: f64, tj: f64, tau: f64) -> ProfileSample {
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum ProfileError {
     /// The acceleration phase is not in (0, 0.5] of the move.
-    #[error("acceleration_time = {value} is outside the allowed range (0, 0.5]")]
+    #[error("acceleration_time = {} is outside the allowed range (0, 0.5]", crate::model::Short(*value))]
     AccelerationTime {
         /// The value given (fraction of the move).
         value: f64,
     },
     /// The jerk phase is not in (0, acceleration_time / 2].
-    #[error("jerk_time = {value} is outside the allowed range (0, acceleration_time/2 = {max}]")]
+    #[error("jerk_time = {} is outside the allowed range (0, acceleration_time/2 = {max}]", crate::model::Short(*value))]
     JerkTime {
         /// The value given (fraction of the move).
         value: f64,

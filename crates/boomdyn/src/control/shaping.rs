@@ -69,13 +69,13 @@ pub struct Shaper {
 #[derive(Debug, Clone, Copy, PartialEq, thiserror::Error)]
 pub enum ShaperError {
     /// The frequency is not finite and positive.
-    #[error("frequency = {value} Hz must be finite and > 0")]
+    #[error("frequency = {} Hz must be finite and > 0", crate::model::Short(*value))]
     Frequency {
         /// The value given (Hz).
         value: f64,
     },
     /// The damping ratio is not in [0, 1).
-    #[error("damping_ratio = {value} must be in [0, 1)")]
+    #[error("damping_ratio = {} must be in [0, 1)", crate::model::Short(*value))]
     DampingRatio {
         /// The value given.
         value: f64,

@@ -1,11 +1,28 @@
 //! Errors found while validating an arm or a scenario.
 
+/// A number as an error message shows it: as Rust prints it when that is short (`0.5`, `650`,
+/// `-1`), in exponent form otherwise (`1e300` rather than 301 digits, `1e-9` rather than
+/// `0.000000001`), so that a message stays one readable line whatever was typed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Short(pub f64);
+
+impl std::fmt::Display for Short {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let plain = self.0.to_string();
+        if plain.len() <= 10 {
+            f.write_str(&plain)
+        } else {
+            write!(f, "{:e}", self.0)
+        }
+    }
+}
+
 /// A parameter that cannot describe a physical arm. Field names are those of the scenario file;
 /// indices in them are 1-based (`booms[2].length` is the second boom).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum ModelError {
     /// A number outside its allowed range.
-    #[error("{field} = {value}: expected {expected}")]
+    #[error("{field} = {}: expected {expected}", Short(*value))]
     OutOfRange {
         /// Field path, e.g. `booms[1].length`.
         field: String,
@@ -16,7 +33,8 @@ pub enum ModelError {
     },
     /// A cylinder end on a boom at an abscissa beyond the boom.
     #[error(
-        "{field} = {abscissa} m lies outside boom {boom} (expected 0 <= abscissa <= {length} m)"
+        "{field} = {} m lies outside boom {boom} (expected 0 <= abscissa <= {length} m)",
+        Short(*abscissa)
     )]
     AttachmentOutsideBoom {
         /// Field path, e.g. `cylinders[1].rod.at`.
@@ -51,7 +69,7 @@ pub enum ModelError {
         why: &'static str,
     },
     /// A cylinder whose two ends coincide, so its axis and Jacobian are undefined.
-    #[error("cylinders[{cylinder}]: length is {length} m at the initial state: expected a cylinder of nonzero length")]
+    #[error("cylinders[{cylinder}]: length is {} m at the initial state: expected a cylinder of nonzero length", Short(*length))]
     ZeroLengthCylinder {
         /// Cylinder number, 1-based.
         cylinder: usize,
@@ -110,5 +128,36 @@ pub(crate) fn finite(field: impl Into<String>, value: f64) -> Result<(), ModelEr
             value,
             expected: "a finite number",
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn numbers_in_messages_are_short() {
+        for (x, shown) in [
+            (0.5, "0.5"),
+            (650.0, "650"),
+            (-1.0, "-1"),
+            (1e300, "1e300"),
+            (1e-9, "1e-9"),
+            (123456.789, "123456.789"),
+            (1234567.891234, "1.234567891234e6"),
+            (f64::NAN, "NaN"),
+            (f64::INFINITY, "inf"),
+        ] {
+            assert_eq!(Short(x).to_string(), shown);
+        }
+        let e = ModelError::OutOfRange {
+            field: "cylinders[1].rod.at".into(),
+            value: 1e300,
+            expected: "a finite number",
+        };
+        assert_eq!(
+            e.to_string(),
+            "cylinders[1].rod.at = 1e300: expected a finite number"
+        );
     }
 }

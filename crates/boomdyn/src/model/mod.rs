@@ -20,6 +20,7 @@ pub(crate) use compiled::CylinderEnd;
 pub use compiled::{Model, MAX_MODES};
 pub use drive::{typical as typical_hydraulics, Drive, HydraulicCylinder};
 pub use error::ModelError;
+pub(crate) use error::Short;
 pub(crate) use error::{finite, non_negative, positive};
 pub use mode::{ModeFamily, ModeValue};
 

@@ -54,7 +54,7 @@ pub enum ModesError {
         coordinates: String,
     },
     /// A state entry is not finite.
-    #[error("state entry {index} = {value}: expected a finite number")]
+    #[error("state entry {index} = {}: expected a finite number", crate::model::Short(*value))]
     NonFiniteState {
         /// Entry, from 1.
         index: usize,

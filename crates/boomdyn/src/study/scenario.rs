@@ -91,7 +91,7 @@ pub enum ScenarioError {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SettingsError {
     /// `time.t_end` or `time.dt_out`.
-    #[error("{field} = {value}: expected {expected}")]
+    #[error("{field} = {}: expected {expected}", crate::model::Short(*value))]
     Time {
         /// Field path.
         field: &'static str,
@@ -101,7 +101,7 @@ pub enum SettingsError {
         expected: &'static str,
     },
     /// `solver.rtol` or `solver.atol`.
-    #[error("{field} = {value}: expected {expected}")]
+    #[error("{field} = {}: expected {expected}", crate::model::Short(*value))]
     Tolerance {
         /// Field path.
         field: &'static str,
@@ -111,7 +111,7 @@ pub enum SettingsError {
         expected: &'static str,
     },
     /// The samples would not fit the memory limit.
-    #[error("time.dt_out = {dt_out}: {samples} samples of {channels} channels would need about {gigabytes:.1} GB for the results and their CSV, over the limit of {limit_gib} GiB: raise time.dt_out to {dt_min:.2e} s or more, or shorten time.t_end")]
+    #[error("time.dt_out = {}: {samples} samples of {channels} channels would need about {gigabytes:.1} GB for the results and their CSV, over the limit of {limit_gib} GiB: raise time.dt_out to {dt_min:.2e} s or more, or shorten time.t_end", crate::model::Short(*dt_out))]
     Memory {
         /// The interval given (s).
         dt_out: f64,

@@ -386,7 +386,7 @@ pub enum FieldError {
         kind: String,
     },
     /// The value is not allowed there (an integer field given a fraction, say).
-    #[error("{path:?} = {value}: {message}")]
+    #[error("{path:?} = {}: {message}", crate::model::Short(*value))]
     Refused {
         /// The field.
         path: String,
