@@ -58,6 +58,10 @@ pub struct RunArgs {
     /// Lowest modes the shaper cancels.
     #[arg(long)]
     pub shaped_modes: Option<usize>,
+    /// Wall-time limit of each integration (s): a run that takes longer stops like a max_steps
+    /// failure, its samples up to then kept.
+    #[arg(long, allow_hyphen_values = true)]
+    pub max_wall_time: Option<f64>,
 }
 
 /// The output folder.
@@ -146,6 +150,7 @@ pub fn load(
         method: run.method,
         shaper: run.shaper,
         shaped_modes: run.shaped_modes,
+        max_wall_time: run.max_wall_time,
     };
     overrides.apply(&mut s);
     Ok((s, origin))

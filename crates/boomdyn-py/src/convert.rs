@@ -175,7 +175,7 @@ pub fn scenario_from(
 
 /// The overrides that `run`, `compare`, `modes` and `run_many` take as keywords, as the CLI
 /// takes them as options.
-pub const OVERRIDES: [&str; 10] = [
+pub const OVERRIDES: [&str; 11] = [
     "formulation",
     "modes",
     "t_end",
@@ -186,6 +186,7 @@ pub const OVERRIDES: [&str; 10] = [
     "damping_ratio",
     "shaper",
     "shaped_modes",
+    "max_wall_time",
 ];
 
 /// The keyword overrides of `function`; an unknown keyword is a TypeError, a bad value a
@@ -228,6 +229,7 @@ pub fn overrides_from(kwargs: Option<&Bound<'_, PyDict>>, function: &str) -> PyR
             "damping_ratio" => o.damping_ratio = Some(number("damping_ratio")?),
             "shaper" => o.shaper = Some(text("shaper")?.parse().map_err(scenario_error)?),
             "shaped_modes" => o.shaped_modes = Some(count("shaped_modes")?),
+            "max_wall_time" => o.max_wall_time = Some(number("max_wall_time")?),
             other => {
                 return Err(PyTypeError::new_err(format!(
                 "{function}() got an unexpected keyword argument '{other}': the overrides are {}",

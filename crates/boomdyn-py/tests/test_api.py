@@ -288,3 +288,10 @@ def test_examples_run(tmp_path):
             env=dict(os.environ, BOOMDYN_EXAMPLE_QUICK="1"),
         )
         assert done.returncode == 0, f"{example.name}:\n{done.stdout}\n{done.stderr}"
+
+
+def test_the_wall_time_override_stops_a_long_run_with_its_partial_result():
+    with pytest.raises(boomdyn.SolverError, match="wall-time limit of 0.05 s") as e:
+        boomdyn.run(preset="hold", t_end=1000.0, max_wall_time=0.05)
+    assert 0 < e.value.partial.t_reached <= e.value.t_reached < 1000.0
+    assert "max_wall_time" in boomdyn.OVERRIDES

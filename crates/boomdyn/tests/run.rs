@@ -89,6 +89,31 @@ fn a_progress_callback_that_breaks_interrupts_the_run_and_keeps_its_samples() {
     assert_eq!(outcome.ideal.results.len(), 1);
 }
 
+/// `solver.max_wall_time` stops a run like `max_steps` does: the samples up to then kept, the
+/// failure saying why and where.
+#[test]
+fn the_wall_time_limit_stops_a_run_and_keeps_its_samples() {
+    let mut scenario = preset_until("hold", 1000.0);
+    scenario.solver.max_wall_time = Some(0.02);
+    let outcome = run(&scenario, "hold", &mut boomdyn::study::run::quiet).unwrap();
+    let r = &outcome.run.results;
+    assert_complete(r);
+    match &outcome.run.failure {
+        Some(SolveError::WallTime { t, limit }) => {
+            assert_eq!(*limit, 0.02);
+            assert!(r.t_reached() <= *t && *t < 1000.0);
+        }
+        other => panic!("{other:?}"),
+    }
+    let mut bad = preset_until("hold", 1.0);
+    bad.solver.max_wall_time = Some(-1.0);
+    let e = bad.validate("t").unwrap_err().to_string();
+    assert!(
+        e.contains("solver.max_wall_time = -1: expected a finite number > 0"),
+        "{e}"
+    );
+}
+
 /// A solver that gives up keeps the samples up to where it stopped and says when.
 #[test]
 fn a_solver_failure_keeps_the_samples_and_the_time_reached() {

@@ -10,7 +10,7 @@
 
 use super::{
     Integrator, Method, Observer, OdeSystem, OutputGrid, SolveError, SolveFailure, SolverSettings,
-    SolverStatistics,
+    SolverStatistics, WallClock,
 };
 use diffsol::error::OdeSolverError;
 use diffsol::{
@@ -153,6 +153,7 @@ fn run<'a, S: OdeSolverMethod<'a, Equations>>(
     grid: OutputGrid,
     system: &dyn OdeSystem,
     observer: Observer<'_>,
+    clock: &WallClock,
 ) -> Result<(), SolveError> {
     let samples = grid.len();
     if observer(0.0, &solver.state().y.clone_as_vec()).is_break() {
@@ -164,6 +165,7 @@ fn run<'a, S: OdeSolverMethod<'a, Equations>>(
         .map_err(|e| translate(e, 0.0, system))?;
     while k < samples {
         let t_before = solver.state().t;
+        clock.check(t_before)?;
         let reason = solver.step().map_err(|e| translate(e, t_before, system))?;
         let t = solver.state().t;
         let y = &solver.state().y;
@@ -215,7 +217,13 @@ impl Integrator for DiffsolIntegrator {
         macro_rules! drive {
             ($make:expr) => {{
                 let mut solver = $make.map_err(|e| fail(translate(e, 0.0, &*system)))?;
-                let result = run(&mut solver, grid, &*system, observer);
+                let result = run(
+                    &mut solver,
+                    grid,
+                    &*system,
+                    observer,
+                    &WallClock::start(settings),
+                );
                 let s = solver.get_statistics();
                 let op = solver.problem().eqn.rhs().statistics();
                 let statistics = SolverStatistics {

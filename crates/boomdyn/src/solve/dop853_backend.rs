@@ -23,7 +23,7 @@
 
 use super::{
     Integrator, Observer, OdeSystem, OutputGrid, SolveError, SolveFailure, SolverSettings,
-    SolverStatistics,
+    SolverStatistics, WallClock,
 };
 use std::rc::Rc;
 
@@ -429,8 +429,15 @@ impl Integrator for Dop853Integrator {
         let mut rejected_last = false;
         let mut t = 0.0;
         let mut attempts = 0;
+        let clock = WallClock::start(settings);
         while next_sample < samples {
             attempts += 1;
+            // The clock is read every 64 attempts (about 800 evaluations): free beside them.
+            if attempts % 64 == 0 {
+                if let Err(error) = clock.check(t) {
+                    return Err(fail(error, &w, &stats));
+                }
+            }
             if attempts > settings.max_steps {
                 return Err(fail(
                     SolveError::TooManySteps {

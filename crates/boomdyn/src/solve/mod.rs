@@ -142,6 +142,10 @@ pub struct SolverSettings {
     /// Upper bound on the number of steps, after which the run stops with an error.
     #[serde(default = "default_max_steps")]
     pub max_steps: usize,
+    /// Upper bound on the wall time of the integration (s), after which the run stops with an
+    /// error like `max_steps` (the samples up to then kept); none by default.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_wall_time: Option<f64>,
 }
 
 fn default_max_steps() -> usize {
@@ -155,6 +159,7 @@ impl Default for SolverSettings {
             rtol: 1e-6,
             atol: 1e-9,
             max_steps: default_max_steps(),
+            max_wall_time: None,
         }
     }
 }
@@ -214,6 +219,16 @@ pub enum SolveError {
         /// Why.
         source: DynamicsError,
     },
+    /// The wall-time budget ran out.
+    #[error(
+        "stopped by the wall-time limit of {limit} s at t = {t} s (raise solver.max_wall_time)"
+    )]
+    WallTime {
+        /// Time reached (s).
+        t: f64,
+        /// The limit (s).
+        limit: f64,
+    },
     /// The observer asked to stop (an interruption: Ctrl-C, a cancelled job).
     #[error("interrupted at t = {t} s")]
     Interrupted {
@@ -239,6 +254,7 @@ impl SolveError {
             | SolveError::NonFinite { t }
             | SolveError::System { t, .. }
             | SolveError::Interrupted { t }
+            | SolveError::WallTime { t, .. }
             | SolveError::Solver { t, .. } => *t,
         }
     }
@@ -286,6 +302,33 @@ impl OutputGrid {
             self.t_end
         } else {
             k as f64 * self.dt_out
+        }
+    }
+}
+
+/// The wall-time budget of one integration ([`SolverSettings::max_wall_time`]), started when
+/// the integration starts.
+pub(crate) struct WallClock {
+    start: std::time::Instant,
+    limit: Option<f64>,
+}
+
+impl WallClock {
+    /// Start the clock of `settings`.
+    pub(crate) fn start(settings: &SolverSettings) -> WallClock {
+        WallClock {
+            start: std::time::Instant::now(),
+            limit: settings.max_wall_time,
+        }
+    }
+
+    /// `Err(WallTime)` at time `t` once the budget is spent.
+    pub(crate) fn check(&self, t: f64) -> Result<(), SolveError> {
+        match self.limit {
+            Some(limit) if self.start.elapsed().as_secs_f64() > limit => {
+                Err(SolveError::WallTime { t, limit })
+            }
+            _ => Ok(()),
         }
     }
 }
@@ -632,6 +675,47 @@ mod tests {
                 "{method:?}"
             );
             assert!(failure.statistics.steps > 0, "{method:?}");
+        }
+    }
+
+    /// A wall-time budget stops every method with the time reached, the samples before it kept.
+    #[test]
+    fn the_wall_time_limit_stops_every_method_and_keeps_the_samples() {
+        for method in Method::ALL {
+            let sys = Rc::new(Oscillator {
+                omega: 50.0,
+                calls: Cell::new(0),
+            });
+            let mut last = -1.0;
+            let failure = integrator(method)
+                .integrate(
+                    sys,
+                    &[1.0, 0.0],
+                    OutputGrid {
+                        t_end: 1e4,
+                        dt_out: 0.1,
+                    },
+                    &SolverSettings {
+                        method,
+                        max_wall_time: Some(1e-3),
+                        ..Default::default()
+                    },
+                    &mut |t, _| {
+                        last = t;
+                        ControlFlow::Continue(())
+                    },
+                )
+                .unwrap_err();
+            match failure.error {
+                SolveError::WallTime { t, limit } => {
+                    assert_eq!(limit, 1e-3);
+                    assert!(
+                        last >= 0.0 && last <= t && t < 1e4,
+                        "{method:?}: {last} {t}"
+                    );
+                }
+                other => panic!("{method:?}: {other}"),
+            }
         }
     }
 

@@ -376,5 +376,6 @@ fn shift_error(error: SolveError, t0: f64) -> SolveError {
         SolveError::System { t, source } => SolveError::System { t: t0 + t, source },
         SolveError::Solver { t, message } => SolveError::Solver { t: t0 + t, message },
         SolveError::Interrupted { t } => SolveError::Interrupted { t: t0 + t },
+        SolveError::WallTime { t, limit } => SolveError::WallTime { t: t0 + t, limit },
     }
 }

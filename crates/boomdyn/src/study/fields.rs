@@ -212,6 +212,13 @@ pub const FIELDS: &[FieldDoc] = &[
         Value("10000000"),
         Allowed::Text("an integer >= 1"),
     ),
+    f(
+        "solver.max_wall_time",
+        "s",
+        "Stop with an error (the samples up to then kept) after this much wall time of one integration",
+        Text("no limit"),
+        Positive,
+    ),
     table("platform", "The platform at the tip of the last boom.", Required),
     f("platform.mass", "kg", "Platform, people and tools at the tip of the last boom", Required, NonNegative),
     array("booms", "Booms from the turret outwards; boom k+1 starts at the tip of boom k.", Required),

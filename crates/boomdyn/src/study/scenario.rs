@@ -90,7 +90,7 @@ pub enum ScenarioError {
 /// ([`super::fields`]).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SettingsError {
-    /// `time.t_end` or `time.dt_out`.
+    /// `time.t_end`, `time.dt_out` or `solver.max_wall_time`.
     #[error("{field} = {}: expected {expected}", crate::model::Short(*value))]
     Time {
         /// Field path.
@@ -162,6 +162,11 @@ impl SettingsError {
         }
         if !admitted("solver.atol", solver.atol) {
             return Err(tol_err("solver.atol", solver.atol));
+        }
+        if let Some(w) = solver.max_wall_time {
+            if !admitted("solver.max_wall_time", w) {
+                return Err(time_err("solver.max_wall_time", w));
+            }
         }
         if solver.max_steps == 0 {
             return Err(SettingsError::MaxSteps {
@@ -855,6 +860,8 @@ pub struct Overrides {
     pub shaper: Option<crate::control::ShaperChoice>,
     /// Lowest modes the shaper cancels.
     pub shaped_modes: Option<usize>,
+    /// Wall-time limit of each integration (s).
+    pub max_wall_time: Option<f64>,
 }
 
 impl Overrides {
@@ -891,6 +898,9 @@ impl Overrides {
         }
         if let Some(n) = self.shaped_modes {
             s.control.shaped_modes = n;
+        }
+        if let Some(w) = self.max_wall_time {
+            s.solver.max_wall_time = Some(w);
         }
     }
 }
