@@ -11,8 +11,7 @@
 
 use crate::instance::{Instance, Logger, Status};
 use crate::{
-    free_instance, free_state, get_state, set_state, text, values_in, values_out, with_instance,
-    NULL_ARRAY,
+    free_instance, free_state, get_reals, get_state, set_reals, set_state, text, with_instance,
 };
 use std::ffi::{c_char, c_int, c_void, CString};
 use std::path::PathBuf;
@@ -208,11 +207,7 @@ pub unsafe extern "C" fn fmi2GetReal(
     nvr: usize,
     value: *mut f64,
 ) -> c_int {
-    let arrays = values_out(vr, value, nvr);
-    with_instance(c, |i| match arrays {
-        Some((vr, value)) => i.get(vr, value),
-        None => i.refuse(&format!("fmi2GetReal: {NULL_ARRAY}")),
-    })
+    get_reals(c, "fmi2GetReal", vr, nvr, value, nvr)
 }
 
 #[no_mangle]
@@ -222,11 +217,7 @@ pub unsafe extern "C" fn fmi2SetReal(
     nvr: usize,
     value: *const f64,
 ) -> c_int {
-    let arrays = values_in(vr, value, nvr);
-    with_instance(c, |i| match arrays {
-        Some((vr, value)) => i.set(vr, value),
-        None => i.refuse(&format!("fmi2SetReal: {NULL_ARRAY}")),
-    })
+    set_reals(c, "fmi2SetReal", vr, nvr, value, nvr)
 }
 
 /// The FMU has Real variables only: any other type with value references is refused.

@@ -10,8 +10,7 @@
 
 use crate::instance::{Instance, Logger, Status};
 use crate::{
-    free_instance, free_state, get_state, set_state, text, values_in, values_out, with_instance,
-    NULL_ARRAY,
+    free_instance, free_state, get_reals, get_state, set_reals, set_state, text, with_instance,
 };
 use std::ffi::{c_char, c_int, c_void, CString};
 use std::path::PathBuf;
@@ -180,19 +179,7 @@ pub unsafe extern "C" fn fmi3GetFloat64(
     values: *mut f64,
     n_values: usize,
 ) -> c_int {
-    // Slices only of a consistent call: a shorter values array must not be read as n_vr long.
-    let arrays = (n_values == n_vr)
-        .then(|| values_out(vr, values, n_vr))
-        .flatten();
-    with_instance(instance, |i| {
-        match arrays {
-        _ if n_values != n_vr => i.refuse(&format!(
-            "fmi3GetFloat64: {n_values} values for {n_vr} value references: this FMU has no array variables"
-        )),
-        Some((vr, values)) => i.get(vr, values),
-        None => i.refuse(&format!("fmi3GetFloat64: {NULL_ARRAY}")),
-    }
-    })
+    get_reals(instance, "fmi3GetFloat64", vr, n_vr, values, n_values)
 }
 
 #[no_mangle]
@@ -203,18 +190,7 @@ pub unsafe extern "C" fn fmi3SetFloat64(
     values: *const f64,
     n_values: usize,
 ) -> c_int {
-    let arrays = (n_values == n_vr)
-        .then(|| values_in(vr, values, n_vr))
-        .flatten();
-    with_instance(instance, |i| {
-        match arrays {
-        _ if n_values != n_vr => i.refuse(&format!(
-            "fmi3SetFloat64: {n_values} values for {n_vr} value references: this FMU has no array variables"
-        )),
-        Some((vr, values)) => i.set(vr, values),
-        None => i.refuse(&format!("fmi3SetFloat64: {NULL_ARRAY}")),
-    }
-    })
+    set_reals(instance, "fmi3SetFloat64", vr, n_vr, values, n_values)
 }
 
 #[no_mangle]

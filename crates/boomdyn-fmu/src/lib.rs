@@ -63,7 +63,7 @@ unsafe fn with_instance(c: *mut c_void, f: impl FnOnce(&mut Instance) -> Status)
 }
 
 /// The `n` value references and the values to fill; empty for n = 0 (the pointers may then be
-/// null), `None` when n > 0 and a pointer is null (the call is refused, not silently ignored).
+/// null), `None` when n > 0 and a pointer is null.
 ///
 /// # Safety
 /// For n > 0 non-null pointers point to at least n elements.
@@ -105,8 +105,59 @@ unsafe fn values_in<'a, T>(
     }
 }
 
-/// The message of a get or set call given a null array.
-const NULL_ARRAY: &str = "a null array of value references or values with a non-zero count";
+/// Why a get or set call `call` with these counts and arrays is refused.
+fn refusal(call: &str, n_vr: usize, n_values: usize) -> String {
+    if n_values != n_vr {
+        format!("{call}: {n_values} values for {n_vr} value references: this FMU has no array variables")
+    } else {
+        format!("{call}: a null array of value references or values with a non-zero count")
+    }
+}
+
+/// `fmi2GetReal` / `fmi3GetFloat64`: the values of `n_vr` value references into `values`
+/// (`n_values` long, which FMI 2 passes equal). A null array with a non-zero count or counts that
+/// differ (there are no array variables) are refused, not ignored; a shorter values array is
+/// never read as `n_vr` long.
+///
+/// # Safety
+/// As for [`with_instance`]; non-null arrays hold their counts.
+unsafe fn get_reals(
+    c: *mut c_void,
+    call: &str,
+    vr: *const u32,
+    n_vr: usize,
+    values: *mut f64,
+    n_values: usize,
+) -> i32 {
+    let arrays = (n_values == n_vr)
+        .then(|| values_out(vr, values, n_vr))
+        .flatten();
+    with_instance(c, |i| match arrays {
+        Some((vr, values)) => i.get(vr, values),
+        None => i.refuse(&refusal(call, n_vr, n_values)),
+    })
+}
+
+/// `fmi2SetReal` / `fmi3SetFloat64`: as [`get_reals`], setting.
+///
+/// # Safety
+/// As for [`with_instance`]; non-null arrays hold their counts.
+unsafe fn set_reals(
+    c: *mut c_void,
+    call: &str,
+    vr: *const u32,
+    n_vr: usize,
+    values: *const f64,
+    n_values: usize,
+) -> i32 {
+    let arrays = (n_values == n_vr)
+        .then(|| values_in(vr, values, n_vr))
+        .flatten();
+    with_instance(c, |i| match arrays {
+        Some((vr, values)) => i.set(vr, values),
+        None => i.refuse(&refusal(call, n_vr, n_values)),
+    })
+}
 
 /// Free an instance made by an instantiate function, catching panics.
 ///

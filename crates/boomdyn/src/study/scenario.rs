@@ -498,11 +498,6 @@ impl Scenario {
         for (i, b) in self.booms.iter().enumerate() {
             crate::model::mode_count(format!("booms[{}].modes", i + 1), b.modes).map_err(&err)?;
         }
-        self.check_memory()
-            .map_err(|source| ScenarioError::Settings {
-                origin: origin.to_string(),
-                source,
-            })?;
         len(
             "initial.theta",
             self.initial.theta.len(),
@@ -630,6 +625,11 @@ impl Scenario {
         crate::model::validate(&arm).map_err(&err)?;
         // Initial cylinder lengths from the exact kinematics of the initial state.
         let model = Model::compile(&arm, Formulation::Full).map_err(&err)?;
+        self.check_memory(&model)
+            .map_err(|source| ScenarioError::Settings {
+                origin: origin.to_string(),
+                source,
+            })?;
         let mut ws = Workspace::new(&model);
         let states = model.cylinder_states(&z0, &zdot0, &mut ws);
         for (j, (c, s)) in arm.cylinders.iter_mut().zip(&states).enumerate() {
@@ -679,26 +679,15 @@ pub const MAX_RESULT_BYTES: usize = 2 << 30;
 
 impl Scenario {
     /// Refuse an output grid whose samples would not fit [`MAX_RESULT_BYTES`]: per sample, 8
-    /// bytes for every channel of the run and of its rigid twin, and about 24 bytes of CSV text
-    /// for every channel of the run. Checked before anything is allocated (mode counts
-    /// checked).
-    fn check_memory(&self) -> Result<(), SettingsError> {
-        let modes: usize = self.booms.iter().map(|b| b.modes).sum();
-        // The columns of `Results`: t, angles and rates, modal coordinates and rates, the
-        // platform's x, y, ax, ay, and per cylinder its length and force, the reference of a
-        // driven one and the three hydraulic states of a hydraulic one. The rigid twin has
-        // no modes and at most as many cylinder channels.
-        let cylinder_channels: usize = self
-            .cylinders
-            .iter()
-            .map(|c| match c.drive {
-                Drive::Passive {} => 2,
-                Drive::Stroke {} => 3,
-                Drive::Hydraulic(_) => 6,
-            })
-            .sum();
-        let twin = 1 + 2 * self.booms.len() + 4 + cylinder_channels;
-        let channels = twin + 2 * modes;
+    /// bytes for every channel of the run (the columns of `model`'s results: the full
+    /// formulation, an upper bound for the rigid one) and of its rigid twin (the same without
+    /// the modal coordinates and rates), and about 24 bytes of CSV text for every channel of
+    /// the run. Checked before the samples are allocated.
+    fn check_memory(&self, model: &Model) -> Result<(), SettingsError> {
+        let channels = crate::simulation::Results::for_model(model, 0)
+            .columns()
+            .len();
+        let twin = channels - 2 * (model.coordinates() - model.booms.len());
         let per_sample = 8 * (channels + twin) + 24 * channels;
         let grid = OutputGrid {
             t_end: self.time.t_end,
