@@ -42,12 +42,6 @@ fn presets() -> Vec<&'static str> {
     PRESETS.iter().map(|(name, _)| *name).collect()
 }
 
-/// The presets with their one-line descriptions.
-#[pyfunction]
-fn preset_descriptions() -> Vec<(&'static str, &'static str)> {
-    PRESETS.to_vec()
-}
-
 /// The complete scenario of a preset as a dict with the fields of the TOML file.
 #[pyfunction]
 fn scenario<'py>(py: Python<'py>, preset: &str) -> PyResult<Bound<'py, PyAny>> {
@@ -56,17 +50,10 @@ fn scenario<'py>(py: Python<'py>, preset: &str) -> PyResult<Bound<'py, PyAny>> {
 
 /// A scenario (dict, TOML text or path) read, validated and returned as a dict.
 #[pyfunction]
-#[pyo3(signature = (source, *, validate=true))]
-fn load<'py>(
-    py: Python<'py>,
-    source: &Bound<'py, PyAny>,
-    validate: bool,
-) -> PyResult<Bound<'py, PyAny>> {
+fn load<'py>(py: Python<'py>, source: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyAny>> {
     guarded(|| {
         let (s, origin) = scenario_from(Some(source), None)?;
-        if validate {
-            s.validate(&origin).map_err(scenario_error)?;
-        }
+        s.validate(&origin).map_err(scenario_error)?;
         scenario_to_python(py, &s)
     })
 }
@@ -283,7 +270,6 @@ fn _boomdyn(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("InternalError", py.get_type::<InternalError>())?;
     m.add("OVERRIDES", convert::OVERRIDES.to_vec())?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
-    m.add_function(wrap_pyfunction!(preset_descriptions, m)?)?;
     m.add_function(wrap_pyfunction!(scenario, m)?)?;
     m.add_function(wrap_pyfunction!(load, m)?)?;
     m.add_function(wrap_pyfunction!(to_toml, m)?)?;

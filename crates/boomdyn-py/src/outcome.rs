@@ -104,14 +104,6 @@ impl Outcome {
             .map(|e| (e.to_string(), e.time_reached())))
     }
 
-    /// Whether run `which` was stopped by an interruption (Ctrl-C).
-    fn interrupted(&self, which: &str) -> PyResult<bool> {
-        Ok(matches!(
-            self.which(which)?.failure,
-            Some(boomdyn::solve::SolveError::Interrupted { .. })
-        ))
-    }
-
     /// The formulation of the run ("full", "paper" or "rigid").
     fn formulation(&self) -> &'static str {
         self.outcome.scenario.formulation.name()
