@@ -27,7 +27,17 @@ struct ModesReport<'a> {
     equilibrium: &'a boomdyn::analysis::Equilibrium,
     coordinates: &'a [String],
     stiffness_asymmetry: f64,
+    bases: Vec<boomdyn::model::BoomBasis>,
     modes: &'a [boomdyn::analysis::NaturalMode],
+}
+
+/// "2" for a plain basis, "2+5c" with five correction modes in all.
+fn basis_label(r: &boomdyn::study::convergence::ConvergenceRow) -> String {
+    if r.correction_modes == 0 {
+        r.modes.to_string()
+    } else {
+        format!("{}+{}c", r.modes, r.correction_modes)
+    }
 }
 
 /// `boomdyn modes`.
@@ -64,6 +74,15 @@ pub fn cmd_modes(
             CylinderModel::Passive => "passive",
         }
     );
+    let bases = analysis.bases();
+    if bases
+        .iter()
+        .any(|b| !b.correction_frequencies_hz.is_empty() || b.family != Default::default())
+    {
+        for b in &bases {
+            println!("  {}", b.describe());
+        }
+    }
     println!(
         "{:>4}  {:>12}  {:>13}  dominant coordinates (share of modal kinetic energy)",
         "mode", "frequency Hz", "damping ratio"
@@ -98,6 +117,7 @@ pub fn cmd_modes(
         equilibrium: eq,
         coordinates: names,
         stiffness_asymmetry: analysis.stiffness_asymmetry(),
+        bases: analysis.bases(),
         modes,
     };
     write_json(&case.out().join("modes.json"), &modes_report)?;
@@ -197,6 +217,7 @@ pub fn cmd_convergence(
     run: &RunArgs,
     out: &Path,
     modes: &[usize],
+    corrections: bool,
 ) -> Result<()> {
     if modes.len() < 2 || modes.contains(&0) {
         bail!("--modes: expected at least two mode counts >= 1, e.g. 1,2,4,8");
@@ -209,11 +230,12 @@ pub fn cmd_convergence(
     if scenario.formulation == Formulation::Rigid {
         bail!("formulation = \"rigid\": a convergence study needs \"full\" or \"paper\"");
     }
-    let bar = ProgressBar::new(modes.len() as u64);
+    let runs = modes.len() + if corrections { modes.len() - 1 } else { 0 };
+    let bar = ProgressBar::new(runs as u64);
     bar.set_style(
         ProgressStyle::with_template("[{bar:30}] {msg} ({elapsed})").expect("static template"),
     );
-    let rows = convergence_study(&scenario, &origin, modes, &mut |n| {
+    let rows = convergence_study(&scenario, &origin, modes, corrections, &mut |n| {
         bar.set_message(format!("{n} modes per boom"));
         bar.inc(1);
     })?;
@@ -227,20 +249,29 @@ pub fn cmd_convergence(
         relative_to_finest(&f2),
     );
     println!(
-        "{:>5}  {:>10}  {:>10}  {:>10}  {:>10}  {:>14}  {:>14}  {:>9}",
-        "modes", "f1 Hz", "f2 Hz", "f3 Hz", "f4 Hz", "max dev P m", "max defl. m", "wall s"
+        "{:>7}  {:>10}  {:>10}  {:>10}  {:>10}  {:>14}  {:>14}  {:>14}  {:>9}",
+        "modes",
+        "f1 Hz",
+        "f2 Hz",
+        "f3 Hz",
+        "f4 Hz",
+        "max dev P m",
+        "max defl. m",
+        "max |M| N m",
+        "wall s"
     );
     for r in &rows {
         let f = &r.frequencies_hz;
         println!(
-            "{:>5}  {:>10.3}  {:>10.3}  {:>10.3}  {:>10.3}  {:>14.6e}  {:>14.6e}  {:>9.3}{}",
-            r.modes,
+            "{:>7}  {:>10.3}  {:>10.3}  {:>10.3}  {:>10.3}  {:>14.6e}  {:>14.6e}  {:>14.6e}  {:>9.3}{}",
+            basis_label(r),
             f[0],
             f[1],
             f[2],
             f[3],
             r.max_platform_deviation_m,
             r.max_deflection_m,
+            r.max_bending_moment_nm,
             r.wall_time_s,
             r.failure
                 .as_ref()
@@ -248,21 +279,32 @@ pub fn cmd_convergence(
                 .unwrap_or_default()
         );
     }
+    if corrections {
+        println!("n+Nc: n dynamic modes per boom and N correction modes in all");
+    }
     // The finest row is the reference itself: it does not count.
-    let first_within = |rel: &[f64]| {
+    let first_within = |rel: &[f64], with: bool| {
         rows.iter()
             .zip(rel)
             .take(rows.len() - 1)
+            .filter(|(r, _)| (r.correction_modes > 0) == with)
             .find(|(_, e)| **e <= 0.01)
             .map(|(r, _)| r.modes)
     };
     let finest = rows.last().map_or(0, |r| r.modes);
-    for (what, rel) in [("platform deviation", &rd), ("f1", &r1), ("f2", &r2)] {
-        match first_within(rel) {
-            Some(n) => {
-                println!("{what}: within 1 % of the {finest}-mode value from {n} modes per boom")
+    let bases: &[(bool, &str)] = if corrections {
+        &[(false, ""), (true, " with correction modes")]
+    } else {
+        &[(false, "")]
+    };
+    for &(with, label) in bases {
+        for (what, rel) in [("platform deviation", &rd), ("f1", &r1), ("f2", &r2)] {
+            match first_within(rel, with) {
+                Some(n) => println!(
+                    "{what}: within 1 % of the {finest}-mode value from {n} modes per boom{label}"
+                ),
+                None => println!("{what}: not within 1 % of the {finest}-mode value{label}"),
             }
-            None => println!("{what}: not within 1 % of the {finest}-mode value"),
         }
     }
     create_dir(out)?;

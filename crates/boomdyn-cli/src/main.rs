@@ -121,7 +121,8 @@ enum Command {
         #[arg(long, default_value_t = 25)]
         grid: usize,
     },
-    /// Run one case with increasing modes per boom: frequencies, platform deviation, deflection,
+    /// Run one case with increasing modes per boom (and with --correction-modes each also with
+    /// static-correction modes): frequencies, platform deviation, deflection, bending moment,
     /// wall time; a table, convergence.csv/json and convergence.png/svg.
     Convergence {
         #[command(flatten)]
@@ -133,6 +134,10 @@ enum Command {
         /// Mode counts per boom, comma-separated.
         #[arg(long, value_delimiter = ',', default_value = "1,2,4,8,16")]
         modes: Vec<usize>,
+        /// Also run every count but the largest with static-correction modes on every boom,
+        /// against the largest plain count as the reference.
+        #[arg(long)]
+        correction_modes: bool,
     },
     /// A parameter study from a sweep file, in parallel on all cores; resumable; split into
     /// shards for a cluster with --shard I/N, joined again with `boomdyn sweep merge`.
@@ -201,7 +206,8 @@ fn main() -> ExitCode {
             run,
             output,
             modes,
-        } => analyze::cmd_convergence(source, run, &output.out, modes),
+            correction_modes,
+        } => analyze::cmd_convergence(source, run, &output.out, modes, *correction_modes),
         Command::Sweep(SweepArgs {
             merge: Some(SweepCommand::Merge { dirs, out }),
             ..

@@ -798,3 +798,61 @@ fn fmu_packs_the_description_the_library_and_the_scenario() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("--fmi"), "{}", stderr(&o));
 }
+
+/// Every command that simulates or analyses works with static-correction modes and with the
+/// other mode families: the files a user reads have the extra coordinates, and `modes` names the
+/// bases. (Their physics is tested in the library: energy, frequencies, orthogonality.)
+#[test]
+fn every_command_runs_with_correction_modes_and_every_mode_family() {
+    let dir = scratch("bases-in");
+    std::fs::create_dir_all(&dir).unwrap();
+    let config = boomdyn(&["config", "--preset", "luffing"]);
+    let text = String::from_utf8(config.stdout).unwrap();
+    for family in ["pinned-pinned-sine", "clamped-free", "free-free"] {
+        let edited: String = text
+            .lines()
+            .map(|l| {
+                if l.starts_with("mode_family") {
+                    format!("mode_family = \"{family}\"\ncorrection_modes = true\n")
+                } else if l.starts_with("t_end") {
+                    "t_end = 0.5".to_string()
+                } else {
+                    l.to_string()
+                }
+            })
+            .collect::<Vec<_>>()
+            .join("\n");
+        let file = dir.join(format!("{family}.toml"));
+        std::fs::write(&file, edited).unwrap();
+        let file = file.to_str().unwrap();
+        let out = scratch(&format!("bases-{family}"));
+        let o = |cmd: &str, extra: &[&str]| {
+            let sub = out.join(cmd);
+            let mut args = vec![cmd, file, "--out", sub.to_str().unwrap(), "--no-report"];
+            args.extend_from_slice(extra);
+            let o = boomdyn(&args);
+            assert!(o.status.success(), "{family} {cmd}: {}", stderr(&o));
+            (sub, o)
+        };
+        let (sub, _) = o("run", &[]);
+        let (header, rows) = csv_header_and_rows(&sub.join("timeseries.csv"));
+        // Sines: boom 1 carries two attachments, boom 2 one (three correction modes); the other
+        // families also let both tips deflect (five).
+        let corrections = if family == "pinned-pinned-sine" { 3 } else { 5 };
+        let q = header.iter().filter(|h| h.starts_with('q')).count();
+        assert_eq!(q, 4 + corrections, "{family}: {header:?}");
+        assert_eq!(rows, 251, "0.5 s every 2 ms, the preset's dt_out");
+        let (sub, _) = o("compare", &[]);
+        assert!(sub.join("flexible.csv").exists());
+        let (_, modes) = o("modes", &[]);
+        let text = String::from_utf8_lossy(&modes.stdout).into_owned();
+        assert!(
+            text.contains(&format!("boom 1: 2 {family} modes + "))
+                && text.contains("correction mode"),
+            "{family}: {text}"
+        );
+        let (sub, _) = o("control", &[]);
+        assert!(sub.join("control.json").exists());
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

@@ -352,6 +352,11 @@ pub struct ModalAnalysis {
 }
 
 impl ModalAnalysis {
+    /// The modal basis of each boom (correction modes and their frequencies included).
+    pub fn bases(&self) -> Vec<crate::model::BoomBasis> {
+        self.model.bases()
+    }
+
     /// Names of the coordinates the mode shapes are given in (`theta{k}`, `q{k}_{p}`).
     pub fn coordinate_names(&self) -> &[String] {
         &self.linearization.names
@@ -402,6 +407,7 @@ mod tests {
                 modes: 4,
                 mode_family: ModeFamily::PinnedPinnedSine,
                 damping_ratio: 0.02,
+                correction_modes: false,
             }],
             cylinders: vec![],
             platform: Platform { mass: 0.0 },
@@ -426,6 +432,7 @@ mod tests {
                 modes: 8,
                 mode_family: ModeFamily::PinnedPinnedSine,
                 damping_ratio: 0.0,
+                correction_modes: false,
             }],
             cylinders: vec![],
             platform: Platform { mass: 0.0 },

@@ -239,10 +239,9 @@ impl Actuation {
                 });
                 let Some(k) = boom else { return Vec::new() };
                 let b = &model.booms[k];
-                let family = model.arm.booms[k].mode_family;
                 (0..b.modes)
                     .map(|p| {
-                        let curvature = family.evaluate(p + 1, 0.5 * b.length, b.length).curvature;
+                        let curvature = model.mode_shape(k, p, 0.5 * b.length).curvature;
                         (b.mode_offset + p, b.bending_stiffness * curvature)
                     })
                     .collect()

@@ -13,7 +13,7 @@
 use super::scalar::{sum, Scalar};
 use super::size::Size;
 use super::Workspace;
-use crate::model::Model;
+use crate::model::{CylinderEnd, Model};
 
 /// Position, velocity and bias acceleration of one point; its Jacobian is in the buffer given.
 #[derive(Debug, Clone, Copy)]
@@ -133,10 +133,9 @@ impl Model {
         for (j, b) in self.booms.iter().enumerate().take(boom + 1) {
             let (s, c) = z[b.theta_index].sin_cos();
             let (e, n) = ([c, s], [-s, c]);
-            let family = self.arm.booms[j].mode_family;
             let deflection = |x: f64| -> f64 {
                 (0..b.modes)
-                    .map(|p| z[b.mode_offset + p] * family.evaluate(p + 1, x, b.length).value)
+                    .map(|p| z[b.mode_offset + p] * self.mode_shape(j, p, x).value)
                     .sum()
             };
             if j == boom {
@@ -157,15 +156,41 @@ impl Model {
         Vec::new()
     }
 
+    /// Largest bending moment |EI v_k''(x)| from the modes over all booms (N m), sampled at 64
+    /// equal intervals per boom and at every cylinder attachment (where point loads put the
+    /// peaks).
+    pub(crate) fn max_bending_moment(&self, z: &[f64]) -> f64 {
+        let mut max: f64 = 0.0;
+        for (k, b) in self.booms.iter().enumerate() {
+            let attachments = self
+                .cylinders
+                .iter()
+                .flat_map(|c| c.ends)
+                .filter_map(|e| match e {
+                    CylinderEnd::Boom { boom, abscissa, .. } if boom == k => Some(abscissa),
+                    _ => None,
+                });
+            for x in (0..=64)
+                .map(|i| b.length * i as f64 / 64.0)
+                .chain(attachments)
+            {
+                let curvature: f64 = (0..b.modes)
+                    .map(|p| z[b.mode_offset + p] * self.mode_shape(k, p, x).curvature)
+                    .sum();
+                max = max.max((b.bending_stiffness * curvature).abs());
+            }
+        }
+        max
+    }
+
     /// Largest deflection |v_k(x)| over all booms, sampled at 64 points per boom (m).
     pub(crate) fn max_deflection(&self, z: &[f64]) -> f64 {
         let mut max: f64 = 0.0;
         for (k, b) in self.booms.iter().enumerate() {
-            let family = self.arm.booms[k].mode_family;
             for i in 0..=64 {
                 let x = b.length * i as f64 / 64.0;
                 let v: f64 = (0..b.modes)
-                    .map(|p| z[b.mode_offset + p] * family.evaluate(p + 1, x, b.length).value)
+                    .map(|p| z[b.mode_offset + p] * self.mode_shape(k, p, x).value)
                     .sum();
                 max = max.max(v.abs());
             }

@@ -206,12 +206,14 @@ pub fn write_frequency_map(
 pub fn convergence_csv(rows: &[crate::study::convergence::ConvergenceRow]) -> String {
     let header = [
         "modes",
+        "correction_modes",
         "f1_hz",
         "f2_hz",
         "f3_hz",
         "f4_hz",
         "max_platform_deviation_m",
         "max_deflection_m",
+        "max_bending_moment_nm",
         "wall_time_s",
         "steps",
     ]
@@ -221,12 +223,14 @@ pub fn convergence_csv(rows: &[crate::study::convergence::ConvergenceRow]) -> St
         let f = |i: usize| r.frequencies_hz.get(i).copied().unwrap_or(f64::NAN);
         vec![
             r.modes.to_string(),
+            r.correction_modes.to_string(),
             f(0).to_string(),
             f(1).to_string(),
             f(2).to_string(),
             f(3).to_string(),
             r.max_platform_deviation_m.to_string(),
             r.max_deflection_m.to_string(),
+            r.max_bending_moment_nm.to_string(),
             r.wall_time_s.to_string(),
             r.steps.to_string(),
         ]
@@ -244,56 +248,94 @@ pub fn relative_to_finest(values: &[f64]) -> Vec<f64> {
 }
 
 /// Convergence plot: log10 of the relative difference from the finest model of f1, f2 and the
-/// platform deviation, over log2 of the mode count (the finest model itself is left out).
+/// platform deviation, over log2 of the mode count (the finest model itself is left out); rows
+/// with correction modes add their platform deviation and bending moment as dotted lines.
 pub fn write_convergence(
     stem: &Path,
     rows: &[crate::study::convergence::ConvergenceRow],
 ) -> Result<(), FigureError> {
+    type Row = crate::study::convergence::ConvergenceRow;
     let n = rows.len().saturating_sub(1);
-    let x: Vec<f64> = rows[..n].iter().map(|r| (r.modes as f64).log2()).collect();
-    let column = |f: &dyn Fn(&crate::study::convergence::ConvergenceRow) -> f64| -> Vec<f64> {
+    let log = |v: f64| if v > 0.0 { v.log10() } else { f64::NAN };
+    // (x, log10 relative difference) of the rows that `keep`, without the reference.
+    let column = |f: &dyn Fn(&Row) -> f64, keep: &dyn Fn(&Row) -> bool| -> (Vec<f64>, Vec<f64>) {
         let all: Vec<f64> = rows.iter().map(f).collect();
-        relative_to_finest(&all)[..n]
+        let rel = relative_to_finest(&all);
+        rows[..n]
             .iter()
-            .map(|v| if *v > 0.0 { v.log10() } else { f64::NAN })
-            .collect()
+            .zip(&rel)
+            .filter(|(r, _)| keep(r))
+            .map(|(r, v)| ((r.modes as f64).log2(), log(*v)))
+            .unzip()
     };
-    let f1 = column(&|r| r.frequencies_hz.first().copied().unwrap_or(f64::NAN));
-    let f2 = column(&|r| r.frequencies_hz.get(1).copied().unwrap_or(f64::NAN));
-    let dev = column(&|r| r.max_platform_deviation_m);
+    let plain = |r: &Row| r.correction_modes == 0;
+    let corrected = |r: &Row| r.correction_modes > 0;
+    let (x, f1) = column(
+        &|r| r.frequencies_hz.first().copied().unwrap_or(f64::NAN),
+        &plain,
+    );
+    let (_, f2) = column(
+        &|r| r.frequencies_hz.get(1).copied().unwrap_or(f64::NAN),
+        &plain,
+    );
+    let (_, dev) = column(&|r| r.max_platform_deviation_m, &plain);
+    let (_, moment) = column(&|r| r.max_bending_moment_nm, &plain);
+    let (xc, dev_c) = column(&|r| r.max_platform_deviation_m, &corrected);
+    let (_, moment_c) = column(&|r| r.max_bending_moment_nm, &corrected);
     let finest = rows.last().map_or(0, |r| r.modes);
     let title = format!("convergence with modes per boom (reference: {finest} modes)");
     let one_percent = vec![-2.0; x.len()];
+    let mut series = vec![
+        Series {
+            label: "f₁",
+            x: &x,
+            y: &f1,
+            style: LineStyle::solid(0),
+        },
+        Series {
+            label: "f₂",
+            x: &x,
+            y: &f2,
+            style: LineStyle::solid(1),
+        },
+        Series {
+            label: "max platform deviation",
+            x: &x,
+            y: &dev,
+            style: LineStyle::solid(2),
+        },
+        Series {
+            label: "max bending moment",
+            x: &x,
+            y: &moment,
+            style: LineStyle::solid(3),
+        },
+    ];
+    if !xc.is_empty() {
+        series.push(Series {
+            label: "max platform deviation, correction modes",
+            x: &xc,
+            y: &dev_c,
+            style: LineStyle::dashed(2),
+        });
+        series.push(Series {
+            label: "max bending moment, correction modes",
+            x: &xc,
+            y: &moment_c,
+            style: LineStyle::dashed(3),
+        });
+    }
+    series.push(Series {
+        label: "1 %",
+        x: &x,
+        y: &one_percent,
+        style: LineStyle::dashed(7),
+    });
     let figure = Figure {
         title: &title,
         x_label: "log₂ (modes per boom)",
         y_label: "log₁₀ |relative difference|",
-        series: vec![
-            Series {
-                label: "f₁",
-                x: &x,
-                y: &f1,
-                style: LineStyle::solid(0),
-            },
-            Series {
-                label: "f₂",
-                x: &x,
-                y: &f2,
-                style: LineStyle::solid(1),
-            },
-            Series {
-                label: "max platform deviation",
-                x: &x,
-                y: &dev,
-                style: LineStyle::solid(2),
-            },
-            Series {
-                label: "1 %",
-                x: &x,
-                y: &one_percent,
-                style: LineStyle::dashed(7),
-            },
-        ],
+        series,
         zoom: None,
     };
     figure.write_png_and_svg(stem)
@@ -435,17 +477,19 @@ mod tests {
         );
         let row = crate::study::convergence::ConvergenceRow {
             modes: 4,
+            correction_modes: 3,
             frequencies_hz: vec![1.5, 2.25],
             max_platform_deviation_m: 0.001,
             max_deflection_m: -0.0,
+            max_bending_moment_nm: 2.5e4,
             wall_time_s: 0.5,
             steps: 120,
             failure: None,
         };
         assert_eq!(
             convergence_csv(&[row]),
-            "modes,f1_hz,f2_hz,f3_hz,f4_hz,max_platform_deviation_m,max_deflection_m,wall_time_s,steps\n\
-             4,1.5,2.25,NaN,NaN,0.001,-0,0.5,120\n"
+            "modes,correction_modes,f1_hz,f2_hz,f3_hz,f4_hz,max_platform_deviation_m,max_deflection_m,max_bending_moment_nm,wall_time_s,steps\n\
+             4,3,1.5,2.25,NaN,NaN,0.001,-0,25000,0.5,120\n"
         );
     }
 }

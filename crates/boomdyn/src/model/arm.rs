@@ -27,6 +27,12 @@ pub struct Boom {
     /// stiffness k_p and modal mass m_p.
     #[serde(default)]
     pub damping_ratio: f64,
+    /// Add static-correction modes (default false, the paper's model): the static deflection
+    /// under a unit normal force at each cylinder attachment on this boom (and at the tip when
+    /// the mode family lets it deflect), with the dynamic modes removed and made orthogonal to
+    /// them. Coordinates `q_k(n+1)..` after the `modes` dynamic ones; see `docs/model.md`.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub correction_modes: bool,
 }
 
 /// Where a cylinder end is fixed.
@@ -127,6 +133,7 @@ impl Arm {
             modes,
             mode_family: ModeFamily::PinnedPinnedSine,
             damping_ratio: 0.0,
+            correction_modes: false,
         };
         let (l1, a01, a11, a12, a21, a22) = (7.5, 0.9, 0.9, 1.8, 1.8, 0.9);
         let (th1, th2) = (2.09_f64, 0.52_f64);

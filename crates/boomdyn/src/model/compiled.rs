@@ -3,10 +3,9 @@
 //! Coordinates z = [theta_1 .. theta_N, q_11 .. q_1n1, q_21 .., ..., q_Nn_N] (absolute chord angles
 //! first, then the modal coordinates boom by boom, as the seed's z = [theta q]).
 
-use super::quadrature::gauss_legendre;
 use super::{finite, non_negative, positive};
 
-use super::{Arm, Attachment, Drive, Formulation, ModelError, PassiveLaw};
+use super::{Arm, Attachment, Drive, Formulation, ModeBasis, ModeValue, ModelError, PassiveLaw};
 use nalgebra::DMatrix;
 
 /// A boom laid out for the equations of motion.
@@ -16,7 +15,7 @@ pub(crate) struct CompiledBoom {
     pub(crate) length: f64,
     /// Bending stiffness EI (N m^2).
     pub(crate) bending_stiffness: f64,
-    /// Number of modes in this model (0 when rigid).
+    /// Number of modes in this model (0 when rigid): dynamic and correction modes.
     pub(crate) modes: usize,
     /// Index of theta_k in z.
     pub(crate) theta_index: usize,
@@ -28,6 +27,8 @@ pub(crate) struct CompiledBoom {
     pub(crate) stiffness_matrix: DMatrix<f64>,
     /// Modal damping coefficients 2 zeta sqrt(k_p m_p) (N s/m), one per mode.
     pub(crate) modal_damping: Vec<f64>,
+    /// The mode shapes: the family's dynamic modes, then any correction modes.
+    pub(crate) basis: ModeBasis,
 }
 
 /// A mass element of the kinetic energy: a quadrature point of a boom or the platform.
@@ -72,6 +73,48 @@ pub(crate) struct CompiledCylinder {
     pub(crate) drive: Drive,
 }
 
+/// What one boom's modes are: the family's dynamic modes, then its correction modes.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct BoomBasis {
+    /// Boom number, 1-based.
+    pub boom: usize,
+    /// Family of the dynamic modes.
+    pub family: super::ModeFamily,
+    /// Number of dynamic modes (coordinates q_k1..q_kn).
+    pub dynamic_modes: usize,
+    /// Natural frequency of each correction mode on the boom alone, supported as its family is
+    /// (Hz), lowest first; its coordinates follow the dynamic ones.
+    pub correction_frequencies_hz: Vec<f64>,
+}
+
+impl BoomBasis {
+    /// One line: "boom 1: 2 pinned-pinned-sine modes + 2 correction modes (412.3, 1630.0 Hz
+    /// on the boom alone)".
+    pub fn describe(&self) -> String {
+        let mut s = format!(
+            "boom {}: {} {} mode{}",
+            self.boom,
+            self.dynamic_modes,
+            self.family.name(),
+            if self.dynamic_modes == 1 { "" } else { "s" }
+        );
+        if !self.correction_frequencies_hz.is_empty() {
+            let f: Vec<String> = self
+                .correction_frequencies_hz
+                .iter()
+                .map(|f| format!("{f:.1}"))
+                .collect();
+            s += &format!(
+                " + {} correction mode{} ({} Hz on the boom alone)",
+                f.len(),
+                if f.len() == 1 { "" } else { "s" },
+                f.join(", ")
+            );
+        }
+        s
+    }
+}
+
 /// The compiled, immutable model of one arm and one formulation.
 #[derive(Debug, Clone)]
 pub struct Model {
@@ -114,22 +157,53 @@ impl Model {
             }
         }
         let nb = arm.booms.len();
+        let bases: Vec<ModeBasis> = arm
+            .booms
+            .iter()
+            .enumerate()
+            .map(|(k, b)| {
+                if !b.correction_modes || formulation == Formulation::Rigid {
+                    return ModeBasis::dynamic(b.mode_family, b.length, b.modes);
+                }
+                let mut points: Vec<f64> = arm
+                    .cylinders
+                    .iter()
+                    .flat_map(|c| [c.base, c.rod])
+                    .filter_map(|a| match a {
+                        Attachment::Boom { boom, abscissa } if boom == k => Some(abscissa),
+                        _ => None,
+                    })
+                    .collect();
+                if !b.mode_family.pins_the_tip() {
+                    points.push(b.length);
+                }
+                ModeBasis::with_corrections(
+                    b.mode_family,
+                    b.length,
+                    b.modes,
+                    &points,
+                    b.mass / b.length,
+                    b.bending_stiffness,
+                )
+            })
+            .collect();
         let mut mode_table = Vec::new();
         let push_modes = |table: &mut Vec<f64>, b: usize, x: f64| -> usize {
-            let boom = &arm.booms[b];
             let off = table.len();
-            for p in 1..=boom.modes {
-                table.push(boom.mode_family.evaluate(p, x, boom.length).value);
+            for p in 0..bases[b].len() {
+                table.push(bases[b].evaluate(p, x).value);
             }
             off
         };
         let mut booms = Vec::with_capacity(nb);
         let mut mass_points = Vec::new();
         let mut mode_offset = nb;
-        for (k, b) in arm.booms.iter().enumerate() {
+        for (k, (b, basis)) in arm.booms.iter().zip(&bases).enumerate() {
             let rho = b.mass / b.length;
-            let rule = gauss_legendre(quadrature_order(b.modes), 0.0, b.length);
-            let mut stiffness = DMatrix::<f64>::zeros(b.modes, b.modes);
+            let modes = basis.len();
+            let rule = basis.quadrature(quadrature_order(b.modes));
+            let mut stiffness = DMatrix::<f64>::zeros(modes, modes);
+            let mut modal_mass = vec![0.0; modes];
             for &(x, w) in &rule {
                 let offset = push_modes(&mut mode_table, k, x);
                 mass_points.push(MassPoint {
@@ -138,38 +212,31 @@ impl Model {
                     mass: rho * w,
                     modes: offset,
                 });
-                for p in 0..b.modes {
-                    let cp = b.mode_family.evaluate(p + 1, x, b.length).curvature;
-                    for q in 0..b.modes {
-                        let cq = b.mode_family.evaluate(q + 1, x, b.length).curvature;
-                        stiffness[(p, q)] += w * b.bending_stiffness * cp * cq;
+                let shapes: Vec<_> = (0..modes).map(|p| basis.evaluate(p, x)).collect();
+                for p in 0..modes {
+                    modal_mass[p] += rho * w * shapes[p].value * shapes[p].value;
+                    for q in 0..modes {
+                        stiffness[(p, q)] +=
+                            w * b.bending_stiffness * shapes[p].curvature * shapes[q].curvature;
                     }
                 }
             }
             let tip_modes = push_modes(&mut mode_table, k, b.length);
-            let modal_damping = (0..b.modes)
-                .map(|p| {
-                    let modal_mass: f64 = rule
-                        .iter()
-                        .map(|&(x, w)| {
-                            let phi = b.mode_family.evaluate(p + 1, x, b.length).value;
-                            rho * w * phi * phi
-                        })
-                        .sum();
-                    2.0 * b.damping_ratio * (stiffness[(p, p)] * modal_mass).sqrt()
-                })
+            let modal_damping = (0..modes)
+                .map(|p| 2.0 * b.damping_ratio * (stiffness[(p, p)] * modal_mass[p]).sqrt())
                 .collect();
             booms.push(CompiledBoom {
                 length: b.length,
                 bending_stiffness: b.bending_stiffness,
-                modes: b.modes,
+                modes,
                 theta_index: k,
                 mode_offset,
                 tip_modes,
                 stiffness_matrix: stiffness,
                 modal_damping,
+                basis: basis.clone(),
             });
-            mode_offset += b.modes;
+            mode_offset += modes;
         }
         let last = nb - 1;
         mass_points.push(MassPoint {
@@ -221,6 +288,32 @@ impl Model {
     /// Number of booms N.
     pub(crate) fn boom_count(&self) -> usize {
         self.booms.len()
+    }
+
+    /// Mode `p` (0-based; the dynamic modes, then the correction modes) of boom `boom` at
+    /// abscissa `x` (m).
+    pub(crate) fn mode_shape(&self, boom: usize, p: usize, x: f64) -> ModeValue {
+        self.booms[boom].basis.evaluate(p, x)
+    }
+
+    /// Each boom's modal basis: family, dynamic modes and correction modes with their
+    /// frequencies on the boom alone.
+    pub fn bases(&self) -> Vec<BoomBasis> {
+        self.booms
+            .iter()
+            .enumerate()
+            .map(|(k, b)| BoomBasis {
+                boom: k + 1,
+                family: b.basis.family(),
+                dynamic_modes: b.basis.dynamic_modes(),
+                correction_frequencies_hz: b
+                    .basis
+                    .correction_frequencies()
+                    .iter()
+                    .map(|w| w / (2.0 * std::f64::consts::PI))
+                    .collect(),
+            })
+            .collect()
     }
 
     /// Mode values phi_p at a table offset for boom `boom`.

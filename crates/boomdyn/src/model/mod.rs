@@ -6,6 +6,7 @@
 //! allocating.
 
 mod arm;
+mod basis;
 mod compiled;
 mod drive;
 mod error;
@@ -14,10 +15,11 @@ mod mode;
 mod quadrature;
 
 pub use arm::{Arm, Attachment, Boom, Cylinder, PassiveLaw, Platform, DEFAULT_LOCKED_STIFFNESS};
+pub(crate) use basis::ModeBasis;
 pub(crate) use compiled::mode_count;
 pub(crate) use compiled::validate;
 pub(crate) use compiled::CylinderEnd;
-pub use compiled::{Model, MAX_MODES};
+pub use compiled::{BoomBasis, Model, MAX_MODES};
 pub use drive::{typical as typical_hydraulics, Drive, HydraulicCylinder};
 pub use error::ModelError;
 pub(crate) use error::Short;

@@ -75,11 +75,8 @@ impl<'m> PoseDrawer<'m> {
             .zip(&abscissae)
             .enumerate()
             .map(|(k, (b, xs))| {
-                let family = model.arm.booms[k].mode_family;
                 xs.iter()
-                    .flat_map(|&x| {
-                        (1..=b.modes).map(move |p| family.evaluate(p, x, b.length).value)
-                    })
+                    .flat_map(|&x| (0..b.modes).map(move |p| model.mode_shape(k, p, x).value))
                     .collect()
             })
             .collect();

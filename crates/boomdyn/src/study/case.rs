@@ -298,8 +298,10 @@ impl PreparedRun {
         }
         let model = Model::compile(&self.arm, Formulation::Full)?;
         let mut ws = Workspace::new(&model);
+        let (z, zdot) =
+            super::scenario::model_layout(&model, &self.arm.booms, &self.z0, &self.zdot0);
         let lengths: Vec<f64> = model
-            .cylinder_states(&self.z0, &self.zdot0, &mut ws)
+            .cylinder_states(&z, &zdot, &mut ws)
             .iter()
             .map(|s| s.length)
             .collect();

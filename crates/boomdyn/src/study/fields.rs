@@ -235,9 +235,16 @@ pub const FIELDS: &[FieldDoc] = &[
     f(
         "booms[].mode_family",
         "",
-        "Mode shapes: pinned-pinned-sine = phi_p = sin(p pi x / l)",
+        "Mode shapes and floating frame: pinned-pinned-sine = sin(p pi x / l), chord frame; clamped-free = cantilever beam functions, frame tangent at the base; free-free = free beam functions less their base value (docs/model.md)",
         Value("\"pinned-pinned-sine\""),
-        Allowed::Text("\"pinned-pinned-sine\""),
+        Allowed::Text("\"pinned-pinned-sine\", \"clamped-free\" or \"free-free\""),
+    ),
+    f(
+        "booms[].correction_modes",
+        "",
+        "Add static-correction modes: the static deflection under a unit normal force at each cylinder attachment on the boom (and the tip unless pinned-pinned-sine), less the dynamic modes; coordinates after the modes dynamic ones",
+        Value("false"),
+        Allowed::Text("true or false"),
     ),
     f(
         "booms[].damping_ratio",

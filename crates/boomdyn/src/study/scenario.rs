@@ -393,22 +393,37 @@ pub(crate) struct PreparedRun {
 }
 
 impl PreparedRun {
-    /// x(0) = [z(0), z'(0)] for a model of `formulation` (a rigid model drops the modal parts).
+    /// x(0) = [z(0), z'(0)] for a model of `formulation` (a rigid model drops the modal parts;
+    /// correction modes start at rest, q = 0).
     pub fn initial_state(&self, model: &Model) -> Vec<f64> {
-        let mut z = Vec::new();
-        let mut zd = Vec::new();
-        let nb = self.arm.booms.len();
-        z.extend_from_slice(&self.z0[..nb]);
-        zd.extend_from_slice(&self.zdot0[..nb]);
-        let mut offset = nb;
-        for (b, original) in model.booms.iter().zip(&self.arm.booms) {
-            z.extend_from_slice(&self.z0[offset..offset + b.modes]);
-            zd.extend_from_slice(&self.zdot0[offset..offset + b.modes]);
-            offset += original.modes;
-        }
+        let (mut z, zd) = model_layout(model, &self.arm.booms, &self.z0, &self.zdot0);
         z.extend(zd);
         z
     }
+}
+
+/// z and z' in the coordinates of `model` from values laid out by `booms` (the angles, then each
+/// boom's `modes` dynamic modal values): a rigid model drops the modal parts, and correction
+/// modes start at rest (q = 0).
+pub(crate) fn model_layout(
+    model: &Model,
+    booms: &[Boom],
+    z0: &[f64],
+    zdot0: &[f64],
+) -> (Vec<f64>, Vec<f64>) {
+    let nb = booms.len();
+    let mut z = z0[..nb].to_vec();
+    let mut zd = zdot0[..nb].to_vec();
+    let mut offset = nb;
+    for (b, original) in model.booms.iter().zip(booms) {
+        let dynamic = b.basis.dynamic_modes();
+        z.extend_from_slice(&z0[offset..offset + dynamic]);
+        zd.extend_from_slice(&zdot0[offset..offset + dynamic]);
+        z.extend(std::iter::repeat_n(0.0, b.modes - dynamic));
+        zd.extend(std::iter::repeat_n(0.0, b.modes - dynamic));
+        offset += original.modes;
+    }
+    (z, zd)
 }
 
 fn invalid(origin: &str) -> impl Fn(ModelError) -> ScenarioError + '_ {
@@ -631,7 +646,8 @@ impl Scenario {
                 source,
             })?;
         let mut ws = Workspace::new(&model);
-        let states = model.cylinder_states(&z0, &zdot0, &mut ws);
+        let (z, zdot) = model_layout(&model, &arm.booms, &z0, &zdot0);
+        let states = model.cylinder_states(&z, &zdot, &mut ws);
         for (j, (c, s)) in arm.cylinders.iter_mut().zip(&states).enumerate() {
             if s.length.is_nan() || s.length <= 1e-9 {
                 return Err(err(ModelError::ZeroLengthCylinder {

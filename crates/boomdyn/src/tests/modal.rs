@@ -188,3 +188,49 @@ fn hold_pose_frequencies_match_the_documented_table() {
         assert!((got - f).abs() < 1e-4 * f, "passive: {got} vs {f} Hz");
     }
 }
+
+/// A clamped-free boom's compiled modal block is the cantilever's: with the beam functions as
+/// modes, the mass-matrix block of q (assembled from the quadrature points, no platform mass)
+/// and the modal stiffness give omega_p = (beta_p l)^2 / l^2 sqrt(EI / rho), beta_p l the roots
+/// of cos(beta l) cosh(beta l) = -1 (Blevins, table 8-1), to 1e-6 relative.
+#[test]
+fn a_clamped_free_boom_has_the_cantilever_frequencies() {
+    use crate::model::ModeFamily;
+    let mut arm = Arm::seed(5, [0.0, 0.0]);
+    arm.booms.truncate(1);
+    arm.cylinders.clear();
+    arm.platform.mass = 0.0;
+    arm.gravity = 0.0;
+    arm.booms[0].mode_family = ModeFamily::ClampedFree;
+    let b = arm.booms[0].clone();
+    let model = Model::compile(&arm, Formulation::Full).unwrap();
+    let nz = model.coordinates();
+    let mut ws = Workspace::new(&model);
+    let zero = vec![0.0; nz];
+    model.assemble(&zero, &zero, DriveInputs::passive(), &mut ws);
+    let m = ws.mass.view((1, 1), (5, 5)).clone_owned();
+    let k = model.booms[0].stiffness_matrix.clone();
+    // Generalized eigenvalues of (K, M) through the Cholesky factor of M.
+    let l = m.clone().cholesky().unwrap().l();
+    let li = l.clone().try_inverse().unwrap();
+    let mut omega2: Vec<f64> = (li.clone() * k * li.transpose())
+        .symmetric_eigen()
+        .eigenvalues
+        .iter()
+        .copied()
+        .collect();
+    omega2.sort_by(f64::total_cmp);
+    let rho = b.mass / b.length;
+    let cantilever = [
+        1.875104069,
+        4.694091133,
+        7.854757438,
+        10.99554073,
+        14.13716839,
+    ];
+    for (p, (w2, bl)) in omega2.iter().zip(cantilever).enumerate() {
+        let exact = (bl / b.length).powi(2) * (b.bending_stiffness / rho).sqrt();
+        let rel = (w2.sqrt() - exact).abs() / exact;
+        assert!(rel < 1e-6, "mode {}: {} vs {exact} rad/s", p + 1, w2.sqrt());
+    }
+}

@@ -34,6 +34,27 @@ fn prepared(name: &str, rtol: f64, atol: f64) -> PreparedRun {
     s.prepare(name).unwrap()
 }
 
+/// max |E - E0| / max K over the run, and max K (J).
+fn energy_drift(model: &Model, result: &RunResult) -> (f64, f64) {
+    let nz = model.coordinates();
+    let mut ws = Workspace::new(model);
+    let ts = &result.results;
+    let energy: Vec<_> = (0..ts.len())
+        .map(|i| {
+            let x = ts.state(i);
+            model.energy(&x[..nz], &x[nz..], &mut ws)
+        })
+        .collect();
+    let e0 = energy[0].total();
+    let scale = energy.iter().map(|e| e.kinetic).fold(0.0, f64::max);
+    let drift = energy
+        .iter()
+        .map(|e| (e.total() - e0).abs())
+        .fold(0.0, f64::max)
+        / scale;
+    (drift, scale)
+}
+
 /// The `free` arm (no cylinders, gravity) conserves the total energy of its own Lagrangian.
 /// Drift is measured against the largest kinetic energy reached (the energy that changed form),
 /// which is stricter than dividing by the total: the total depends on the height datum.
@@ -42,26 +63,11 @@ fn free_arm_conserves_energy_to_1e_8_in_full_and_paper() {
     for formulation in [Formulation::Full, Formulation::Paper] {
         let p = prepared("free", 1e-11, 1e-13);
         let (model, result) = run(&p, formulation);
-        let nz = model.coordinates();
-        let mut ws = Workspace::new(&model);
-        let ts = &result.results;
-        let energy: Vec<_> = (0..ts.len())
-            .map(|i| {
-                let x = ts.state(i);
-                model.energy(&x[..nz], &x[nz..], &mut ws)
-            })
-            .collect();
-        let e0 = energy[0].total();
-        let scale = energy.iter().map(|e| e.kinetic).fold(0.0, f64::max);
+        let (drift, scale) = energy_drift(&model, &result);
         assert!(
             scale > 1e3,
             "the arm must actually fall: max kinetic energy {scale} J"
         );
-        let drift = energy
-            .iter()
-            .map(|e| (e.total() - e0).abs())
-            .fold(0.0, f64::max)
-            / scale;
         println!(
             "{formulation}: max |E - E0| / max K = {drift:.3e}, steps {}",
             result.statistics.steps
@@ -70,6 +76,53 @@ fn free_arm_conserves_energy_to_1e_8_in_full_and_paper() {
             drift < 1e-8,
             "{formulation}: relative energy drift {drift:.3e}"
         );
+    }
+}
+
+/// Every mode family, with and without correction modes, conserves the energy of the falling
+/// arm in both flexible formulations: the seed's arm with force-free cylinders (no preload,
+/// spring, damper or piston mass), which only place the correction modes' load points.
+#[test]
+fn every_mode_basis_conserves_the_energy_of_the_falling_arm() {
+    use crate::model::{Arm, ModeFamily};
+    let p = prepared("free", 1e-11, 1e-13);
+    for family in ModeFamily::ALL {
+        for corrections in [false, true] {
+            let mut arm = Arm::seed(2, [0.0, 0.0]);
+            for c in &mut arm.cylinders {
+                c.law.stiffness = 0.0;
+                c.law.damping = 0.0;
+                c.law.piston_mass = 0.0;
+            }
+            for b in &mut arm.booms {
+                b.mode_family = family;
+                b.correction_modes = corrections;
+            }
+            for formulation in [Formulation::Full, Formulation::Paper] {
+                let model = Model::compile(&arm, formulation).unwrap();
+                let nz = model.coordinates();
+                assert_eq!(nz > 6, corrections, "{family:?}: correction modes added");
+                let mut x0 = vec![0.0; 2 * nz];
+                x0[..2].copy_from_slice(&[2.09, 0.52]);
+                let result = simulate(
+                    &model,
+                    &x0,
+                    p.grid,
+                    &p.solver,
+                    &mut crate::simulation::unobserved,
+                )
+                .unwrap();
+                assert!(result.failure.is_none(), "{:?}", result.failure);
+                let (drift, scale) = energy_drift(&model, &result);
+                println!("{family:?} corrections {corrections} {formulation}: drift {drift:.3e}");
+                assert!(scale > 1e3, "the arm must fall");
+                // The bound of the sine-only test above: rtol 1e-11 leaves ~1e-10.
+                assert!(
+                    drift < 1e-8,
+                    "{family:?}, corrections {corrections}, {formulation}: drift {drift:.3e}"
+                );
+            }
+        }
     }
 }
 
