@@ -324,3 +324,59 @@ fn an_output_grid_beyond_the_memory_limit_is_refused_with_the_interval_that_fits
     let outcome = boomdyn::study::run::run(&short, "t", &mut boomdyn::study::run::quiet).unwrap();
     assert_eq!(outcome.run.results.columns().len(), 21);
 }
+
+/// Inputs that parse but describe nothing physical are refused, naming the field (issue 19's
+/// reproducers): an extra coordinate of a ground point, an angle of 1e300 rad, a 10 m modal
+/// deflection on a 7.5 m boom, a NaN modal coordinate, and a mode count that would cut a
+/// nonzero initial modal value.
+#[test]
+fn physically_meaningless_inputs_are_refused_naming_the_field() {
+    assert_refused(
+        "ground = [-0.9, -0.9]",
+        "ground = [-0.9, -0.9, 0.0]",
+        &["invalid length 3, expected exactly two numbers", "line"],
+    );
+    assert_refused(
+        "theta = [2.09, 0.52]",
+        "theta = [1e300, 0.52]",
+        &["initial.theta[1] = 1e300", "within two turns"],
+    );
+    assert_refused(
+        "theta = [2.09, 0.52]",
+        "theta = [120.0, 0.52]",
+        &["initial.theta[1] = 120", "|theta| <= 4 pi"],
+    );
+    // Two turns exactly is a pose.
+    let ok = edited("theta = [2.09, 0.52]", "theta = [-12.566, 0.52]");
+    Scenario::from_toml(&ok, "t")
+        .unwrap()
+        .validate("t")
+        .unwrap();
+    let with_q = |q: &str| edited("[initial]\n", &format!("[initial]\nq = {q}\n"));
+    let m = refusal(&with_q("[[10.0, 0.0], [0.0, 0.0]]"));
+    assert!(
+        m.contains("initial.q[1]: a deflection of 10 m on boom 1 of 7.5 m")
+            && m.contains("at most 10 %"),
+        "{m}"
+    );
+    let m = refusal(&with_q("[[0.0, 0.0], [nan, 0.0]]"));
+    assert!(
+        m.contains("initial.q[2][1] = NaN: expected a finite number"),
+        "{m}"
+    );
+    // A small deflection is accepted; `--modes 1` (set_modes) keeps a nonzero second value,
+    // which validation then refuses instead of dropping it silently.
+    let mut s = Scenario::from_toml(&with_q("[[1e-3, 2e-3], [0.0, 0.0]]"), "t").unwrap();
+    s.validate("t").unwrap();
+    s.set_modes(1);
+    let m = s.validate("t").unwrap_err().to_string();
+    assert!(m.contains("initial.q[1] has 2 entries: expected 1"), "{m}");
+    let mut s = Scenario::from_toml(&with_q("[[1e-3, 0.0], [0.0, 0.0]]"), "t").unwrap();
+    s.set_modes(1);
+    s.validate("t").unwrap();
+    assert_eq!(
+        s.initial.q,
+        vec![vec![1e-3], vec![0.0]],
+        "zeros are cut, values kept"
+    );
+}

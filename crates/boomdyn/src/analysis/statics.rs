@@ -93,6 +93,13 @@ pub fn hold_preloads_for(arm: &Arm, pose: &[f64], hold: &[bool]) -> Result<Vec<f
     let singular = || ModelError::HoldUnsolvable {
         reason: "the Jacobian of the hold cylinders J_theta is singular at this pose".into(),
     };
+    if rest.iter().any(|f| !f.is_finite()) {
+        return Err(ModelError::HoldUnsolvable {
+            reason: "the loads on the arm at this pose are not finite numbers: the masses, \
+                     lengths and gravity are beyond any physical range"
+                .into(),
+        });
+    }
     let solved = jt.lu().solve(&(-rest)).ok_or_else(singular)?;
     if solved.iter().any(|f| !f.is_finite()) {
         return Err(singular());

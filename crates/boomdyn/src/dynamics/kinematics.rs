@@ -185,15 +185,21 @@ impl Model {
 
     /// Largest deflection |v_k(x)| over all booms, sampled at 64 points per boom (m).
     pub(crate) fn max_deflection(&self, z: &[f64]) -> f64 {
+        (0..self.booms.len())
+            .map(|k| self.boom_max_deflection(z, k))
+            .fold(0.0, f64::max)
+    }
+
+    /// Largest deflection |v_k(x)| of boom `k`, sampled at 64 points (m).
+    pub(crate) fn boom_max_deflection(&self, z: &[f64], k: usize) -> f64 {
+        let b = &self.booms[k];
         let mut max: f64 = 0.0;
-        for (k, b) in self.booms.iter().enumerate() {
-            for i in 0..=64 {
-                let x = b.length * i as f64 / 64.0;
-                let v: f64 = (0..b.modes)
-                    .map(|p| z[b.mode_offset + p] * self.mode_shape(k, p, x).value)
-                    .sum();
-                max = max.max(v.abs());
-            }
+        for i in 0..=64 {
+            let x = b.length * i as f64 / 64.0;
+            let v: f64 = (0..b.modes)
+                .map(|p| z[b.mode_offset + p] * self.mode_shape(k, p, x).value)
+                .sum();
+            max = max.max(v.abs());
         }
         max
     }

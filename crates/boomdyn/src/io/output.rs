@@ -137,7 +137,8 @@ pub struct RunReport {
     pub wall_time_s: f64,
     /// Simulated time per wall time.
     pub real_time_factor: f64,
-    /// Last sample time (s).
+    /// Time reached (s): the end of the run, or the time the solver's error names (which can
+    /// lie after the last sample).
     pub t_reached: f64,
     /// Samples written.
     pub samples: usize,
@@ -150,7 +151,10 @@ pub struct RunReport {
 impl RunReport {
     /// Report of `run` of `formulation` with cylinder `preloads` (N).
     pub fn new(run: &RunResult, formulation: &str, preloads: Vec<f64>) -> RunReport {
-        let t_reached = run.results.t_reached();
+        let t_reached = run
+            .failure
+            .as_ref()
+            .map_or(run.results.t_reached(), |e| e.time_reached());
         RunReport {
             formulation: formulation.to_string(),
             method: run.method.to_string(),

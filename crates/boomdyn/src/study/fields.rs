@@ -409,10 +409,22 @@ pub const FIELDS: &[FieldDoc] = &[
         Allowed::Text("a finite number >= 0, no higher than supply_pressure"),
     ),
     table("initial", "Initial state.", Required),
-    f("initial.theta", "rad", "Absolute chord angles theta_k from +X, one per boom", Required, Finite),
+    f(
+        "initial.theta",
+        "rad",
+        "Absolute chord angles theta_k from +X, one per boom",
+        Required,
+        Allowed::Text("a finite angle within two turns, |theta| <= 4 pi"),
+    ),
     f("initial.dtheta", "rad/s", "Angular velocities, one per boom", Required, Finite),
     ex(
-        f("initial.q", "m", "Modal coordinates, one list per boom", Text("zeros"), Finite),
+        f(
+            "initial.q",
+            "m",
+            "Modal coordinates, one list per boom (dynamic modes; correction modes start at 0)",
+            Text("zeros"),
+            Allowed::Text("finite numbers whose deflection stays within 10 % of each boom's length"),
+        ),
         "[[0.0, 0.0], [0.0, 0.0]]",
     ),
     ex(

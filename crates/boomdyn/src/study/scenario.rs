@@ -201,6 +201,24 @@ fn in_range(field: String, value: f64) -> Result<(), ModelError> {
     }
 }
 
+/// The largest initial angle |theta_k| (rad): two turns.
+const MAX_ANGLE: f64 = 4.0 * std::f64::consts::PI;
+
+/// The largest initial deflection as a share of its boom's length: beyond it the linear beam
+/// (small deflections, no foreshortening) describes nothing real.
+const MAX_DEFLECTION: f64 = 0.1;
+
+/// An optional pair [a, b] that is exactly two numbers: serde's fixed-size arrays read the first
+/// two entries of a longer array and drop the rest, which would run `ground = [x, y, z]` with z
+/// silently ignored.
+pub(crate) fn two_numbers<'de, D: Deserializer<'de>>(d: D) -> Result<Option<[f64; 2]>, D::Error> {
+    match Option::<Vec<f64>>::deserialize(d)? {
+        None => Ok(None),
+        Some(v) if v.len() == 2 => Ok(Some([v[0], v[1]])),
+        Some(v) => Err(de::Error::invalid_length(v.len(), &"exactly two numbers")),
+    }
+}
+
 /// The preload f0 of a cylinder: a force, or `"hold"` for the static hold force of the rigid arm
 /// at the initial pose.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -254,7 +272,11 @@ impl<'de> Deserialize<'de> for Preload {
 #[serde(deny_unknown_fields)]
 pub struct AttachmentSpec {
     /// Fixed point in the inertial frame (m).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "two_numbers"
+    )]
     pub ground: Option<[f64; 2]>,
     /// Boom number, from 1.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -464,7 +486,8 @@ impl Scenario {
 
     /// Set every boom's mode count to `modes`, resizing given initial modal values with zeros
     /// (left as they are for a count beyond [`crate::model::MAX_MODES`], which validation
-    /// refuses).
+    /// refuses, and where cutting them would drop a nonzero value, which validation refuses as
+    /// too many entries).
     pub fn set_modes(&mut self, modes: usize) {
         for b in &mut self.booms {
             b.modes = modes;
@@ -474,7 +497,11 @@ impl Scenario {
         }
         for list in [&mut self.initial.q, &mut self.initial.dq] {
             for v in list.iter_mut() {
-                v.resize(modes, 0.0);
+                // Never drop a given nonzero value: the list is then left as it is and
+                // validation says that it has more entries than modes.
+                if v.iter().skip(modes).all(|x| *x == 0.0) {
+                    v.resize(modes, 0.0);
+                }
             }
         }
     }
@@ -526,7 +553,14 @@ impl Scenario {
             "one angular velocity per boom",
         )?;
         for (i, v) in self.initial.theta.iter().enumerate() {
-            in_range(format!("initial.theta[{}]", i + 1), *v).map_err(&err)?;
+            // More than two turns is a typo or degrees, not a pose.
+            if !(v.is_finite() && v.abs() <= MAX_ANGLE) {
+                return Err(err(ModelError::OutOfRange {
+                    field: format!("initial.theta[{}]", i + 1),
+                    value: *v,
+                    expected: fields::expected("initial.theta"),
+                }));
+            }
         }
         for (i, v) in self.initial.dtheta.iter().enumerate() {
             in_range(format!("initial.dtheta[{}]", i + 1), *v).map_err(&err)?;
@@ -555,8 +589,13 @@ impl Scenario {
                             "one value per mode of that boom",
                         )?;
                         for (p, x) in v.iter().enumerate() {
-                            in_range(format!("initial.{name}[{}][{}]", k + 1, p + 1), *x)
-                                .map_err(&err)?;
+                            if !x.is_finite() {
+                                return Err(err(ModelError::OutOfRange {
+                                    field: format!("initial.{name}[{}][{}]", k + 1, p + 1),
+                                    value: *x,
+                                    expected: "a finite number",
+                                }));
+                            }
                         }
                         out.extend_from_slice(v);
                     }
@@ -647,6 +686,22 @@ impl Scenario {
             })?;
         let mut ws = Workspace::new(&model);
         let (z, zdot) = model_layout(&model, &arm.booms, &z0, &zdot0);
+        for (k, b) in arm.booms.iter().enumerate() {
+            let v = model.boom_max_deflection(&z, k);
+            if v.is_nan() || v > MAX_DEFLECTION * b.length {
+                return Err(err(ModelError::Invalid {
+                    field: format!("initial.q[{}]", k + 1),
+                    message: format!(
+                        "a deflection of {} m on boom {} of {} m: expected at most {} % of the \
+                         boom's length (the beam model is linear in the deflection)",
+                        crate::model::Short(v),
+                        k + 1,
+                        crate::model::Short(b.length),
+                        100.0 * MAX_DEFLECTION
+                    ),
+                }));
+            }
+        }
         let states = model.cylinder_states(&z, &zdot, &mut ws);
         for (j, (c, s)) in arm.cylinders.iter_mut().zip(&states).enumerate() {
             if s.length.is_nan() || s.length <= 1e-9 {

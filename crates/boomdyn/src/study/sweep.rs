@@ -61,7 +61,7 @@ pub struct Parameter {
     #[serde(default)]
     pub values: Vec<f64>,
     /// Range [low, high] (latin-hypercube; for grid with `points`).
-    #[serde(default)]
+    #[serde(default, deserialize_with = "super::scenario::two_numbers")]
     pub range: Option<[f64; 2]>,
     /// Points over `range` for a grid.
     #[serde(default)]
