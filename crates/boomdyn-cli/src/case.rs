@@ -159,6 +159,7 @@ pub fn load(
 /// Make the output folder ready before any work: create it (and its parents), remove what
 /// killed runs left in it, check that it can be written into.
 pub fn create_dir(dir: &Path) -> Result<()> {
+    crate::interrupt::watch(dir);
     boomdyn::io::output::prepare_folder(dir)
         .with_context(|| format!("cannot use output folder {}", dir.display()))
 }

@@ -6,6 +6,7 @@ mod case;
 mod control;
 mod fmu;
 mod inspect;
+mod interrupt;
 mod simulate;
 
 use boomdyn::analysis::CylinderModel;
@@ -179,6 +180,7 @@ enum Command {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    interrupt::install();
     let result = match &cli.command {
         Command::Run { case, animation } => simulate::cmd_run(case, animation),
         Command::Compare { case, animation } => simulate::cmd_compare(case, animation),

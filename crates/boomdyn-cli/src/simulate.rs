@@ -17,18 +17,31 @@ struct Bars {
     t_end: f64,
     labels: [String; 2],
     current: Option<(Stage, ProgressBar)>,
+    /// The time at which an interruption stopped the run (s).
+    stopped_at: Option<f64>,
 }
 
 impl Bars {
     fn new(t_end: f64, run: &str, ideal: &str) -> Bars {
+        // Ctrl-C stops the simulation at a sample; what was computed is written.
+        crate::interrupt::stop_gracefully();
         Bars {
             t_end,
             labels: [run.to_string(), ideal.to_string()],
             current: None,
+            stopped_at: None,
         }
     }
 
     fn update(&mut self, stage: Stage, t: f64) -> ControlFlow<()> {
+        // Interrupted: the run stops where it is, its ideal twin at the same time (so that
+        // the comparison covers the same span).
+        if crate::interrupt::requested() {
+            let at = *self.stopped_at.get_or_insert(t);
+            if stage == Stage::Run || t > at {
+                return ControlFlow::Break(());
+            }
+        }
         if self.current.as_ref().is_none_or(|(s, _)| *s != stage) {
             if let Some((_, bar)) = self.current.take() {
                 bar.finish_and_clear();

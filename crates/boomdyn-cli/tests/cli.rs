@@ -856,3 +856,82 @@ fn every_command_runs_with_correction_modes_and_every_mode_family() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Ctrl-C during `run` stops the simulation at a sample and writes what was computed (the
+/// message names the time reached); in a command without such a stop, SIGTERM exits at once
+/// with code 130. Neither leaves a temporary file in the output folder.
+#[test]
+fn an_interrupted_run_keeps_its_samples_and_leaves_no_temporary_file() {
+    let signal = |sig: &str, pid: u32| {
+        let ok = Command::new("kill")
+            .args([sig, &pid.to_string()])
+            .status()
+            .expect("kill runs")
+            .success();
+        assert!(ok, "kill {sig} {pid}");
+    };
+    let temporaries = |dir: &Path| -> Vec<String> {
+        std::fs::read_dir(dir)
+            .map(|d| {
+                d.flatten()
+                    .map(|e| e.file_name().to_string_lossy().into_owned())
+                    .filter(|n| n.ends_with(".tmp"))
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let start = |out: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_boomdyn"))
+            .args([
+                "run",
+                "--preset",
+                "hold",
+                "--formulation",
+                "full",
+                "--modes",
+                "8",
+            ])
+            .args([
+                "--t-end",
+                "200",
+                "--dt-out",
+                "0.01",
+                "--no-report",
+                "--out",
+                out.to_str().unwrap(),
+            ])
+            .stderr(std::process::Stdio::piped())
+            .spawn()
+            .expect("the binary starts")
+    };
+    let out = scratch("sigint");
+    let child = start(&out);
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    signal("-INT", child.id());
+    let o = child.wait_with_output().unwrap();
+    let err = stderr(&o);
+    assert!(!o.status.success(), "{err}");
+    assert!(err.contains("interrupted at t = "), "{err}");
+    let (_, rows) = csv_header_and_rows(&out.join("timeseries.csv"));
+    assert!(rows > 10, "samples up to the interruption: {rows}");
+    assert!(out.join("summary.json").exists());
+    assert_eq!(temporaries(&out), Vec::<String>::new());
+    // Commands without a stop at a sample (here `convergence`) exit at the first signal.
+    let out = scratch("sigterm");
+    let child = Command::new(env!("CARGO_BIN_EXE_boomdyn"))
+        .args([
+            "convergence",
+            "--modes",
+            "1,32",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the binary starts");
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    signal("-TERM", child.id());
+    let o = child.wait_with_output().unwrap();
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert_eq!(temporaries(&out), Vec::<String>::new());
+}

@@ -34,6 +34,20 @@ fn temporary_owner(name: &str) -> Option<u32> {
     fields.next()?.parse().ok()
 }
 
+/// Remove the temporary files of this process from `dir` (on an interruption: the files a write
+/// in progress would have renamed into place). Errors are ignored: this is a last clean-up.
+pub fn remove_own_temporaries(dir: &Path) {
+    let own = std::process::id();
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        if temporary_owner(&entry.file_name().to_string_lossy()) == Some(own) {
+            let _ = std::fs::remove_file(entry.path());
+        }
+    }
+}
+
 /// Make the output folder `dir` ready before any work is done: create it, remove the temporary
 /// files that killed runs left there (those of processes no longer running; Linux, by
 /// `/proc`), and check that a file can be written into it, so that an unwritable folder is
