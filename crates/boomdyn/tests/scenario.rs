@@ -380,3 +380,15 @@ fn physically_meaningless_inputs_are_refused_naming_the_field() {
         "zeros are cut, values kept"
     );
 }
+
+/// A parse error in a very long line quotes a window around the error, not the whole line.
+#[test]
+fn a_parse_error_in_a_long_line_is_quoted_short() {
+    let long = format!("name = \"{}\" = 1", "x".repeat(3000));
+    let m = refusal(&edited("name = \"hold\"", &long));
+    assert!(m.len() < 600, "{} characters: {m}", m.len());
+    assert!(
+        m.contains('…') && m.contains('^') && m.contains("line"),
+        "{m}"
+    );
+}

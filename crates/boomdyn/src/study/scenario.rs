@@ -201,6 +201,50 @@ fn in_range(field: String, value: f64) -> Result<(), ModelError> {
     }
 }
 
+/// A parser message with its quoted source line cut to a window of [`EXCERPT`] characters around
+/// the caret (with an ellipsis where it is cut), so that a long line (a 50 MB one-line file)
+/// is not echoed whole.
+fn short_excerpt(message: &str) -> String {
+    let lines: Vec<&str> = message.lines().collect();
+    // The caret line: " | " and then spaces up to '^'.
+    let caret = lines
+        .iter()
+        .find_map(|l| l.split_once('|').and_then(|(_, r)| r.find('^')));
+    let Some(column) = caret else {
+        return lines
+            .iter()
+            .map(|l| cut(l, 0))
+            .collect::<Vec<_>>()
+            .join("\n");
+    };
+    let start = column.saturating_sub(EXCERPT / 2);
+    lines
+        .iter()
+        .map(|l| match l.split_once('|') {
+            Some((gutter, rest)) if rest.chars().count() > EXCERPT => {
+                format!("{gutter}|{}", cut(rest, start))
+            }
+            _ => cut(l, 0),
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The characters of an excerpt line shown around the caret.
+const EXCERPT: usize = 100;
+
+/// `EXCERPT` characters of `line` from character `start`, with an ellipsis for what is cut.
+fn cut(line: &str, start: usize) -> String {
+    let n = line.chars().count();
+    if n <= EXCERPT && start == 0 {
+        return line.to_string();
+    }
+    let body: String = line.chars().skip(start).take(EXCERPT).collect();
+    let head = if start > 0 { "…" } else { "" };
+    let tail = if start + EXCERPT < n { "…" } else { "" };
+    format!("{head}{body}{tail}")
+}
+
 /// The largest initial angle |theta_k| (rad): two turns.
 const MAX_ANGLE: f64 = 4.0 * std::f64::consts::PI;
 
@@ -460,7 +504,7 @@ impl Scenario {
     pub fn from_toml(text: &str, origin: &str) -> Result<Scenario, ScenarioError> {
         toml::from_str(text).map_err(|e| ScenarioError::Parse {
             origin: origin.to_string(),
-            message: e.to_string().trim_end().to_string(),
+            message: short_excerpt(e.to_string().trim_end()),
         })
     }
 
