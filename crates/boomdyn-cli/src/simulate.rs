@@ -83,6 +83,12 @@ fn print_run(label: &str, report: &RunReport) {
         report.t_reached, report.wall_time_s, report.real_time_factor, s.steps, s.rejected_steps,
         s.rhs_evaluations, s.jacobians, s.jacobian_products, s.factorizations
     );
+    if let Some(t) = s.stiff_at {
+        eprintln!(
+            "warning: {label}: from t = {t:.3e} s the {} step size was held by stability, not accuracy (the problem is stiff): method = \"bdf\" or \"esdirk547\" is likely faster",
+            report.method
+        );
+    }
 }
 
 /// Write the page of `report` into `dir` and the GIF asked for, as `animation` says; says

@@ -235,6 +235,7 @@ impl Integrator for DiffsolIntegrator {
                     factorizations: s.number_of_linear_solver_setups,
                     nonlinear_iterations: s.number_of_nonlinear_solver_iterations,
                     nonlinear_failures: s.number_of_nonlinear_solver_fails,
+                    stiff_at: None,
                 };
                 match result {
                     Ok(()) => Ok(statistics),

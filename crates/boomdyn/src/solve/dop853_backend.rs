@@ -427,6 +427,7 @@ impl Integrator for Dop853Integrator {
         let expo = 1.0 / 8.0 - BETA * 0.2;
         let mut err_old: f64 = 1e-4;
         let mut rejected_last = false;
+        let (mut stiff_steps, mut calm_steps) = (0usize, 0usize);
         let mut t = 0.0;
         let mut attempts = 0;
         let clock = WallClock::start(settings);
@@ -500,6 +501,25 @@ impl Integrator for Dop853Integrator {
                     h_new = h_new.min(h);
                 }
                 rejected_last = false;
+                // Hairer's stiffness test: h |lambda| estimated from the last stage and the new
+                // point; beyond 6.1 (the stability boundary) 15 times in a row (a run of 6
+                // steps within it resets the count), the step is held by stability.
+                let (mut num, mut den) = (0.0, 0.0);
+                for i in 0..n {
+                    num += (w.k[12][i] - w.k[11][i]).powi(2);
+                    den += (w.y1[i] - w.stage[i]).powi(2);
+                }
+                if den > 0.0 && h.abs() * (num / den).sqrt() > 6.1 {
+                    (stiff_steps, calm_steps) = (stiff_steps + 1, 0);
+                    if stiff_steps == 15 && stats.stiff_at.is_none() {
+                        stats.stiff_at = Some(t + h);
+                    }
+                } else {
+                    calm_steps += 1;
+                    if calm_steps == 6 {
+                        stiff_steps = 0;
+                    }
+                }
                 let t_new = if last { t_end } else { t + h };
                 if grid.time(next_sample) <= t_new {
                     w.dense(system, t, h);

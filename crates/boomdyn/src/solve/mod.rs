@@ -165,7 +165,7 @@ impl Default for SolverSettings {
 }
 
 /// Work done by a solver.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct SolverStatistics {
     /// Accepted steps.
     pub steps: usize,
@@ -186,6 +186,11 @@ pub struct SolverStatistics {
     pub nonlinear_iterations: usize,
     /// Newton convergence failures.
     pub nonlinear_failures: usize,
+    /// The time (s) from which an explicit method found its step size held by stability rather
+    /// than accuracy (Hairer's stiffness test of DOP853): a stiff method (`bdf`, `esdirk547`)
+    /// is then likely faster. `None` when not detected or not tested.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stiff_at: Option<f64>,
 }
 
 /// Why an integration stopped early.
@@ -717,6 +722,47 @@ mod tests {
                 other => panic!("{method:?}: {other}"),
             }
         }
+    }
+
+    /// The Prothero-Robinson problem x' = -k (x - cos t) - sin t, x = cos t: stiff for large k
+    /// once the transient is gone, since the explicit step is held at h |k| < 6.1.
+    struct Stiff {
+        k: f64,
+    }
+    impl OdeSystem for Stiff {
+        fn dimension(&self) -> usize {
+            1
+        }
+        fn rhs(&self, t: f64, x: &[f64], dxdt: &mut [f64]) {
+            dxdt[0] = -self.k * (x[0] - t.cos()) - t.sin();
+        }
+    }
+
+    /// DOP853's stiffness test flags the stiff problem early and leaves the oscillator alone.
+    #[test]
+    fn dop853_detects_a_stiff_problem_and_not_an_oscillator() {
+        let grid = OutputGrid {
+            t_end: 1.0,
+            dt_out: 0.1,
+        };
+        let run = |system: Rc<dyn OdeSystem>, x0: &[f64]| {
+            integrator(Method::Dop853)
+                .integrate(system, x0, grid, &SolverSettings::default(), &mut |_, _| {
+                    ControlFlow::Continue(())
+                })
+                .unwrap()
+        };
+        let stiff = run(Rc::new(Stiff { k: 1e5 }), &[1.0]);
+        let at = stiff.stiff_at.expect("flagged");
+        // The transient is gone within a few 1/k; 15 steps of h ~ 6 / k follow.
+        assert!(at < 1e-2, "flagged at {at}");
+        let calm = run(Rc::new(Stiff { k: 1.0 }), &[1.0]);
+        assert_eq!(calm.stiff_at, None);
+        let oscillator = Oscillator {
+            omega: 2.0 * std::f64::consts::PI * 5.0,
+            calls: Cell::new(0),
+        };
+        assert_eq!(run(Rc::new(oscillator), &[1.0, 0.0]).stiff_at, None);
     }
 
     struct BlowUp;

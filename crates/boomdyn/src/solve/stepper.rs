@@ -114,6 +114,7 @@ impl<'a, S: OdeSolverMethod<'a, Equations>> Core for S {
             factorizations: s.number_of_linear_solver_setups,
             nonlinear_iterations: s.number_of_nonlinear_solver_iterations,
             nonlinear_failures: s.number_of_nonlinear_solver_fails,
+            stiff_at: None,
         }
     }
 }
