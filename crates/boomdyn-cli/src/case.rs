@@ -2,7 +2,7 @@
 //! once and flattened into every command that takes them.
 
 use anyhow::{Context, Result};
-use boomdyn::control::ShaperChoice;
+use boomdyn::control::{Compensation, ShaperChoice};
 use boomdyn::io::read_scenario;
 use boomdyn::model::Formulation;
 use boomdyn::solve::Method;
@@ -58,6 +58,9 @@ pub struct RunArgs {
     /// Lowest modes the shaper cancels.
     #[arg(long)]
     pub shaped_modes: Option<usize>,
+    /// Deflection compensation of the references: none, static or dynamic.
+    #[arg(long)]
+    pub compensation: Option<Compensation>,
     /// Wall-time limit of each integration (s): a run that takes longer stops like a max_steps
     /// failure, its samples up to then kept.
     #[arg(long, allow_hyphen_values = true)]
@@ -150,6 +153,7 @@ pub fn load(
         method: run.method,
         shaper: run.shaper,
         shaped_modes: run.shaped_modes,
+        compensation: run.compensation,
         max_wall_time: run.max_wall_time,
     };
     overrides.apply(&mut s);

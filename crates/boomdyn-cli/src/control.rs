@@ -1,5 +1,6 @@
 //! `control`: the vibration-control study of a manoeuvre (uncontrolled, ZV, ZVD, EI, active
-//! damping): a table, control.csv, control.json, control_platform.png/svg and report.html.
+//! damping, static and dynamic deflection compensation, alone and with the best shaper): a
+//! table, control.csv, control.json, control_platform.png/svg and report.html.
 
 use crate::case::{create_dir, CaseArgs, ReportArgs};
 use anyhow::{bail, Result};
@@ -29,8 +30,8 @@ pub fn cmd_control(case: &CaseArgs, report: &ReportArgs) -> Result<()> {
     let figure = case.out().join("control_platform");
     write_control_figure(&figure, &rows)?;
     println!(
-        "{:<15} {:>7} {:>6} | {:>9} {:>6} | {:>9} {:>6} | {:>9} {:>6} | {:>9} {:>6} | mode 1 (closed loop)",
-        "variant", "time s", "extra", "p-p mm", "less", "vib mm", "less", "peak m/s2", "less", "rms m/s2", "less"
+        "{:<26} {:>7} {:>6} | {:>9} {:>6} | {:>9} {:>6} | {:>9} {:>6} | {:>9} {:>6} | {:>8} {:>8} | mode 1 (closed loop)",
+        "variant", "time s", "extra", "p-p mm", "less", "vib mm", "less", "peak m/s2", "less", "rms m/s2", "less", "path mm", "final mm"
     );
     for r in &rows {
         let m = &r.metrics;
@@ -38,7 +39,7 @@ pub fn cmd_control(case: &CaseArgs, report: &ReportArgs) -> Result<()> {
             format!("{:.3} Hz, {:.1} %", m.frequency_hz, 100.0 * m.damping_ratio)
         });
         println!(
-            "{:<15} {:>7.3} {:>5.1}% | {:>9.3} {:>5.1}% | {:>9.3} {:>5.1}% | {:>9.4} {:>5.1}% | {:>9.4} {:>5.1}% | {mode}",
+            "{:<26} {:>7.3} {:>5.1}% | {:>9.3} {:>5.1}% | {:>9.3} {:>5.1}% | {:>9.4} {:>5.1}% | {:>9.4} {:>5.1}% | {:>8.3} {:>8.3} | {mode}",
             r.variant,
             r.motion_time_s,
             r.extra_time_percent,
@@ -50,6 +51,8 @@ pub fn cmd_control(case: &CaseArgs, report: &ReportArgs) -> Result<()> {
             r.acceleration_reduction_percent,
             m.residual_rms_acceleration_m_s2,
             r.rms_acceleration_reduction_percent,
+            1e3 * m.platform_path_error_max_m,
+            1e3 * m.platform_path_error_final_m,
         );
     }
     eprintln!(

@@ -634,12 +634,24 @@ fn manoeuvres_run_and_the_control_study_writes_its_outputs() {
     ]);
     assert!(o.status.success(), "{}", stderr(&o));
     let table = String::from_utf8_lossy(&o.stdout);
-    for variant in ["uncontrolled", "zv", "zvd", "ei", "active damping"] {
+    let variants = [
+        "uncontrolled",
+        "zv",
+        "zvd",
+        "ei",
+        "active damping",
+        "static compensation",
+        "static compensation + ei",
+        "dynamic compensation",
+        "dynamic compensation + ei",
+    ];
+    for variant in variants {
         assert!(table.contains(variant), "{variant} in:\n{table}");
     }
     let (header, rows) = csv_header_and_rows(&out.join("control.csv"));
     assert_eq!(header[0], "variant");
-    assert_eq!(rows, 5);
+    assert_eq!(rows, 9);
+    assert!(header.iter().any(|h| h == "platform_path_error_final_m"));
     for ext in ["png", "svg"] {
         let size = std::fs::metadata(out.join(format!("control_platform.{ext}")))
             .unwrap()
@@ -647,7 +659,7 @@ fn manoeuvres_run_and_the_control_study_writes_its_outputs() {
         assert!(size > 10_000, "control_platform.{ext} has {size} bytes");
     }
     let page = std::fs::read_to_string(out.join("report.html")).unwrap();
-    for variant in ["uncontrolled", "zv", "zvd", "ei", "active damping"] {
+    for variant in variants {
         assert!(
             page.contains(&format!("\"title\":\"{variant}\"")),
             "panel {variant}"

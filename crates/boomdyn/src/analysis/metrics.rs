@@ -54,6 +54,15 @@ pub struct MotionMetrics {
     pub platform_max_deviation_m: f64,
     /// RMS of |P - P_ideal| over the run (m).
     pub platform_rms_deviation_m: f64,
+    /// The path error during the motion: max |P - P_ideal| from the motion's start to its end
+    /// (over the whole run when nothing moves) (m). The ideal twin follows the references of the
+    /// manoeuvre without any deflection compensation, so P_ideal is the commanded path.
+    pub platform_path_error_max_m: f64,
+    /// RMS of |P - P_ideal| over the same samples (m).
+    pub platform_path_error_rms_m: f64,
+    /// |P - P_ideal| at the end of the run (m): where the platform stands against the commanded
+    /// point.
+    pub platform_path_error_final_m: f64,
     /// Residual vibration: the larger of the peak-to-peak ranges of px and py in the window (m).
     pub residual_peak_to_peak_m: f64,
     /// The same peak-to-peak range after removing a least-squares quadratic trend from px and
@@ -130,9 +139,10 @@ fn range(v: impl Iterator<Item = f64>) -> f64 {
     }
 }
 
-/// Metrics of `run` against `ideal` (sampled on the same grid) for a motion that ends at
-/// `motion_end` (s).
-pub fn motion_metrics(run: &Results, ideal: &Results, motion_end: f64) -> MotionMetrics {
+/// Metrics of `run` against `ideal` (sampled on the same grid) for a motion from `motion[0]`
+/// to `motion[1]` (s).
+pub fn motion_metrics(run: &Results, ideal: &Results, motion: [f64; 2]) -> MotionMetrics {
+    let [motion_start, motion_end] = motion;
     let t = &run.time;
     let (px, py) = (&run.platform.x, &run.platform.y);
     let (ix, iy) = (&ideal.platform.x, &ideal.platform.y);
@@ -140,6 +150,14 @@ pub fn motion_metrics(run: &Results, ideal: &Results, motion_end: f64) -> Motion
     let deviation: Vec<f64> = (0..n)
         .map(|i| (px[i] - ix[i]).hypot(py[i] - iy[i]))
         .collect();
+    let moving: Vec<f64> = if motion_end > motion_start {
+        (0..n)
+            .filter(|&i| t[i] >= motion_start - 1e-12 && t[i] <= motion_end + 1e-12)
+            .map(|i| deviation[i])
+            .collect()
+    } else {
+        deviation.clone()
+    };
     let t_last = t.last().copied().unwrap_or(0.0);
     let window = [
         motion_end.min(t_last),
@@ -184,6 +202,9 @@ pub fn motion_metrics(run: &Results, ideal: &Results, motion_end: f64) -> Motion
         residual_window_s: window,
         platform_max_deviation_m: deviation.iter().copied().fold(0.0, f64::max),
         platform_rms_deviation_m: rms(&deviation),
+        platform_path_error_max_m: moving.iter().copied().fold(0.0, f64::max),
+        platform_path_error_rms_m: rms(&moving),
+        platform_path_error_final_m: deviation.last().copied().unwrap_or(f64::NAN),
         residual_peak_to_peak_m: range(inside.iter().map(|&i| px[i]))
             .max(range(inside.iter().map(|&i| py[i]))),
         residual_vibration_peak_to_peak_m: detrended_range(&inside, t, px)

@@ -8,9 +8,11 @@
 //! where u_a is the inner attachment point relative to the joint's pivot in the inner body's
 //! frame and u_b the outer one in the outer body's frame; so y_ref = y0 + y(phi(t)) - y(phi0),
 //! y_ref' = y_phi phi', y_ref'' = y_phiphi phi'^2 + y_phi phi''. An input shaper, if any, is
-//! applied to the whole reference, y_shaped(t) = sum_i A_i y_ref(t - t_i). An emergency stop
-//! at t_s freezes the reference at its value then (rates zero).
+//! applied to the whole reference, y_shaped(t) = sum_i A_i y_ref(t - t_i), and a deflection
+//! compensation, if any, after it: y_c(t) = y_shaped(t) + delta(t) ([`Correction`]). An
+//! emergency stop at t_s freezes the reference at its value then (rates zero).
 
+use super::compensation::Correction;
 use super::profile::{scaled, Profile};
 use super::shaping::Shaper;
 use crate::model::{Arm, Attachment};
@@ -140,6 +142,7 @@ pub struct Reference {
     moves: Vec<(f64, f64, f64, Profile)>,
     motion_end: f64,
     shaper: Option<Shaper>,
+    correction: Option<Correction>,
     stop_time: Option<f64>,
 }
 
@@ -194,6 +197,7 @@ impl Reference {
             moves: Vec::new(),
             motion_end: 0.0,
             shaper: None,
+            correction: None,
             stop_time: None,
         }
     }
@@ -264,6 +268,7 @@ impl Reference {
             moves,
             motion_end,
             shaper: None,
+            correction: None,
             stop_time: None,
         })
     }
@@ -272,6 +277,18 @@ impl Reference {
     pub fn with_shaper(mut self, shaper: Option<Shaper>) -> Reference {
         self.shaper = shaper;
         self
+    }
+
+    /// Add the deflection compensation `correction` to the (shaped) reference; the motion's
+    /// start and end stay those of the manoeuvre.
+    pub fn with_correction(mut self, correction: Option<Correction>) -> Reference {
+        self.correction = correction;
+        self
+    }
+
+    /// The reference without its deflection compensation.
+    pub fn uncompensated(&self) -> Reference {
+        self.clone().with_correction(None)
     }
 
     /// Freeze the reference at `stop_time` (s).
@@ -328,11 +345,22 @@ impl Reference {
         }
     }
 
+    fn compensated(&self, t: f64) -> [f64; 3] {
+        let y = self.shaped(t);
+        match &self.correction {
+            None => y,
+            Some(c) => {
+                let d = c.sample(t);
+                [y[0] + d[0], y[1] + d[1], y[2] + d[2]]
+            }
+        }
+    }
+
     /// (y_ref, y_ref', y_ref'') at time `t` (s).
     pub fn sample(&self, t: f64) -> [f64; 3] {
         match self.stop_time {
-            Some(s) if t >= s => [self.shaped(s)[0], 0.0, 0.0],
-            _ => self.shaped(t),
+            Some(s) if t >= s => [self.compensated(s)[0], 0.0, 0.0],
+            _ => self.compensated(t),
         }
     }
 

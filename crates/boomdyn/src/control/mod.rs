@@ -17,10 +17,13 @@
 //! (replacing the controller above, saturated to [-1, 1]), the reference length of a stroke
 //! drive (held, with zero rate and acceleration) and a force offset added to f0 of a passive one.
 
+pub(crate) mod compensation;
 pub(crate) mod manoeuvre;
 pub(crate) mod profile;
 pub(crate) mod shaping;
 
+pub use compensation::Compensation;
+pub(crate) use compensation::Correction;
 pub(crate) use manoeuvre::Reference;
 pub use manoeuvre::{CylinderPlan, Manoeuvre, ReferenceError, Segment};
 pub use profile::{Profile, ProfileError};
@@ -126,6 +129,9 @@ pub struct ControlSettings {
     /// Active damping, if any.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub active_damping: Option<ActiveDamping>,
+    /// Compensation of the references for the deflection of the arm, applied after shaping.
+    #[serde(default, skip_serializing_if = "Compensation::is_none")]
+    pub compensation: Compensation,
 }
 
 fn one() -> usize {
@@ -138,6 +144,7 @@ impl Default for ControlSettings {
             shaper: ShaperChoice::None,
             shaped_modes: 1,
             active_damping: None,
+            compensation: Compensation::None,
         }
     }
 }

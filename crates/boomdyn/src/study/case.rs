@@ -114,6 +114,38 @@ pub enum CaseError {
     /// No lightly damped oscillatory mode at the final pose.
     #[error("control.shaper: the final pose has no oscillatory mode to shape")]
     NoModeToShape,
+    /// The commanded poses are not fixed by the driven cylinders.
+    #[error("control.compensation: the commanded pose needs one driven cylinder per boom ({driven} driven for {booms} booms)")]
+    CompensationUndetermined {
+        /// Driven cylinders.
+        driven: usize,
+        /// Booms.
+        booms: usize,
+    },
+    /// No rigid pose has the references' lengths at a knot.
+    #[error(
+        "control.compensation: no pose of the rigid arm has the reference lengths of t = {time} s"
+    )]
+    CompensationPose {
+        /// The knot (s).
+        time: f64,
+    },
+    /// The static equilibrium at the commanded pose does not put the platform on the command.
+    #[error("control.compensation: the static equilibrium at the commanded pose of t = {time} s misses the platform by {miss:e} m")]
+    CompensationPlatform {
+        /// The knot (s).
+        time: f64,
+        /// Distance from the commanded point (m).
+        miss: f64,
+    },
+    /// A run of the learning failed.
+    #[error("control.compensation = \"dynamic\": learning run {iteration} failed: {reason}")]
+    CompensationRun {
+        /// The iteration, from 0 (the static references).
+        iteration: usize,
+        /// Why.
+        reason: String,
+    },
 }
 
 /// Which drives a case uses.
@@ -180,7 +212,7 @@ impl Case {
 
 /// The rest state of every hydraulic cylinder of `arm` (None for other drives) at the cylinder
 /// states `states`, carrying the forces in `arm`'s preloads; checks the initial strokes.
-fn rest_states(
+pub(super) fn rest_states(
     arm: &Arm,
     states: &[crate::dynamics::CylinderState],
 ) -> Result<Vec<Option<RestState>>, CaseError> {
@@ -213,7 +245,11 @@ fn rest_states(
 
 /// The static equilibrium of `arm` in `formulation` with the angles at `pose` (rad): puts the
 /// cylinder forces that hold it into `arm`'s preloads and returns z.
-fn held_at(arm: &mut Arm, formulation: Formulation, pose: &[f64]) -> Result<Vec<f64>, CaseError> {
+pub(super) fn held_at(
+    arm: &mut Arm,
+    formulation: Formulation,
+    pose: &[f64],
+) -> Result<Vec<f64>, CaseError> {
     let (held, eq) = static_equilibrium(&statics_equivalent(arm, None), formulation, pose)?;
     for (c, h) in arm.cylinders.iter_mut().zip(&held.cylinders) {
         c.law.preload = h.law.preload;
@@ -249,7 +285,7 @@ fn state_vector(
 
 /// The rigid pose (rad) at which the driven cylinders have the lengths `lengths` (m), by Newton
 /// from `guess`; needs one driven cylinder per boom.
-fn pose_for_lengths(
+pub(super) fn pose_for_lengths(
     arm: &Arm,
     driven: &[usize],
     lengths: &[f64],
@@ -306,8 +342,36 @@ impl PreparedRun {
         Ok(statics_equivalent(&self.arm, Some(&lengths)))
     }
 
-    /// Set up the case of `formulation` with `drives`.
+    /// Set up the case of `formulation` with `drives`; the references of the scenario's drives
+    /// compensated as `control.compensation` asks (the ideal twin's never are: they are the
+    /// command).
     pub(crate) fn case(&self, formulation: Formulation, drives: Drives) -> Result<Case, CaseError> {
+        let case = self.uncompensated_case(formulation, drives)?;
+        let compensation = self.control.compensation;
+        if drives == Drives::Ideal || compensation.is_none() {
+            return Ok(case);
+        }
+        let twin = self.uncompensated_case(Formulation::Rigid, Drives::Ideal)?;
+        let corrections = self.corrections(
+            compensation,
+            formulation,
+            &case.actuation.references,
+            &twin.actuation.references,
+            case.actuation.motion_end(),
+        )?;
+        Ok(match corrections {
+            Some(c) => super::compensation::with_corrections(&case, c),
+            None => case,
+        })
+    }
+
+    /// Set up the case of `formulation` with `drives`, its references as the manoeuvre and the
+    /// shaper give them.
+    pub(crate) fn uncompensated_case(
+        &self,
+        formulation: Formulation,
+        drives: Drives,
+    ) -> Result<Case, CaseError> {
         let mut arm = self.arm.clone();
         if drives == Drives::Ideal {
             for c in &mut arm.cylinders {

@@ -1,12 +1,15 @@
 //! The vibration-control study of a manoeuvre: the same motion uncontrolled, with each input
-//! shaper, and with active damping, each against its own rigid, ideally tracked twin.
+//! shaper, with active damping, and with the static and the dynamic deflection compensation
+//! (each alone and with the best shaper: the one that cuts the residual peak acceleration
+//! most), each against its own rigid, ideally tracked twin (which follows the uncompensated
+//! references: the commanded path).
 
 use super::case::ShaperTuning;
 use super::run::{RunOutcome, SetUp};
 use super::scenario::{Scenario, ScenarioError};
 use crate::analysis::metrics::MotionMetrics;
 use crate::analysis::modal::OscillatoryMode;
-use crate::control::{ActiveDamping, DampingSignal, ShaperChoice};
+use crate::control::{ActiveDamping, Compensation, DampingSignal, ShaperChoice};
 use crate::simulation::RunResult;
 use serde::Serialize;
 
@@ -24,7 +27,8 @@ pub fn default_active_damping(cylinders: usize) -> ActiveDamping {
 /// One variant of the study.
 #[derive(Debug, Clone, Serialize)]
 pub struct StudyRow {
-    /// "uncontrolled", "zv", "zvd", "ei" or "active damping".
+    /// "uncontrolled", "zv", "zvd", "ei", "active damping", "static compensation", "dynamic
+    /// compensation", or a compensation with the best shaper ("static compensation + zvd").
     pub variant: String,
     /// Start of the first move (s).
     pub motion_start_s: f64,
@@ -56,7 +60,8 @@ pub struct StudyRow {
 }
 
 /// Run the study on `scenario` (which must have a manoeuvre); `progress(variant)` is called
-/// before each variant.
+/// before each variant. The compensation variants need one driven cylinder per boom and are
+/// left out otherwise.
 pub fn control_study(
     scenario: &Scenario,
     origin: &str,
@@ -67,6 +72,7 @@ pub fn control_study(
         let mut s = scenario.clone();
         s.control.shaper = shaper;
         s.control.active_damping = None;
+        s.control.compensation = Compensation::None;
         let name = match shaper {
             ShaperChoice::None => "uncontrolled".to_string(),
             other => other.name().to_string(),
@@ -75,6 +81,7 @@ pub fn control_study(
     }
     let mut damped = scenario.clone();
     damped.control.shaper = ShaperChoice::None;
+    damped.control.compensation = Compensation::None;
     damped.control.active_damping = Some(
         scenario
             .control
@@ -85,37 +92,39 @@ pub fn control_study(
     variants.push(("active damping".into(), damped));
     let mut rows: Vec<StudyRow> = Vec::new();
     for (name, s) in variants {
-        progress(&name);
-        let set_up = SetUp::new(&s, origin)?;
-        let motion_start_s = set_up.motion_start();
-        let spectrum = set_up.final_modes()?;
-        let closed_loop_modes = spectrum.modes.into_iter().take(3).collect();
-        let RunOutcome {
-            run,
-            ideal,
-            metrics,
-            shaper,
-            ..
-        } = set_up.run(&mut super::run::quiet)?;
-        rows.push(StudyRow {
-            variant: name,
-            motion_start_s,
-            motion_time_s: metrics.motion_end_s - motion_start_s,
-            extra_time_percent: 0.0,
-            peak_to_peak_reduction_percent: 0.0,
-            vibration_reduction_percent: 0.0,
-            acceleration_reduction_percent: 0.0,
-            rms_acceleration_reduction_percent: 0.0,
-            metrics,
-            shaper,
-            closed_loop_modes,
-            failure: run
-                .failure
-                .as_ref()
-                .or(ideal.failure.as_ref())
-                .map(|e| e.to_string()),
-            run: Some(run),
-        });
+        rows.push(variant(name, &s, origin, progress)?);
+    }
+    // The shaper that cuts the residual peak acceleration most (the first of equals).
+    let best = rows[1..=3]
+        .iter()
+        .zip(&ShaperChoice::ALL[1..])
+        .fold(None::<(f64, ShaperChoice)>, |best, (r, &shaper)| {
+            let a = r.metrics.residual_peak_acceleration_m_s2;
+            match best {
+                Some((b, _)) if b <= a => best,
+                _ => Some((a, shaper)),
+            }
+        })
+        .map(|(_, shaper)| shaper);
+    // The compensations place the arm by its references: one driven cylinder per boom.
+    let driven = scenario.cylinders.iter().filter(|c| !c.drive.is_passive());
+    let compensations = if driven.count() == scenario.booms.len() {
+        &[Compensation::Static, Compensation::Dynamic][..]
+    } else {
+        &[]
+    };
+    for &compensation in compensations {
+        for shaper in std::iter::once(ShaperChoice::None).chain(best) {
+            let mut s = scenario.clone();
+            s.control.shaper = shaper;
+            s.control.active_damping = None;
+            s.control.compensation = compensation;
+            let mut name = format!("{} compensation", compensation.name());
+            if shaper != ShaperChoice::None {
+                name = format!("{name} + {}", shaper.name());
+            }
+            rows.push(variant(name, &s, origin, progress)?);
+        }
     }
     let base = (rows[0].motion_time_s, rows[0].metrics.clone());
     let less = |a: f64, b: f64| 100.0 * (1.0 - a / b);
@@ -138,4 +147,44 @@ pub fn control_study(
         );
     }
     Ok(rows)
+}
+
+/// One variant of the study: `s` set up and run as `name`, its reductions still to be filled.
+fn variant(
+    name: String,
+    s: &Scenario,
+    origin: &str,
+    progress: &mut dyn FnMut(&str),
+) -> Result<StudyRow, ScenarioError> {
+    progress(&name);
+    let set_up = SetUp::new(s, origin)?;
+    let motion_start_s = set_up.motion_start();
+    let spectrum = set_up.final_modes()?;
+    let closed_loop_modes = spectrum.modes.into_iter().take(3).collect();
+    let RunOutcome {
+        run,
+        ideal,
+        metrics,
+        shaper,
+        ..
+    } = set_up.run(&mut super::run::quiet)?;
+    Ok(StudyRow {
+        variant: name,
+        motion_start_s,
+        motion_time_s: metrics.motion_end_s - motion_start_s,
+        extra_time_percent: 0.0,
+        peak_to_peak_reduction_percent: 0.0,
+        vibration_reduction_percent: 0.0,
+        acceleration_reduction_percent: 0.0,
+        rms_acceleration_reduction_percent: 0.0,
+        metrics,
+        shaper,
+        closed_loop_modes,
+        failure: run
+            .failure
+            .as_ref()
+            .or(ideal.failure.as_ref())
+            .map(|e| e.to_string()),
+        run: Some(run),
+    })
 }

@@ -494,7 +494,11 @@ pub const FIELDS: &[FieldDoc] = &[
         Required,
         Allowed::Text("0 < jerk_time <= acceleration_time / 2"),
     ),
-    table("control", "Vibration control.", Text("no shaping, no active damping")),
+    table(
+        "control",
+        "Vibration control and positioning.",
+        Text("no shaping, no active damping, no compensation"),
+    ),
     f(
         "control.shaper",
         "",
@@ -508,6 +512,13 @@ pub const FIELDS: &[FieldDoc] = &[
         "How many of the lowest modes the shaper cancels (shapers convolved)",
         Value("1"),
         Allowed::Text("an integer from 1 to 4"),
+    ),
+    f(
+        "control.compensation",
+        "",
+        "Deflection compensation of the references, after shaping: \"static\" puts the platform of the static equilibrium on the commanded path, \"dynamic\" also during the motion (iterative learning on the flexible arm, see docs/drives.md)",
+        Value("\"none\""),
+        Allowed::Text("\"none\", \"static\" or \"dynamic\", with one driven cylinder per boom"),
     ),
     table(
         "control.active_damping",

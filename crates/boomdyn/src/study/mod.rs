@@ -14,6 +14,7 @@
 //! - [`sweep`]: parameter studies over scenario fields, parallel and resumable.
 
 pub(crate) mod case;
+pub(crate) mod compensation;
 pub mod control;
 pub mod convergence;
 pub mod fields;

@@ -146,7 +146,8 @@ impl SetUp {
         let ideal = twin
             .simulate(grid, solver, &mut |t| progress(Stage::Ideal, t))
             .map_err(setup(&origin))?;
-        let metrics = motion_metrics(&run.results, &ideal.results, case.actuation.motion_end());
+        let motion = [case.actuation.motion_start(), case.actuation.motion_end()];
+        let metrics = motion_metrics(&run.results, &ideal.results, motion);
         Ok(RunOutcome {
             scenario,
             run,

@@ -767,6 +767,20 @@ impl Scenario {
                 }));
             }
         }
+        if !control.compensation.is_none() {
+            let driven = arm
+                .cylinders
+                .iter()
+                .filter(|c| !c.drive.is_passive())
+                .count();
+            let booms = arm.booms.len();
+            if driven != booms {
+                return Err(invalid(
+                    "control.compensation".into(),
+                    format!("= \"{}\" with {driven} driven cylinders for {booms} booms: expected \"none\", or one stroke or hydraulic cylinder per boom (their references place the arm)", control.compensation.name()),
+                ));
+            }
+        }
         if let Some(a) = &control.active_damping {
             if a.gains.len() != nc {
                 return Err(err(ModelError::WrongLength {
@@ -849,6 +863,8 @@ pub struct Overrides {
     pub shaper: Option<crate::control::ShaperChoice>,
     /// Lowest modes the shaper cancels.
     pub shaped_modes: Option<usize>,
+    /// Deflection compensation of the references.
+    pub compensation: Option<crate::control::Compensation>,
     /// Wall-time limit of each integration (s).
     pub max_wall_time: Option<f64>,
 }
@@ -887,6 +903,9 @@ impl Overrides {
         }
         if let Some(n) = self.shaped_modes {
             s.control.shaped_modes = n;
+        }
+        if let Some(c) = self.compensation {
+            s.control.compensation = c;
         }
         if let Some(w) = self.max_wall_time {
             s.solver.max_wall_time = Some(w);

@@ -433,7 +433,7 @@ fn active_damping_and_flow_feedforward_do_their_jobs() {
                 &mut crate::simulation::unobserved,
             )
             .unwrap();
-        crate::analysis::metrics::motion_metrics(&run.results, &twin.results, 6.5)
+        crate::analysis::metrics::motion_metrics(&run.results, &twin.results, [0.5, 6.5])
             .platform_max_deviation_m
     };
     let mut gain = s.clone();
