@@ -161,7 +161,8 @@ mod tests {
         }
         let pi = std::f64::consts::PI;
         let (mut e0, mut e1, mut e2) = (0.0f64, 0.0f64, 0.0f64);
-        for k in 0..=2000 {
+        // Inside the knots: outside, the correction holds with zero rate and curvature.
+        for k in 1..2000 {
             let t = k as f64 * 1e-3;
             let [v, d, dd] = s.sample(t);
             e0 = e0.max((v - f(t)).abs());

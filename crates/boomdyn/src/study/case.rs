@@ -285,7 +285,7 @@ fn state_vector(
 
 /// The rigid pose (rad) at which the driven cylinders have the lengths `lengths` (m), by Newton
 /// from `guess`; needs one driven cylinder per boom.
-pub(super) fn pose_for_lengths(
+pub(crate) fn pose_for_lengths(
     arm: &Arm,
     driven: &[usize],
     lengths: &[f64],

@@ -26,14 +26,18 @@
 //! dy/dtheta of the driven cylinders, both of the rigid arm), and the references are corrected:
 //!   delta^{k+1} = delta_s + Q[ delta^k - delta_s - J_theta P_theta^+ e^k ],
 //! from delta^0 = delta_s, the static correction. Q is a zero-phase Gaussian low pass whose
-//! cut-off (-3 dB) is a third of the lowest lightly damped mode of the closed loop at the final
-//! pose: learning through a static gain converges where the loop's response is close to its
-//! static gain, at low frequencies, and would build up content near a resonance, which Q
-//! applied to the whole learned part keeps from accumulating (the classic robust form
-//! u^{k+1} = Q(u^k + L e^k)). The knots run on for the residual window (5 s) after the
-//! motion, cut at the end of the run, so that the references also hold the platform while the
-//! arm settles; the motion's end for the metrics stays that of the manoeuvre. The iterate with
-//! the smallest largest error over the knots from the motion's start on is kept.
+//! cut-off lies well below the lowest lightly damped mode of the closed loop at the final pose
+//! (`PreparedRun::learning_filter`): learning through a static gain converges where the loop's
+//! response is close to its static gain, at low frequencies, and would build up content near a
+//! resonance, which Q applied to the whole learned part keeps from accumulating (the classic
+//! robust form u^{k+1} = Q(u^k + L e^k)). The knots end with the motion, and the correction
+//! holds its last value after it: learning on through the settling after the motion (5 s more)
+//! places the platform better at the end of the run (0.6 mm and 0.03 mm on luffing and
+//! unfold instead of 2.4 mm and 8.3 mm) but moves the references while the arm settles, which
+//! shows as residual motion (on luffing 30 % more detrended peak-to-peak and 5 % more RMS
+//! acceleration than uncompensated, where learning during the motion only gives 29-42 % less);
+//! docs/drives.md has the numbers. The iterate with the smallest largest error during the
+//! motion is kept.
 
 use super::case::{held_at, pose_for_lengths, rest_states, Case, CaseError, Drives};
 use super::scenario::PreparedRun;
@@ -43,9 +47,10 @@ use crate::model::{Formulation, Model};
 use crate::solve::OutputGrid;
 use nalgebra::DMatrix;
 
-/// Largest spacing of the knots of the corrections (s). Measured on `luffing`: the static
-/// correction interpolated from knots 0.1 s apart differs from the one computed at the
-/// midpoints by less than 1e-9 m (see the test below).
+/// Largest spacing of the knots of the corrections (s). Measured on `luffing` and `unfold`: the
+/// static correction interpolated from knots 0.1 s apart differs from the one computed at the
+/// midpoints by at most 3.5e-9 m (`tests::compensation`), five orders below the 0.5 mm aimed
+/// at; the motion of the presets takes 5-6 s, so 50-60 knots.
 pub(crate) const KNOT_SPACING: f64 = 0.1;
 
 /// Tolerance of the equilibrium platform against the command (m).
@@ -53,6 +58,16 @@ const PLATFORM_TOLERANCE: f64 = 1e-9;
 
 /// Learning iterations of the dynamic compensation.
 pub(crate) const LEARNING_ITERATIONS: usize = 10;
+
+/// The settings of the learning, from the closed loop at the final pose
+/// ([`PreparedRun::learning_filter`]).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Learning {
+    /// Cut-off f_c of the low pass Q (Hz).
+    pub cutoff_hz: f64,
+    /// Knot spacing (s).
+    pub step: f64,
+}
 
 /// The commanded path on the knots.
 #[derive(Debug, Clone)]
@@ -72,12 +87,12 @@ impl Command {
     }
 }
 
-/// Knots from 0 to `end` (s): (count, spacing), spacing at most [`KNOT_SPACING`].
-fn knots(end: f64) -> (usize, f64) {
+/// Knots from 0 to `end` (s): (count, spacing), spacing at most `max_step` (s).
+fn knots(end: f64, max_step: f64) -> (usize, f64) {
     if end <= 0.0 {
-        return (2, KNOT_SPACING);
+        return (2, max_step);
     }
-    let n = (end / KNOT_SPACING).ceil().max(1.0) as usize;
+    let n = (end / max_step).ceil().max(1.0) as usize;
     (n + 1, end / n as f64)
 }
 
@@ -101,13 +116,15 @@ impl PreparedRun {
             .collect()
     }
 
-    /// The commanded path of the ideal twin's references `twin` on knots up to `end` (s).
-    pub(super) fn commanded_path(
+    /// The commanded path of the ideal twin's references `twin` on knots up to `end` (s), at
+    /// most `max_step` (s) apart.
+    pub(crate) fn commanded_path(
         &self,
         twin: &[Reference],
         end: f64,
+        max_step: f64,
     ) -> Result<Command, CaseError> {
-        let (count, step) = knots(end);
+        let (count, step) = knots(end, max_step);
         let driven = self.driven();
         let nb = self.arm.booms.len();
         let rigid = Model::compile(&self.arm, Formulation::Rigid)?;
@@ -156,7 +173,7 @@ impl PreparedRun {
 
     /// The corrections of the static compensation of `references` (the case's own, in
     /// `formulation`) along `command`, one per cylinder (None for passive ones).
-    pub(super) fn static_corrections(
+    pub(crate) fn static_corrections(
         &self,
         formulation: Formulation,
         references: &[Reference],
@@ -222,13 +239,15 @@ impl PreparedRun {
 
     /// The corrections of the dynamic compensation: iterative learning (module docs) on this
     /// run's flexible arm in `formulation`, from the static corrections `start`, along
-    /// `command`. Low-pass cut-off `cutoff_hz`.
+    /// `command`, for a motion that ends at `motion_end` (s); with it the largest path error
+    /// during the motion of every iteration (m).
     pub(crate) fn learned_corrections(
         &self,
         formulation: Formulation,
         command: &Command,
         start: Vec<Option<Correction>>,
-        cutoff_hz: f64,
+        learning: &Learning,
+        motion_end: f64,
     ) -> Result<(Vec<Option<Correction>>, Vec<f64>), CaseError> {
         let base = self.uncompensated_case(formulation, Drives::AsGiven)?;
         let gains = self.learning_gains(command)?;
@@ -245,7 +264,7 @@ impl PreparedRun {
             .map(|c| c.as_ref().map_or(vec![0.0; count], |c| c.values().to_vec()))
             .collect();
         let statics = values.clone();
-        let sigma = (2f64.ln()).sqrt() / (2.0 * std::f64::consts::PI * cutoff_hz);
+        let sigma = (2f64.ln()).sqrt() / (2.0 * std::f64::consts::PI * learning.cutoff_hz);
         let mut best: Option<(f64, Vec<Vec<f64>>)> = None;
         let mut history = Vec::new();
         for iteration in 0..=LEARNING_ITERATIONS {
@@ -275,7 +294,7 @@ impl PreparedRun {
             let largest = command
                 .times()
                 .zip(&errors)
-                .filter(|(t, _)| *t >= motion_start - 1e-12)
+                .filter(|(t, _)| *t >= motion_start - 1e-12 && *t <= motion_end + 1e-12)
                 .map(|(_, e)| e[0].hypot(e[1]))
                 .fold(0.0, f64::max);
             history.push(largest);
@@ -318,37 +337,51 @@ impl PreparedRun {
             return Ok(None);
         }
         if compensation == Compensation::Static {
-            let command = self.commanded_path(twin, motion_end)?;
+            let command = self.commanded_path(twin, motion_end, KNOT_SPACING)?;
             return Ok(Some(self.static_corrections(
                 formulation,
                 references,
                 &command,
             )?));
         }
-        let end = (motion_end + crate::analysis::metrics::RESIDUAL_WINDOW).min(self.grid.t_end);
-        let command = self.commanded_path(twin, end.max(motion_end))?;
+        let learning = self.learning_filter(references)?;
+        let command = self.commanded_path(twin, motion_end, learning.step)?;
         let fixed = self.static_corrections(formulation, references, &command)?;
-        let cutoff = self.learning_cutoff(references)?;
-        let (learned, _) = self.learned_corrections(formulation, &command, fixed, cutoff)?;
+        let (learned, _) =
+            self.learned_corrections(formulation, &command, fixed, &learning, motion_end)?;
         Ok(Some(learned))
     }
 
-    /// Cut-off of the learning's low pass (Hz): a third of the lowest lightly damped mode of
-    /// the closed loop at the final pose.
-    fn learning_cutoff(&self, references: &[Reference]) -> Result<f64, CaseError> {
+    /// The learning's low pass and knots: (cut-off f_c (Hz), knot spacing (s)), from the
+    /// lowest lightly damped mode of the closed loop at the final pose (f_1, zeta; 1 Hz and
+    /// zeta = 0.2 when the pose has none).
+    ///
+    /// Near f_1 the platform answers a reference change up to 1 + 1 / (2 zeta) times more
+    /// than statically, so the learning through the static gain amplifies the error there by
+    /// about Q(f_1) (1 + 1 / (2 zeta)); the Gaussian's Q(f) = exp(-(ln 2 / 2) (f / f_c)^2) keeps
+    /// that below 0.1 with f_c = f_1 / sqrt(2 ln(10 (1 + 1 / (2 zeta))) / ln 2) (f_1 / 3.6 at
+    /// 5.7 % damping, f_1 / 4.0 at 2 %). The knots sample f_1 ten times a period (and at most
+    /// [`KNOT_SPACING`] apart), so that its ringing in the error is filtered, not aliased to a
+    /// frequency the filter passes.
+    pub(crate) fn learning_filter(&self, references: &[Reference]) -> Result<Learning, CaseError> {
         let (_, spectrum) = self.final_modes(references)?;
-        let lowest = spectrum
+        let (frequency, zeta) = spectrum
             .modes
             .iter()
             .find(|m| m.damping_ratio < super::case::LIGHTLY_DAMPED)
-            .or(spectrum.modes.first())
-            .map_or(1.0, |m| m.frequency_hz);
-        Ok(lowest / 3.0)
+            .map_or((1.0, super::case::LIGHTLY_DAMPED), |m| {
+                (m.frequency_hz, m.damping_ratio.max(1e-3))
+            });
+        let ratio = (2.0 * (10.0 * (1.0 + 0.5 / zeta)).ln() / 2f64.ln()).sqrt();
+        Ok(Learning {
+            cutoff_hz: frequency / ratio,
+            step: KNOT_SPACING.min(0.1 / frequency),
+        })
     }
 }
 
 /// `base` with the corrections added to its references.
-pub(super) fn with_corrections(base: &Case, corrections: Vec<Option<Correction>>) -> Case {
+pub(crate) fn with_corrections(base: &Case, corrections: Vec<Option<Correction>>) -> Case {
     let mut case = base.clone();
     for (r, c) in case.actuation.references.iter_mut().zip(corrections) {
         *r = r.uncompensated().with_correction(c);

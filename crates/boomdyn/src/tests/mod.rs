@@ -3,6 +3,7 @@
 //! tests of the public API are in `crates/boomdyn/tests/`.
 
 mod common;
+mod compensation;
 mod drives;
 mod equations;
 mod jacobian;
