@@ -30,13 +30,12 @@
 //! (`PreparedRun::learning_filter`): learning through a static gain converges where the loop's
 //! response is close to its static gain, at low frequencies, and would build up content near a
 //! resonance, which Q applied to the whole learned part keeps from accumulating (the classic
-//! robust form u^{k+1} = Q(u^k + L e^k)). The knots end with the motion, and the correction
-//! holds its last value after it: learning on through the settling after the motion (5 s more)
-//! places the platform better at the end of the run (0.6 mm and 0.03 mm on luffing and
-//! unfold instead of 2.4 mm and 8.3 mm) but moves the references while the arm settles, which
-//! shows as residual motion (on luffing 30 % more detrended peak-to-peak and 5 % more RMS
-//! acceleration than uncompensated, where learning during the motion only gives 29-42 % less);
-//! docs/drives.md has the numbers. The iterate with the smallest largest error during the
+//! robust form u^{k+1} = Q(u^k + L e^k)). The knots of the learning end with the motion;
+//! after it the learned part fades out, over [`FADE_TIME`] with a quintic, to the static
+//! correction of the final pose, so that the arm comes to rest where the static compensation
+//! puts it. Learning on through the settling instead places the platform better at the end of
+//! a short run but moves the references while the arm settles, which shows as residual motion
+//! (docs/drives.md has the numbers). The iterate with the smallest largest error during the
 //! motion is kept.
 
 use super::case::{held_at, pose_for_lengths, rest_states, Case, CaseError, Drives};
@@ -52,6 +51,15 @@ use nalgebra::DMatrix;
 /// midpoints by at most 3.5e-9 m (`tests::compensation`), five orders below the 0.5 mm aimed
 /// at; the motion of the presets takes 5-6 s, so 50-60 knots.
 pub(crate) const KNOT_SPACING: f64 = 0.1;
+
+/// How long the learned part of the dynamic correction takes to fade out after the motion,
+/// back to the static correction of the final pose (s), with a quintic profile: slow against
+/// the oil-column mode (15 periods on the presets) and the residual window (twice it), as the
+/// position loops themselves settle over tens of seconds. Measured on luffing and unfold:
+/// without the fade the learned offset stays (7.0 and 6.0 mm at rest after 100 s, against
+/// 0.03 and 1.3 mm with it); a fade over 2 or 5 s shows as residual motion (luffing: 73-85 %
+/// more detrended peak-to-peak than uncompensated, against 37 % less with 10 s).
+pub(crate) const FADE_TIME: f64 = 10.0;
 
 /// Tolerance of the equilibrium platform against the command (m).
 const PLATFORM_TOLERANCE: f64 = 1e-9;
@@ -347,9 +355,29 @@ impl PreparedRun {
         let learning = self.learning_filter(references)?;
         let command = self.commanded_path(twin, motion_end, learning.step)?;
         let fixed = self.static_corrections(formulation, references, &command)?;
+        let at_rest: Vec<Option<f64>> = fixed
+            .iter()
+            .map(|c| c.as_ref().and_then(|c| c.values().last().copied()))
+            .collect();
         let (learned, _) =
             self.learned_corrections(formulation, &command, fixed, &learning, motion_end)?;
-        Ok(Some(learned))
+        let extra = (FADE_TIME / command.step).ceil() as usize;
+        let values = learned
+            .iter()
+            .zip(at_rest)
+            .map(|(c, rest)| {
+                let mut v = c.as_ref().map_or_else(Vec::new, |c| c.values().to_vec());
+                if let (Some(&end), Some(rest)) = (v.last(), rest) {
+                    for i in 1..=extra {
+                        let tau = i as f64 / extra as f64;
+                        let p = tau * tau * tau * (10.0 - 15.0 * tau + 6.0 * tau * tau);
+                        v.push(rest + (end - rest) * (1.0 - p));
+                    }
+                }
+                v
+            })
+            .collect();
+        Ok(Some(self.splines(command.step, values)))
     }
 
     /// The learning's low pass and knots: (cut-off f_c (Hz), knot spacing (s)), from the
