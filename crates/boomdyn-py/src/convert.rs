@@ -175,7 +175,7 @@ pub fn scenario_from(
 
 /// The overrides that `run`, `compare`, `modes` and `run_many` take as keywords, as the CLI
 /// takes them as options.
-pub const OVERRIDES: [&str; 11] = [
+pub const OVERRIDES: [&str; 12] = [
     "formulation",
     "modes",
     "t_end",
@@ -186,6 +186,7 @@ pub const OVERRIDES: [&str; 11] = [
     "damping_ratio",
     "shaper",
     "shaped_modes",
+    "compensation",
     "max_wall_time",
 ];
 
@@ -229,6 +230,9 @@ pub fn overrides_from(kwargs: Option<&Bound<'_, PyDict>>, function: &str) -> PyR
             "damping_ratio" => o.damping_ratio = Some(number("damping_ratio")?),
             "shaper" => o.shaper = Some(text("shaper")?.parse().map_err(scenario_error)?),
             "shaped_modes" => o.shaped_modes = Some(count("shaped_modes")?),
+            "compensation" => {
+                o.compensation = Some(text("compensation")?.parse().map_err(scenario_error)?)
+            }
             "max_wall_time" => o.max_wall_time = Some(number("max_wall_time")?),
             other => {
                 return Err(PyTypeError::new_err(format!(

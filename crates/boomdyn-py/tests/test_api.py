@@ -295,3 +295,13 @@ def test_the_wall_time_override_stops_a_long_run_with_its_partial_result():
         boomdyn.run(preset="hold", t_end=1000.0, max_wall_time=0.05)
     assert 0 < e.value.partial.t_reached <= e.value.t_reached < 1000.0
     assert "max_wall_time" in boomdyn.OVERRIDES
+
+
+def test_the_compensation_override_puts_the_platform_on_the_commanded_path():
+    plain = boomdyn.run(preset="luffing")
+    static = boomdyn.run(preset="luffing", compensation="static")
+    before = plain.summary["metrics"]["platform_path_error_final_m"]
+    after = static.summary["metrics"]["platform_path_error_final_m"]
+    assert after < 0.5 * before
+    with pytest.raises(boomdyn.ScenarioError, match="compensation"):
+        boomdyn.run(preset="luffing", compensation="exact")

@@ -3,7 +3,7 @@
 Every function takes the scenario as a dict (the TOML file's fields as plain data), a path, or
 TOML text, or a preset by name, and the CLI's overrides as keywords: ``formulation``,
 ``modes``, ``t_end``, ``dt_out``, ``rtol``, ``atol``, ``method``, ``damping_ratio``,
-``shaper``, ``shaped_modes``, ``max_wall_time``. Quantities are SI (m, rad, s, N, Pa).
+``shaper``, ``shaped_modes``, ``compensation``, ``max_wall_time``. Quantities are SI (m, rad, s, N, Pa).
 """
 
 from __future__ import annotations
