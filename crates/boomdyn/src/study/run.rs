@@ -122,10 +122,19 @@ impl SetUp {
     }
 
     /// The closed loop at rest at the manoeuvre's final pose (its oscillatory modes, lowest
-    /// first): what the shaper cancels and what active damping damps.
+    /// first): what the shaper cancels and what active damping damps. The pose is the
+    /// commanded one, also when the references are compensated.
     pub(crate) fn final_modes(&self) -> Result<ClosedLoop, ScenarioError> {
+        // At the commanded final pose: the references without their deflection compensation.
+        let commanded: Vec<_> = self
+            .case
+            .actuation
+            .references
+            .iter()
+            .map(crate::control::Reference::uncompensated)
+            .collect();
         self.prepared
-            .final_modes(&self.case.actuation.references)
+            .final_modes(&commanded)
             .map(|(_, spectrum)| spectrum)
             .map_err(setup(&self.origin))
     }
