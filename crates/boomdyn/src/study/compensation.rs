@@ -65,7 +65,7 @@ pub(crate) const FADE_TIME: f64 = 10.0;
 const PLATFORM_TOLERANCE: f64 = 1e-9;
 
 /// Learning iterations of the dynamic compensation.
-pub(crate) const LEARNING_ITERATIONS: usize = 10;
+const LEARNING_ITERATIONS: usize = 10;
 
 /// The settings of the learning, from the closed loop at the final pose
 /// ([`PreparedRun::learning_filter`]).
@@ -247,8 +247,7 @@ impl PreparedRun {
 
     /// The corrections of the dynamic compensation: iterative learning (module docs) on this
     /// run's flexible arm in `formulation`, from the static corrections `start`, along
-    /// `command`, for a motion that ends at `motion_end` (s); with it the largest path error
-    /// during the motion of every iteration (m).
+    /// `command`, for a motion that ends at `motion_end` (s).
     pub(crate) fn learned_corrections(
         &self,
         formulation: Formulation,
@@ -256,7 +255,7 @@ impl PreparedRun {
         start: Vec<Option<Correction>>,
         learning: &Learning,
         motion_end: f64,
-    ) -> Result<(Vec<Option<Correction>>, Vec<f64>), CaseError> {
+    ) -> Result<Vec<Option<Correction>>, CaseError> {
         let base = self.uncompensated_case(formulation, Drives::AsGiven)?;
         let gains = self.learning_gains(command)?;
         let driven = self.driven();
@@ -274,7 +273,6 @@ impl PreparedRun {
         let statics = values.clone();
         let sigma = (2f64.ln()).sqrt() / (2.0 * std::f64::consts::PI * learning.cutoff_hz);
         let mut best: Option<(f64, Vec<Vec<f64>>)> = None;
-        let mut history = Vec::new();
         for iteration in 0..=LEARNING_ITERATIONS {
             let case = with_corrections(&base, self.splines(command.step, values.clone()));
             let run = case.simulate(grid, &self.solver, &mut |_| {
@@ -305,7 +303,6 @@ impl PreparedRun {
                 .filter(|(t, _)| *t >= motion_start - 1e-12 && *t <= motion_end + 1e-12)
                 .map(|(_, e)| e[0].hypot(e[1]))
                 .fold(0.0, f64::max);
-            history.push(largest);
             if best.as_ref().is_none_or(|b| largest < b.0) {
                 best = Some((largest, values.clone()));
             }
@@ -328,7 +325,7 @@ impl PreparedRun {
             }
         }
         let (_, values) = best.expect("one iteration ran");
-        Ok((self.splines(command.step, values), history))
+        Ok(self.splines(command.step, values))
     }
 
     /// The corrections of `compensation` for a case of `formulation` whose references are
@@ -359,7 +356,7 @@ impl PreparedRun {
             .iter()
             .map(|c| c.as_ref().and_then(|c| c.values().last().copied()))
             .collect();
-        let (learned, _) =
+        let learned =
             self.learned_corrections(formulation, &command, fixed, &learning, motion_end)?;
         let extra = (FADE_TIME / command.step).ceil() as usize;
         let values = learned

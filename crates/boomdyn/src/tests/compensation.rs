@@ -242,7 +242,7 @@ fn learned_on(model: &PreparedRun, plant: &PreparedRun) -> (Vec<f64>, f64, [f64;
     let fixed = model
         .static_corrections(Formulation::Full, &references, &command)
         .unwrap();
-    let (learned, _) = model
+    let learned = model
         .learned_corrections(Formulation::Full, &command, fixed, &learning, end)
         .unwrap();
     let delta: Vec<f64> = learned[0].as_ref().unwrap().values().to_vec();
