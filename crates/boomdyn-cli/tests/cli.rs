@@ -865,6 +865,27 @@ fn every_command_runs_with_correction_modes_and_every_mode_family() {
         );
         let (sub, _) = o("control", &[]);
         assert!(sub.join("control.json").exists());
+        // The deflection compensation needs tips on their chords: sines with corrections
+        // compensate, the other families are refused by name.
+        let sub = out.join("compensated");
+        let args = [
+            "run",
+            file,
+            "--compensation",
+            "static",
+            "--no-report",
+            "--out",
+        ];
+        let c = boomdyn(&[&args[..], &[sub.to_str().unwrap()]].concat());
+        if family == "pinned-pinned-sine" {
+            assert!(c.status.success(), "{}", stderr(&c));
+        } else {
+            let e = stderr(&c);
+            assert!(
+                !c.status.success() && e.contains("whose tip deflects"),
+                "{e}"
+            );
+        }
     }
     let _ = std::fs::remove_dir_all(&dir);
 }

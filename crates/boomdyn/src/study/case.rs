@@ -122,6 +122,15 @@ pub enum CaseError {
         /// Booms.
         booms: usize,
     },
+    /// A boom whose mode family lets its tip leave the chord: the compensation places the
+    /// platform through the chord angles.
+    #[error("control.compensation: boom {boom} has mode_family = \"{family}\", whose tip deflects: the compensation places the platform through the chord angles and needs booms whose tips stay on their chords (\"pinned-pinned-sine\", with or without correction modes)")]
+    CompensationTipDeflects {
+        /// Boom number, 1-based.
+        boom: usize,
+        /// Its family's name.
+        family: &'static str,
+    },
     /// No rigid pose has the references' lengths at a knot.
     #[error(
         "control.compensation: no pose of the rigid arm has the reference lengths of t = {time} s"

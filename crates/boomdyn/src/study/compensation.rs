@@ -104,6 +104,12 @@ fn knots(end: f64, max_step: f64) -> (usize, f64) {
     (n + 1, end / n as f64)
 }
 
+/// Whether the tip of `boom` can leave its chord (a flexible boom of a family that does not pin
+/// the tip): then the platform is not fixed by the chord angles alone.
+pub(crate) fn tip_deflects(boom: &crate::model::Boom) -> bool {
+    !boom.mode_family.pins_the_tip() && (boom.modes > 0 || boom.correction_modes)
+}
+
 fn command_error(t: f64) -> impl Fn(CaseError) -> CaseError {
     move |e| match e {
         CaseError::ShaperPoseUndetermined { driven, booms } => {
@@ -187,6 +193,12 @@ impl PreparedRun {
         references: &[Reference],
         command: &Command,
     ) -> Result<Vec<Option<Correction>>, CaseError> {
+        if let Some(k) = self.arm.booms.iter().position(|b| tip_deflects(b)) {
+            return Err(CaseError::CompensationTipDeflects {
+                boom: k + 1,
+                family: self.arm.booms[k].mode_family.name(),
+            });
+        }
         let mut values = vec![Vec::with_capacity(command.poses.len()); references.len()];
         for ((t, pose), target) in command.times().zip(&command.poses).zip(&command.platform) {
             let (compensated, platform) = self.static_references(formulation, pose)?;

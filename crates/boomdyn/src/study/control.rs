@@ -107,8 +107,10 @@ pub fn control_study(
         })
         .map(|(_, shaper)| shaper);
     // The compensations place the arm by its references: one driven cylinder per boom.
+    // And booms whose tips stay on their chords.
     let driven = scenario.cylinders.iter().filter(|c| !c.drive.is_passive());
-    let compensations = if driven.count() == scenario.booms.len() {
+    let tips_fixed = !scenario.booms.iter().any(super::compensation::tip_deflects);
+    let compensations = if driven.count() == scenario.booms.len() && tips_fixed {
         &[Compensation::Static, Compensation::Dynamic][..]
     } else {
         &[]
