@@ -1,8 +1,10 @@
 //! Analyses built from the equations of motion: static hold forces and equilibria,
 //! linearization and natural modes (also of the closed loop), frequencies over the working
-//! range, and the metrics that compare a flexible run with a rigid one.
+//! range, the metrics that compare a flexible run with a rigid one, and the internal loads along
+//! the booms.
 
 pub(crate) mod frequency_map;
+pub mod loads;
 pub mod metrics;
 pub(crate) mod modal;
 pub(crate) mod statics;

@@ -22,6 +22,7 @@ pub use drive::{typical as typical_hydraulics, Drive, HydraulicCylinder};
 pub use error::ModelError;
 pub(crate) use error::Short;
 pub(crate) use error::{finite, non_negative, positive};
+pub(crate) use quadrature::gauss_legendre;
 pub use mode::{ModeFamily, ModeValue};
 
 use serde::{Deserialize, Serialize};

@@ -396,17 +396,20 @@ impl Sampler {
         let z = &x[..nz];
         let r = &mut self.sample;
         r.time = t;
-        for (b, boom) in model.booms.iter().zip(&mut r.booms) {
-            boom.angle = x[b.theta_index];
-            boom.angular_velocity = x[nz + b.theta_index];
-            for p in 0..b.modes {
-                boom.q[p] = x[b.mode_offset + p];
-                boom.dq[p] = x[nz + b.mode_offset + p];
-            }
-        }
         let ok = system
             .derivative(t, x, &mut self.scratch, &mut self.dx)
             .is_ok();
+        let zddot = |i: usize| if ok { self.dx[nz + i] } else { f64::NAN };
+        for (b, boom) in model.booms.iter().zip(&mut r.booms) {
+            boom.angle = x[b.theta_index];
+            boom.angular_velocity = x[nz + b.theta_index];
+            boom.angular_acceleration = zddot(b.theta_index);
+            for p in 0..b.modes {
+                boom.q[p] = x[b.mode_offset + p];
+                boom.dq[p] = x[nz + b.mode_offset + p];
+                boom.ddq[p] = zddot(b.mode_offset + p);
+            }
+        }
         let ws = &mut self.scratch.workspace;
         let (p, a) = if ok {
             model.platform_position_and_acceleration(z, &x[nz..2 * nz], &self.dx[nz..2 * nz], ws)

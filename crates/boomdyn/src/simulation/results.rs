@@ -30,6 +30,9 @@ pub struct BoomResults {
     pub angle: Vec<f64>,
     /// Angular velocity theta_k' (rad/s).
     pub angular_velocity: Vec<f64>,
+    /// Angular acceleration theta_k'' from the equations of motion at the sample (rad/s^2);
+    /// NaN where the accelerations failed. Not a CSV column: it feeds the internal loads.
+    pub angular_acceleration: Vec<f64>,
     /// One entry per Ritz mode of the boom (none for a rigid boom or the rigid formulation).
     pub modes: Vec<ModeResults>,
 }
@@ -41,6 +44,9 @@ pub struct ModeResults {
     pub coordinate: Vec<f64>,
     /// Its rate q_kp' (m/s).
     pub rate: Vec<f64>,
+    /// Its acceleration q_kp'' from the equations of motion at the sample (m/s^2); NaN where
+    /// the accelerations failed. Not a CSV column: it feeds the internal loads.
+    pub acceleration: Vec<f64>,
 }
 
 /// Position and acceleration of the platform P in the inertial frame.
@@ -102,10 +108,14 @@ pub struct BoomSample {
     pub angle: f64,
     /// Angular velocity theta_k' (rad/s).
     pub angular_velocity: f64,
+    /// Angular acceleration theta_k'' (rad/s^2; NaN if the accelerations failed).
+    pub angular_acceleration: f64,
     /// Modal coordinates q_kp (m), one per mode.
     pub q: Vec<f64>,
     /// Their rates q_kp' (m/s).
     pub dq: Vec<f64>,
+    /// Their accelerations q_kp'' (m/s^2; NaN if the accelerations failed).
+    pub ddq: Vec<f64>,
 }
 
 /// The platform at one instant.
@@ -159,6 +169,7 @@ impl Sample {
                 .map(|b| BoomSample {
                     q: vec![0.0; b.modes],
                     dq: vec![0.0; b.modes],
+                    ddq: vec![0.0; b.modes],
                     ..Default::default()
                 })
                 .collect(),
@@ -200,10 +211,12 @@ impl Results {
                 .map(|b| BoomResults {
                     angle: column(),
                     angular_velocity: column(),
+                    angular_acceleration: column(),
                     modes: (0..b.modes)
                         .map(|_| ModeResults {
                             coordinate: column(),
                             rate: column(),
+                            acceleration: column(),
                         })
                         .collect(),
                 })
@@ -237,9 +250,11 @@ impl Results {
         for (b, r) in sample.booms.iter().zip(&mut self.booms) {
             r.angle.push(b.angle);
             r.angular_velocity.push(b.angular_velocity);
-            for ((q, dq), mode) in b.q.iter().zip(&b.dq).zip(&mut r.modes) {
-                mode.coordinate.push(*q);
-                mode.rate.push(*dq);
+            r.angular_acceleration.push(b.angular_acceleration);
+            for (p, mode) in r.modes.iter_mut().enumerate() {
+                mode.coordinate.push(b.q[p]);
+                mode.rate.push(b.dq[p]);
+                mode.acceleration.push(b.ddq[p]);
             }
         }
         let p = &sample.platform;
@@ -305,6 +320,18 @@ impl Results {
             x.extend(b.modes.iter().map(|m| m.rate[i]));
         }
         x
+    }
+
+    /// The accelerations z'' of sample `i` in the order of [`Results::z`] (rad/s^2, m/s^2).
+    ///
+    /// # Panics
+    /// If `i` is not below [`Results::len`].
+    pub fn zddot(&self, i: usize) -> Vec<f64> {
+        let mut a: Vec<f64> = self.booms.iter().map(|b| b.angular_acceleration[i]).collect();
+        for b in &self.booms {
+            a.extend(b.modes.iter().map(|m| m.acceleration[i]));
+        }
+        a
     }
 
     /// The largest |q_1,1| (m): the first modal coordinate of boom 1; 0 when it has none.

@@ -6,6 +6,7 @@ mod common;
 mod drives;
 mod equations;
 mod jacobian;
+mod loads;
 mod modal;
 mod plant;
 mod simulation;

@@ -1,0 +1,565 @@
+//! Internal loads along the booms: axial force N, shear force V and bending moment M at sections
+//! of every boom, at every output sample, by force summation on the free body beyond the
+//! section; the pin forces of the joints and cylinder ends; and the loads the arm puts on the
+//! chassis.
+//!
+//! A section at abscissa x of boom k cuts the arm in two. The part beyond it (boom k from x to
+//! l_k, every boom outboard of k, the platform) is in d'Alembert balance with the section:
+//!   S(x) = sum over that part of m (g_vec - R'') + the cylinder forces on its points,
+//!   M(x) = sum of (R - R(x)) x (the same forces)             (z component, counterclockwise +),
+//! where g_vec = (0, -g), the boom mass is distributed, rho_k ds, and the accelerations are those
+//! of the floating-frame kinematics (docs/model.md) with z'' from the equations of motion at
+//! the sample ([`crate::simulation::Results::zddot`]):
+//!   R(s)   = B_k + s e_k + v(s) n_k,
+//!   R''(s) = B_k'' + th_k'' (s n_k - v e_k) - th_k'^2 (s e_k + v n_k) - 2 th_k' v' e_k + v'' n_k,
+//! v, v', v'' = sum_p phi_p(s) (q_p, q_p', q_p''). B_k and B_k'' (the base of boom k, the tip of
+//! boom k-1) and the platform's motion come from the model's own kinematics. Then
+//!   N = e_k . S (tension positive),  V = n_k . S,  M (in the sign of EI v'': a beam along +X
+//!   sagging under -Y loads has M > 0), and dM/dx = -V.
+//! A cylinder end at abscissa a loads every section with x <= a: a section at a point load
+//! gives the values just inboard of it; the platform, at x = l of the last boom, loads the
+//! section at its tip. The integral over each segment between two sections uses a Gauss rule,
+//! so point loads stay exact (the mode series smooths them). Beside it, the bending moment of
+//! the mode series, EI_k v''(x) = EI_k sum_p q_p phi_p''(x): the two agree where the modes have
+//! converged, away from point loads.
+//!
+//! The joint at the base of boom k carries S(0) of boom k (the pin force) and M(0), which is
+//! the balance residual: 0 to rounding in `full` and `rigid`, whose accelerations are the exact
+//! Lagrange equations of these kinematics. In `paper` the accelerations are the paper's
+//! (kinetic energy frozen at q = 0, gravity on the rigid part), while the summation uses the
+//! exact kinematics and gravity on every mass: the loads are those of the paper's motion, and
+//! M(0) at the pins is of the order of what the paper leaves out. A cylinder pin carries |F_j|.
+//!
+//! The chassis receives the force S and moment M(0) of boom 1 at the turret pivot O and the
+//! reaction -F_j u_j of every cylinder with an end on the ground (u_j the unit vector from its
+//! base to its rod end): their resultant is the weight and the d'Alembert inertia of the whole
+//! arm, which the stability check moves to the tipping lines.
+//!
+//! The static loads are the same sums at the first sample with z' = z'' = 0: gravity and the
+//! cylinder forces at t = 0, the held arm when a run starts at rest in equilibrium.
+
+use crate::dynamics::kinematics::Jacobian;
+use crate::dynamics::size::Dynamic;
+use crate::dynamics::Workspace;
+use crate::model::{gauss_legendre, CylinderEnd, Model, ModeValue};
+use crate::simulation::Results;
+use serde::Serialize;
+
+/// Equally spaced sections per boom (ends included) before the attachment points are added.
+pub const DEFAULT_SECTIONS: usize = 21;
+
+/// Value, slope and curvature of mode `p` (0-based) of boom `boom` at abscissa `x` (m): the one
+/// place where the loads read mode shapes.
+pub(crate) fn mode_shape(model: &Model, boom: usize, p: usize, x: f64) -> ModeValue {
+    let b = &model.arm.booms[boom];
+    b.mode_family.evaluate(p + 1, x, b.length)
+}
+
+/// Where a section is.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Section {
+    /// Boom number, from 1.
+    pub boom: usize,
+    /// Chord abscissa from the boom's base (m).
+    pub abscissa: f64,
+}
+
+/// The loads at one section over time, one value per sample.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct SectionLoads {
+    /// Where.
+    pub section: Section,
+    /// Axial force N, tension positive (N).
+    pub axial: Vec<f64>,
+    /// Shear force V along the boom's normal n_k (N).
+    pub shear: Vec<f64>,
+    /// Bending moment M by force summation (N m).
+    pub moment: Vec<f64>,
+    /// Bending moment of the mode series, EI v'' (N m).
+    pub modal_moment: Vec<f64>,
+}
+
+/// The pin at the base of one boom over time.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct JointLoads {
+    /// The boom whose base it is, from 1 (boom 1: the turret pivot O).
+    pub boom: usize,
+    /// Position of the pin, X and Y (m).
+    pub position: [Vec<f64>; 2],
+    /// Force carried, X and Y (N): the resultant S(0) of the loads on everything beyond it.
+    pub force: [Vec<f64>; 2],
+    /// Moment M(0) of those loads about the pin (N m): the balance residual (see the module).
+    pub moment: Vec<f64>,
+}
+
+/// What the arm and its grounded cylinders put on the chassis over time.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct ChassisLoads {
+    /// Force on the chassis, X and Y (N).
+    pub force: [Vec<f64>; 2],
+    /// Its moment about the turret pivot O (N m, counterclockwise positive).
+    pub moment: Vec<f64>,
+}
+
+/// Internal loads and pin forces of a run, sample by sample, with the static loads.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct ArmLoads {
+    /// Sample times (s).
+    pub time: Vec<f64>,
+    /// Every section, boom by boom from the base outwards.
+    pub sections: Vec<SectionLoads>,
+    /// The pin at the base of every boom.
+    pub joints: Vec<JointLoads>,
+    /// Cylinder forces on the arm (N), one series per cylinder: what each end pin carries.
+    pub cylinder_forces: Vec<Vec<f64>>,
+    /// Loads on the chassis.
+    pub chassis: ChassisLoads,
+    /// Velocity of the platform, X and Y (m/s).
+    pub platform_velocity: [Vec<f64>; 2],
+    /// Elastic slope at the tip of the last boom, atan v'(l) (rad): the levelling error of a
+    /// platform levelled to that boom's chord.
+    pub tip_elastic_slope: Vec<f64>,
+    /// Angle of the tangent at the tip of the last boom, th_N + atan v'(l) (rad).
+    pub tip_tangent_angle: Vec<f64>,
+    /// The loads with z' = z'' = 0 at the first sample, section by section: [N, V, M, EI v''].
+    pub static_sections: Vec<[f64; 4]>,
+    /// The static pin forces |S(0)| of the joints (N).
+    pub static_joints: Vec<f64>,
+}
+
+/// A point load's place on a boom: a cylinder end.
+#[derive(Debug, Clone)]
+struct PointLoad {
+    cylinder: usize,
+    /// +1 at the rod end (the force F u acts there), -1 at the base end.
+    sign: f64,
+    /// Index of the section at its abscissa.
+    section: usize,
+}
+
+/// One boom laid out for the summation.
+#[derive(Debug, Clone)]
+struct BoomGrid {
+    /// Section abscissae, increasing (m).
+    abscissae: Vec<f64>,
+    /// Mode values at each section.
+    at_sections: Vec<Vec<ModeValue>>,
+    /// Gauss points of segment i (between sections i and i+1): (s, rho w, mode values).
+    segments: Vec<Vec<(f64, f64, Vec<f64>)>>,
+    loads: Vec<PointLoad>,
+}
+
+/// Section abscissae of a boom of length `length` (m): `count` equally spaced (ends included),
+/// plus `extra`, sorted, points closer than 1e-9 m merged.
+fn section_abscissae(length: f64, count: usize, extra: &[f64]) -> Vec<f64> {
+    let n = count.max(2);
+    let mut x: Vec<f64> = (0..n)
+        .map(|i| length * i as f64 / (n - 1) as f64)
+        .chain(extra.iter().copied())
+        .collect();
+    x.sort_by(f64::total_cmp);
+    x.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+    x
+}
+
+fn grids(model: &Model, count: usize) -> Vec<BoomGrid> {
+    (0..model.boom_count())
+        .map(|k| {
+            let b = &model.booms[k];
+            let mut extra = Vec::new();
+            for c in &model.cylinders {
+                for end in c.ends {
+                    if let CylinderEnd::Boom { boom, abscissa, .. } = end {
+                        if boom == k {
+                            extra.push(abscissa);
+                        }
+                    }
+                }
+            }
+            let abscissae = section_abscissae(b.length, count, &extra);
+            let values = |x: f64| -> Vec<ModeValue> {
+                (0..b.modes).map(|p| mode_shape(model, k, p, x)).collect()
+            };
+            let at_sections = abscissae.iter().map(|&x| values(x)).collect();
+            let rho = model.arm.booms[k].mass / b.length;
+            // Each segment is at most l / (count - 1) long: a mode of order p turns by at most
+            // p pi / (count - 1) over it, which 8 + p / 2 Gauss points integrate to rounding.
+            let order = 8 + b.modes / 2;
+            let segments = abscissae
+                .windows(2)
+                .map(|w| {
+                    gauss_legendre(order, w[0], w[1])
+                        .into_iter()
+                        .map(|(s, weight)| {
+                            let phi = values(s).iter().map(|m| m.value).collect();
+                            (s, rho * weight, phi)
+                        })
+                        .collect()
+                })
+                .collect();
+            let mut loads = Vec::new();
+            for (j, c) in model.cylinders.iter().enumerate() {
+                for (end, sign) in c.ends.iter().zip([-1.0, 1.0]) {
+                    if let CylinderEnd::Boom { boom, abscissa, .. } = *end {
+                        if boom == k {
+                            let section = abscissae
+                                .iter()
+                                .position(|&x| (x - abscissa).abs() < 1e-9)
+                                .expect("every attachment is a section");
+                            loads.push(PointLoad {
+                                cylinder: j,
+                                sign,
+                                section,
+                            });
+                        }
+                    }
+                }
+            }
+            BoomGrid {
+                abscissae,
+                at_sections,
+                segments,
+                loads,
+            }
+        })
+        .collect()
+}
+
+fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[1] - a[1] * b[0]
+}
+
+/// The motion of one boom's frame at a sample.
+#[derive(Debug, Clone, Copy, Default)]
+struct Frame {
+    e: [f64; 2],
+    n: [f64; 2],
+    w: f64,
+    alpha: f64,
+    base: [f64; 2],
+    base_acceleration: [f64; 2],
+}
+
+/// The loads of one state, written into reused buffers.
+struct Evaluator<'a> {
+    model: &'a Model,
+    grids: Vec<BoomGrid>,
+    ws: Workspace,
+    jacobian: Vec<[f64; 2]>,
+    frames: Vec<Frame>,
+    /// [N, V, M, EI v''] of every section, in the order of [`ArmLoads::sections`].
+    sections: Vec<[f64; 4]>,
+    /// (S_x, S_y, M(0)) at the base of every boom.
+    joints: Vec<[f64; 3]>,
+    ends: Vec<[[f64; 2]; 2]>,
+    platform: ([f64; 2], [f64; 2], [f64; 2]),
+}
+
+/// Position, velocity and acceleration (m, m/s, m/s^2) of the tip of boom `boom` (the base of
+/// the next one, or the platform) from the model's kinematics; frames of `ws` current.
+fn tip_motion(
+    model: &Model,
+    boom: usize,
+    z: &[f64],
+    zdot: &[f64],
+    zddot: &[f64],
+    ws: &Workspace,
+    jacobian: &mut [[f64; 2]],
+) -> ([f64; 2], [f64; 2], [f64; 2]) {
+    let b = &model.booms[boom];
+    let m = model.point_motion(
+        Dynamic(model.coordinates()),
+        boom,
+        b.length,
+        b.tip_modes,
+        z,
+        zdot,
+        ws,
+        Jacobian::Exact,
+        jacobian,
+    );
+    let mut a = m.bias_acceleration;
+    for (w, zdd) in jacobian.iter().zip(zddot) {
+        a[0] += w[0] * zdd;
+        a[1] += w[1] * zdd;
+    }
+    (m.position, m.velocity, a)
+}
+
+impl<'a> Evaluator<'a> {
+    fn new(model: &'a Model, count: usize) -> Evaluator<'a> {
+        let grids = grids(model, count);
+        let sections = grids.iter().map(|g| g.abscissae.len()).sum();
+        Evaluator {
+            model,
+            ws: Workspace::new(model),
+            jacobian: vec![[0.0; 2]; model.coordinates()],
+            frames: vec![Frame::default(); model.boom_count()],
+            sections: vec![[0.0; 4]; sections],
+            joints: vec![[0.0; 3]; model.boom_count()],
+            ends: vec![[[0.0; 2]; 2]; model.cylinders.len()],
+            platform: Default::default(),
+            grids,
+        }
+    }
+
+    /// Deflection, its rate and acceleration at a point of boom `k` with mode values `phi`.
+    fn deflection(
+        &self,
+        k: usize,
+        phi: impl Iterator<Item = f64>,
+        z: &[f64],
+        zdot: &[f64],
+        zddot: &[f64],
+    ) -> [f64; 3] {
+        let b = &self.model.booms[k];
+        let mut v = [0.0; 3];
+        for (p, ph) in phi.enumerate() {
+            let i = b.mode_offset + p;
+            v[0] += ph * z[i];
+            v[1] += ph * zdot[i];
+            v[2] += ph * zddot[i];
+        }
+        v
+    }
+
+    /// Position and acceleration of the point at `s` of boom `k` with deflection `v` (see the
+    /// module's R and R'').
+    fn point(&self, k: usize, s: f64, v: [f64; 3]) -> ([f64; 2], [f64; 2]) {
+        let f = &self.frames[k];
+        let (e, n) = (f.e, f.n);
+        let mut r = [0.0; 2];
+        let mut a = [0.0; 2];
+        for i in 0..2 {
+            r[i] = f.base[i] + s * e[i] + v[0] * n[i];
+            a[i] = f.base_acceleration[i] + f.alpha * (s * n[i] - v[0] * e[i])
+                - f.w * f.w * (s * e[i] + v[0] * n[i])
+                - 2.0 * f.w * v[1] * e[i]
+                + v[2] * n[i];
+        }
+        (r, a)
+    }
+
+    /// Evaluate every section at (z, z', z'') with the cylinder forces `forces` (N).
+    fn evaluate(&mut self, z: &[f64], zdot: &[f64], zddot: &[f64], forces: &[f64]) {
+        let model = self.model;
+        let nb = model.boom_count();
+        model.update_frames(z, zdot, &mut self.ws);
+        let mut base = ([0.0; 2], [0.0; 2]);
+        for k in 0..nb {
+            let b = &model.booms[k];
+            self.frames[k] = Frame {
+                e: self.ws.e[k],
+                n: self.ws.n[k],
+                w: zdot[b.theta_index],
+                alpha: zddot[b.theta_index],
+                base: base.0,
+                base_acceleration: base.1,
+            };
+            let (p, v, a) = tip_motion(model, k, z, zdot, zddot, &self.ws, &mut self.jacobian);
+            base = (p, a);
+            if k == nb - 1 {
+                self.platform = (p, v, a);
+            }
+        }
+        // Cylinder end positions.
+        for (j, c) in model.cylinders.iter().enumerate() {
+            for (i, end) in c.ends.iter().enumerate() {
+                self.ends[j][i] = match *end {
+                    CylinderEnd::Ground(p) => p,
+                    CylinderEnd::Boom { boom, abscissa, .. } => {
+                        let phi = (0..model.booms[boom].modes)
+                            .map(|p| mode_shape(model, boom, p, abscissa).value);
+                        let v = self.deflection(boom, phi, z, zdot, zddot);
+                        self.point(boom, abscissa, v).0
+                    }
+                };
+            }
+        }
+        let cylinder_force = |j: usize, ends: &[[[f64; 2]; 2]]| -> [f64; 2] {
+            let [a, b] = ends[j];
+            let d = [b[0] - a[0], b[1] - a[1]];
+            let l = d[0].hypot(d[1]);
+            [forces[j] * d[0] / l, forces[j] * d[1] / l]
+        };
+        let g = [0.0, -model.gravity];
+        let mut offset = self.sections.len();
+        // From the platform inwards: the resultant S and its moment M about `at`.
+        let mut s = [0.0; 2];
+        let mut m = 0.0;
+        let (mut at, _, a_p) = self.platform;
+        let mp = model.arm.platform.mass;
+        s[0] += mp * (g[0] - a_p[0]);
+        s[1] += mp * (g[1] - a_p[1]);
+        for k in (0..nb).rev() {
+            let grid = &self.grids[k];
+            let ns = grid.abscissae.len();
+            offset -= ns;
+            let ei = model.booms[k].bending_stiffness;
+            for i in (0..ns).rev() {
+                let x = grid.abscissae[i];
+                let phi = grid.at_sections[i].iter().map(|m| m.value);
+                let v = self.deflection(k, phi, z, zdot, zddot);
+                let (r, _) = self.point(k, x, v);
+                // Move the moment to this section, then add the segment beyond it.
+                m += cross([at[0] - r[0], at[1] - r[1]], s);
+                at = r;
+                if i + 1 < ns {
+                    for (sp, mass, phi) in &grid.segments[i] {
+                        let v = self.deflection(k, phi.iter().copied(), z, zdot, zddot);
+                        let (rp, ap) = self.point(k, *sp, v);
+                        let f = [mass * (g[0] - ap[0]), mass * (g[1] - ap[1])];
+                        s[0] += f[0];
+                        s[1] += f[1];
+                        m += cross([rp[0] - r[0], rp[1] - r[1]], f);
+                    }
+                }
+                for load in grid.loads.iter().filter(|l| l.section == i) {
+                    let f = cylinder_force(load.cylinder, &self.ends);
+                    let end = self.ends[load.cylinder][usize::from(load.sign > 0.0)];
+                    let f = [load.sign * f[0], load.sign * f[1]];
+                    s[0] += f[0];
+                    s[1] += f[1];
+                    m += cross([end[0] - r[0], end[1] - r[1]], f);
+                }
+                let f = &self.frames[k];
+                let curvature: f64 = grid.at_sections[i]
+                    .iter()
+                    .enumerate()
+                    .map(|(p, mv)| mv.curvature * z[model.booms[k].mode_offset + p])
+                    .sum();
+                self.sections[offset + i] = [
+                    f.e[0] * s[0] + f.e[1] * s[1],
+                    f.n[0] * s[0] + f.n[1] * s[1],
+                    m,
+                    ei * curvature,
+                ];
+            }
+            self.joints[k] = [s[0], s[1], m];
+        }
+    }
+
+    /// Force and moment about O on the chassis (N, N m) after [`Evaluator::evaluate`].
+    fn chassis(&self, forces: &[f64]) -> ([f64; 2], f64) {
+        let [sx, sy, m0] = self.joints[0];
+        let (mut f, mut m) = ([sx, sy], m0);
+        for (j, c) in self.model.cylinders.iter().enumerate() {
+            for (i, end) in c.ends.iter().enumerate() {
+                if let CylinderEnd::Ground(p) = *end {
+                    let [a, b] = self.ends[j];
+                    let d = [b[0] - a[0], b[1] - a[1]];
+                    let l = d[0].hypot(d[1]);
+                    // The cylinder pushes its base end away from the rod end with F.
+                    let sign = if i == 0 { -1.0 } else { 1.0 };
+                    let r = [sign * forces[j] * d[0] / l, sign * forces[j] * d[1] / l];
+                    f[0] += r[0];
+                    f[1] += r[1];
+                    m += cross(p, r);
+                }
+            }
+        }
+        (f, m)
+    }
+}
+
+/// The internal loads of `results`, a run of `model`, at every sample, with `count` equally
+/// spaced sections per boom (ends included) plus every attachment point. A sample whose
+/// accelerations failed gets NaN.
+pub fn arm_loads(model: &Model, results: &Results, count: usize) -> ArmLoads {
+    let mut ev = Evaluator::new(model, count);
+    let n = results.len();
+    let series = || Vec::with_capacity(n);
+    let mut sections: Vec<SectionLoads> = ev
+        .grids
+        .iter()
+        .enumerate()
+        .flat_map(|(k, g)| {
+            g.abscissae.iter().map(move |&x| Section {
+                boom: k + 1,
+                abscissa: x,
+            })
+        })
+        .map(|section| SectionLoads {
+            section,
+            axial: series(),
+            shear: series(),
+            moment: series(),
+            modal_moment: series(),
+        })
+        .collect();
+    let mut joints: Vec<JointLoads> = (0..model.boom_count())
+        .map(|k| JointLoads {
+            boom: k + 1,
+            position: [series(), series()],
+            force: [series(), series()],
+            moment: series(),
+        })
+        .collect();
+    let mut chassis = ChassisLoads {
+        force: [series(), series()],
+        moment: series(),
+    };
+    let mut platform_velocity = [series(), series()];
+    let (mut tip_elastic_slope, mut tip_tangent_angle) = (series(), series());
+    let nz = model.coordinates();
+    let last = model.boom_count() - 1;
+    let forces_at =
+        |i: usize| -> Vec<f64> { results.cylinders.iter().map(|c| c.force[i]).collect() };
+    for i in 0..n {
+        let x = results.state(i);
+        let (z, zdot) = x.split_at(nz);
+        let zddot = results.zddot(i);
+        let forces = forces_at(i);
+        ev.evaluate(z, zdot, &zddot, &forces);
+        for (s, v) in sections.iter_mut().zip(&ev.sections) {
+            s.axial.push(v[0]);
+            s.shear.push(v[1]);
+            s.moment.push(v[2]);
+            s.modal_moment.push(v[3]);
+        }
+        for (k, j) in joints.iter_mut().enumerate() {
+            let base = ev.frames[k].base;
+            j.position[0].push(base[0]);
+            j.position[1].push(base[1]);
+            j.force[0].push(ev.joints[k][0]);
+            j.force[1].push(ev.joints[k][1]);
+            j.moment.push(ev.joints[k][2]);
+        }
+        let (f, m) = ev.chassis(&forces);
+        chassis.force[0].push(f[0]);
+        chassis.force[1].push(f[1]);
+        chassis.moment.push(m);
+        platform_velocity[0].push(ev.platform.1[0]);
+        platform_velocity[1].push(ev.platform.1[1]);
+        let b = &model.booms[last];
+        let slope: f64 = (0..b.modes)
+            .map(|p| mode_shape(model, last, p, b.length).slope * z[b.mode_offset + p])
+            .sum::<f64>()
+            .atan();
+        tip_elastic_slope.push(slope);
+        tip_tangent_angle.push(z[b.theta_index] + slope);
+    }
+    let (static_sections, static_joints) = if n > 0 {
+        let x = results.state(0);
+        let zero = vec![0.0; nz];
+        ev.evaluate(&x[..nz], &zero, &zero, &forces_at(0));
+        (
+            ev.sections.clone(),
+            ev.joints.iter().map(|j| j[0].hypot(j[1])).collect(),
+        )
+    } else {
+        (vec![[f64::NAN; 4]; sections.len()], vec![f64::NAN; joints.len()])
+    };
+    ArmLoads {
+        time: results.time.clone(),
+        sections,
+        joints,
+        cylinder_forces: results.cylinders.iter().map(|c| c.force.clone()).collect(),
+        chassis,
+        platform_velocity,
+        tip_elastic_slope,
+        tip_tangent_angle,
+        static_sections,
+        static_joints,
+    }
+}

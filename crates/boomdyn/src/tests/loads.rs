@@ -1,0 +1,337 @@
+//! Internal loads against independent computations: hand statics of the held arm, d'Alembert
+//! forces from finite differences of the momentum of the part beyond a section, and the
+//! bending moment of the mode series.
+
+use crate::analysis::loads::{arm_loads, DEFAULT_SECTIONS};
+use crate::analysis::statics::hold_preloads;
+use crate::model::{Arm, Formulation, Model};
+use crate::simulation::{simulate, RunResult};
+use crate::solve::{OutputGrid, SolverSettings};
+
+const POSE: [f64; 2] = [2.09, 0.52];
+const G: f64 = 9.81;
+
+fn run(model: &Model, x0: &[f64], t_end: f64, dt_out: f64, rtol: f64) -> RunResult {
+    let settings = SolverSettings {
+        rtol,
+        atol: rtol * 1e-3,
+        ..Default::default()
+    };
+    let run = simulate(
+        model,
+        x0,
+        OutputGrid { t_end, dt_out },
+        &settings,
+        &mut crate::simulation::unobserved,
+    )
+    .unwrap();
+    assert!(run.failure.is_none(), "{:?}", run.failure);
+    run
+}
+
+fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
+    a[0] * b[1] - a[1] * b[0]
+}
+
+fn unit(a: [f64; 2], b: [f64; 2]) -> [f64; 2] {
+    let d = [b[0] - a[0], b[1] - a[1]];
+    let l = d[0].hypot(d[1]);
+    [d[0] / l, d[1] / l]
+}
+
+/// A point force `f` at `r`.
+type PointForce = ([f64; 2], [f64; 2]);
+
+/// (N, V, M) at abscissa `x` of a straight boom from `base` at angle `theta`, line density `rho`
+/// from `x` to `length`, with the point forces `loads` beyond the section.
+fn hand_section(
+    base: [f64; 2],
+    theta: f64,
+    rho: f64,
+    length: f64,
+    x: f64,
+    loads: &[PointForce],
+) -> [f64; 3] {
+    let (e, n) = ([theta.cos(), theta.sin()], [-theta.sin(), theta.cos()]);
+    let at = |s: f64| [base[0] + s * e[0], base[1] + s * e[1]];
+    let r = at(x);
+    // The boom's own weight beyond x, at its centre.
+    let w = rho * (length - x) * G;
+    let mut all = vec![(at(0.5 * (x + length)), [0.0, -w])];
+    all.extend_from_slice(loads);
+    let (mut s, mut m) = ([0.0; 2], 0.0);
+    for (p, f) in all {
+        s[0] += f[0];
+        s[1] += f[1];
+        m += cross([p[0] - r[0], p[1] - r[1]], f);
+    }
+    [
+        e[0] * s[0] + e[1] * s[1],
+        n[0] * s[0] + n[1] * s[1],
+        m,
+    ]
+}
+
+/// The seed's rigid arm held at rest at its pose by the hold preloads: N, V and M along both
+/// booms equal the hand statics of a beam with its own weight and point loads (the platform,
+/// the cylinder forces, boom 2 on boom 1), and the moments at both pins vanish.
+#[test]
+fn held_rigid_arm_moment_and_shear_diagrams_match_hand_statics() {
+    let arm = Arm::seed(0, [0.0, 0.0]);
+    let f0 = hold_preloads(&arm, &POSE).unwrap();
+    let arm = Arm::seed(0, [f0[0], f0[1]]);
+    let model = Model::compile(&arm, Formulation::Rigid).unwrap();
+    let run = run(&model, &[POSE[0], POSE[1], 0.0, 0.0], 0.01, 0.01, 1e-10);
+    let loads = arm_loads(&model, &run.results, DEFAULT_SECTIONS);
+    let (l1, l2, mp) = (7.5, 8.5, 150.0);
+    let (rho1, rho2) = (650.0 / l1, 550.0 / l2);
+    let e = |t: f64| [t.cos(), t.sin()];
+    let along = |b: [f64; 2], t: f64, s: f64| [b[0] + s * e(t)[0], b[1] + s * e(t)[1]];
+    let o = [0.0, 0.0];
+    let tip1 = along(o, POSE[0], l1);
+    let (a, b) = ([-0.9, -0.9], along(o, POSE[0], 1.8));
+    let (c, d) = (along(o, POSE[0], l1 - 1.8), along(tip1, POSE[1], 0.9));
+    let (u1, u2) = (unit(a, b), unit(c, d));
+    let force = |u: [f64; 2], f: f64| [u[0] * f, u[1] * f];
+    let platform = (along(tip1, POSE[1], l2), [0.0, -mp * G]);
+    let scale = (rho2 * l2 + mp) * G * l2;
+    let mut checked = 0;
+    for s in &loads.sections {
+        let x = s.section.abscissa;
+        let expected = if s.section.boom == 2 {
+            let mut point = vec![platform];
+            if x <= 0.9 + 1e-9 {
+                point.push((d, force(u2, f0[1])));
+            }
+            hand_section(tip1, POSE[1], rho2, l2, x, &point)
+        } else {
+            // Everything on boom 2 is beyond every section of boom 1.
+            let mut point = vec![
+                platform,
+                (along(tip1, POSE[1], 0.5 * l2), [0.0, -rho2 * l2 * G]),
+                (d, force(u2, f0[1])),
+            ];
+            if x <= l1 - 1.8 + 1e-9 {
+                point.push((c, force(u2, -f0[1])));
+            }
+            if x <= 1.8 + 1e-9 {
+                point.push((b, force(u1, f0[0])));
+            }
+            hand_section(o, POSE[0], rho1, l1, x, &point)
+        };
+        let got = [s.axial[0], s.shear[0], s.moment[0]];
+        for q in 0..3 {
+            // The held arm rests to the solver's tolerance (rtol 1e-10): its inertia is far
+            // below 1e-9 of the loads; the summation itself is exact for a uniform rigid boom.
+            let tol = 1e-8 * if q == 2 { scale } else { scale / l2 };
+            assert!(
+                (got[q] - expected[q]).abs() < tol,
+                "boom {} x = {x}: quantity {q}: {} against hand {}",
+                s.section.boom,
+                got[q],
+                expected[q]
+            );
+        }
+        checked += 1;
+    }
+    // 21 per boom, plus 1.8 and 5.7 on boom 1 and 0.9 on boom 2.
+    assert_eq!(checked, 2 * DEFAULT_SECTIONS + 3);
+    for j in &loads.joints {
+        assert!(j.moment[0].abs() < 1e-8 * scale, "pin {}: {}", j.boom, j.moment[0]);
+    }
+    // The static loads of a held arm are its loads at rest.
+    for (s, st) in loads.sections.iter().zip(&loads.static_sections) {
+        assert!((s.moment[0] - st[2]).abs() < 1e-8 * scale);
+    }
+}
+
+/// Momentum P (kg m/s), angular momentum about `about` (kg m^2/s) and moment of the weight
+/// about `about` (N m) of the part of the rigid two-boom arm beyond abscissa `x` of boom `boom`
+/// (0-based), from its angles `th` and rates `w`, plus its total weight (N). Midpoint rule with
+/// 4000 cells per boom: exact for P (linear in s), 1/(12 4000^2) = 5e-9 relative for the
+/// second moments.
+fn beyond(arm: &Arm, th: [f64; 2], w: [f64; 2], boom: usize, x: f64, about: [f64; 2]) -> [f64; 5] {
+    let (l1, l2) = (arm.booms[0].length, arm.booms[1].length);
+    let e = |t: f64| [t.cos(), t.sin()];
+    let n = |t: f64| [-t.sin(), t.cos()];
+    let tip1 = [l1 * e(th[0])[0], l1 * e(th[0])[1]];
+    let vtip1 = [l1 * w[0] * n(th[0])[0], l1 * w[0] * n(th[0])[1]];
+    let mut out = [0.0; 5];
+    let mut add = |r: [f64; 2], v: [f64; 2], m: f64| {
+        let lever = [r[0] - about[0], r[1] - about[1]];
+        out[0] += m * v[0];
+        out[1] += m * v[1];
+        out[2] += m * cross(lever, v);
+        out[3] += cross(lever, [0.0, -m * G]);
+        out[4] += m * G;
+    };
+    let cells = 4000;
+    for k in boom..2 {
+        let (base, vbase, l, t, om) = if k == 0 {
+            ([0.0, 0.0], [0.0, 0.0], l1, th[0], w[0])
+        } else {
+            (tip1, vtip1, l2, th[1], w[1])
+        };
+        let start = if k == boom { x } else { 0.0 };
+        let rho = arm.booms[k].mass / l;
+        let ds = (l - start) / cells as f64;
+        for i in 0..cells {
+            let s = start + (i as f64 + 0.5) * ds;
+            let r = [base[0] + s * e(t)[0], base[1] + s * e(t)[1]];
+            let v = [vbase[0] + s * om * n(t)[0], vbase[1] + s * om * n(t)[1]];
+            add(r, v, rho * ds);
+        }
+    }
+    let pt = [tip1[0] + l2 * e(th[1])[0], tip1[1] + l2 * e(th[1])[1]];
+    let vp = [
+        vtip1[0] + l2 * w[1] * n(th[1])[0],
+        vtip1[1] + l2 * w[1] * n(th[1])[1],
+    ];
+    add(pt, vp, arm.platform.mass);
+    out
+}
+
+/// The rigid arm collapsing (f0 = 0; the piston masses still push): the section loads equal
+/// the d'Alembert balance of the part beyond the section formed independently, with the
+/// momentum P and the angular momentum H_A about the moving section point A differentiated
+/// in time by central differences:
+///   S = sum F_ext - dP/dt,   M = sum (r - A) x F_ext - (dH_A/dt + v_A x P).
+#[test]
+fn moving_arm_section_loads_equal_dalembert_forces_from_momentum_differences() {
+    let arm = Arm::seed(0, [0.0, 0.0]);
+    let model = Model::compile(&arm, Formulation::Rigid).unwrap();
+    let dt = 1e-3;
+    let run = run(&model, &[POSE[0], POSE[1], 0.0, 0.0], 0.6, dt, 1e-11);
+    let r = &run.results;
+    let loads = arm_loads(&model, r, DEFAULT_SECTIONS);
+    let th = |i: usize| [r.booms[0].angle[i], r.booms[1].angle[i]];
+    let w = |i: usize| [r.booms[0].angular_velocity[i], r.booms[1].angular_velocity[i]];
+    let l1 = 7.5;
+    let e = |t: f64| [t.cos(), t.sin()];
+    let n = |t: f64| [-t.sin(), t.cos()];
+    let along = |b: [f64; 2], t: f64, s: f64| [b[0] + s * e(t)[0], b[1] + s * e(t)[1]];
+    let weight = (650.0 + 550.0 + 150.0) * G;
+    let (mut worst_force, mut worst_moment, mut inertia) = (0.0f64, 0.0f64, 0.0f64);
+    for s in &loads.sections {
+        let (boom, x) = (s.section.boom - 1, s.section.abscissa);
+        // Position and velocity of the section point.
+        let point = |i: usize| -> ([f64; 2], [f64; 2]) {
+            let (t, om) = (th(i), w(i));
+            if boom == 0 {
+                (
+                    along([0.0; 2], t[0], x),
+                    [x * om[0] * n(t[0])[0], x * om[0] * n(t[0])[1]],
+                )
+            } else {
+                (
+                    along(along([0.0; 2], t[0], l1), t[1], x),
+                    [
+                        l1 * om[0] * n(t[0])[0] + x * om[1] * n(t[1])[0],
+                        l1 * om[0] * n(t[0])[1] + x * om[1] * n(t[1])[1],
+                    ],
+                )
+            }
+        };
+        for i in (25..r.len() - 1).step_by(50) {
+            let (a, va) = point(i);
+            let now = beyond(&arm, th(i), w(i), boom, x, a);
+            let before = beyond(&arm, th(i - 1), w(i - 1), boom, x, point(i - 1).0);
+            let after = beyond(&arm, th(i + 1), w(i + 1), boom, x, point(i + 1).0);
+            let dp = [
+                (after[0] - before[0]) / (2.0 * dt),
+                (after[1] - before[1]) / (2.0 * dt),
+            ];
+            let dh = (after[2] - before[2]) / (2.0 * dt);
+            let mut f = [0.0, -now[4]];
+            let mut m = now[3];
+            // Cylinder forces on the points beyond: (cylinder, end point, axis, sign).
+            let t = th(i);
+            let tip1 = along([0.0; 2], t[0], l1);
+            let (pa, pb) = ([-0.9, -0.9], along([0.0; 2], t[0], 1.8));
+            let (pc, pd) = (along([0.0; 2], t[0], l1 - 1.8), along(tip1, t[1], 0.9));
+            let mut ends = Vec::new();
+            if boom == 0 && x <= 1.8 + 1e-9 {
+                ends.push((0, pb, unit(pa, pb), 1.0));
+            }
+            if boom == 0 && x <= l1 - 1.8 + 1e-9 {
+                ends.push((1, pc, unit(pc, pd), -1.0));
+            }
+            if boom == 0 || x <= 0.9 + 1e-9 {
+                ends.push((1, pd, unit(pc, pd), 1.0));
+            }
+            for (j, p, u, sign) in ends {
+                let fj = sign * r.cylinders[j].force[i];
+                let fv = [fj * u[0], fj * u[1]];
+                f[0] += fv[0];
+                f[1] += fv[1];
+                m += cross([p[0] - a[0], p[1] - a[1]], fv);
+            }
+            let expected_s = [f[0] - dp[0], f[1] - dp[1]];
+            let expected_m = m - (dh + cross(va, [now[0], now[1]]));
+            let tt = th(i)[boom];
+            let got_s = [
+                s.axial[i] * e(tt)[0] + s.shear[i] * n(tt)[0],
+                s.axial[i] * e(tt)[1] + s.shear[i] * n(tt)[1],
+            ];
+            worst_force = worst_force
+                .max((got_s[0] - expected_s[0]).abs())
+                .max((got_s[1] - expected_s[1]).abs());
+            worst_moment = worst_moment.max((s.moment[i] - expected_m).abs());
+            inertia = inertia.max(dp[0].hypot(dp[1]));
+        }
+    }
+    eprintln!("force {worst_force} N, moment {worst_moment} N m, inertia {inertia} N");
+    // The inertia is a real part of the loads here (dP/dt reaches a good part of the weight).
+    assert!(inertia > 0.05 * weight, "{inertia}");
+    // Central differences over 1 ms: error dt^2/6 P''' with P''' of order m g / (0.1 s)^2,
+    // about 2e-6 of the weight; the solver (rtol 1e-11) and the midpoint rule (5e-9) are below.
+    assert!(worst_force < 1e-5 * weight, "force: {worst_force} N");
+    assert!(
+        worst_moment < 1e-5 * weight * 16.0,
+        "moment: {worst_moment} N m"
+    );
+}
+
+/// The free arm (no cylinders) falling in `full` with 12 modes per boom: the bending moment by
+/// force summation equals EI v'' of the mode series inside the booms, where the moment is smooth
+/// (no point loads there), to within what the mode series leaves out; with 3 modes the
+/// difference is ten times larger or more. The moments at the pins vanish, as the exact Lagrange equations require.
+#[test]
+fn force_summation_and_modal_bending_moment_agree_where_the_modes_converged() {
+    let difference = |modes: usize| -> (f64, f64, f64) {
+        let mut arm = Arm::seed(modes, [0.0, 0.0]);
+        arm.cylinders.clear();
+        let model = Model::compile(&arm, Formulation::Full).unwrap();
+        let mut x0 = vec![0.0; 2 * model.coordinates()];
+        x0[..2].copy_from_slice(&POSE);
+        let run = run(&model, &x0, 0.2, 0.01, 1e-9);
+        let loads = arm_loads(&model, &run.results, DEFAULT_SECTIONS);
+        let (mut worst, mut peak, mut pin) = (0.0f64, 0.0f64, 0.0f64);
+        for i in 5..loads.time.len() {
+            for s in &loads.sections {
+                peak = peak.max(s.moment[i].abs());
+                let l = arm.booms[s.section.boom - 1].length;
+                let x = s.section.abscissa;
+                if x > 0.1 * l && x < 0.9 * l {
+                    worst = worst.max((s.moment[i] - s.modal_moment[i]).abs());
+                }
+            }
+            for j in &loads.joints {
+                pin = pin.max(j.moment[i].abs());
+            }
+        }
+        eprintln!("{modes} modes: worst {worst}, peak {peak}, pin {pin}");
+        (worst, peak, pin)
+    };
+    let (coarse, _, _) = difference(3);
+    let (fine, peak, pin) = difference(12);
+    assert!(peak > 100.0, "the falling arm bends: {peak} N m");
+    // The sine coefficients of a smooth moment that vanishes at both pins fall like 1/p^3:
+    // 3 modes leave 1.7 % of the peak, 12 modes 0.05 % (measured); the bounds keep a factor 4.
+    assert!(fine < 2e-3 * peak, "12 modes: {fine} of {peak} N m");
+    assert!(
+        fine < 0.1 * coarse,
+        "12 modes {fine} against 3 modes {coarse} N m"
+    );
+    assert!(pin < 1e-6 * peak, "pin moment {pin} N m");
+}
