@@ -26,6 +26,7 @@ fn chain(booms: usize, modes: usize) -> (Arm, Vec<f64>) {
             modes,
             mode_family: ModeFamily::PinnedPinnedSine,
             damping_ratio: 0.0,
+            section: None,
         });
         arm.cylinders.push(Cylinder {
             base: Attachment::Boom {

@@ -20,6 +20,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         modes: 2,
         mode_family: ModeFamily::PinnedPinnedSine,
         damping_ratio: 0.0,
+        section: None,
     };
     let on = |boom, at| AttachmentSpec {
         boom: Some(boom),

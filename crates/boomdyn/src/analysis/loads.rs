@@ -41,7 +41,7 @@
 use crate::dynamics::kinematics::Jacobian;
 use crate::dynamics::size::Dynamic;
 use crate::dynamics::Workspace;
-use crate::model::{gauss_legendre, CylinderEnd, Model, ModeValue};
+use crate::model::{gauss_legendre, BoomSection, CylinderEnd, Model, ModeValue};
 use crate::simulation::Results;
 use serde::Serialize;
 
@@ -114,6 +114,8 @@ pub struct ArmLoads {
     pub cylinder_forces: Vec<Vec<f64>>,
     /// Loads on the chassis.
     pub chassis: ChassisLoads,
+    /// Position of the platform, X and Y (m).
+    pub platform_position: [Vec<f64>; 2],
     /// Velocity of the platform, X and Y (m/s).
     pub platform_velocity: [Vec<f64>; 2],
     /// Elastic slope at the tip of the last boom, atan v'(l) (rad): the levelling error of a
@@ -125,6 +127,8 @@ pub struct ArmLoads {
     pub static_sections: Vec<[f64; 4]>,
     /// The static pin forces |S(0)| of the joints (N).
     pub static_joints: Vec<f64>,
+    /// The static force (N) and moment about O (N m) on the chassis.
+    pub static_chassis: ([f64; 2], f64),
 }
 
 /// A point load's place on a boom: a cylinder end.
@@ -499,6 +503,7 @@ pub fn arm_loads(model: &Model, results: &Results, count: usize) -> ArmLoads {
         force: [series(), series()],
         moment: series(),
     };
+    let mut platform_position = [series(), series()];
     let mut platform_velocity = [series(), series()];
     let (mut tip_elastic_slope, mut tip_tangent_angle) = (series(), series());
     let nz = model.coordinates();
@@ -529,6 +534,8 @@ pub fn arm_loads(model: &Model, results: &Results, count: usize) -> ArmLoads {
         chassis.force[0].push(f[0]);
         chassis.force[1].push(f[1]);
         chassis.moment.push(m);
+        platform_position[0].push(ev.platform.0[0]);
+        platform_position[1].push(ev.platform.0[1]);
         platform_velocity[0].push(ev.platform.1[0]);
         platform_velocity[1].push(ev.platform.1[1]);
         let b = &model.booms[last];
@@ -539,16 +546,22 @@ pub fn arm_loads(model: &Model, results: &Results, count: usize) -> ArmLoads {
         tip_elastic_slope.push(slope);
         tip_tangent_angle.push(z[b.theta_index] + slope);
     }
-    let (static_sections, static_joints) = if n > 0 {
+    let (static_sections, static_joints, static_chassis) = if n > 0 {
         let x = results.state(0);
         let zero = vec![0.0; nz];
-        ev.evaluate(&x[..nz], &zero, &zero, &forces_at(0));
+        let forces = forces_at(0);
+        ev.evaluate(&x[..nz], &zero, &zero, &forces);
         (
             ev.sections.clone(),
             ev.joints.iter().map(|j| j[0].hypot(j[1])).collect(),
+            ev.chassis(&forces),
         )
     } else {
-        (vec![[f64::NAN; 4]; sections.len()], vec![f64::NAN; joints.len()])
+        (
+            vec![[f64::NAN; 4]; sections.len()],
+            vec![f64::NAN; joints.len()],
+            ([f64::NAN; 2], f64::NAN),
+        )
     };
     ArmLoads {
         time: results.time.clone(),
@@ -556,10 +569,206 @@ pub fn arm_loads(model: &Model, results: &Results, count: usize) -> ArmLoads {
         joints,
         cylinder_forces: results.cylinders.iter().map(|c| c.force.clone()).collect(),
         chassis,
+        platform_position,
         platform_velocity,
         tip_elastic_slope,
         tip_tangent_angle,
         static_sections,
         static_joints,
+        static_chassis,
+    }
+}
+
+/// The largest value of a series over a run and when it occurred, against its static value.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct Peak {
+    /// Largest |value| over the run.
+    pub value: f64,
+    /// When (s).
+    pub time_s: f64,
+    /// The static value ([`ArmLoads::static_sections`], [`ArmLoads::static_joints`]).
+    pub static_value: f64,
+    /// value / static_value: the dynamic factor (NaN when the static value is 0).
+    pub dynamic_factor: f64,
+}
+
+impl Peak {
+    fn of<'a>(
+        time: &[f64],
+        series: impl IntoIterator<Item = &'a [f64]>,
+        static_value: f64,
+    ) -> (Peak, usize) {
+        let (mut value, mut at, mut which) = (f64::NAN, 0, 0);
+        for (w, s) in series.into_iter().enumerate() {
+            for (i, v) in s.iter().enumerate() {
+                if v.abs() > value || value.is_nan() && v.is_finite() {
+                    value = v.abs();
+                    at = i;
+                    which = w;
+                }
+            }
+        }
+        let peak = Peak {
+            value,
+            time_s: time.get(at).copied().unwrap_or(f64::NAN),
+            static_value,
+            dynamic_factor: if static_value != 0.0 {
+                value / static_value
+            } else {
+                f64::NAN
+            },
+        };
+        (peak, which)
+    }
+}
+
+/// The load envelope of one boom.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BoomEnvelope {
+    /// Boom number, from 1.
+    pub boom: usize,
+    /// Largest |M| by force summation over sections and time (N m), against the largest static
+    /// |M| of the boom.
+    pub moment_n_m: Peak,
+    /// Where along the boom the largest |M| occurs (m).
+    pub moment_abscissa_m: f64,
+    /// Largest |V| (N), against the largest static |V|.
+    pub shear_n: Peak,
+    /// Largest |N| (N), against the largest static |N|.
+    pub axial_n: Peak,
+    /// Largest |EI v''| of the mode series (N m), for comparison with `moment_n_m`.
+    pub modal_moment_n_m: f64,
+    /// Largest nominal stress |N| / A + |M| / W (Pa), when the boom has a `section`.
+    pub stress_pa: Option<Peak>,
+    /// Where the largest stress occurs (m), when the boom has a `section`.
+    pub stress_abscissa_m: Option<f64>,
+}
+
+/// The largest force on one pin.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PinEnvelope {
+    /// "joint k" (the base of boom k) or "cylinder j" (both ends of cylinder j).
+    pub pin: String,
+    /// Largest |force| (N) against its static value.
+    pub force_n: Peak,
+}
+
+/// The envelope of the internal loads of a run: what summary.json reports.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LoadEnvelope {
+    /// Sections per boom (ends included) before the attachment points were added.
+    pub sections_per_boom: usize,
+    /// One entry per boom.
+    pub booms: Vec<BoomEnvelope>,
+    /// The joints, then the cylinder pins.
+    pub pins: Vec<PinEnvelope>,
+    /// Largest |M(0)| at any joint (N m): the balance residual of the force summation
+    /// (0 to rounding in `full` and `rigid`; see the module).
+    pub joint_moment_residual_n_m: f64,
+}
+
+impl ArmLoads {
+    /// The envelope, with the cross sections `sections` of the booms (one entry per boom) for
+    /// the nominal stresses.
+    pub fn envelope(
+        &self,
+        sections_per_boom: usize,
+        sections: &[Option<BoomSection>],
+    ) -> LoadEnvelope {
+        let t = &self.time;
+        let booms = (1..=self.joints.len())
+            .map(|k| {
+                let of_boom: Vec<usize> = (0..self.sections.len())
+                    .filter(|&i| self.sections[i].section.boom == k)
+                    .collect();
+                let static_max = |q: usize| {
+                    of_boom
+                        .iter()
+                        .map(|&i| self.static_sections[i][q].abs())
+                        .fold(0.0, f64::max)
+                };
+                let (moment, at) = Peak::of(
+                    t,
+                    of_boom.iter().map(|&i| &self.sections[i].moment[..]),
+                    static_max(2),
+                );
+                let (shear, _) = Peak::of(
+                    t,
+                    of_boom.iter().map(|&i| &self.sections[i].shear[..]),
+                    static_max(1),
+                );
+                let (axial, _) = Peak::of(
+                    t,
+                    of_boom.iter().map(|&i| &self.sections[i].axial[..]),
+                    static_max(0),
+                );
+                let modal_moment = of_boom
+                    .iter()
+                    .flat_map(|&i| self.sections[i].modal_moment.iter())
+                    .map(|v| v.abs())
+                    .fold(0.0, f64::max);
+                let stress = sections.get(k - 1).copied().flatten().map(|p| {
+                    let nominal = |n: f64, m: f64| n.abs() / p.area + m.abs() / p.section_modulus;
+                    let series: Vec<Vec<f64>> = of_boom
+                        .iter()
+                        .map(|&i| {
+                            let s = &self.sections[i];
+                            s.axial
+                                .iter()
+                                .zip(&s.moment)
+                                .map(|(&n, &m)| nominal(n, m))
+                                .collect()
+                        })
+                        .collect();
+                    let static_stress = of_boom
+                        .iter()
+                        .map(|&i| nominal(self.static_sections[i][0], self.static_sections[i][2]))
+                        .fold(0.0, f64::max);
+                    let (peak, at) = Peak::of(t, series.iter().map(|s| &s[..]), static_stress);
+                    (peak, self.sections[of_boom[at]].section.abscissa)
+                });
+                BoomEnvelope {
+                    boom: k,
+                    moment_n_m: moment,
+                    moment_abscissa_m: self.sections[of_boom[at]].section.abscissa,
+                    shear_n: shear,
+                    axial_n: axial,
+                    modal_moment_n_m: modal_moment,
+                    stress_pa: stress.map(|s| s.0),
+                    stress_abscissa_m: stress.map(|s| s.1),
+                }
+            })
+            .collect();
+        let mut pins: Vec<PinEnvelope> = self
+            .joints
+            .iter()
+            .zip(&self.static_joints)
+            .map(|(j, &st)| {
+                let magnitude: Vec<f64> =
+                    j.force[0].iter().zip(&j.force[1]).map(|(x, y)| x.hypot(*y)).collect();
+                PinEnvelope {
+                    pin: format!("joint {}", j.boom),
+                    force_n: Peak::of(t, [&magnitude[..]], st).0,
+                }
+            })
+            .collect();
+        pins.extend(self.cylinder_forces.iter().enumerate().map(|(j, f)| {
+            let st = f.first().map_or(f64::NAN, |f| f.abs());
+            PinEnvelope {
+                pin: format!("cylinder {}", j + 1),
+                force_n: Peak::of(t, [&f[..]], st).0,
+            }
+        }));
+        LoadEnvelope {
+            sections_per_boom,
+            booms,
+            pins,
+            joint_moment_residual_n_m: self
+                .joints
+                .iter()
+                .flat_map(|j| j.moment.iter())
+                .map(|m| m.abs())
+                .fold(0.0, f64::max),
+        }
     }
 }

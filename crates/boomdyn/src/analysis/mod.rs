@@ -3,6 +3,7 @@
 //! range, the metrics that compare a flexible run with a rigid one, and the internal loads along
 //! the booms.
 
+pub mod checks;
 pub(crate) mod frequency_map;
 pub mod loads;
 pub mod metrics;

@@ -27,6 +27,20 @@ pub struct Boom {
     /// stiffness k_p and modal mass m_p.
     #[serde(default)]
     pub damping_ratio: f64,
+    /// Cross section for the nominal stresses of the load envelope; the dynamics do not read it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub section: Option<BoomSection>,
+}
+
+/// Cross-section properties of a boom, for the nominal stress |N| / A + |M| / W of the load
+/// envelope (`analysis::loads`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BoomSection {
+    /// Cross-section area A (m^2).
+    pub area: f64,
+    /// Elastic section modulus W = I / c about the bending axis (m^3).
+    pub section_modulus: f64,
 }
 
 /// Where a cylinder end is fixed.
@@ -127,6 +141,7 @@ impl Arm {
             modes,
             mode_family: ModeFamily::PinnedPinnedSine,
             damping_ratio: 0.0,
+            section: None,
         };
         let (l1, a01, a11, a12, a21, a22) = (7.5, 0.9, 0.9, 1.8, 1.8, 0.9);
         let (th1, th2) = (2.09_f64, 0.52_f64);

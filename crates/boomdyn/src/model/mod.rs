@@ -13,7 +13,7 @@ mod invariants;
 mod mode;
 mod quadrature;
 
-pub use arm::{Arm, Attachment, Boom, Cylinder, PassiveLaw, Platform, DEFAULT_LOCKED_STIFFNESS};
+pub use arm::{Arm, Attachment, Boom, BoomSection, Cylinder, PassiveLaw, Platform, DEFAULT_LOCKED_STIFFNESS};
 pub(crate) use compiled::mode_count;
 pub(crate) use compiled::validate;
 pub(crate) use compiled::CylinderEnd;

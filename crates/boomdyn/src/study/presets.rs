@@ -44,6 +44,7 @@ fn seed_scenario(name: &str, t_end: f64, preload: Option<Preload>) -> Scenario {
         modes: 2,
         mode_family: ModeFamily::PinnedPinnedSine,
         damping_ratio: 0.0,
+        section: None,
     };
     let cylinder = |base, rod, preload| CylinderSpec {
         base,

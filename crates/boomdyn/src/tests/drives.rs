@@ -39,6 +39,7 @@ fn single_boom(modes: usize, gravity: f64, piston_mass: f64) -> (Arm, HydraulicC
             modes,
             mode_family: ModeFamily::PinnedPinnedSine,
             damping_ratio: 0.0,
+            section: None,
         }],
         cylinders: vec![Cylinder {
             base: Attachment::Ground { x: 0.0, y: -1.0 },

@@ -249,6 +249,7 @@ fn three_boom_arm() -> Arm {
         modes: 1,
         mode_family: ModeFamily::PinnedPinnedSine,
         damping_ratio: 0.0,
+        section: None,
     });
     let mut third = arm.cylinders[1];
     third.base = Attachment::Boom {

@@ -335,3 +335,73 @@ fn force_summation_and_modal_bending_moment_agree_where_the_modes_converged() {
     );
     assert!(pin < 1e-6 * peak, "pin moment {pin} N m");
 }
+
+/// The held rigid arm on a chassis: without wind and manual force the restoring moment about
+/// each tipping line is the moment of the weights of the booms (at their centres), the platform
+/// and the chassis; wind and manual force add their hand values.
+#[test]
+fn static_overturning_moment_equals_the_moments_of_the_masses_and_wind_and_manual_force_add_hand_values(
+) {
+    use crate::analysis::checks::{stability, StabilitySpec};
+    let arm = Arm::seed(0, [0.0, 0.0]);
+    let f0 = hold_preloads(&arm, &POSE).unwrap();
+    let arm = Arm::seed(0, [f0[0], f0[1]]);
+    let model = Model::compile(&arm, Formulation::Rigid).unwrap();
+    let run = run(&model, &[POSE[0], POSE[1], 0.0, 0.0], 0.01, 0.01, 1e-10);
+    let loads = arm_loads(&model, &run.results, DEFAULT_SECTIONS);
+    let calm = StabilitySpec {
+        chassis_mass: 5000.0,
+        chassis_centre_of_gravity: [-0.8, -1.2],
+        tipping_lines: [-2.5, 2.0],
+        ground_level: -2.0,
+        wind_speed: 0.0,
+        air_density: 1.25,
+        platform_drag_area: 1.5,
+        boom_drag_width: 0.4,
+        manual_force: 0.0,
+        manual_force_height: 1.1,
+    };
+    let (l1, l2) = (7.5, 8.5);
+    let e = |t: f64| [t.cos(), t.sin()];
+    let tip1 = [l1 * e(POSE[0])[0], l1 * e(POSE[0])[1]];
+    let p = [tip1[0] + l2 * e(POSE[1])[0], tip1[1] + l2 * e(POSE[1])[1]];
+    let masses = [
+        (650.0, 0.5 * tip1[0]),
+        (550.0, tip1[0] + 0.5 * l2 * e(POSE[1])[0]),
+        (150.0, p[0]),
+        (5000.0, -0.8),
+    ];
+    let calm_result = stability(&loads, &calm, G);
+    for (line, sense) in calm_result.lines.iter().zip([-1.0, 1.0]) {
+        let hand: f64 = masses
+            .iter()
+            .map(|(m, x)| sense * (x - line.x_m) * (-m * G))
+            .sum();
+        let got = line.restoring_moment[0];
+        assert!((got - hand).abs() < 1e-6 * hand.abs(), "{got} against {hand}");
+        assert!((line.static_restoring_moment_n_m - hand).abs() < 1e-6 * hand.abs());
+    }
+    // 12.5 m/s: q = 1/2 1.25 12.5^2 = 97.65625 Pa; towards each line, 200 N outward (+X here).
+    let windy = StabilitySpec {
+        wind_speed: 12.5,
+        manual_force: 200.0,
+        ..calm
+    };
+    let q = 97.65625;
+    let y = -2.0;
+    let wind_moment = |towards: f64| -> f64 {
+        let platform = -(p[1] - y) * towards * q * 1.5;
+        let boom1 = -(0.5 * tip1[1] - y) * towards * q * 0.4 * tip1[1].abs();
+        let boom2 = -(0.5 * (tip1[1] + p[1]) - y) * towards * q * 0.4 * (p[1] - tip1[1]).abs();
+        platform + boom1 + boom2
+    };
+    assert!(p[0] > 0.0);
+    let manual = -(p[1] + 1.1 - y) * 200.0;
+    let windy_result = stability(&loads, &windy, G);
+    for ((w, c), sense) in windy_result.lines.iter().zip(&calm_result.lines).zip([-1.0, 1.0]) {
+        let hand = sense * (wind_moment(sense) + manual);
+        let got = w.restoring_moment[0] - c.restoring_moment[0];
+        assert!((got - hand).abs() < 1e-9 * hand.abs(), "{got} against {hand}");
+    }
+    assert_eq!(windy_result.wind_pressure_pa, q);
+}
