@@ -97,6 +97,15 @@ impl AnimationArgs {
     }
 }
 
+/// The design checks, for `run` and `compare`.
+#[derive(Args, Clone, Default)]
+pub struct CheckArgs {
+    /// Fail (exit status 1, after writing every output) when a design check fails; without it
+    /// a failed check is a finding, reported, and the exit status stays 0.
+    #[arg(long)]
+    pub strict: bool,
+}
+
 /// A case with every override: what `run`, `compare`, `modes`, `map` and `control` take.
 #[derive(Args, Clone)]
 pub struct CaseArgs {

@@ -11,7 +11,7 @@ mod simulate;
 use boomdyn::analysis::CylinderModel;
 use boomdyn::study::sweep::Shard;
 use boomdyn::study::{preset, PRESETS};
-use case::{AnimationArgs, CaseArgs, ModelArgs, OutArgs, ReportArgs, RunArgs, ScenarioArgs};
+use case::{AnimationArgs, CaseArgs, CheckArgs, ModelArgs, OutArgs, ReportArgs, RunArgs, ScenarioArgs};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -61,12 +61,15 @@ enum SweepCommand {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Simulate one case; writes DIR/timeseries.csv, DIR/summary.json and DIR/report.html.
+    /// Simulate one case; writes DIR/timeseries.csv, DIR/loads.csv, DIR/summary.json and
+    /// DIR/report.html, and prints the design checks.
     Run {
         #[command(flatten)]
         case: CaseArgs,
         #[command(flatten)]
         animation: AnimationArgs,
+        #[command(flatten)]
+        checks: CheckArgs,
     },
     /// Run the flexible (full or paper) and the rigid model of one case and draw the paper's
     /// Figs. 3-6; writes DIR/report.html with the arm animated.
@@ -75,6 +78,8 @@ enum Command {
         case: CaseArgs,
         #[command(flatten)]
         animation: AnimationArgs,
+        #[command(flatten)]
+        checks: CheckArgs,
     },
     /// Print M(z), f(z, z'), the cylinder lengths and Jacobians and the energy at one state as
     /// JSON (for independent checks of the equations).
@@ -175,8 +180,16 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match &cli.command {
-        Command::Run { case, animation } => simulate::cmd_run(case, animation),
-        Command::Compare { case, animation } => simulate::cmd_compare(case, animation),
+        Command::Run {
+            case,
+            animation,
+            checks,
+        } => simulate::cmd_run(case, animation, checks),
+        Command::Compare {
+            case,
+            animation,
+            checks,
+        } => simulate::cmd_compare(case, animation, checks),
         Command::Eval {
             source,
             model,

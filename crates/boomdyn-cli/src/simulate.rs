@@ -1,11 +1,13 @@
 //! `run` and `compare`: simulations with progress bars, outputs and messages.
 
-use crate::case::{create_dir, AnimationArgs, CaseArgs};
+use crate::case::{create_dir, AnimationArgs, CaseArgs, CheckArgs};
 use anyhow::{bail, Result};
 use boomdyn::analysis::metrics::MotionMetrics;
 use boomdyn::io::output::{
-    write_json, write_paper_figures, write_results, CompareSummary, RunReport, RunSummary,
+    write_json, write_loads, write_paper_figures, write_results, CompareSummary, RunReport,
+    RunSummary,
 };
+use boomdyn::study::run::RunOutcome;
 use boomdyn::io::report::Report;
 use boomdyn::study::run::{comparable, compare_set_up, Comparison, SetUp, Stage};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -86,7 +88,64 @@ fn write_report(report: Report, dir: &std::path::Path, animation: &AnimationArgs
     Ok(())
 }
 
-pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
+/// The design checks as a table and the load envelope, one line per boom and pin.
+fn print_checks(outcome: &RunOutcome) {
+    let e = &outcome.envelope;
+    for b in &e.booms {
+        let m = &b.moment_n_m;
+        let stress = b
+            .stress_pa
+            .map(|s| format!(", nominal stress {:.1} MPa", s.value / 1e6))
+            .unwrap_or_default();
+        eprintln!(
+            "boom {}: max |M| {:.4e} N m at x = {:.3} m, t = {:.3} s (static {:.4e} N m, dynamic factor {:.3}), max |V| {:.4e} N, max |N| {:.4e} N{stress}",
+            b.boom, m.value, b.moment_abscissa_m, m.time_s, m.static_value, m.dynamic_factor,
+            b.shear_n.value, b.axial_n.value
+        );
+    }
+    let pins: Vec<String> = e
+        .pins
+        .iter()
+        .map(|p| {
+            format!(
+                "{} {:.4e} N (x{:.3})",
+                p.pin, p.force_n.value, p.force_n.dynamic_factor
+            )
+        })
+        .collect();
+    eprintln!("pin forces: {}", pins.join(", "));
+    eprintln!(
+        "{:<28} {:>12} {:>12} {:<6} {:>9}  result",
+        "design check", "value", "limit", "unit", "at t (s)"
+    );
+    for c in &outcome.checks {
+        let at = c.time_s.map(|t| format!("{t:.3}")).unwrap_or_default();
+        eprintln!(
+            "{:<28} {:>12.4e} {:>12.4e} {:<6} {:>9}  {}",
+            c.name,
+            c.value,
+            c.limit,
+            c.unit,
+            at,
+            if c.passed { "passed" } else { "FAILED" }
+        );
+    }
+}
+
+/// With `--strict`, an error naming the failed checks (after every output is written).
+fn strict(outcome: &RunOutcome, checks: &CheckArgs) -> Result<()> {
+    let failed: Vec<&str> = outcome.failed_checks().map(|c| c.name).collect();
+    if checks.strict && !failed.is_empty() {
+        bail!(
+            "--strict: {} design check(s) failed: {}",
+            failed.len(),
+            failed.join(", ")
+        );
+    }
+    Ok(())
+}
+
+pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArgs) -> Result<()> {
     let (scenario, origin) = case.scenario("hold")?;
     let name = scenario.formulation.name();
     // A refused scenario writes nothing; the folder is made before the runs, so that one that
@@ -101,6 +160,7 @@ pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
     let report = RunReport::new(&outcome.run, name, forces.clone());
     let ideal_report = RunReport::new(&outcome.ideal, "rigid", forces.clone());
     let csv = case.out().join("timeseries.csv");
+    let loads_csv = case.out().join("loads.csv");
     let summary = case.out().join("summary.json");
     let run_summary = RunSummary {
         scenario: &scenario,
@@ -108,12 +168,16 @@ pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
         ideal: ideal_report,
         metrics: outcome.metrics.clone(),
         shaper: outcome.shaper.clone(),
+        checks: outcome.checks.clone(),
+        loads: outcome.envelope.clone(),
+        stability: outcome.stability.clone(),
     };
     // The page is drawn on a second core while the CSV is formatted; it is written after the
     // other outputs, so that a report that cannot be made loses none of them.
     let (written, page) = rayon::join(
         || -> Result<()> {
             write_results(&csv, &outcome.run.results)?;
+            write_loads(&loads_csv, &outcome.loads, outcome.stability.as_ref())?;
             write_json(&summary, &run_summary)?;
             Ok(())
         },
@@ -122,7 +186,13 @@ pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
     written?;
     print_run(name, &report);
     print_metrics(&outcome.metrics);
-    eprintln!("wrote {} and {}", csv.display(), summary.display());
+    print_checks(&outcome);
+    eprintln!(
+        "wrote {}, {} and {}",
+        csv.display(),
+        loads_csv.display(),
+        summary.display()
+    );
     if let Some(page) = page {
         write_report(page?.with_summary(&run_summary)?, case.out(), animation)?;
     }
@@ -135,7 +205,7 @@ pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
             );
         }
     }
-    Ok(())
+    strict(&outcome, checks)
 }
 
 fn print_metrics(m: &MotionMetrics) {
@@ -153,7 +223,7 @@ fn print_metrics(m: &MotionMetrics) {
     );
 }
 
-pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
+pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArgs) -> Result<()> {
     let start = Instant::now();
     let (scenario, origin) = case.scenario("hold")?;
     let name = scenario.formulation.name();
@@ -178,6 +248,11 @@ pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
         || -> Result<Vec<std::path::PathBuf>> {
             write_results(&case.out().join("flexible.csv"), &flexible.results)?;
             write_results(&case.out().join("rigid.csv"), &rigid.results)?;
+            write_loads(
+                &case.out().join("loads.csv"),
+                &outcome.loads,
+                outcome.stability.as_ref(),
+            )?;
             Ok(write_paper_figures(
                 case.out(),
                 &flexible.results,
@@ -199,18 +274,22 @@ pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
         deviations,
         metrics: outcome.metrics.clone(),
         shaper: outcome.shaper.clone(),
+        checks: outcome.checks.clone(),
+        loads: outcome.envelope.clone(),
+        stability: outcome.stability.clone(),
         wall_time_s: start.elapsed().as_secs_f64(),
     };
     write_json(&case.out().join("summary.json"), &summary)?;
     print_run(name, &flexible_report);
     print_run("rigid", &rigid_report);
     print_metrics(&outcome.metrics);
+    print_checks(outcome);
     eprintln!(
         "max |theta2 flex - rigid| = {:.3e} rad, max |px flex - rigid| = {:.3e} m, max |py flex - rigid| = {:.3e} m, max |q1_1| = {:.3e} m",
         deviations.max_theta2, deviations.max_px, deviations.max_py, deviations.max_q1_1
     );
     eprintln!(
-        "wrote flexible.csv, rigid.csv, summary.json and {} figures (PNG and SVG) to {}",
+        "wrote flexible.csv, rigid.csv, loads.csv, summary.json and {} figures (PNG and SVG) to {}",
         figures.len(),
         case.out().display()
     );
@@ -224,5 +303,5 @@ pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs) -> Result<()> {
             bail!("{label} run: {e}; the samples up to then are written");
         }
     }
-    Ok(())
+    strict(outcome, checks)
 }

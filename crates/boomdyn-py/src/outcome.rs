@@ -82,6 +82,9 @@ impl Outcome {
                 deviations: *deviations,
                 metrics: o.metrics.clone(),
                 shaper: o.shaper.clone(),
+                checks: o.checks.clone(),
+                loads: o.envelope.clone(),
+                stability: o.stability.clone(),
                 wall_time_s: *wall_time_s,
             }),
             None => serde_json::to_string(&RunSummary {
@@ -90,6 +93,9 @@ impl Outcome {
                 ideal,
                 metrics: o.metrics.clone(),
                 shaper: o.shaper.clone(),
+                checks: o.checks.clone(),
+                loads: o.envelope.clone(),
+                stability: o.stability.clone(),
             }),
         };
         text.map_err(|e| PyValueError::new_err(e.to_string()))

@@ -2,6 +2,8 @@
 //! (to a temporary name in the same folder, then renamed). Numbers are written in Rust's
 //! shortest round-trip form, which parses back to the same values.
 
+use crate::analysis::checks::{Check, Stability};
+use crate::analysis::loads::{ArmLoads, LoadEnvelope};
 use crate::analysis::metrics::MotionMetrics;
 use crate::analysis::Deviations;
 use crate::simulation::{Results, RunResult};
@@ -100,18 +102,31 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
 /// The results as CSV text: a header line of column names ([`Results::columns`]), then one
 /// row per sample, every number in Rust's shortest round-trip form.
 pub fn results_csv(results: &Results) -> String {
-    use std::fmt::Write as _;
     let columns = results.columns();
-    let bytes = Vec::with_capacity(results.len() * columns.len() * 12);
+    let names: Vec<String> = columns.iter().map(|c| c.name.clone()).collect();
+    let values: Vec<&[f64]> = columns.iter().map(|c| c.values).collect();
+    columns_csv(&names, &values)
+}
+
+/// Write the results to `path` as CSV.
+pub fn write_results(path: &Path, results: &Results) -> Result<(), OutputError> {
+    write_atomically(path, results_csv(results).as_bytes())
+}
+
+/// Columns as CSV text: a header of `names`, then one row per sample (each column
+/// holds one value per sample), every number in Rust's shortest round-trip form.
+fn columns_csv(names: &[String], columns: &[&[f64]]) -> String {
+    use std::fmt::Write as _;
+    let rows = columns.first().map_or(0, |c| c.len());
+    let bytes = Vec::with_capacity(rows * columns.len() * 12);
     let mut w = csv::WriterBuilder::new().from_writer(bytes);
     // Writing into memory cannot fail, and every cell is ASCII.
-    w.write_record(columns.iter().map(|c| c.name.as_str()))
-        .expect("CSV into memory");
+    w.write_record(names).expect("CSV into memory");
     let mut cell = String::new();
-    for i in 0..results.len() {
-        for col in &columns {
+    for i in 0..rows {
+        for col in columns {
             cell.clear();
-            let _ = write!(cell, "{}", col.values[i]);
+            let _ = write!(cell, "{}", col[i]);
             w.write_field(&cell).expect("CSV into memory");
         }
         w.write_record(None::<&[u8]>).expect("CSV into memory");
@@ -119,9 +134,59 @@ pub fn results_csv(results: &Results) -> String {
     String::from_utf8(w.into_inner().expect("CSV into memory")).expect("ASCII cells")
 }
 
-/// Write the results to `path` as CSV.
-pub fn write_results(path: &Path, results: &Results) -> Result<(), OutputError> {
-    write_atomically(path, results_csv(results).as_bytes())
+/// The internal loads as CSV text (loads.csv): `t [s]`, then for every section
+/// `b{k}@{x}m:N [N]`, `:V [N]`, `:M [N*m]` (force summation) and `:EIv'' [N*m]` (mode series),
+/// with k the boom from 1 and x the abscissa in m; for every joint `joint{k}:Fx [N]`, `:Fy [N]`,
+/// `:M [N*m]` (the balance residual); `chassis:Fx [N]`, `:Fy [N]`, `:M_O [N*m]`; and with a
+/// stability analysis `tipping@{x}m:restoring [N*m]` for both tipping lines.
+pub fn loads_csv(loads: &ArmLoads, stability: Option<&Stability>) -> String {
+    let mut names = vec!["t [s]".to_string()];
+    let mut columns: Vec<&[f64]> = vec![&loads.time];
+    for s in &loads.sections {
+        let at = format!("b{}@{:.4}m", s.section.boom, s.section.abscissa);
+        for (q, unit, v) in [
+            ("N", "N", &s.axial),
+            ("V", "N", &s.shear),
+            ("M", "N*m", &s.moment),
+            ("EIv''", "N*m", &s.modal_moment),
+        ] {
+            names.push(format!("{at}:{q} [{unit}]"));
+            columns.push(v);
+        }
+    }
+    for j in &loads.joints {
+        for (q, unit, v) in [
+            ("Fx", "N", &j.force[0]),
+            ("Fy", "N", &j.force[1]),
+            ("M", "N*m", &j.moment),
+        ] {
+            names.push(format!("joint{}:{q} [{unit}]", j.boom));
+            columns.push(v);
+        }
+    }
+    let c = &loads.chassis;
+    for (q, unit, v) in [
+        ("Fx", "N", &c.force[0]),
+        ("Fy", "N", &c.force[1]),
+        ("M_O", "N*m", &c.moment),
+    ] {
+        names.push(format!("chassis:{q} [{unit}]"));
+        columns.push(v);
+    }
+    for line in stability.iter().flat_map(|s| &s.lines) {
+        names.push(format!("tipping@{:.4}m:restoring [N*m]", line.x_m));
+        columns.push(&line.restoring_moment);
+    }
+    columns_csv(&names, &columns)
+}
+
+/// Write the internal loads to `path` as CSV ([`loads_csv`]).
+pub fn write_loads(
+    path: &Path,
+    loads: &ArmLoads,
+    stability: Option<&Stability>,
+) -> Result<(), OutputError> {
+    write_atomically(path, loads_csv(loads, stability).as_bytes())
 }
 
 /// What one run did, for summary.json.
@@ -182,6 +247,12 @@ pub struct RunSummary<'a> {
     pub metrics: MotionMetrics,
     /// How the input shaper was tuned, if shaping is on.
     pub shaper: Option<ShaperTuning>,
+    /// The design checks.
+    pub checks: Vec<Check>,
+    /// The envelope of the internal loads.
+    pub loads: LoadEnvelope,
+    /// The stability of the machine, with a `[stability]` table.
+    pub stability: Option<Stability>,
 }
 
 /// summary.json of `boomdyn compare`.
@@ -199,6 +270,12 @@ pub struct CompareSummary<'a> {
     pub metrics: MotionMetrics,
     /// How the input shaper was tuned, if shaping is on.
     pub shaper: Option<ShaperTuning>,
+    /// The design checks of the flexible run.
+    pub checks: Vec<Check>,
+    /// The envelope of the internal loads of the flexible run.
+    pub loads: LoadEnvelope,
+    /// The stability of the machine, with a `[stability]` table.
+    pub stability: Option<Stability>,
     /// Total wall time of both runs and the outputs (s).
     pub wall_time_s: f64,
 }

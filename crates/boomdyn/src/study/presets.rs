@@ -102,6 +102,8 @@ fn seed_scenario(name: &str, t_end: f64, preload: Option<Preload>) -> Scenario {
         },
         manoeuvre: None,
         control: ControlSettings::default(),
+        checks: Default::default(),
+        stability: None,
     }
 }
 

@@ -8,6 +8,8 @@
 
 use super::case::{Case, CaseError, Drives, ShaperTuning};
 use super::scenario::{PreparedRun, Scenario, ScenarioError};
+use crate::analysis::checks::{checks, stability, Check, Stability};
+use crate::analysis::loads::{arm_loads, ArmLoads, LoadEnvelope, DEFAULT_SECTIONS};
 use crate::analysis::metrics::{compare as deviations, motion_metrics, Deviations, MotionMetrics};
 use crate::analysis::modal::ClosedLoop;
 use crate::model::Formulation;
@@ -51,6 +53,21 @@ pub struct RunOutcome {
     pub shaper: Option<ShaperTuning>,
     /// Cylinder forces at t = 0 (N): the hold or given preloads.
     pub initial_forces: Vec<f64>,
+    /// Internal loads of [`RunOutcome::run`] at every sample (what loads.csv holds).
+    pub loads: ArmLoads,
+    /// Their envelope: peaks, where and when, dynamic factors, stresses.
+    pub envelope: LoadEnvelope,
+    /// The stability of the machine, when the scenario has a `[stability]` table.
+    pub stability: Option<Stability>,
+    /// The design checks of the run against the scenario's limits.
+    pub checks: Vec<Check>,
+}
+
+impl RunOutcome {
+    /// The checks that failed.
+    pub fn failed_checks(&self) -> impl Iterator<Item = &Check> {
+        self.checks.iter().filter(|c| !c.passed)
+    }
 }
 
 /// A flexible case against the rigid arm: [`RunOutcome`] and the deviations of Figs. 3-6.
@@ -147,6 +164,19 @@ impl SetUp {
             .simulate(grid, solver, &mut |t| progress(Stage::Ideal, t))
             .map_err(setup(&origin))?;
         let metrics = motion_metrics(&run.results, &ideal.results, case.actuation.motion_end());
+        let loads = arm_loads(&case.model, &run.results, DEFAULT_SECTIONS);
+        let sections: Vec<_> = prepared.arm.booms.iter().map(|b| b.section).collect();
+        let envelope = loads.envelope(DEFAULT_SECTIONS, &sections);
+        let stability = prepared
+            .stability
+            .map(|s| stability(&loads, &s, prepared.arm.gravity));
+        let checks = checks(
+            &run.results,
+            &loads,
+            &metrics,
+            &prepared.checks,
+            stability.as_ref(),
+        );
         Ok(RunOutcome {
             scenario,
             run,
@@ -154,6 +184,10 @@ impl SetUp {
             metrics,
             shaper: case.tuning,
             initial_forces: case.initial_forces,
+            loads,
+            envelope,
+            stability,
+            checks,
         })
     }
 }

@@ -7,6 +7,7 @@
 //! the file, with 1-based indices.
 
 use super::fields;
+use crate::analysis::checks::{CheckLimits, StabilitySpec};
 use crate::analysis::statics::hold_preloads_for;
 use crate::control::{ControlSettings, Manoeuvre};
 use crate::dynamics::Workspace;
@@ -363,6 +364,16 @@ pub struct Scenario {
     /// Input shaping and active damping.
     #[serde(default, skip_serializing_if = "is_default_control")]
     pub control: ControlSettings,
+    /// Limits of the design checks (EN 280-1 defaults where it gives a value).
+    #[serde(default, skip_serializing_if = "is_default_checks")]
+    pub checks: CheckLimits,
+    /// The chassis and the loads of the stability check; none: no stability check.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stability: Option<StabilitySpec>,
+}
+
+fn is_default_checks(c: &CheckLimits) -> bool {
+    *c == CheckLimits::default()
 }
 
 fn is_default_control(c: &ControlSettings) -> bool {
@@ -390,6 +401,10 @@ pub(crate) struct PreparedRun {
     pub manoeuvre: Manoeuvre,
     /// Input shaping and active damping.
     pub control: ControlSettings,
+    /// Limits of the design checks.
+    pub checks: CheckLimits,
+    /// The stability check, if any.
+    pub stability: Option<StabilitySpec>,
 }
 
 impl PreparedRun {
@@ -623,6 +638,7 @@ impl Scenario {
             gravity: self.gravity,
         };
         crate::model::validate(&arm).map_err(&err)?;
+        self.check_design().map_err(&err)?;
         // Initial cylinder lengths from the exact kinematics of the initial state.
         let model = Model::compile(&arm, Formulation::Full).map_err(&err)?;
         self.check_memory(&model)
@@ -669,7 +685,61 @@ impl Scenario {
             at_equilibrium: self.initial.at_equilibrium,
             manoeuvre,
             control: self.control.clone(),
+            checks: self.checks,
+            stability: self.stability,
         })
+    }
+
+    /// Check the boom sections, the limits of the checks and the stability data against their
+    /// ranges in the field table.
+    fn check_design(&self) -> Result<(), ModelError> {
+        for (k, b) in self.booms.iter().enumerate() {
+            if let Some(section) = &b.section {
+                let f = |name: &str| format!("booms[{}].section.{name}", k + 1);
+                in_range(f("area"), section.area)?;
+                in_range(f("section_modulus"), section.section_modulus)?;
+            }
+        }
+        let c = &self.checks;
+        for (name, v) in [
+            ("platform_speed_vertical", c.platform_speed_vertical),
+            ("platform_speed_horizontal", c.platform_speed_horizontal),
+            ("platform_acceleration", c.platform_acceleration),
+            ("platform_tilt", c.platform_tilt),
+            ("residual_peak_to_peak", c.residual_peak_to_peak),
+            ("residual_peak_acceleration", c.residual_peak_acceleration),
+        ] {
+            in_range(format!("checks.{name}"), v)?;
+        }
+        if let Some(s) = &self.stability {
+            for (name, v) in [
+                ("chassis_mass", s.chassis_mass),
+                ("chassis_centre_of_gravity[1]", s.chassis_centre_of_gravity[0]),
+                ("chassis_centre_of_gravity[2]", s.chassis_centre_of_gravity[1]),
+                ("ground_level", s.ground_level),
+                ("wind_speed", s.wind_speed),
+                ("air_density", s.air_density),
+                ("platform_drag_area", s.platform_drag_area),
+                ("boom_drag_width", s.boom_drag_width),
+                ("manual_force", s.manual_force),
+                ("manual_force_height", s.manual_force_height),
+            ] {
+                in_range(format!("stability.{name}"), v)?;
+            }
+            let [rear, front] = s.tipping_lines;
+            if !(rear.is_finite() && front.is_finite() && rear < front) {
+                return Err(ModelError::Invalid {
+                    field: "stability.tipping_lines".into(),
+                    message: format!(
+                        "= [{}, {}]: expected {}",
+                        crate::model::Short(rear),
+                        crate::model::Short(front),
+                        fields::expected("stability.tipping_lines")
+                    ),
+                });
+            }
+        }
+        Ok(())
     }
 }
 
@@ -688,7 +758,19 @@ impl Scenario {
             .columns()
             .len();
         let twin = channels - 2 * (model.coordinates() - model.booms.len());
-        let per_sample = 8 * (channels + twin) + 24 * channels;
+        // The internal loads (analysis::loads): [N, V, M, EI v''] of every section, the
+        // position, force and moment of every joint, the chassis, platform and tip channels,
+        // and their text in loads.csv.
+        let attachments = model
+            .cylinders
+            .iter()
+            .flat_map(|c| c.ends)
+            .filter(|e| matches!(e, crate::model::CylinderEnd::Boom { .. }))
+            .count();
+        let nb = model.booms.len();
+        let sections = nb * crate::analysis::loads::DEFAULT_SECTIONS + attachments;
+        let loads = 8 * (4 * sections + 5 * nb + 9) + 24 * (4 * sections + 3 * nb + 3);
+        let per_sample = 8 * (channels + twin) + 24 * channels + loads;
         let grid = OutputGrid {
             t_end: self.time.t_end,
             dt_out: self.time.dt_out,
