@@ -11,7 +11,9 @@ mod simulate;
 use boomdyn::analysis::CylinderModel;
 use boomdyn::study::sweep::Shard;
 use boomdyn::study::{preset, PRESETS};
-use case::{AnimationArgs, CaseArgs, CheckArgs, ModelArgs, OutArgs, ReportArgs, RunArgs, ScenarioArgs};
+use case::{
+    AnimationArgs, CaseArgs, CheckArgs, ModelArgs, OutArgs, ReportArgs, RunArgs, ScenarioArgs,
+};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::ExitCode;

@@ -7,8 +7,8 @@ use boomdyn::io::output::{
     write_json, write_loads, write_paper_figures, write_results, CompareSummary, RunReport,
     RunSummary,
 };
-use boomdyn::study::run::RunOutcome;
 use boomdyn::io::report::Report;
+use boomdyn::study::run::RunOutcome;
 use boomdyn::study::run::{comparable, compare_set_up, Comparison, SetUp, Stage};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::ops::ControlFlow;
@@ -122,7 +122,7 @@ fn print_checks(outcome: &RunOutcome) {
         let at = c.time_s.map(|t| format!("{t:.3}")).unwrap_or_default();
         eprintln!(
             "{:<28} {:>12.4e} {:>12.4e} {:<6} {:>9}  {}",
-            c.name,
+            c.name.as_str(),
             c.value,
             c.limit,
             c.unit,
@@ -134,7 +134,7 @@ fn print_checks(outcome: &RunOutcome) {
 
 /// With `--strict`, an error naming the failed checks (after every output is written).
 fn strict(outcome: &RunOutcome, checks: &CheckArgs) -> Result<()> {
-    let failed: Vec<&str> = outcome.failed_checks().map(|c| c.name).collect();
+    let failed: Vec<&str> = outcome.failed_checks().map(|c| c.name.as_str()).collect();
     if checks.strict && !failed.is_empty() {
         bail!(
             "--strict: {} design check(s) failed: {}",
@@ -177,7 +177,12 @@ pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArgs) -
     let (written, page) = rayon::join(
         || -> Result<()> {
             write_results(&csv, &outcome.run.results)?;
-            write_loads(&loads_csv, &outcome.loads, outcome.stability.as_ref())?;
+            write_loads(
+                &loads_csv,
+                &outcome.model,
+                &outcome.run.results,
+                scenario.stability.as_ref(),
+            )?;
             write_json(&summary, &run_summary)?;
             Ok(())
         },
@@ -250,8 +255,9 @@ pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArg
             write_results(&case.out().join("rigid.csv"), &rigid.results)?;
             write_loads(
                 &case.out().join("loads.csv"),
-                &outcome.loads,
-                outcome.stability.as_ref(),
+                &outcome.model,
+                &flexible.results,
+                scenario.stability.as_ref(),
             )?;
             Ok(write_paper_figures(
                 case.out(),

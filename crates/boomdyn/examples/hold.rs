@@ -68,6 +68,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         },
         manoeuvre: None,
         control: ControlSettings::default(),
+        checks: Default::default(),
+        stability: None,
     };
     let comparison = compare(&scenario, "example", &mut boomdyn::study::run::quiet)?;
     let outcome = &comparison.outcome;

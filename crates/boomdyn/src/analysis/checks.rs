@@ -12,8 +12,7 @@
 //! each, the moment of everything on the machine (counterclockwise positive) is
 //!   M_T = M_O + (O - T) x F_O + (C - T) x (0, -m_c g) + M_wind + M_manual,
 //! with F_O and M_O the force and moment about O the arm and its grounded cylinders put on the
-//! chassis ([`crate::analysis::loads::ChassisLoads`]: the weight and d'Alembert inertia of the
-//! arm), a wind of dynamic pressure q = 1/2 rho v^2 on the platform (q A_p at P) and on each
+//! chassis ([`SampleLoads::chassis_force`]: the weight and d'Alembert inertia of the arm), a wind of dynamic pressure q = 1/2 rho v^2 on the platform (q A_p at P) and on each
 //! boom (q w |dY_k| at the middle of its chord, dY_k its vertical extent), horizontal and
 //! towards the tipping line, and the manual force, horizontal and outward (the sign of P_x)
 //! at a height h above P. The restoring moment is +M_T about the line at the larger X
@@ -21,8 +20,11 @@
 //! smallest value over the run and both lines, and the check asks it to stay >= 0. Wind and
 //! manual force are loads added to the simulated motion; they do not change it.
 
-use super::loads::ArmLoads;
+use super::loads::{
+    EnvelopeBuilder, LoadEnvelope, LoadSampler, SampleLoads, Tracker, DEFAULT_SECTIONS,
+};
 use super::metrics::MotionMetrics;
+use crate::model::{BoomSection, Model};
 use crate::simulation::Results;
 use serde::{Deserialize, Serialize};
 
@@ -157,11 +159,46 @@ pub struct StabilitySpec {
     pub manual_force_height: f64,
 }
 
+/// What a check checks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum CheckName {
+    /// Peak |dP_y/dt| (m/s).
+    PlatformSpeedVertical,
+    /// Peak |dP_x/dt| (m/s).
+    PlatformSpeedHorizontal,
+    /// Peak |a_P| (m/s^2).
+    PlatformAcceleration,
+    /// Peak tilt (rad).
+    PlatformTilt,
+    /// Detrended residual peak to peak (m).
+    ResidualPeakToPeak,
+    /// Residual peak acceleration (m/s^2).
+    ResidualPeakAcceleration,
+    /// Smallest restoring moment about a tipping line (N m).
+    StabilityMargin,
+}
+
+impl CheckName {
+    /// The name in files and tables.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            CheckName::PlatformSpeedVertical => "platform_speed_vertical",
+            CheckName::PlatformSpeedHorizontal => "platform_speed_horizontal",
+            CheckName::PlatformAcceleration => "platform_acceleration",
+            CheckName::PlatformTilt => "platform_tilt",
+            CheckName::ResidualPeakToPeak => "residual_peak_to_peak",
+            CheckName::ResidualPeakAcceleration => "residual_peak_acceleration",
+            CheckName::StabilityMargin => "stability_margin",
+        }
+    }
+}
+
 /// One check: a value of the run against its limit.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Check {
     /// What is checked.
-    pub name: &'static str,
+    pub name: CheckName,
     /// The run's value.
     pub value: f64,
     /// The limit.
@@ -179,10 +216,8 @@ pub struct Check {
 pub struct TippingLine {
     /// X of the line (m).
     pub x_m: f64,
-    /// Restoring moment at every sample (N m): > 0 keeps the machine on its outriggers.
-    #[serde(skip)]
-    pub restoring_moment: Vec<f64>,
-    /// Its smallest value (N m).
+    /// The smallest restoring moment over the run (N m): > 0 keeps the machine on its
+    /// outriggers.
     pub min_restoring_moment_n_m: f64,
     /// When (s).
     pub time_s: f64,
@@ -199,101 +234,180 @@ pub struct Stability {
     pub lines: Vec<TippingLine>,
 }
 
-/// Peak |value| and its sample.
-fn peak(values: impl Iterator<Item = f64>) -> (f64, usize) {
-    let (mut best, mut at) = (f64::NAN, 0);
-    for (i, v) in values.enumerate() {
-        if v.abs() > best || best.is_nan() && v.is_finite() {
-            best = v.abs();
-            at = i;
+/// The restoring moments (N m) about the two tipping lines of `spec` of the loads of one sample
+/// `s` with gravity `gravity` (m/s^2): with the wind and the manual force when `loaded`, else
+/// the weights and the arm's loads alone (see the module).
+pub fn restoring_moments(
+    s: &SampleLoads,
+    spec: &StabilitySpec,
+    gravity: f64,
+    loaded: bool,
+) -> [f64; 2] {
+    let q = 0.5 * spec.air_density * spec.wind_speed * spec.wind_speed;
+    let p = s.platform_position;
+    let mut out = [0.0; 2];
+    for (which, &x_t) in spec.tipping_lines.iter().enumerate() {
+        // +1: the line at the larger X, where tipping turns the machine clockwise.
+        let sense = if which == 1 { 1.0 } else { -1.0 };
+        let t = [x_t, spec.ground_level];
+        let c = spec.chassis_centre_of_gravity;
+        let f = s.chassis_force;
+        let mut m = s.chassis_moment + (-t[0]) * f[1] - (-t[1]) * f[0]
+            + (c[0] - t[0]) * (-spec.chassis_mass * gravity);
+        if loaded {
+            // Horizontal loads towards the line: (r - T) x (F, 0) = -(y - y_T) F.
+            m -= (p[1] - t[1]) * sense * q * spec.platform_drag_area;
+            for (k, j) in s.joints.iter().enumerate() {
+                let (a, b) = (j.position, s.joints.get(k + 1).map_or(p, |n| n.position));
+                let force = q * spec.boom_drag_width * (b[1] - a[1]).abs();
+                m -= (0.5 * (a[1] + b[1]) - t[1]) * sense * force;
+            }
+            let outward = if p[0] >= 0.0 { 1.0 } else { -1.0 };
+            m -= (p[1] + spec.manual_force_height - t[1]) * outward * spec.manual_force;
+        }
+        out[which] = sense * m;
+    }
+    out
+}
+
+/// The smallest restoring moment about each tipping line, sample by sample.
+struct StabilityBuilder {
+    spec: StabilitySpec,
+    gravity: f64,
+    at_rest: [f64; 2],
+    min: [(f64, f64); 2],
+}
+
+impl StabilityBuilder {
+    fn add(&mut self, s: &SampleLoads) {
+        let r = restoring_moments(s, &self.spec, self.gravity, true);
+        for (m, v) in self.min.iter_mut().zip(r) {
+            if v < m.0 || m.0.is_nan() && v.is_finite() {
+                *m = (v, s.time);
+            }
         }
     }
-    (best, at)
-}
 
-/// The restoring moments of `loads` on the machine of `spec` with gravity `gravity` (m/s^2).
-pub fn stability(loads: &ArmLoads, spec: &StabilitySpec, gravity: f64) -> Stability {
-    let q = 0.5 * spec.air_density * spec.wind_speed * spec.wind_speed;
-    let n = loads.time.len();
-    let joints = &loads.joints;
-    let last = joints.len() - 1;
-    let platform = |i: usize| [loads.platform_position[0][i], loads.platform_position[1][i]];
-    let lines = spec
-        .tipping_lines
-        .iter()
-        .enumerate()
-        .map(|(which, &x_t)| {
-            // +1: the line at the larger X, where tipping turns the machine clockwise.
-            let sense = if which == 1 { 1.0 } else { -1.0 };
-            let t = [x_t, spec.ground_level];
-            let chassis = {
-                let c = spec.chassis_centre_of_gravity;
-                (c[0] - t[0]) * (-spec.chassis_mass * gravity)
-            };
-            let moment = |i: usize, dynamic: bool| -> f64 {
-                let f = [loads.chassis.force[0][i], loads.chassis.force[1][i]];
-                let mut m = loads.chassis.moment[i] + (-t[0]) * f[1] - (-t[1]) * f[0] + chassis;
-                if dynamic {
-                    // Horizontal loads towards the line: (r - T) x (F, 0) = -(y - y_T) F.
-                    let towards = sense;
-                    let p = platform(i);
-                    m -= (p[1] - t[1]) * towards * q * spec.platform_drag_area;
-                    for k in 0..=last {
-                        let a = [joints[k].position[0][i], joints[k].position[1][i]];
-                        let b = if k < last {
-                            [joints[k + 1].position[0][i], joints[k + 1].position[1][i]]
-                        } else {
-                            p
-                        };
-                        let force = q * spec.boom_drag_width * (b[1] - a[1]).abs();
-                        m -= (0.5 * (a[1] + b[1]) - t[1]) * towards * force;
-                    }
-                    let outward = if p[0] >= 0.0 { 1.0 } else { -1.0 };
-                    m -= (p[1] + spec.manual_force_height - t[1]) * outward * spec.manual_force;
-                }
-                sense * m
-            };
-            let restoring: Vec<f64> = (0..n).map(|i| moment(i, true)).collect();
-            let (mut min, mut at) = (f64::NAN, 0);
-            for (i, &v) in restoring.iter().enumerate() {
-                if v < min || min.is_nan() && v.is_finite() {
-                    min = v;
-                    at = i;
-                }
-            }
-            TippingLine {
-                x_m: x_t,
-                min_restoring_moment_n_m: min,
-                time_s: loads.time.get(at).copied().unwrap_or(f64::NAN),
-                static_restoring_moment_n_m: if n > 0 {
-                    sense * {
-                        let f = loads.static_chassis;
-                        f.1 + (-t[0]) * f.0[1] - (-t[1]) * f.0[0] + chassis
-                    }
-                } else {
-                    f64::NAN
-                },
-                restoring_moment: restoring,
-            }
-        })
-        .collect();
-    Stability {
-        wind_pressure_pa: q,
-        lines,
+    fn finish(self) -> Stability {
+        let spec = &self.spec;
+        Stability {
+            wind_pressure_pa: 0.5 * spec.air_density * spec.wind_speed * spec.wind_speed,
+            lines: (0..2)
+                .map(|i| TippingLine {
+                    x_m: spec.tipping_lines[i],
+                    min_restoring_moment_n_m: self.min[i].0,
+                    time_s: self.min[i].1,
+                    static_restoring_moment_n_m: self.at_rest[i],
+                })
+                .collect(),
+        }
     }
 }
 
-/// The checks of a run: its `results`, their `loads` and `metrics`, against `limits`, with the
-/// stability margin when there is a `stability` analysis.
-pub fn checks(
+/// Peak platform speeds and tilt, sample by sample.
+#[derive(Default)]
+struct PlatformPeaks {
+    vertical: Tracker,
+    horizontal: Tracker,
+    tilt: Tracker,
+    start_angle: Option<f64>,
+}
+
+impl PlatformPeaks {
+    fn add(&mut self, s: &SampleLoads, levelled: bool) {
+        self.vertical.see(s.platform_velocity[1], s.time, 0);
+        self.horizontal.see(s.platform_velocity[0], s.time, 0);
+        let start = *self.start_angle.get_or_insert(s.tip_tangent_angle);
+        let tilt = if levelled {
+            s.tip_elastic_slope
+        } else {
+            s.tip_tangent_angle - start
+        };
+        self.tilt.see(tilt, s.time, 0);
+    }
+}
+
+/// What a run's design assessment gives: the load envelope, the stability, the checks.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Assessment {
+    /// The envelope of the internal loads.
+    pub envelope: LoadEnvelope,
+    /// The stability of the machine, with a `[stability]` table.
+    pub stability: Option<Stability>,
+    /// The checks against `limits`.
+    pub checks: Vec<Check>,
+}
+
+/// Everything the run's design checks need, in one pass over the samples of `results` (a run
+/// of `model`, with its `metrics`): the load envelope with the boom cross sections `sections`,
+/// the stability on the machine of `stability`, and the checks against `limits`. Nothing is
+/// stored per sample.
+pub fn assess(
+    model: &Model,
     results: &Results,
-    loads: &ArmLoads,
+    metrics: &MotionMetrics,
+    limits: &CheckLimits,
+    stability: Option<&StabilitySpec>,
+    sections: &[Option<BoomSection>],
+) -> Assessment {
+    let mut sampler = LoadSampler::new(model, DEFAULT_SECTIONS);
+    let (mut envelope, mut balance) = (None, None);
+    if !results.is_empty() {
+        let rest = sampler.at_rest(results, 0).clone();
+        balance = stability.map(|spec| StabilityBuilder {
+            spec: *spec,
+            gravity: model.gravity,
+            at_rest: restoring_moments(&rest, spec, model.gravity, false),
+            min: [(f64::NAN, f64::NAN); 2],
+        });
+        envelope = Some(EnvelopeBuilder::new(
+            &sampler,
+            DEFAULT_SECTIONS,
+            rest,
+            sections,
+        ));
+    }
+    let mut peaks = PlatformPeaks::default();
+    for i in 0..results.len() {
+        let s = sampler.sample(results, i);
+        if let Some(e) = &mut envelope {
+            e.add(s);
+        }
+        if let Some(b) = &mut balance {
+            b.add(s);
+        }
+        peaks.add(s, limits.platform_levelled);
+    }
+    let envelope = envelope.map_or_else(
+        || {
+            let empty = SampleLoads {
+                joints: vec![Default::default(); model.boom_count()],
+                cylinder_forces: vec![f64::NAN; model.cylinders.len()],
+                sections: vec![[f64::NAN; 4]; sampler.sections().len()],
+                ..Default::default()
+            };
+            EnvelopeBuilder::new(&sampler, DEFAULT_SECTIONS, empty, sections).finish()
+        },
+        EnvelopeBuilder::finish,
+    );
+    let stability = balance.map(StabilityBuilder::finish);
+    let checks = checks(results, &peaks, metrics, limits, stability.as_ref());
+    Assessment {
+        envelope,
+        stability,
+        checks,
+    }
+}
+
+/// The checks of a run: its `results`, the `peaks` of its platform and its `metrics`, against
+/// `limits`, with the stability margin when there is a `stability` analysis.
+fn checks(
+    results: &Results,
+    peaks: &PlatformPeaks,
     metrics: &MotionMetrics,
     limits: &CheckLimits,
     stability: Option<&Stability>,
 ) -> Vec<Check> {
-    let t = &results.time;
-    let at = |i: usize| t.get(i).copied();
     let below = |name, value: f64, limit: f64, unit, time_s| Check {
         name,
         value,
@@ -302,43 +416,64 @@ pub fn checks(
         passed: value <= limit,
         time_s,
     };
-    let mut out = Vec::new();
-    let (vy, iy) = peak(loads.platform_velocity[1].iter().copied());
-    out.push(below("platform_speed_vertical", vy, limits.platform_speed_vertical, "m/s", at(iy)));
-    let (vx, ix) = peak(loads.platform_velocity[0].iter().copied());
-    out.push(below("platform_speed_horizontal", vx, limits.platform_speed_horizontal, "m/s", at(ix)));
+    let at = |t: &Tracker| Some(t.time);
+    let mut out = vec![
+        below(
+            CheckName::PlatformSpeedVertical,
+            peaks.vertical.value,
+            limits.platform_speed_vertical,
+            "m/s",
+            at(&peaks.vertical),
+        ),
+        below(
+            CheckName::PlatformSpeedHorizontal,
+            peaks.horizontal.value,
+            limits.platform_speed_horizontal,
+            "m/s",
+            at(&peaks.horizontal),
+        ),
+    ];
     let p = &results.platform;
-    let (a, ia) = peak(p.ax.iter().zip(&p.ay).map(|(x, y)| x.hypot(*y)));
-    out.push(below("platform_acceleration", a, limits.platform_acceleration, "m/s^2", at(ia)));
-    let (tilt, it) = if limits.platform_levelled {
-        peak(loads.tip_elastic_slope.iter().copied())
-    } else {
-        let start = loads.tip_tangent_angle.first().copied().unwrap_or(0.0);
-        peak(loads.tip_tangent_angle.iter().map(|a| a - start))
-    };
-    out.push(below("platform_tilt", tilt, limits.platform_tilt, "rad", at(it)));
+    let mut acceleration = Tracker::default();
+    for (i, (x, y)) in p.ax.iter().zip(&p.ay).enumerate() {
+        acceleration.see(x.hypot(*y), results.time[i], i);
+    }
     out.push(below(
-        "residual_peak_to_peak",
+        CheckName::PlatformAcceleration,
+        acceleration.value,
+        limits.platform_acceleration,
+        "m/s^2",
+        at(&acceleration),
+    ));
+    out.push(below(
+        CheckName::PlatformTilt,
+        peaks.tilt.value,
+        limits.platform_tilt,
+        "rad",
+        at(&peaks.tilt),
+    ));
+    out.push(below(
+        CheckName::ResidualPeakToPeak,
         metrics.residual_vibration_peak_to_peak_m,
         limits.residual_peak_to_peak,
         "m",
         None,
     ));
     out.push(below(
-        "residual_peak_acceleration",
+        CheckName::ResidualPeakAcceleration,
         metrics.residual_peak_acceleration_m_s2,
         limits.residual_peak_acceleration,
         "m/s^2",
         None,
     ));
     if let Some(s) = stability {
-        let worst = s
-            .lines
-            .iter()
-            .min_by(|a, b| a.min_restoring_moment_n_m.total_cmp(&b.min_restoring_moment_n_m));
+        let worst = s.lines.iter().min_by(|a, b| {
+            a.min_restoring_moment_n_m
+                .total_cmp(&b.min_restoring_moment_n_m)
+        });
         if let Some(line) = worst {
             out.push(Check {
-                name: "stability_margin",
+                name: CheckName::StabilityMargin,
                 value: line.min_restoring_moment_n_m,
                 limit: 0.0,
                 unit: "N m",

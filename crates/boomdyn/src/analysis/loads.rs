@@ -41,7 +41,7 @@
 use crate::dynamics::kinematics::Jacobian;
 use crate::dynamics::size::Dynamic;
 use crate::dynamics::Workspace;
-use crate::model::{gauss_legendre, BoomSection, CylinderEnd, Model, ModeValue};
+use crate::model::{gauss_legendre, BoomSection, CylinderEnd, ModeValue, Model};
 use crate::simulation::Results;
 use serde::Serialize;
 
@@ -123,12 +123,8 @@ pub struct ArmLoads {
     pub tip_elastic_slope: Vec<f64>,
     /// Angle of the tangent at the tip of the last boom, th_N + atan v'(l) (rad).
     pub tip_tangent_angle: Vec<f64>,
-    /// The loads with z' = z'' = 0 at the first sample, section by section: [N, V, M, EI v''].
-    pub static_sections: Vec<[f64; 4]>,
-    /// The static pin forces |S(0)| of the joints (N).
-    pub static_joints: Vec<f64>,
-    /// The static force (N) and moment about O (N m) on the chassis.
-    pub static_chassis: ([f64; 2], f64),
+    /// The static loads ([`LoadSampler::at_rest`] at the first sample), if there is one.
+    pub at_rest: Option<SampleLoads>,
 }
 
 /// A point load's place on a boom: a cylinder end.
@@ -466,24 +462,148 @@ impl<'a> Evaluator<'a> {
     }
 }
 
-/// The internal loads of `results`, a run of `model`, at every sample, with `count` equally
-/// spaced sections per boom (ends included) plus every attachment point. A sample whose
-/// accelerations failed gets NaN.
+/// The pin at the base of one boom at one sample.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize)]
+pub struct JointSample {
+    /// Position of the pin (m).
+    pub position: [f64; 2],
+    /// Force it carries, S(0) of its boom (N).
+    pub force: [f64; 2],
+    /// The moment M(0) about it, the balance residual (N m).
+    pub moment: f64,
+}
+
+/// Everything the loads give at one sample.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct SampleLoads {
+    /// Time (s).
+    pub time: f64,
+    /// [N, V, M, EI v''] (N, N, N m, N m) of every section, in the order of
+    /// [`LoadSampler::sections`].
+    pub sections: Vec<[f64; 4]>,
+    /// The pin at the base of every boom.
+    pub joints: Vec<JointSample>,
+    /// Cylinder forces on the arm (N): what each end pin carries.
+    pub cylinder_forces: Vec<f64>,
+    /// Force on the chassis (N).
+    pub chassis_force: [f64; 2],
+    /// Its moment about the turret pivot O (N m).
+    pub chassis_moment: f64,
+    /// Platform position (m).
+    pub platform_position: [f64; 2],
+    /// Platform velocity (m/s).
+    pub platform_velocity: [f64; 2],
+    /// Elastic slope at the tip of the last boom, atan v'(l) (rad).
+    pub tip_elastic_slope: f64,
+    /// Angle of the tangent at the tip of the last boom, th_N + atan v'(l) (rad).
+    pub tip_tangent_angle: f64,
+}
+
+/// Evaluates the loads of the samples of a run one at a time, without storing them: the
+/// envelope, the checks and loads.csv each pass over the samples with one sampler.
+pub struct LoadSampler<'a> {
+    ev: Evaluator<'a>,
+    sections: Vec<Section>,
+    sample: SampleLoads,
+}
+
+impl<'a> LoadSampler<'a> {
+    /// A sampler of the runs of `model` with `count` equally spaced sections per boom (ends
+    /// included) plus every attachment point.
+    pub fn new(model: &'a Model, count: usize) -> LoadSampler<'a> {
+        let ev = Evaluator::new(model, count);
+        let sections = ev
+            .grids
+            .iter()
+            .enumerate()
+            .flat_map(|(k, g)| {
+                g.abscissae.iter().map(move |&x| Section {
+                    boom: k + 1,
+                    abscissa: x,
+                })
+            })
+            .collect();
+        LoadSampler {
+            ev,
+            sections,
+            sample: SampleLoads::default(),
+        }
+    }
+
+    /// The sections, boom by boom from the base outwards.
+    pub fn sections(&self) -> &[Section] {
+        &self.sections
+    }
+
+    /// The loads of sample `i` of `results` (a run of this sampler's model); NaN where the
+    /// accelerations of the sample failed.
+    pub fn sample(&mut self, results: &Results, i: usize) -> &SampleLoads {
+        self.evaluate(results, i, false)
+    }
+
+    /// The static loads of sample `i`: the same sums with z' = z'' = 0 (gravity and the
+    /// cylinder forces of that sample).
+    pub fn at_rest(&mut self, results: &Results, i: usize) -> &SampleLoads {
+        self.evaluate(results, i, true)
+    }
+
+    fn evaluate(&mut self, results: &Results, i: usize, rest: bool) -> &SampleLoads {
+        let model = self.ev.model;
+        let nz = model.coordinates();
+        let mut x = results.state(i);
+        let mut zddot = results.zddot(i);
+        if rest {
+            x[nz..].fill(0.0);
+            zddot.fill(0.0);
+        }
+        let (z, zdot) = x.split_at(nz);
+        let forces: Vec<f64> = results.cylinders.iter().map(|c| c.force[i]).collect();
+        self.ev.evaluate(z, zdot, &zddot, &forces);
+        let (chassis_force, chassis_moment) = self.ev.chassis(&forces);
+        let last = model.boom_count() - 1;
+        let b = &model.booms[last];
+        let slope: f64 = (0..b.modes)
+            .map(|p| mode_shape(model, last, p, b.length).slope * z[b.mode_offset + p])
+            .sum::<f64>()
+            .atan();
+        let s = &mut self.sample;
+        s.time = results.time[i];
+        s.sections.clone_from(&self.ev.sections);
+        s.joints.clear();
+        s.joints.extend(
+            self.ev
+                .joints
+                .iter()
+                .zip(&self.ev.frames)
+                .map(|(j, f)| JointSample {
+                    position: f.base,
+                    force: [j[0], j[1]],
+                    moment: j[2],
+                }),
+        );
+        s.cylinder_forces = forces;
+        s.chassis_force = chassis_force;
+        s.chassis_moment = chassis_moment;
+        s.platform_position = self.ev.platform.0;
+        s.platform_velocity = self.ev.platform.1;
+        s.tip_elastic_slope = slope;
+        s.tip_tangent_angle = z[b.theta_index] + slope;
+        &self.sample
+    }
+}
+
+/// The internal loads of `results`, a run of `model`, at every sample, collected in memory
+/// (for analyses that want the series; the run's envelope and loads.csv stream them instead),
+/// with `count` equally spaced sections per boom (ends included) plus every attachment point.
+/// A sample whose accelerations failed gets NaN.
 pub fn arm_loads(model: &Model, results: &Results, count: usize) -> ArmLoads {
-    let mut ev = Evaluator::new(model, count);
+    let mut sampler = LoadSampler::new(model, count);
     let n = results.len();
     let series = || Vec::with_capacity(n);
-    let mut sections: Vec<SectionLoads> = ev
-        .grids
+    let mut sections: Vec<SectionLoads> = sampler
+        .sections()
         .iter()
-        .enumerate()
-        .flat_map(|(k, g)| {
-            g.abscissae.iter().map(move |&x| Section {
-                boom: k + 1,
-                abscissa: x,
-            })
-        })
-        .map(|section| SectionLoads {
+        .map(|&section| SectionLoads {
             section,
             axial: series(),
             shear: series(),
@@ -506,63 +626,31 @@ pub fn arm_loads(model: &Model, results: &Results, count: usize) -> ArmLoads {
     let mut platform_position = [series(), series()];
     let mut platform_velocity = [series(), series()];
     let (mut tip_elastic_slope, mut tip_tangent_angle) = (series(), series());
-    let nz = model.coordinates();
-    let last = model.boom_count() - 1;
-    let forces_at =
-        |i: usize| -> Vec<f64> { results.cylinders.iter().map(|c| c.force[i]).collect() };
     for i in 0..n {
-        let x = results.state(i);
-        let (z, zdot) = x.split_at(nz);
-        let zddot = results.zddot(i);
-        let forces = forces_at(i);
-        ev.evaluate(z, zdot, &zddot, &forces);
-        for (s, v) in sections.iter_mut().zip(&ev.sections) {
-            s.axial.push(v[0]);
-            s.shear.push(v[1]);
-            s.moment.push(v[2]);
-            s.modal_moment.push(v[3]);
+        let s = sampler.sample(results, i);
+        for (out, v) in sections.iter_mut().zip(&s.sections) {
+            out.axial.push(v[0]);
+            out.shear.push(v[1]);
+            out.moment.push(v[2]);
+            out.modal_moment.push(v[3]);
         }
-        for (k, j) in joints.iter_mut().enumerate() {
-            let base = ev.frames[k].base;
-            j.position[0].push(base[0]);
-            j.position[1].push(base[1]);
-            j.force[0].push(ev.joints[k][0]);
-            j.force[1].push(ev.joints[k][1]);
-            j.moment.push(ev.joints[k][2]);
+        for (out, j) in joints.iter_mut().zip(&s.joints) {
+            for d in 0..2 {
+                out.position[d].push(j.position[d]);
+                out.force[d].push(j.force[d]);
+            }
+            out.moment.push(j.moment);
         }
-        let (f, m) = ev.chassis(&forces);
-        chassis.force[0].push(f[0]);
-        chassis.force[1].push(f[1]);
-        chassis.moment.push(m);
-        platform_position[0].push(ev.platform.0[0]);
-        platform_position[1].push(ev.platform.0[1]);
-        platform_velocity[0].push(ev.platform.1[0]);
-        platform_velocity[1].push(ev.platform.1[1]);
-        let b = &model.booms[last];
-        let slope: f64 = (0..b.modes)
-            .map(|p| mode_shape(model, last, p, b.length).slope * z[b.mode_offset + p])
-            .sum::<f64>()
-            .atan();
-        tip_elastic_slope.push(slope);
-        tip_tangent_angle.push(z[b.theta_index] + slope);
+        for d in 0..2 {
+            chassis.force[d].push(s.chassis_force[d]);
+            platform_position[d].push(s.platform_position[d]);
+            platform_velocity[d].push(s.platform_velocity[d]);
+        }
+        chassis.moment.push(s.chassis_moment);
+        tip_elastic_slope.push(s.tip_elastic_slope);
+        tip_tangent_angle.push(s.tip_tangent_angle);
     }
-    let (static_sections, static_joints, static_chassis) = if n > 0 {
-        let x = results.state(0);
-        let zero = vec![0.0; nz];
-        let forces = forces_at(0);
-        ev.evaluate(&x[..nz], &zero, &zero, &forces);
-        (
-            ev.sections.clone(),
-            ev.joints.iter().map(|j| j[0].hypot(j[1])).collect(),
-            ev.chassis(&forces),
-        )
-    } else {
-        (
-            vec![[f64::NAN; 4]; sections.len()],
-            vec![f64::NAN; joints.len()],
-            ([f64::NAN; 2], f64::NAN),
-        )
-    };
+    let at_rest = (n > 0).then(|| sampler.at_rest(results, 0).clone());
     ArmLoads {
         time: results.time.clone(),
         sections,
@@ -573,9 +661,7 @@ pub fn arm_loads(model: &Model, results: &Results, count: usize) -> ArmLoads {
         platform_velocity,
         tip_elastic_slope,
         tip_tangent_angle,
-        static_sections,
-        static_joints,
-        static_chassis,
+        at_rest,
     }
 }
 
@@ -586,39 +672,54 @@ pub struct Peak {
     pub value: f64,
     /// When (s).
     pub time_s: f64,
-    /// The static value ([`ArmLoads::static_sections`], [`ArmLoads::static_joints`]).
+    /// The static value ([`LoadSampler::at_rest`] at the first sample).
     pub static_value: f64,
     /// value / static_value: the dynamic factor (NaN when the static value is 0).
     pub dynamic_factor: f64,
 }
 
-impl Peak {
-    fn of<'a>(
-        time: &[f64],
-        series: impl IntoIterator<Item = &'a [f64]>,
-        static_value: f64,
-    ) -> (Peak, usize) {
-        let (mut value, mut at, mut which) = (f64::NAN, 0, 0);
-        for (w, s) in series.into_iter().enumerate() {
-            for (i, v) in s.iter().enumerate() {
-                if v.abs() > value || value.is_nan() && v.is_finite() {
-                    value = v.abs();
-                    at = i;
-                    which = w;
-                }
-            }
+/// The largest |value| seen, when, and where (an index the caller gives).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Tracker {
+    pub(crate) value: f64,
+    pub(crate) time: f64,
+    pub(crate) at: usize,
+}
+
+impl Default for Tracker {
+    fn default() -> Self {
+        Tracker {
+            value: f64::NAN,
+            time: f64::NAN,
+            at: 0,
         }
-        let peak = Peak {
-            value,
-            time_s: time.get(at).copied().unwrap_or(f64::NAN),
+    }
+}
+
+impl Tracker {
+    /// Keep |v| at time `t` and place `at` if it is the largest so far (NaN never is).
+    pub(crate) fn see(&mut self, v: f64, t: f64, at: usize) {
+        let v = v.abs();
+        if v > self.value || self.value.is_nan() && v.is_finite() {
+            *self = Tracker {
+                value: v,
+                time: t,
+                at,
+            };
+        }
+    }
+
+    fn peak(&self, static_value: f64) -> Peak {
+        Peak {
+            value: self.value,
+            time_s: self.time,
             static_value,
             dynamic_factor: if static_value != 0.0 {
-                value / static_value
+                self.value / static_value
             } else {
                 f64::NAN
             },
-        };
-        (peak, which)
+        }
     }
 }
 
@@ -667,108 +768,131 @@ pub struct LoadEnvelope {
     pub joint_moment_residual_n_m: f64,
 }
 
-impl ArmLoads {
-    /// The envelope, with the cross sections `sections` of the booms (one entry per boom) for
-    /// the nominal stresses.
-    pub fn envelope(
-        &self,
-        sections_per_boom: usize,
-        sections: &[Option<BoomSection>],
-    ) -> LoadEnvelope {
-        let t = &self.time;
-        let booms = (1..=self.joints.len())
+/// Builds the [`LoadEnvelope`] sample by sample.
+pub(crate) struct EnvelopeBuilder {
+    sections: Vec<Section>,
+    count: usize,
+    properties: Vec<Option<BoomSection>>,
+    at_rest: SampleLoads,
+    /// Per boom: M, V, N, stress (at = section index).
+    booms: Vec<[Tracker; 4]>,
+    modal: Vec<f64>,
+    /// Joints, then cylinders.
+    pins: Vec<Tracker>,
+    residual: f64,
+}
+
+fn nominal(p: &BoomSection, n: f64, m: f64) -> f64 {
+    n.abs() / p.area + m.abs() / p.section_modulus
+}
+
+impl EnvelopeBuilder {
+    /// An envelope of the sections of `sampler` with the static loads `at_rest` and the boom
+    /// cross sections `properties` (one per boom).
+    pub(crate) fn new(
+        sampler: &LoadSampler<'_>,
+        count: usize,
+        at_rest: SampleLoads,
+        properties: &[Option<BoomSection>],
+    ) -> EnvelopeBuilder {
+        let nb = at_rest.joints.len();
+        EnvelopeBuilder {
+            sections: sampler.sections().to_vec(),
+            count,
+            properties: (0..nb)
+                .map(|k| properties.get(k).copied().flatten())
+                .collect(),
+            booms: vec![[Tracker::default(); 4]; nb],
+            modal: vec![0.0; nb],
+            pins: vec![Tracker::default(); nb + at_rest.cylinder_forces.len()],
+            residual: 0.0,
+            at_rest,
+        }
+    }
+
+    /// Take in one sample.
+    pub(crate) fn add(&mut self, s: &SampleLoads) {
+        let t = s.time;
+        for (i, (section, v)) in self.sections.iter().zip(&s.sections).enumerate() {
+            let k = section.boom - 1;
+            let b = &mut self.booms[k];
+            b[0].see(v[2], t, i);
+            b[1].see(v[1], t, i);
+            b[2].see(v[0], t, i);
+            if let Some(p) = &self.properties[k] {
+                b[3].see(nominal(p, v[0], v[2]), t, i);
+            }
+            self.modal[k] = self.modal[k].max(v[3].abs());
+        }
+        let nb = s.joints.len();
+        for (k, j) in s.joints.iter().enumerate() {
+            self.pins[k].see(j.force[0].hypot(j.force[1]), t, k);
+            self.residual = self.residual.max(j.moment.abs());
+        }
+        for (c, f) in s.cylinder_forces.iter().enumerate() {
+            self.pins[nb + c].see(*f, t, c);
+        }
+    }
+
+    /// The envelope of the samples taken in.
+    pub(crate) fn finish(self) -> LoadEnvelope {
+        let rest = &self.at_rest;
+        let nb = self.booms.len();
+        let booms = (0..nb)
             .map(|k| {
-                let of_boom: Vec<usize> = (0..self.sections.len())
-                    .filter(|&i| self.sections[i].section.boom == k)
-                    .collect();
-                let static_max = |q: usize| {
-                    of_boom
+                let of_boom = || {
+                    self.sections
                         .iter()
-                        .map(|&i| self.static_sections[i][q].abs())
-                        .fold(0.0, f64::max)
+                        .zip(&rest.sections)
+                        .filter(move |(s, _)| s.boom == k + 1)
+                        .map(|(_, v)| v)
                 };
-                let (moment, at) = Peak::of(
-                    t,
-                    of_boom.iter().map(|&i| &self.sections[i].moment[..]),
-                    static_max(2),
-                );
-                let (shear, _) = Peak::of(
-                    t,
-                    of_boom.iter().map(|&i| &self.sections[i].shear[..]),
-                    static_max(1),
-                );
-                let (axial, _) = Peak::of(
-                    t,
-                    of_boom.iter().map(|&i| &self.sections[i].axial[..]),
-                    static_max(0),
-                );
-                let modal_moment = of_boom
-                    .iter()
-                    .flat_map(|&i| self.sections[i].modal_moment.iter())
-                    .map(|v| v.abs())
-                    .fold(0.0, f64::max);
-                let stress = sections.get(k - 1).copied().flatten().map(|p| {
-                    let nominal = |n: f64, m: f64| n.abs() / p.area + m.abs() / p.section_modulus;
-                    let series: Vec<Vec<f64>> = of_boom
-                        .iter()
-                        .map(|&i| {
-                            let s = &self.sections[i];
-                            s.axial
-                                .iter()
-                                .zip(&s.moment)
-                                .map(|(&n, &m)| nominal(n, m))
-                                .collect()
-                        })
-                        .collect();
-                    let static_stress = of_boom
-                        .iter()
-                        .map(|&i| nominal(self.static_sections[i][0], self.static_sections[i][2]))
+                let static_max = |q: usize| of_boom().map(|v| v[q].abs()).fold(0.0, f64::max);
+                let [m, v, n, stress] = &self.booms[k];
+                let abscissa = |t: &Tracker| self.sections[t.at].abscissa;
+                let stress = self.properties[k].map(|p| {
+                    let st = of_boom()
+                        .map(|v| nominal(&p, v[0], v[2]))
                         .fold(0.0, f64::max);
-                    let (peak, at) = Peak::of(t, series.iter().map(|s| &s[..]), static_stress);
-                    (peak, self.sections[of_boom[at]].section.abscissa)
+                    (stress.peak(st), abscissa(stress))
                 });
                 BoomEnvelope {
-                    boom: k,
-                    moment_n_m: moment,
-                    moment_abscissa_m: self.sections[of_boom[at]].section.abscissa,
-                    shear_n: shear,
-                    axial_n: axial,
-                    modal_moment_n_m: modal_moment,
+                    boom: k + 1,
+                    moment_n_m: m.peak(static_max(2)),
+                    moment_abscissa_m: abscissa(m),
+                    shear_n: v.peak(static_max(1)),
+                    axial_n: n.peak(static_max(0)),
+                    modal_moment_n_m: self.modal[k],
                     stress_pa: stress.map(|s| s.0),
                     stress_abscissa_m: stress.map(|s| s.1),
                 }
             })
             .collect();
-        let mut pins: Vec<PinEnvelope> = self
-            .joints
+        let pins = self
+            .pins
             .iter()
-            .zip(&self.static_joints)
-            .map(|(j, &st)| {
-                let magnitude: Vec<f64> =
-                    j.force[0].iter().zip(&j.force[1]).map(|(x, y)| x.hypot(*y)).collect();
+            .enumerate()
+            .map(|(i, t)| {
+                let (pin, st) = if i < nb {
+                    let f = rest.joints[i].force;
+                    (format!("joint {}", i + 1), f[0].hypot(f[1]))
+                } else {
+                    (
+                        format!("cylinder {}", i - nb + 1),
+                        rest.cylinder_forces[i - nb].abs(),
+                    )
+                };
                 PinEnvelope {
-                    pin: format!("joint {}", j.boom),
-                    force_n: Peak::of(t, [&magnitude[..]], st).0,
+                    pin,
+                    force_n: t.peak(st),
                 }
             })
             .collect();
-        pins.extend(self.cylinder_forces.iter().enumerate().map(|(j, f)| {
-            let st = f.first().map_or(f64::NAN, |f| f.abs());
-            PinEnvelope {
-                pin: format!("cylinder {}", j + 1),
-                force_n: Peak::of(t, [&f[..]], st).0,
-            }
-        }));
         LoadEnvelope {
-            sections_per_boom,
+            sections_per_boom: self.count,
             booms,
             pins,
-            joint_moment_residual_n_m: self
-                .joints
-                .iter()
-                .flat_map(|j| j.moment.iter())
-                .map(|m| m.abs())
-                .fold(0.0, f64::max),
+            joint_moment_residual_n_m: self.residual,
         }
     }
 }

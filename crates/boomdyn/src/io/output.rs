@@ -2,10 +2,11 @@
 //! (to a temporary name in the same folder, then renamed). Numbers are written in Rust's
 //! shortest round-trip form, which parses back to the same values.
 
-use crate::analysis::checks::{Check, Stability};
-use crate::analysis::loads::{ArmLoads, LoadEnvelope};
+use crate::analysis::checks::{restoring_moments, Check, Stability, StabilitySpec};
+use crate::analysis::loads::{LoadEnvelope, LoadSampler, DEFAULT_SECTIONS};
 use crate::analysis::metrics::MotionMetrics;
 use crate::analysis::Deviations;
+use crate::model::Model;
 use crate::simulation::{Results, RunResult};
 use crate::solve::SolverStatistics;
 use crate::study::case::ShaperTuning;
@@ -67,6 +68,15 @@ pub fn prepare_folder(dir: &Path) -> Result<(), OutputError> {
 /// Write `bytes` to `path` through a temporary file in the same folder and a rename, so that
 /// readers see the old file or the complete new one, never a part.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    write_atomically_with(path, |w| w.write_all(bytes))
+}
+
+/// [`write_atomically`] with the content written by `write` into a buffered writer of the
+/// temporary file, so that a large file is never held in memory.
+pub fn write_atomically_with(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+) -> Result<(), OutputError> {
     let fail = |source| OutputError {
         path: path.to_owned(),
         source,
@@ -92,7 +102,11 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     #[cfg(unix)]
     builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
     let mut file = builder.tempfile_in(dir).map_err(fail)?;
-    file.write_all(bytes).map_err(fail)?;
+    {
+        let mut buffered = io::BufWriter::new(file.as_file_mut());
+        write(&mut buffered).map_err(fail)?;
+        buffered.flush().map_err(fail)?;
+    }
     file.as_file().sync_all().map_err(fail)?;
     // On failure the temporary file is removed when the returned one is dropped.
     file.persist(path).map_err(|e| fail(e.error))?;
@@ -102,31 +116,18 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
 /// The results as CSV text: a header line of column names ([`Results::columns`]), then one
 /// row per sample, every number in Rust's shortest round-trip form.
 pub fn results_csv(results: &Results) -> String {
-    let columns = results.columns();
-    let names: Vec<String> = columns.iter().map(|c| c.name.clone()).collect();
-    let values: Vec<&[f64]> = columns.iter().map(|c| c.values).collect();
-    columns_csv(&names, &values)
-}
-
-/// Write the results to `path` as CSV.
-pub fn write_results(path: &Path, results: &Results) -> Result<(), OutputError> {
-    write_atomically(path, results_csv(results).as_bytes())
-}
-
-/// Columns as CSV text: a header of `names`, then one row per sample (each column
-/// holds one value per sample), every number in Rust's shortest round-trip form.
-fn columns_csv(names: &[String], columns: &[&[f64]]) -> String {
     use std::fmt::Write as _;
-    let rows = columns.first().map_or(0, |c| c.len());
-    let bytes = Vec::with_capacity(rows * columns.len() * 12);
+    let columns = results.columns();
+    let bytes = Vec::with_capacity(results.len() * columns.len() * 12);
     let mut w = csv::WriterBuilder::new().from_writer(bytes);
     // Writing into memory cannot fail, and every cell is ASCII.
-    w.write_record(names).expect("CSV into memory");
+    w.write_record(columns.iter().map(|c| c.name.as_str()))
+        .expect("CSV into memory");
     let mut cell = String::new();
-    for i in 0..rows {
-        for col in columns {
+    for i in 0..results.len() {
+        for col in &columns {
             cell.clear();
-            let _ = write!(cell, "{}", col[i]);
+            let _ = write!(cell, "{}", col.values[i]);
             w.write_field(&cell).expect("CSV into memory");
         }
         w.write_record(None::<&[u8]>).expect("CSV into memory");
@@ -134,59 +135,77 @@ fn columns_csv(names: &[String], columns: &[&[f64]]) -> String {
     String::from_utf8(w.into_inner().expect("CSV into memory")).expect("ASCII cells")
 }
 
-/// The internal loads as CSV text (loads.csv): `t [s]`, then for every section
-/// `b{k}@{x}m:N [N]`, `:V [N]`, `:M [N*m]` (force summation) and `:EIv'' [N*m]` (mode series),
-/// with k the boom from 1 and x the abscissa in m; for every joint `joint{k}:Fx [N]`, `:Fy [N]`,
-/// `:M [N*m]` (the balance residual); `chassis:Fx [N]`, `:Fy [N]`, `:M_O [N*m]`; and with a
-/// stability analysis `tipping@{x}m:restoring [N*m]` for both tipping lines.
-pub fn loads_csv(loads: &ArmLoads, stability: Option<&Stability>) -> String {
-    let mut names = vec!["t [s]".to_string()];
-    let mut columns: Vec<&[f64]> = vec![&loads.time];
-    for s in &loads.sections {
-        let at = format!("b{}@{:.4}m", s.section.boom, s.section.abscissa);
-        for (q, unit, v) in [
-            ("N", "N", &s.axial),
-            ("V", "N", &s.shear),
-            ("M", "N*m", &s.moment),
-            ("EIv''", "N*m", &s.modal_moment),
-        ] {
-            names.push(format!("{at}:{q} [{unit}]"));
-            columns.push(v);
-        }
-    }
-    for j in &loads.joints {
-        for (q, unit, v) in [
-            ("Fx", "N", &j.force[0]),
-            ("Fy", "N", &j.force[1]),
-            ("M", "N*m", &j.moment),
-        ] {
-            names.push(format!("joint{}:{q} [{unit}]", j.boom));
-            columns.push(v);
-        }
-    }
-    let c = &loads.chassis;
-    for (q, unit, v) in [
-        ("Fx", "N", &c.force[0]),
-        ("Fy", "N", &c.force[1]),
-        ("M_O", "N*m", &c.moment),
-    ] {
-        names.push(format!("chassis:{q} [{unit}]"));
-        columns.push(v);
-    }
-    for line in stability.iter().flat_map(|s| &s.lines) {
-        names.push(format!("tipping@{:.4}m:restoring [N*m]", line.x_m));
-        columns.push(&line.restoring_moment);
-    }
-    columns_csv(&names, &columns)
+/// Write the results to `path` as CSV.
+pub fn write_results(path: &Path, results: &Results) -> Result<(), OutputError> {
+    write_atomically(path, results_csv(results).as_bytes())
 }
 
-/// Write the internal loads to `path` as CSV ([`loads_csv`]).
+/// Write the internal loads of `results`, a run of `model`, to `path` as CSV (loads.csv), sample
+/// by sample without storing them: `t [s]`, then for every section `b{k}@{x}m:N [N]`,
+/// `:V [N]`, `:M [N*m]` (force summation) and `:EIv'' [N*m]` (mode series), with k the boom
+/// from 1 and x the abscissa in m; for every joint `joint{k}:Fx [N]`, `:Fy [N]`, `:M [N*m]`
+/// (the balance residual); `chassis:Fx [N]`, `:Fy [N]`, `:M_O [N*m]`; and with a `stability`
+/// table `tipping@{x}m:restoring [N*m]` for both tipping lines (wind and manual force
+/// included). Numbers in Rust's shortest round-trip form.
 pub fn write_loads(
     path: &Path,
-    loads: &ArmLoads,
-    stability: Option<&Stability>,
+    model: &Model,
+    results: &Results,
+    stability: Option<&StabilitySpec>,
 ) -> Result<(), OutputError> {
-    write_atomically(path, loads_csv(loads, stability).as_bytes())
+    let mut sampler = LoadSampler::new(model, DEFAULT_SECTIONS);
+    let mut names = vec!["t [s]".to_string()];
+    for s in sampler.sections() {
+        let at = format!("b{}@{:.4}m", s.boom, s.abscissa);
+        for (q, unit) in [("N", "N"), ("V", "N"), ("M", "N*m"), ("EIv''", "N*m")] {
+            names.push(format!("{at}:{q} [{unit}]"));
+        }
+    }
+    for k in 1..=model.booms.len() {
+        for (q, unit) in [("Fx", "N"), ("Fy", "N"), ("M", "N*m")] {
+            names.push(format!("joint{k}:{q} [{unit}]"));
+        }
+    }
+    for (q, unit) in [("Fx", "N"), ("Fy", "N"), ("M_O", "N*m")] {
+        names.push(format!("chassis:{q} [{unit}]"));
+    }
+    for x in stability.iter().flat_map(|s| s.tipping_lines) {
+        names.push(format!("tipping@{x:.4}m:restoring [N*m]"));
+    }
+    write_atomically_with(path, |out| {
+        let mut w = csv::WriterBuilder::new().from_writer(out);
+        w.write_record(&names)?;
+        let mut row: Vec<f64> = Vec::with_capacity(names.len());
+        for i in 0..results.len() {
+            let s = sampler.sample(results, i);
+            row.clear();
+            row.push(s.time);
+            row.extend(s.sections.iter().flatten());
+            for j in &s.joints {
+                row.extend([j.force[0], j.force[1], j.moment]);
+            }
+            row.extend(s.chassis_force);
+            row.push(s.chassis_moment);
+            if let Some(spec) = stability {
+                row.extend(restoring_moments(s, spec, model.gravity, true));
+            }
+            write_row(&mut w, &row)?;
+        }
+        w.flush()
+    })
+}
+
+/// One row of numbers in Rust's shortest round-trip form.
+fn write_row<W: Write>(w: &mut csv::Writer<W>, row: &[f64]) -> io::Result<()> {
+    use std::fmt::Write as _;
+    let mut cell = String::new();
+    for v in row {
+        cell.clear();
+        let _ = write!(cell, "{v}");
+        w.write_field(&cell)?;
+    }
+    w.write_record(None::<&[u8]>)?;
+    Ok(())
 }
 
 /// What one run did, for summary.json.

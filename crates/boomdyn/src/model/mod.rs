@@ -13,7 +13,9 @@ mod invariants;
 mod mode;
 mod quadrature;
 
-pub use arm::{Arm, Attachment, Boom, BoomSection, Cylinder, PassiveLaw, Platform, DEFAULT_LOCKED_STIFFNESS};
+pub use arm::{
+    Arm, Attachment, Boom, BoomSection, Cylinder, PassiveLaw, Platform, DEFAULT_LOCKED_STIFFNESS,
+};
 pub(crate) use compiled::mode_count;
 pub(crate) use compiled::validate;
 pub(crate) use compiled::CylinderEnd;
@@ -22,8 +24,8 @@ pub use drive::{typical as typical_hydraulics, Drive, HydraulicCylinder};
 pub use error::ModelError;
 pub(crate) use error::Short;
 pub(crate) use error::{finite, non_negative, positive};
-pub(crate) use quadrature::gauss_legendre;
 pub use mode::{ModeFamily, ModeValue};
+pub(crate) use quadrature::gauss_legendre;
 
 use serde::{Deserialize, Serialize};
 

@@ -327,7 +327,11 @@ impl Results {
     /// # Panics
     /// If `i` is not below [`Results::len`].
     pub fn zddot(&self, i: usize) -> Vec<f64> {
-        let mut a: Vec<f64> = self.booms.iter().map(|b| b.angular_acceleration[i]).collect();
+        let mut a: Vec<f64> = self
+            .booms
+            .iter()
+            .map(|b| b.angular_acceleration[i])
+            .collect();
         for b in &self.booms {
             a.extend(b.modes.iter().map(|m| m.acceleration[i]));
         }

@@ -11,27 +11,27 @@ use crate::solve::SolverSettings;
 pub const PRESETS: [(&str, &str); 6] = [
     (
         "free",
-        "the paper's arm without cylinders falling under gravity for 1 s: total energy must stay constant",
+        "the paper's arm without cylinders falling under gravity for 1 s: total energy must stay constant; falling, it exceeds the platform speed, acceleration and residual-vibration limits on purpose",
     ),
     (
         "collapse",
-        "the paper's arm with f0 = 0: nothing holds it up; 1 s",
+        "the paper's arm with f0 = 0: nothing holds it up; 1 s; falling, it exceeds the platform speed, acceleration and residual-vibration limits on purpose",
     ),
     (
         "hold",
-        "the paper's arm with f0 holding the rigid arm at rest at the initial pose; the flexible booms vibrate about it; 5 s (default)",
+        "the paper's arm with f0 holding the rigid arm at rest at the initial pose; the flexible booms vibrate about it; 5 s (default); released undeflected and undamped, the booms ring at 74-80 Hz and the platform acceleration exceeds the 2 m/s^2 and residual 1 m/s^2 limits on purpose",
     ),
     (
         "luffing",
-        "hydraulic drives raise boom 1 by 20 degrees in 6 s (quintic) while boom 2 keeps its absolute angle; 5 s of residual vibration after",
+        "hydraulic drives raise boom 1 by 20 degrees in 6 s (quintic) while boom 2 keeps its absolute angle; 5 s of residual vibration after; the platform moves at up to 0.78 m/s horizontally (0.82 m/s in all), above the 0.7 m/s limit, on purpose",
     ),
     (
         "unfold",
-        "hydraulic drives open boom 2 by 40 degrees in 5 s (quintic) with boom 1 held; 5 s of residual vibration after",
+        "hydraulic drives open boom 2 by 40 degrees in 5 s (quintic) with boom 1 held; 5 s of residual vibration after; the platform reaches 1.5 m/s vertically and 1.8 m/s horizontally, above the 0.4 and 0.7 m/s limits, on purpose",
     ),
     (
         "estop",
-        "the luffing motion stopped abruptly half way (valves closed at 3.5 s); 5 s after the stop",
+        "the luffing motion stopped abruptly half way (valves closed at 3.5 s); 5 s after the stop; the stop exceeds the platform speed, acceleration and residual-vibration limits on purpose",
     ),
 ];
 

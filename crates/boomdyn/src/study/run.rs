@@ -8,11 +8,11 @@
 
 use super::case::{Case, CaseError, Drives, ShaperTuning};
 use super::scenario::{PreparedRun, Scenario, ScenarioError};
-use crate::analysis::checks::{checks, stability, Check, Stability};
-use crate::analysis::loads::{arm_loads, ArmLoads, LoadEnvelope, DEFAULT_SECTIONS};
+use crate::analysis::checks::{assess, Assessment, Check, CheckName, Stability};
+use crate::analysis::loads::LoadEnvelope;
 use crate::analysis::metrics::{compare as deviations, motion_metrics, Deviations, MotionMetrics};
 use crate::analysis::modal::ClosedLoop;
-use crate::model::Formulation;
+use crate::model::{Formulation, Model};
 use crate::simulation::RunResult;
 use std::ops::ControlFlow;
 
@@ -53,9 +53,10 @@ pub struct RunOutcome {
     pub shaper: Option<ShaperTuning>,
     /// Cylinder forces at t = 0 (N): the hold or given preloads.
     pub initial_forces: Vec<f64>,
-    /// Internal loads of [`RunOutcome::run`] at every sample (what loads.csv holds).
-    pub loads: ArmLoads,
-    /// Their envelope: peaks, where and when, dynamic factors, stresses.
+    /// The compiled model of [`RunOutcome::run`], for its internal loads at every sample
+    /// ([`crate::analysis::loads::LoadSampler`], loads.csv).
+    pub model: Model,
+    /// The envelope of its internal loads: peaks, where and when, dynamic factors, stresses.
     pub envelope: LoadEnvelope,
     /// The stability of the machine, when the scenario has a `[stability]` table.
     pub stability: Option<Stability>,
@@ -67,6 +68,11 @@ impl RunOutcome {
     /// The checks that failed.
     pub fn failed_checks(&self) -> impl Iterator<Item = &Check> {
         self.checks.iter().filter(|c| !c.passed)
+    }
+
+    /// The check `name`, if the run has it (the stability margin needs a `[stability]` table).
+    pub fn check(&self, name: CheckName) -> Option<&Check> {
+        self.checks.iter().find(|c| c.name == name)
     }
 }
 
@@ -164,18 +170,18 @@ impl SetUp {
             .simulate(grid, solver, &mut |t| progress(Stage::Ideal, t))
             .map_err(setup(&origin))?;
         let metrics = motion_metrics(&run.results, &ideal.results, case.actuation.motion_end());
-        let loads = arm_loads(&case.model, &run.results, DEFAULT_SECTIONS);
         let sections: Vec<_> = prepared.arm.booms.iter().map(|b| b.section).collect();
-        let envelope = loads.envelope(DEFAULT_SECTIONS, &sections);
-        let stability = prepared
-            .stability
-            .map(|s| stability(&loads, &s, prepared.arm.gravity));
-        let checks = checks(
+        let Assessment {
+            envelope,
+            stability,
+            checks,
+        } = assess(
+            &case.model,
             &run.results,
-            &loads,
             &metrics,
             &prepared.checks,
-            stability.as_ref(),
+            prepared.stability.as_ref(),
+            &sections,
         );
         Ok(RunOutcome {
             scenario,
@@ -184,7 +190,7 @@ impl SetUp {
             metrics,
             shaper: case.tuning,
             initial_forces: case.initial_forces,
-            loads,
+            model: case.model,
             envelope,
             stability,
             checks,

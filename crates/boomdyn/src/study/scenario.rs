@@ -714,8 +714,14 @@ impl Scenario {
         if let Some(s) = &self.stability {
             for (name, v) in [
                 ("chassis_mass", s.chassis_mass),
-                ("chassis_centre_of_gravity[1]", s.chassis_centre_of_gravity[0]),
-                ("chassis_centre_of_gravity[2]", s.chassis_centre_of_gravity[1]),
+                (
+                    "chassis_centre_of_gravity[1]",
+                    s.chassis_centre_of_gravity[0],
+                ),
+                (
+                    "chassis_centre_of_gravity[2]",
+                    s.chassis_centre_of_gravity[1],
+                ),
                 ("ground_level", s.ground_level),
                 ("wind_speed", s.wind_speed),
                 ("air_density", s.air_density),
@@ -727,16 +733,15 @@ impl Scenario {
                 in_range(format!("stability.{name}"), v)?;
             }
             let [rear, front] = s.tipping_lines;
-            if !(rear.is_finite() && front.is_finite() && rear < front) {
-                return Err(ModelError::Invalid {
-                    field: "stability.tipping_lines".into(),
-                    message: format!(
-                        "= [{}, {}]: expected {}",
-                        crate::model::Short(rear),
-                        crate::model::Short(front),
-                        fields::expected("stability.tipping_lines")
-                    ),
-                });
+            let expected = fields::expected("stability.tipping_lines");
+            for (i, v) in [rear, front].into_iter().enumerate() {
+                if !v.is_finite() || (i == 1 && v <= rear) {
+                    return Err(ModelError::OutOfRange {
+                        field: format!("stability.tipping_lines[{}]", i + 1),
+                        value: v,
+                        expected,
+                    });
+                }
             }
         }
         Ok(())
@@ -750,27 +755,19 @@ pub const MAX_RESULT_BYTES: usize = 2 << 30;
 impl Scenario {
     /// Refuse an output grid whose samples would not fit [`MAX_RESULT_BYTES`]: per sample, 8
     /// bytes for every channel of the run (the columns of `model`'s results: the full
-    /// formulation, an upper bound for the rigid one) and of its rigid twin (the same without
-    /// the modal coordinates and rates), and about 24 bytes of CSV text for every channel of
-    /// the run. Checked before the samples are allocated.
+    /// formulation, an upper bound for the rigid one, and its accelerations) and of its rigid
+    /// twin (the same without the modal coordinates and rates), and about 24 bytes of CSV text
+    /// for every channel of the run. Checked before the samples are allocated.
     fn check_memory(&self, model: &Model) -> Result<(), SettingsError> {
         let channels = crate::simulation::Results::for_model(model, 0)
             .columns()
             .len();
         let twin = channels - 2 * (model.coordinates() - model.booms.len());
-        // The internal loads (analysis::loads): [N, V, M, EI v''] of every section, the
-        // position, force and moment of every joint, the chassis, platform and tip channels,
-        // and their text in loads.csv.
-        let attachments = model
-            .cylinders
-            .iter()
-            .flat_map(|c| c.ends)
-            .filter(|e| matches!(e, crate::model::CylinderEnd::Boom { .. }))
-            .count();
-        let nb = model.booms.len();
-        let sections = nb * crate::analysis::loads::DEFAULT_SECTIONS + attachments;
-        let loads = 8 * (4 * sections + 5 * nb + 9) + 24 * (4 * sections + 3 * nb + 3);
-        let per_sample = 8 * (channels + twin) + 24 * channels + loads;
+        // The accelerations z'' recorded beside the columns (for the internal loads, which are
+        // computed and written sample by sample, never stored): one per coordinate, the twin's
+        // angles alone.
+        let accelerations = model.coordinates() + model.booms.len();
+        let per_sample = 8 * (channels + twin + accelerations) + 24 * channels;
         let grid = OutputGrid {
             t_end: self.time.t_end,
             dt_out: self.time.dt_out,

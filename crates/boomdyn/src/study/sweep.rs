@@ -12,6 +12,7 @@
 use super::presets::preset;
 use super::run::run;
 use super::scenario::{Scenario, ScenarioError};
+use crate::analysis::checks::CheckName;
 use crate::analysis::compare;
 use crate::solve::SolveError;
 use rand::seq::SliceRandom;
@@ -539,6 +540,24 @@ case_metrics! {
     residual_peak_acceleration_m_s2: f64,
     /// RMS of |a_P| in the residual window (m/s^2).
     residual_rms_acceleration_m_s2: f64,
+    /// Largest |M| along any boom by force summation (N m).
+    max_moment_n_m: f64,
+    /// Its dynamic factor: over the largest static |M| of the same boom.
+    max_moment_dynamic_factor: f64,
+    /// Largest force on any joint or cylinder pin (N).
+    max_pin_force_n: f64,
+    /// Peak vertical platform speed (m/s).
+    platform_speed_vertical_m_s: f64,
+    /// Peak horizontal platform speed (m/s).
+    platform_speed_horizontal_m_s: f64,
+    /// Peak platform acceleration over the run (m/s^2).
+    platform_peak_acceleration_m_s2: f64,
+    /// Peak platform tilt (rad).
+    platform_tilt_rad: f64,
+    /// Smallest restoring moment about a tipping line (N m); NaN without a `[stability]` table.
+    stability_margin_n_m: f64,
+    /// The design checks that failed, their names joined by ';' (empty when all passed).
+    failed_checks: String,
     /// Accepted steps of the flexible run (count).
     steps: usize,
     /// Right-hand-side evaluations of the flexible run (count).
@@ -568,6 +587,13 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
         }
         let d = compare(&f.results, &r.results);
         let m = &outcome.metrics;
+        let check = |name| outcome.check(name).map_or(f64::NAN, |c| c.value);
+        let e = &outcome.envelope;
+        let heaviest = e
+            .booms
+            .iter()
+            .max_by(|a, b| a.moment_n_m.value.total_cmp(&b.moment_n_m.value));
+        let failed: Vec<&str> = outcome.failed_checks().map(|c| c.name.as_str()).collect();
         Ok(CaseMetrics {
             t_reached_s: f.results.t_reached(),
             max_theta2_deviation_rad: d.max_theta2,
@@ -580,6 +606,19 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
             residual_vibration_peak_to_peak_m: m.residual_vibration_peak_to_peak_m,
             residual_peak_acceleration_m_s2: m.residual_peak_acceleration_m_s2,
             residual_rms_acceleration_m_s2: m.residual_rms_acceleration_m_s2,
+            max_moment_n_m: heaviest.map_or(f64::NAN, |b| b.moment_n_m.value),
+            max_moment_dynamic_factor: heaviest.map_or(f64::NAN, |b| b.moment_n_m.dynamic_factor),
+            max_pin_force_n: e
+                .pins
+                .iter()
+                .map(|p| p.force_n.value)
+                .fold(f64::NAN, f64::max),
+            platform_speed_vertical_m_s: check(CheckName::PlatformSpeedVertical),
+            platform_speed_horizontal_m_s: check(CheckName::PlatformSpeedHorizontal),
+            platform_peak_acceleration_m_s2: check(CheckName::PlatformAcceleration),
+            platform_tilt_rad: check(CheckName::PlatformTilt),
+            stability_margin_n_m: check(CheckName::StabilityMargin),
+            failed_checks: failed.join(";"),
             steps: f.statistics.steps,
             rhs_evaluations: f.statistics.rhs_evaluations,
             jacobian_products: f.statistics.jacobian_products,
@@ -750,10 +789,12 @@ mod tests {
 
     #[test]
     fn the_metric_columns_are_the_fields_in_order() {
-        assert_eq!(CaseMetrics::NAMES.len(), 15);
+        assert_eq!(CaseMetrics::NAMES.len(), 24);
         assert_eq!(CaseMetrics::NAMES[0], "t_reached_s");
-        assert_eq!(CaseMetrics::NAMES[11], "steps");
-        assert_eq!(CaseMetrics::NAMES[14], "wall_time_s");
+        assert_eq!(CaseMetrics::NAMES[11], "max_moment_n_m");
+        assert_eq!(CaseMetrics::NAMES[19], "failed_checks");
+        assert_eq!(CaseMetrics::NAMES[20], "steps");
+        assert_eq!(CaseMetrics::NAMES[23], "wall_time_s");
         let m = CaseMetrics {
             t_reached_s: 0.1,
             max_theta2_deviation_rad: 1e-7,
@@ -766,6 +807,15 @@ mod tests {
             residual_vibration_peak_to_peak_m: 4.0,
             residual_peak_acceleration_m_s2: 5.0,
             residual_rms_acceleration_m_s2: 6.0,
+            max_moment_n_m: 7.0,
+            max_moment_dynamic_factor: 1.5,
+            max_pin_force_n: 8.0,
+            platform_speed_vertical_m_s: 0.1,
+            platform_speed_horizontal_m_s: 0.2,
+            platform_peak_acceleration_m_s2: 0.3,
+            platform_tilt_rad: 0.01,
+            stability_margin_n_m: f64::NAN,
+            failed_checks: "platform_tilt;stability_margin".into(),
             steps: 12,
             rhs_evaluations: 340,
             jacobian_products: 0,
@@ -777,7 +827,8 @@ mod tests {
             &cells[..5],
             ["0.1", "0.0000001", "0", "-2.5", "NaN"].map(String::from)
         );
-        assert_eq!(&cells[11..], ["12", "340", "0", "0.25"].map(String::from));
+        assert_eq!(cells[19], "platform_tilt;stability_margin");
+        assert_eq!(&cells[20..], ["12", "340", "0", "0.25"].map(String::from));
     }
 
     #[test]

@@ -65,11 +65,7 @@ fn hand_section(
         s[1] += f[1];
         m += cross([p[0] - r[0], p[1] - r[1]], f);
     }
-    [
-        e[0] * s[0] + e[1] * s[1],
-        n[0] * s[0] + n[1] * s[1],
-        m,
-    ]
+    [e[0] * s[0] + e[1] * s[1], n[0] * s[0] + n[1] * s[1], m]
 }
 
 /// The seed's rigid arm held at rest at its pose by the hold preloads: N, V and M along both
@@ -137,10 +133,16 @@ fn held_rigid_arm_moment_and_shear_diagrams_match_hand_statics() {
     // 21 per boom, plus 1.8 and 5.7 on boom 1 and 0.9 on boom 2.
     assert_eq!(checked, 2 * DEFAULT_SECTIONS + 3);
     for j in &loads.joints {
-        assert!(j.moment[0].abs() < 1e-8 * scale, "pin {}: {}", j.boom, j.moment[0]);
+        assert!(
+            j.moment[0].abs() < 1e-8 * scale,
+            "pin {}: {}",
+            j.boom,
+            j.moment[0]
+        );
     }
     // The static loads of a held arm are its loads at rest.
-    for (s, st) in loads.sections.iter().zip(&loads.static_sections) {
+    let at_rest = loads.at_rest.as_ref().unwrap();
+    for (s, st) in loads.sections.iter().zip(&at_rest.sections) {
         assert!((s.moment[0] - st[2]).abs() < 1e-8 * scale);
     }
 }
@@ -205,7 +207,12 @@ fn moving_arm_section_loads_equal_dalembert_forces_from_momentum_differences() {
     let r = &run.results;
     let loads = arm_loads(&model, r, DEFAULT_SECTIONS);
     let th = |i: usize| [r.booms[0].angle[i], r.booms[1].angle[i]];
-    let w = |i: usize| [r.booms[0].angular_velocity[i], r.booms[1].angular_velocity[i]];
+    let w = |i: usize| {
+        [
+            r.booms[0].angular_velocity[i],
+            r.booms[1].angular_velocity[i],
+        ]
+    };
     let l1 = 7.5;
     let e = |t: f64| [t.cos(), t.sin()];
     let n = |t: f64| [-t.sin(), t.cos()];
@@ -342,13 +349,16 @@ fn force_summation_and_modal_bending_moment_agree_where_the_modes_converged() {
 #[test]
 fn static_overturning_moment_equals_the_moments_of_the_masses_and_wind_and_manual_force_add_hand_values(
 ) {
-    use crate::analysis::checks::{stability, StabilitySpec};
+    use crate::analysis::checks::{restoring_moments, StabilitySpec};
+    use crate::analysis::loads::LoadSampler;
     let arm = Arm::seed(0, [0.0, 0.0]);
     let f0 = hold_preloads(&arm, &POSE).unwrap();
     let arm = Arm::seed(0, [f0[0], f0[1]]);
     let model = Model::compile(&arm, Formulation::Rigid).unwrap();
     let run = run(&model, &[POSE[0], POSE[1], 0.0, 0.0], 0.01, 0.01, 1e-10);
-    let loads = arm_loads(&model, &run.results, DEFAULT_SECTIONS);
+    let mut sampler = LoadSampler::new(&model, DEFAULT_SECTIONS);
+    let sample = sampler.sample(&run.results, 0).clone();
+    let rest = sampler.at_rest(&run.results, 0).clone();
     let calm = StabilitySpec {
         chassis_mass: 5000.0,
         chassis_centre_of_gravity: [-0.8, -1.2],
@@ -371,15 +381,21 @@ fn static_overturning_moment_equals_the_moments_of_the_masses_and_wind_and_manua
         (150.0, p[0]),
         (5000.0, -0.8),
     ];
-    let calm_result = stability(&loads, &calm, G);
-    for (line, sense) in calm_result.lines.iter().zip([-1.0, 1.0]) {
+    let calm_result = restoring_moments(&sample, &calm, G, true);
+    let calm_rest = restoring_moments(&rest, &calm, G, false);
+    for i in 0..2 {
+        let (x_t, sense) = ([-2.5, 2.0][i], [-1.0, 1.0][i]);
         let hand: f64 = masses
             .iter()
-            .map(|(m, x)| sense * (x - line.x_m) * (-m * G))
+            .map(|(m, x)| sense * (x - x_t) * (-m * G))
             .sum();
-        let got = line.restoring_moment[0];
-        assert!((got - hand).abs() < 1e-6 * hand.abs(), "{got} against {hand}");
-        assert!((line.static_restoring_moment_n_m - hand).abs() < 1e-6 * hand.abs());
+        // The arm rests to the solver's tolerance: its inertia is far below 1e-6 of the weights.
+        let got = calm_result[i];
+        assert!(
+            (got - hand).abs() < 1e-6 * hand.abs(),
+            "{got} against {hand}"
+        );
+        assert!((calm_rest[i] - hand).abs() < 1e-6 * hand.abs());
     }
     // 12.5 m/s: q = 1/2 1.25 12.5^2 = 97.65625 Pa; towards each line, 200 N outward (+X here).
     let windy = StabilitySpec {
@@ -397,11 +413,18 @@ fn static_overturning_moment_equals_the_moments_of_the_masses_and_wind_and_manua
     };
     assert!(p[0] > 0.0);
     let manual = -(p[1] + 1.1 - y) * 200.0;
-    let windy_result = stability(&loads, &windy, G);
-    for ((w, c), sense) in windy_result.lines.iter().zip(&calm_result.lines).zip([-1.0, 1.0]) {
+    let windy_result = restoring_moments(&sample, &windy, G, true);
+    for (i, sense) in [-1.0, 1.0].into_iter().enumerate() {
         let hand = sense * (wind_moment(sense) + manual);
-        let got = w.restoring_moment[0] - c.restoring_moment[0];
-        assert!((got - hand).abs() < 1e-9 * hand.abs(), "{got} against {hand}");
+        let got = windy_result[i] - calm_result[i];
+        assert!(
+            (got - hand).abs() < 1e-9 * hand.abs(),
+            "{got} against {hand}"
+        );
     }
-    assert_eq!(windy_result.wind_pressure_pa, q);
+    // Without the loads flag, wind and manual force are left out.
+    assert_eq!(
+        restoring_moments(&sample, &windy, G, false),
+        restoring_moments(&sample, &calm, G, false)
+    );
 }
