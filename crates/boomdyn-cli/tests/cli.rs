@@ -98,6 +98,77 @@ fn run_writes_timeseries_and_summary_with_overrides() {
     let _ = std::fs::remove_dir_all(&out);
 }
 
+/// `run` writes loads.csv (a column per section and quantity, named with boom, abscissa and
+/// unit, one row per sample), puts the checks and the load envelope into summary.json and prints
+/// the checks; a failed check leaves the exit status 0 unless `--strict`, which still writes
+/// every output.
+#[test]
+fn run_writes_the_loads_and_reports_the_checks_and_strict_fails_on_a_failed_check() {
+    let out = scratch("loads");
+    let args = |strict: bool| {
+        let mut a = vec![
+            "run",
+            "--preset",
+            "luffing",
+            "--t-end",
+            "7.5",
+            "--no-report",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if strict {
+            a.push("--strict");
+        }
+        boomdyn(&a)
+    };
+    let o = args(false);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("platform_speed_horizontal"), "{e}");
+    assert!(e.contains("FAILED") && e.contains("passed"), "{e}");
+    assert!(e.contains("boom 1: max |M|"), "{e}");
+    let (header, rows) = csv_header_and_rows(&out.join("loads.csv"));
+    let timeseries = csv_header_and_rows(&out.join("timeseries.csv")).1;
+    assert_eq!(rows, timeseries, "one row per sample");
+    assert_eq!(header[0], "t [s]");
+    for name in [
+        "b1@0.0000m:N [N]",
+        "b1@1.8000m:M [N*m]",
+        "b1@5.7000m:V [N]",
+        "b2@0.9000m:EIv'' [N*m]",
+        "b2@8.5000m:M [N*m]",
+        "joint1:Fx [N]",
+        "joint2:M [N*m]",
+        "chassis:M_O [N*m]",
+    ] {
+        assert!(header.iter().any(|h| h == name), "{name} not in {header:?}");
+    }
+    // 21 sections per boom plus the attachments 1.8 and 5.7 m (boom 1) and 0.9 m (boom 2), four
+    // quantities each; three per joint, three for the chassis, and the time.
+    assert_eq!(header.len(), 1 + 4 * (2 * 21 + 3) + 3 * 2 + 3);
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("summary.json")).unwrap()).unwrap();
+    let checks = summary["checks"].as_array().unwrap();
+    assert_eq!(checks.len(), 6);
+    let horizontal = &checks[1];
+    assert_eq!(horizontal["name"], "platform_speed_horizontal");
+    assert_eq!(horizontal["passed"], false);
+    assert_eq!(horizontal["limit"], 0.7);
+    assert_eq!(horizontal["unit"], "m/s");
+    assert_eq!(summary["loads"]["booms"][0]["moment_abscissa_m"], 5.7);
+    assert!(summary["stability"].is_null());
+    std::fs::remove_file(out.join("loads.csv")).unwrap();
+    let o = args(true);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("--strict: 1 design check(s) failed: platform_speed_horizontal"),
+        "{e}"
+    );
+    assert!(out.join("loads.csv").exists(), "written before the error");
+    let _ = std::fs::remove_dir_all(&out);
+}
+
 /// `eval --damping-ratio` adds the modal damping force -2 zeta sqrt(k_p m_p) q_p' and nothing
 /// else: against the undamped evaluation at the same state, each mode's force differs by that,
 /// with k_p = EI (p pi / l)^4 l / 2 and m_p = m / 2 of a sine mode written out here, and the

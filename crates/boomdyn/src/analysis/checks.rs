@@ -5,7 +5,8 @@
 //! Platform: the peak |dP_y/dt| and |dP_x/dt| (from the model's kinematics, [`ArmLoads`]), the
 //! peak |a_P| of the run, the tilt (a levelled platform: the levelling error of the elastic
 //! slope at the tip, max |atan v_N'(l_N)|; otherwise the change of the tip's tangent angle
-//! th_N + atan v_N'(l_N) from t = 0), and the residual measures of [`MotionMetrics`].
+//! th_N + atan v_N'(l_N) from t = 0), and the residual measures of [`MotionMetrics`] (when the
+//! run ends after the motion, so that there is a residual window).
 //!
 //! Stability (in the plane of the arm): the chassis has a mass m_c at C and two tipping lines,
 //! points T = (x_T, y_g) of the ground line at the edges of the outrigger footprint. About
@@ -452,20 +453,24 @@ fn checks(
         "rad",
         at(&peaks.tilt),
     ));
-    out.push(below(
-        CheckName::ResidualPeakToPeak,
-        metrics.residual_vibration_peak_to_peak_m,
-        limits.residual_peak_to_peak,
-        "m",
-        None,
-    ));
-    out.push(below(
-        CheckName::ResidualPeakAcceleration,
-        metrics.residual_peak_acceleration_m_s2,
-        limits.residual_peak_acceleration,
-        "m/s^2",
-        None,
-    ));
+    // The residual measures need a residual window: a run that ends after the motion.
+    let [start, end] = metrics.residual_window_s;
+    if end > start {
+        out.push(below(
+            CheckName::ResidualPeakToPeak,
+            metrics.residual_vibration_peak_to_peak_m,
+            limits.residual_peak_to_peak,
+            "m",
+            None,
+        ));
+        out.push(below(
+            CheckName::ResidualPeakAcceleration,
+            metrics.residual_peak_acceleration_m_s2,
+            limits.residual_peak_acceleration,
+            "m/s^2",
+            None,
+        ));
+    }
     if let Some(s) = stability {
         let worst = s.lines.iter().min_by(|a, b| {
             a.min_restoring_moment_n_m

@@ -540,6 +540,14 @@ case_metrics! {
     residual_peak_acceleration_m_s2: f64,
     /// RMS of |a_P| in the residual window (m/s^2).
     residual_rms_acceleration_m_s2: f64,
+    /// Accepted steps of the flexible run (count).
+    steps: usize,
+    /// Right-hand-side evaluations of the flexible run (count).
+    rhs_evaluations: usize,
+    /// Exact Jacobian-vector products of the flexible run (count).
+    jacobian_products: usize,
+    /// Wall time of the flexible run's integration (s).
+    wall_time_s: f64,
     /// Largest |M| along any boom by force summation (N m).
     max_moment_n_m: f64,
     /// Its dynamic factor: over the largest static |M| of the same boom.
@@ -558,14 +566,6 @@ case_metrics! {
     stability_margin_n_m: f64,
     /// The design checks that failed, their names joined by ';' (empty when all passed).
     failed_checks: String,
-    /// Accepted steps of the flexible run (count).
-    steps: usize,
-    /// Right-hand-side evaluations of the flexible run (count).
-    rhs_evaluations: usize,
-    /// Exact Jacobian-vector products of the flexible run (count).
-    jacobian_products: usize,
-    /// Wall time of the flexible run's integration (s).
-    wall_time_s: f64,
 }
 
 /// Run one case: the flexible model with the scenario's drives and its rigid, ideally tracked
@@ -791,10 +791,10 @@ mod tests {
     fn the_metric_columns_are_the_fields_in_order() {
         assert_eq!(CaseMetrics::NAMES.len(), 24);
         assert_eq!(CaseMetrics::NAMES[0], "t_reached_s");
-        assert_eq!(CaseMetrics::NAMES[11], "max_moment_n_m");
-        assert_eq!(CaseMetrics::NAMES[19], "failed_checks");
-        assert_eq!(CaseMetrics::NAMES[20], "steps");
-        assert_eq!(CaseMetrics::NAMES[23], "wall_time_s");
+        assert_eq!(CaseMetrics::NAMES[11], "steps");
+        assert_eq!(CaseMetrics::NAMES[14], "wall_time_s");
+        assert_eq!(CaseMetrics::NAMES[15], "max_moment_n_m");
+        assert_eq!(CaseMetrics::NAMES[23], "failed_checks");
         let m = CaseMetrics {
             t_reached_s: 0.1,
             max_theta2_deviation_rad: 1e-7,
@@ -827,8 +827,8 @@ mod tests {
             &cells[..5],
             ["0.1", "0.0000001", "0", "-2.5", "NaN"].map(String::from)
         );
-        assert_eq!(cells[19], "platform_tilt;stability_margin");
-        assert_eq!(&cells[20..], ["12", "340", "0", "0.25"].map(String::from));
+        assert_eq!(&cells[11..15], ["12", "340", "0", "0.25"].map(String::from));
+        assert_eq!(cells[23], "platform_tilt;stability_margin");
     }
 
     #[test]
