@@ -8,6 +8,22 @@ use boomdyn::model::{BoomSection, Formulation};
 use boomdyn::study::run::{quiet, run, RunOutcome};
 use common::preset_until;
 
+/// A chassis of 8 t on outriggers 5 m apart, with the EN 280-1 wind and manual force.
+fn chassis() -> StabilitySpec {
+    StabilitySpec {
+        chassis_mass: 8000.0,
+        chassis_centre_of_gravity: [-0.5, -1.0],
+        tipping_lines: [-2.5, 2.5],
+        ground_level: -2.0,
+        wind_speed: 12.5,
+        air_density: 1.25,
+        platform_drag_area: 1.0,
+        boom_drag_width: 0.3,
+        manual_force: 200.0,
+        manual_force_height: 1.1,
+    }
+}
+
 fn run_preset(name: &str, t_end: f64, formulation: Option<Formulation>) -> RunOutcome {
     let mut s = preset_until(name, t_end);
     if let Some(f) = formulation {
@@ -80,18 +96,7 @@ fn a_section_gives_stresses_and_a_chassis_the_stability_margin() {
         section_modulus: 6e-4,
     };
     s.booms[0].section = Some(section);
-    let chassis = StabilitySpec {
-        chassis_mass: 8000.0,
-        chassis_centre_of_gravity: [-0.5, -1.0],
-        tipping_lines: [-2.5, 2.5],
-        ground_level: -2.0,
-        wind_speed: 12.5,
-        air_density: 1.25,
-        platform_drag_area: 1.0,
-        boom_drag_width: 0.3,
-        manual_force: 200.0,
-        manual_force_height: 1.1,
-    };
+    let chassis = chassis();
     s.stability = Some(chassis);
     let outcome = run(&s, "hold", &mut quiet).unwrap();
     let b1 = &outcome.envelope.booms[0];
@@ -134,16 +139,8 @@ fn bad_sections_limits_and_tipping_lines_are_refused_naming_the_field() {
     assert!(e.contains("checks.platform_tilt = 0"), "{e}");
     let e = refused(&|s| {
         s.stability = Some(StabilitySpec {
-            chassis_mass: 1.0,
-            chassis_centre_of_gravity: [0.0, 0.0],
             tipping_lines: [2.0, -2.0],
-            ground_level: -1.0,
-            wind_speed: 12.5,
-            air_density: 1.25,
-            platform_drag_area: 1.0,
-            boom_drag_width: 0.3,
-            manual_force: 200.0,
-            manual_force_height: 1.1,
+            ..chassis()
         })
     });
     assert!(

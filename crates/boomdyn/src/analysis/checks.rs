@@ -2,7 +2,7 @@
 //! vibration against configurable limits, and the stability of the machine on its outriggers.
 //! A failed check is a finding of the run, not an error.
 //!
-//! Platform: the peak |dP_y/dt| and |dP_x/dt| (from the model's kinematics, [`ArmLoads`]), the
+//! Platform: the peak |dP_y/dt| and |dP_x/dt| (from the model's kinematics, [`SampleLoads`]), the
 //! peak |a_P| of the run, the tilt (a levelled platform: the levelling error of the elastic
 //! slope at the tip, max |atan v_N'(l_N)|; otherwise the change of the tip's tangent angle
 //! th_N + atan v_N'(l_N) from t = 0), and the residual measures of [`MotionMetrics`] (when the
