@@ -97,13 +97,17 @@ impl AnimationArgs {
     }
 }
 
-/// The design checks, for `run` and `compare`.
+/// The internal loads and the design checks, for `run` and `compare`.
 #[derive(Args, Clone, Default)]
 pub struct CheckArgs {
     /// Fail (exit status 1, after writing every output) when a design check fails; without it
     /// a failed check is a finding, reported, and the exit status stays 0.
     #[arg(long)]
     pub strict: bool,
+    /// Do not write loads.csv (the internal loads at every sample, the largest output); the
+    /// envelope and the checks are still computed and reported.
+    #[arg(long)]
+    pub no_loads: bool,
 }
 
 /// A case with every override: what `run`, `compare`, `modes`, `map` and `control` take.

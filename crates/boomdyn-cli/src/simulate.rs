@@ -177,12 +177,14 @@ pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArgs) -
     let (written, page) = rayon::join(
         || -> Result<()> {
             write_results(&csv, &outcome.run.results)?;
-            write_loads(
-                &loads_csv,
-                &outcome.model,
-                &outcome.run.results,
-                scenario.stability.as_ref(),
-            )?;
+            if !checks.no_loads {
+                write_loads(
+                    &loads_csv,
+                    &outcome.model,
+                    &outcome.run.results,
+                    scenario.stability.as_ref(),
+                )?;
+            }
             write_json(&summary, &run_summary)?;
             Ok(())
         },
@@ -192,12 +194,16 @@ pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArgs) -
     print_run(name, &report);
     print_metrics(&outcome.metrics);
     print_checks(&outcome);
-    eprintln!(
-        "wrote {}, {} and {}",
-        csv.display(),
-        loads_csv.display(),
-        summary.display()
-    );
+    if checks.no_loads {
+        eprintln!("wrote {} and {}", csv.display(), summary.display());
+    } else {
+        eprintln!(
+            "wrote {}, {} and {}",
+            csv.display(),
+            loads_csv.display(),
+            summary.display()
+        );
+    }
     if let Some(page) = page {
         write_report(page?.with_summary(&run_summary)?, case.out(), animation)?;
     }
@@ -253,12 +259,14 @@ pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArg
         || -> Result<Vec<std::path::PathBuf>> {
             write_results(&case.out().join("flexible.csv"), &flexible.results)?;
             write_results(&case.out().join("rigid.csv"), &rigid.results)?;
-            write_loads(
-                &case.out().join("loads.csv"),
-                &outcome.model,
-                &flexible.results,
-                scenario.stability.as_ref(),
-            )?;
+            if !checks.no_loads {
+                write_loads(
+                    &case.out().join("loads.csv"),
+                    &outcome.model,
+                    &flexible.results,
+                    scenario.stability.as_ref(),
+                )?;
+            }
             Ok(write_paper_figures(
                 case.out(),
                 &flexible.results,
@@ -295,7 +303,8 @@ pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArg
         deviations.max_theta2, deviations.max_px, deviations.max_py, deviations.max_q1_1
     );
     eprintln!(
-        "wrote flexible.csv, rigid.csv, loads.csv, summary.json and {} figures (PNG and SVG) to {}",
+        "wrote flexible.csv, rigid.csv, {}summary.json and {} figures (PNG and SVG) to {}",
+        if checks.no_loads { "" } else { "loads.csv, " },
         figures.len(),
         case.out().display()
     );

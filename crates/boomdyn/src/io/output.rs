@@ -146,7 +146,7 @@ pub fn write_results(path: &Path, results: &Results) -> Result<(), OutputError> 
 /// from 1 and x the abscissa in m; for every joint `joint{k}:Fx [N]`, `:Fy [N]`, `:M [N*m]`
 /// (the balance residual); `chassis:Fx [N]`, `:Fy [N]`, `:M_O [N*m]`; and with a `stability`
 /// table `tipping@{x}m:restoring [N*m]` for both tipping lines (wind and manual force
-/// included). Numbers in Rust's shortest round-trip form.
+/// included). Numbers in their shortest round-trip form ([`write_row`]).
 pub fn write_loads(
     path: &Path,
     model: &Model,
@@ -195,14 +195,12 @@ pub fn write_loads(
     })
 }
 
-/// One row of numbers in Rust's shortest round-trip form.
+/// One row of numbers in the shortest form that parses back to the same value (ryu's, which
+/// writes `9.8e-11` and `0.0` where `{}` writes all the digits and `0`).
 fn write_row<W: Write>(w: &mut csv::Writer<W>, row: &[f64]) -> io::Result<()> {
-    use std::fmt::Write as _;
-    let mut cell = String::new();
-    for v in row {
-        cell.clear();
-        let _ = write!(cell, "{v}");
-        w.write_field(&cell)?;
+    let mut buffer = ryu::Buffer::new();
+    for &v in row {
+        w.write_field(buffer.format(v))?;
     }
     w.write_record(None::<&[u8]>)?;
     Ok(())
