@@ -19,7 +19,8 @@
 //! A cylinder end at abscissa a loads every section with x <= a: a section at a point load
 //! gives the values just inboard of it; the platform, at x = l of the last boom, loads the
 //! section at its tip. The integral over each segment between two sections uses a Gauss rule,
-//! so point loads stay exact (the mode series smooths them). Beside it, the bending moment of
+//! condensed once into its mass moments (`Segment`), so point loads stay exact (the mode
+//! series smooths them) and a sample costs O(sections n^2). Beside it, the bending moment of
 //! the mode series, EI_k v''(x) = EI_k sum_p q_p phi_p''(x): the two agree where the modes have
 //! converged, away from point loads.
 //!
@@ -144,9 +145,99 @@ struct BoomGrid {
     abscissae: Vec<f64>,
     /// Mode values at each section.
     at_sections: Vec<Vec<ModeValue>>,
-    /// Gauss points of segment i (between sections i and i+1): (s, rho w, mode values).
-    segments: Vec<Vec<(f64, f64, Vec<f64>)>>,
+    /// Segment i, between sections i and i+1.
+    segments: Vec<Segment>,
     loads: Vec<PointLoad>,
+}
+
+/// The mass of one segment between two sections condensed into the moments of its Gauss rule,
+/// so that its d'Alembert loads cost O(n^2) per sample for n modes instead of a sum over its
+/// points: m0 = sum m, m1 = sum m s, m2 = sum m s^2, mu_p = sum m phi_p, nu_p = sum m s phi_p,
+/// c_pq = sum m phi_p phi_q (m = rho_k times the Gauss weight).
+#[derive(Debug, Clone)]
+struct Segment {
+    m0: f64,
+    m1: f64,
+    m2: f64,
+    mu: Vec<f64>,
+    nu: Vec<f64>,
+    c: Vec<f64>,
+}
+
+/// The motion of a boom at a sample as the loads of its segments read it.
+struct BoomMotion<'a> {
+    /// g - B'' in the boom's frame, (e, n) components (m/s^2).
+    relative_gravity: [f64; 2],
+    alpha: f64,
+    w: f64,
+    q: &'a [f64],
+    qd: &'a [f64],
+    qdd: &'a [f64],
+}
+
+fn dot(a: &[f64], b: &[f64]) -> f64 {
+    a.iter().zip(b).map(|(x, y)| x * y).sum()
+}
+
+impl Segment {
+    fn new(points: &[(f64, f64, Vec<f64>)]) -> Segment {
+        let n = points.first().map_or(0, |p| p.2.len());
+        let mut seg = Segment {
+            m0: 0.0,
+            m1: 0.0,
+            m2: 0.0,
+            mu: vec![0.0; n],
+            nu: vec![0.0; n],
+            c: vec![0.0; n * n],
+        };
+        for (s, m, phi) in points {
+            seg.m0 += m;
+            seg.m1 += m * s;
+            seg.m2 += m * s * s;
+            for p in 0..n {
+                seg.mu[p] += m * phi[p];
+                seg.nu[p] += m * s * phi[p];
+                for r in 0..n {
+                    seg.c[p * n + r] += m * phi[p] * phi[r];
+                }
+            }
+        }
+        seg
+    }
+
+    /// The d'Alembert force m (g - R'') of the segment, in the boom's frame (e, n components,
+    /// N), and its moment (N m) about the section point R(x) = B + x e + v_x n: with
+    /// sigma = s - x, delta = v - v_x and the module's R'',
+    ///   f_e = m (G_e + alpha v + w^2 s + 2 w v'),  f_n = m (G_n - alpha s + w^2 v - v''),
+    ///   M = sum (sigma f_n - delta f_e), G = g - B'',
+    /// summed through the segment's moments.
+    fn loads(&self, x: f64, v_x: f64, b: &BoomMotion<'_>) -> ([f64; 2], f64) {
+        let n = self.mu.len();
+        let (v0, vd0, vdd0) = (
+            dot(&self.mu, b.q),
+            dot(&self.mu, b.qd),
+            dot(&self.mu, b.qdd),
+        );
+        let (s1, s1dd) = (dot(&self.nu, b.q), dot(&self.nu, b.qdd));
+        let (mut qcq, mut qcqd) = (0.0, 0.0);
+        for p in 0..n {
+            let row = &self.c[p * n..(p + 1) * n];
+            qcq += b.q[p] * dot(row, b.q);
+            qcqd += b.q[p] * dot(row, b.qd);
+        }
+        let [ge, gn] = b.relative_gravity;
+        let (alpha, w2, w) = (b.alpha, b.w * b.w, b.w);
+        let fe = self.m0 * ge + alpha * v0 + w2 * self.m1 + 2.0 * w * vd0;
+        let fn_ = self.m0 * gn - alpha * self.m1 + w2 * v0 - vdd0;
+        let sigma_fn = gn * (self.m1 - x * self.m0) - alpha * (self.m2 - x * self.m1)
+            + w2 * (s1 - x * v0)
+            - (s1dd - x * vdd0);
+        let delta_fe = ge * (v0 - v_x * self.m0)
+            + alpha * (qcq - v_x * v0)
+            + w2 * (s1 - v_x * self.m1)
+            + 2.0 * w * (qcqd - v_x * vd0);
+        ([fe, fn_], sigma_fn - delta_fe)
+    }
 }
 
 /// Section abscissae of a boom of length `length` (m): `count` equally spaced (ends included),
@@ -183,18 +274,20 @@ fn grids(model: &Model, count: usize) -> Vec<BoomGrid> {
             let at_sections = abscissae.iter().map(|&x| values(x)).collect();
             let rho = model.arm.booms[k].mass / b.length;
             // Each segment is at most l / (count - 1) long: a mode of order p turns by at most
-            // p pi / (count - 1) over it, which 8 + p / 2 Gauss points integrate to rounding.
+            // p pi / (count - 1) over it, which 8 + p / 2 Gauss points integrate to rounding
+            // (once, here: the samples read the segment's moments).
             let order = 8 + b.modes / 2;
             let segments = abscissae
                 .windows(2)
                 .map(|w| {
-                    gauss_legendre(order, w[0], w[1])
+                    let points: Vec<(f64, f64, Vec<f64>)> = gauss_legendre(order, w[0], w[1])
                         .into_iter()
                         .map(|(s, weight)| {
                             let phi = values(s).iter().map(|m| m.value).collect();
                             (s, rho * weight, phi)
                         })
-                        .collect()
+                        .collect();
+                    Segment::new(&points)
                 })
                 .collect();
             let mut loads = Vec::new();
@@ -362,18 +455,20 @@ impl<'a> Evaluator<'a> {
                 self.platform = (p, v, a);
             }
         }
-        // Cylinder end positions.
+        // Cylinder end positions: ground points, and boom points at their sections.
         for (j, c) in model.cylinders.iter().enumerate() {
             for (i, end) in c.ends.iter().enumerate() {
-                self.ends[j][i] = match *end {
-                    CylinderEnd::Ground(p) => p,
-                    CylinderEnd::Boom { boom, abscissa, .. } => {
-                        let phi = (0..model.booms[boom].modes)
-                            .map(|p| mode_shape(model, boom, p, abscissa).value);
-                        let v = self.deflection(boom, phi, z, zdot, zddot);
-                        self.point(boom, abscissa, v).0
-                    }
-                };
+                if let CylinderEnd::Ground(p) = *end {
+                    self.ends[j][i] = p;
+                }
+            }
+        }
+        for (k, grid) in self.grids.iter().enumerate() {
+            for load in &grid.loads {
+                let phi = grid.at_sections[load.section].iter().map(|m| m.value);
+                let v = self.deflection(k, phi, z, zdot, zddot);
+                let end = usize::from(load.sign > 0.0);
+                self.ends[load.cylinder][end] = self.point(k, grid.abscissae[load.section], v).0;
             }
         }
         let cylinder_force = |j: usize, ends: &[[[f64; 2]; 2]]| -> [f64; 2] {
@@ -395,7 +490,25 @@ impl<'a> Evaluator<'a> {
             let grid = &self.grids[k];
             let ns = grid.abscissae.len();
             offset -= ns;
-            let ei = model.booms[k].bending_stiffness;
+            let b = &model.booms[k];
+            let ei = b.bending_stiffness;
+            let modes = b.mode_offset..b.mode_offset + b.modes;
+            let frame = self.frames[k];
+            let relative = [
+                g[0] - frame.base_acceleration[0],
+                g[1] - frame.base_acceleration[1],
+            ];
+            let motion = BoomMotion {
+                relative_gravity: [
+                    frame.e[0] * relative[0] + frame.e[1] * relative[1],
+                    frame.n[0] * relative[0] + frame.n[1] * relative[1],
+                ],
+                alpha: frame.alpha,
+                w: frame.w,
+                q: &z[modes.clone()],
+                qd: &zdot[modes.clone()],
+                qdd: &zddot[modes],
+            };
             for i in (0..ns).rev() {
                 let x = grid.abscissae[i];
                 let phi = grid.at_sections[i].iter().map(|m| m.value);
@@ -405,14 +518,10 @@ impl<'a> Evaluator<'a> {
                 m += cross([at[0] - r[0], at[1] - r[1]], s);
                 at = r;
                 if i + 1 < ns {
-                    for (sp, mass, phi) in &grid.segments[i] {
-                        let v = self.deflection(k, phi.iter().copied(), z, zdot, zddot);
-                        let (rp, ap) = self.point(k, *sp, v);
-                        let f = [mass * (g[0] - ap[0]), mass * (g[1] - ap[1])];
-                        s[0] += f[0];
-                        s[1] += f[1];
-                        m += cross([rp[0] - r[0], rp[1] - r[1]], f);
-                    }
+                    let ([fe, fn_], moment) = grid.segments[i].loads(x, v[0], &motion);
+                    s[0] += fe * frame.e[0] + fn_ * frame.n[0];
+                    s[1] += fe * frame.e[1] + fn_ * frame.n[1];
+                    m += moment;
                 }
                 for load in grid.loads.iter().filter(|l| l.section == i) {
                     let f = cylinder_force(load.cylinder, &self.ends);
@@ -562,8 +671,14 @@ impl<'a> LoadSampler<'a> {
         let (chassis_force, chassis_moment) = self.ev.chassis(&forces);
         let last = model.boom_count() - 1;
         let b = &model.booms[last];
-        let slope: f64 = (0..b.modes)
-            .map(|p| mode_shape(model, last, p, b.length).slope * z[b.mode_offset + p])
+        let tip = self.ev.grids[last]
+            .at_sections
+            .last()
+            .expect("a boom has sections");
+        let slope: f64 = tip
+            .iter()
+            .zip(&z[b.mode_offset..b.mode_offset + b.modes])
+            .map(|(m, q)| m.slope * q)
             .sum::<f64>()
             .atan();
         let s = &mut self.sample;
