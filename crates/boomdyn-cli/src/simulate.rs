@@ -174,23 +174,32 @@ pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArgs) -
     };
     // The page is drawn on a second core while the CSV is formatted; it is written after the
     // other outputs, so that a report that cannot be made loses none of them.
-    let (written, page) = rayon::join(
-        || -> Result<()> {
-            write_results(&csv, &outcome.run.results)?;
-            if !checks.no_loads {
-                write_loads(
-                    &loads_csv,
-                    &outcome.model,
-                    &outcome.run.results,
-                    scenario.stability.as_ref(),
-                )?;
-            }
-            write_json(&summary, &run_summary)?;
-            Ok(())
+    // loads.csv, the largest file, is formatted on a core of its own.
+    let ((written, loads_written), page) = rayon::join(
+        || {
+            rayon::join(
+                || -> Result<()> {
+                    write_results(&csv, &outcome.run.results)?;
+                    write_json(&summary, &run_summary)?;
+                    Ok(())
+                },
+                || -> Result<()> {
+                    if !checks.no_loads {
+                        write_loads(
+                            &loads_csv,
+                            &outcome.model,
+                            &outcome.run.results,
+                            scenario.stability.as_ref(),
+                        )?;
+                    }
+                    Ok(())
+                },
+            )
         },
         || animation.wanted().then(|| Report::run(&outcome, &origin)),
     );
     written?;
+    loads_written?;
     print_run(name, &report);
     print_metrics(&outcome.metrics);
     print_checks(&outcome);
