@@ -492,6 +492,29 @@ pub struct CaseResult {
     pub outcome: Result<CaseMetrics, CaseFailure>,
 }
 
+/// A value of the sweep table as its cell: `{}` formatting, an empty cell for a missing value.
+trait Cell {
+    fn cell(&self) -> String;
+}
+
+impl Cell for f64 {
+    fn cell(&self) -> String {
+        self.to_string()
+    }
+}
+
+impl Cell for usize {
+    fn cell(&self) -> String {
+        self.to_string()
+    }
+}
+
+impl Cell for Option<f64> {
+    fn cell(&self) -> String {
+        self.map(|v| v.to_string()).unwrap_or_default()
+    }
+}
+
 /// Declares [`CaseMetrics`] from one line per metric: the field, whose name is the column name,
 /// with its doc comment; the column names and the cells follow in field order.
 macro_rules! case_metrics {
@@ -509,9 +532,10 @@ macro_rules! case_metrics {
             /// The column names, in the order of the fields.
             pub const NAMES: &'static [&'static str] = &[$(stringify!($name)),+];
 
-            /// The values as table cells (`{}` formatting), in the order of [`Self::NAMES`].
+            /// The values as table cells (`{}` formatting, an empty cell for no value), in the
+            /// order of [`Self::NAMES`].
             pub fn cells(&self) -> Vec<String> {
-                vec![$(self.$name.to_string()),+]
+                vec![$(Cell::cell(&self.$name)),+]
             }
         }
     };
@@ -562,10 +586,12 @@ case_metrics! {
     platform_peak_acceleration_m_s2: f64,
     /// Peak platform tilt (rad).
     platform_tilt_rad: f64,
-    /// Smallest restoring moment about a tipping line (N m); NaN without a `[stability]` table.
-    stability_margin_n_m: f64,
-    /// The design checks that failed, their names joined by ';' (empty when all passed).
-    failed_checks: String,
+    /// Smallest restoring moment about a tipping line (N m); an empty cell without a
+    /// `[stability]` table.
+    stability_margin_n_m: Option<f64>,
+    /// How many design checks failed (count; their values are the columns above and in the
+    /// summary of a `boomdyn run` of the case).
+    failed_checks: usize,
 }
 
 /// Run one case: the flexible model with the scenario's drives and its rigid, ideally tracked
@@ -593,7 +619,6 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
             .booms
             .iter()
             .max_by(|a, b| a.moment_n_m.value.total_cmp(&b.moment_n_m.value));
-        let failed: Vec<&str> = outcome.failed_checks().map(|c| c.name.as_str()).collect();
         Ok(CaseMetrics {
             t_reached_s: f.results.t_reached(),
             max_theta2_deviation_rad: d.max_theta2,
@@ -617,8 +642,8 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
             platform_speed_horizontal_m_s: check(CheckName::PlatformSpeedHorizontal),
             platform_peak_acceleration_m_s2: check(CheckName::PlatformAcceleration),
             platform_tilt_rad: check(CheckName::PlatformTilt),
-            stability_margin_n_m: check(CheckName::StabilityMargin),
-            failed_checks: failed.join(";"),
+            stability_margin_n_m: outcome.check(CheckName::StabilityMargin).map(|c| c.value),
+            failed_checks: outcome.failed_checks().count(),
             steps: f.statistics.steps,
             rhs_evaluations: f.statistics.rhs_evaluations,
             jacobian_products: f.statistics.jacobian_products,
@@ -814,8 +839,8 @@ mod tests {
             platform_speed_horizontal_m_s: 0.2,
             platform_peak_acceleration_m_s2: 0.3,
             platform_tilt_rad: 0.01,
-            stability_margin_n_m: f64::NAN,
-            failed_checks: "platform_tilt;stability_margin".into(),
+            stability_margin_n_m: None,
+            failed_checks: 2,
             steps: 12,
             rhs_evaluations: 340,
             jacobian_products: 0,
@@ -828,7 +853,7 @@ mod tests {
             ["0.1", "0.0000001", "0", "-2.5", "NaN"].map(String::from)
         );
         assert_eq!(&cells[11..15], ["12", "340", "0", "0.25"].map(String::from));
-        assert_eq!(cells[23], "platform_tilt;stability_margin");
+        assert_eq!(&cells[22..], ["", "2"].map(String::from));
     }
 
     #[test]
