@@ -101,7 +101,7 @@ fn run_writes_timeseries_and_summary_with_overrides() {
 /// `run` writes loads.csv (a column per section and quantity, named with boom, abscissa and
 /// unit, one row per sample), puts the checks and the load envelope into summary.json and prints
 /// the checks; a failed check leaves the exit status 0 unless `--strict`, which still writes
-/// every output.
+/// every output; `--no-loads` leaves loads.csv out.
 #[test]
 fn run_writes_the_loads_and_reports_the_checks_and_strict_fails_on_a_failed_check() {
     let out = scratch("loads");
@@ -166,6 +166,22 @@ fn run_writes_the_loads_and_reports_the_checks_and_strict_fails_on_a_failed_chec
         "{e}"
     );
     assert!(out.join("loads.csv").exists(), "written before the error");
+    // --no-loads: no loads.csv, the checks all the same.
+    let _ = std::fs::remove_dir_all(&out);
+    let o = boomdyn(&[
+        "run",
+        "--preset",
+        "luffing",
+        "--t-end",
+        "1",
+        "--no-report",
+        "--no-loads",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!out.join("loads.csv").exists());
+    assert!(out.join("timeseries.csv").exists() && stderr(&o).contains("design check"));
     let _ = std::fs::remove_dir_all(&out);
 }
 
