@@ -146,7 +146,7 @@ pub fn write_results(path: &Path, results: &Results) -> Result<(), OutputError> 
 /// from 1 and x the abscissa in m; for every joint `joint{k}:Fx [N]`, `:Fy [N]`, `:M [N*m]`
 /// (the balance residual); `chassis:Fx [N]`, `:Fy [N]`, `:M_O [N*m]`; and with a `stability`
 /// table `tipping@{x}m:restoring [N*m]` for both tipping lines (wind and manual force
-/// included). Numbers in their shortest round-trip form ([`write_row`]).
+/// included). Numbers in their shortest round-trip form (ryu's).
 pub fn write_loads(
     path: &Path,
     model: &Model,
