@@ -249,7 +249,7 @@ pub fn cmd_convergence(
         relative_to_finest(&f2),
     );
     println!(
-        "{:>7}  {:>10}  {:>10}  {:>10}  {:>10}  {:>14}  {:>14}  {:>14}  {:>9}",
+        "{:>7}  {:>10}  {:>10}  {:>10}  {:>10}  {:>14}  {:>14}  {:>14}  {:>14}  {:>9}",
         "modes",
         "f1 Hz",
         "f2 Hz",
@@ -257,13 +257,14 @@ pub fn cmd_convergence(
         "f4 Hz",
         "max dev P m",
         "max defl. m",
+        "max EIv'' N m",
         "max |M| N m",
         "wall s"
     );
     for r in &rows {
         let f = &r.frequencies_hz;
         println!(
-            "{:>7}  {:>10.3}  {:>10.3}  {:>10.3}  {:>10.3}  {:>14.6e}  {:>14.6e}  {:>14.6e}  {:>9.3}{}",
+            "{:>7}  {:>10.3}  {:>10.3}  {:>10.3}  {:>10.3}  {:>14.6e}  {:>14.6e}  {:>14.6e}  {:>14.6e}  {:>9.3}{}",
             basis_label(r),
             f[0],
             f[1],
@@ -272,6 +273,7 @@ pub fn cmd_convergence(
             r.max_platform_deviation_m,
             r.max_deflection_m,
             r.max_bending_moment_nm,
+            r.max_section_moment_nm,
             r.wall_time_s,
             r.failure
                 .as_ref()
@@ -282,6 +284,7 @@ pub fn cmd_convergence(
     if corrections {
         println!("n+Nc: n dynamic modes per boom and N correction modes in all");
     }
+    println!("max EIv'': bending moment of the mode series; max |M|: by force summation");
     // The finest row is the reference itself: it does not count.
     let first_within = |rel: &[f64], with: bool| {
         rows.iter()

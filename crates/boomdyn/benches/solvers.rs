@@ -27,6 +27,7 @@ fn chain(booms: usize, modes: usize) -> (Arm, Vec<f64>) {
             mode_family: ModeFamily::PinnedPinnedSine,
             damping_ratio: 0.0,
             correction_modes: false,
+            section: None,
         });
         arm.cylinders.push(Cylinder {
             base: Attachment::Boom {

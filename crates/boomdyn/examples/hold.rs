@@ -21,6 +21,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         mode_family: ModeFamily::PinnedPinnedSine,
         damping_ratio: 0.0,
         correction_modes: false,
+        section: None,
     };
     let on = |boom, at| AttachmentSpec {
         boom: Some(boom),
@@ -68,6 +69,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         },
         manoeuvre: None,
         control: ControlSettings::default(),
+        checks: Default::default(),
+        stability: None,
     };
     let comparison = compare(&scenario, "example", &mut boomdyn::study::run::quiet)?;
     let outcome = &comparison.outcome;

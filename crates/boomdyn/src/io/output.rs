@@ -2,8 +2,11 @@
 //! (to a temporary name in the same folder, then renamed). Numbers are written in Rust's
 //! shortest round-trip form, which parses back to the same values.
 
+use crate::analysis::checks::{restoring_moments, Check, Stability, StabilitySpec};
+use crate::analysis::loads::{LoadEnvelope, LoadSampler, DEFAULT_SECTIONS};
 use crate::analysis::metrics::MotionMetrics;
 use crate::analysis::Deviations;
+use crate::model::Model;
 use crate::simulation::{Results, RunResult};
 use crate::solve::SolverStatistics;
 use crate::study::case::ShaperTuning;
@@ -79,6 +82,15 @@ pub fn prepare_folder(dir: &Path) -> Result<(), OutputError> {
 /// Write `bytes` to `path` through a temporary file in the same folder and a rename, so that
 /// readers see the old file or the complete new one, never a part.
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
+    write_atomically_with(path, |w| w.write_all(bytes))
+}
+
+/// [`write_atomically`] with the content written by `write` into a buffered writer of the
+/// temporary file, so that a large file is never held in memory.
+pub fn write_atomically_with(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+) -> Result<(), OutputError> {
     let fail = |source| OutputError {
         path: path.to_owned(),
         source,
@@ -104,7 +116,11 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<(), OutputError> {
     #[cfg(unix)]
     builder.permissions(std::os::unix::fs::PermissionsExt::from_mode(0o666));
     let mut file = builder.tempfile_in(dir).map_err(fail)?;
-    file.write_all(bytes).map_err(fail)?;
+    {
+        let mut buffered = io::BufWriter::new(file.as_file_mut());
+        write(&mut buffered).map_err(fail)?;
+        buffered.flush().map_err(fail)?;
+    }
     file.as_file().sync_all().map_err(fail)?;
     // On failure the temporary file is removed when the returned one is dropped.
     file.persist(path).map_err(|e| fail(e.error))?;
@@ -136,6 +152,72 @@ pub fn results_csv(results: &Results) -> String {
 /// Write the results to `path` as CSV.
 pub fn write_results(path: &Path, results: &Results) -> Result<(), OutputError> {
     write_atomically(path, results_csv(results).as_bytes())
+}
+
+/// Write the internal loads of `results`, a run of `model`, to `path` as CSV (loads.csv), sample
+/// by sample without storing them: `t [s]`, then for every section `b{k}@{x}m:N [N]`,
+/// `:V [N]`, `:M [N*m]` (force summation) and `:EIv'' [N*m]` (mode series), with k the boom
+/// from 1 and x the abscissa in m; for every joint `joint{k}:Fx [N]`, `:Fy [N]`, `:M [N*m]`
+/// (the balance residual); `chassis:Fx [N]`, `:Fy [N]`, `:M_O [N*m]`; and with a `stability`
+/// table `tipping@{x}m:restoring [N*m]` for both tipping lines (wind and manual force
+/// included). Numbers in their shortest round-trip form (ryu's).
+pub fn write_loads(
+    path: &Path,
+    model: &Model,
+    results: &Results,
+    stability: Option<&StabilitySpec>,
+) -> Result<(), OutputError> {
+    let mut sampler = LoadSampler::new(model, DEFAULT_SECTIONS);
+    let mut names = vec!["t [s]".to_string()];
+    for s in sampler.sections() {
+        let at = format!("b{}@{:.4}m", s.boom, s.abscissa);
+        for (q, unit) in [("N", "N"), ("V", "N"), ("M", "N*m"), ("EIv''", "N*m")] {
+            names.push(format!("{at}:{q} [{unit}]"));
+        }
+    }
+    for k in 1..=model.booms.len() {
+        for (q, unit) in [("Fx", "N"), ("Fy", "N"), ("M", "N*m")] {
+            names.push(format!("joint{k}:{q} [{unit}]"));
+        }
+    }
+    for (q, unit) in [("Fx", "N"), ("Fy", "N"), ("M_O", "N*m")] {
+        names.push(format!("chassis:{q} [{unit}]"));
+    }
+    for x in stability.iter().flat_map(|s| s.tipping_lines) {
+        names.push(format!("tipping@{x:.4}m:restoring [N*m]"));
+    }
+    write_atomically_with(path, |out| {
+        let mut w = csv::WriterBuilder::new().from_writer(out);
+        w.write_record(&names)?;
+        let mut row: Vec<f64> = Vec::with_capacity(names.len());
+        for i in 0..results.len() {
+            let s = sampler.sample(results, i);
+            row.clear();
+            row.push(s.time);
+            row.extend(s.sections.iter().flatten());
+            for j in &s.joints {
+                row.extend([j.force[0], j.force[1], j.moment]);
+            }
+            row.extend(s.chassis_force);
+            row.push(s.chassis_moment);
+            if let Some(spec) = stability {
+                row.extend(restoring_moments(s, spec, model.gravity, true));
+            }
+            write_row(&mut w, &row)?;
+        }
+        w.flush()
+    })
+}
+
+/// One row of numbers in the shortest form that parses back to the same value (ryu's, which
+/// writes `9.8e-11` and `0.0` where `{}` writes all the digits and `0`).
+fn write_row<W: Write>(w: &mut csv::Writer<W>, row: &[f64]) -> io::Result<()> {
+    let mut buffer = ryu::Buffer::new();
+    for &v in row {
+        w.write_field(buffer.format(v))?;
+    }
+    w.write_record(None::<&[u8]>)?;
+    Ok(())
 }
 
 /// What one run did, for summary.json.
@@ -200,6 +282,12 @@ pub struct RunSummary<'a> {
     pub metrics: MotionMetrics,
     /// How the input shaper was tuned, if shaping is on.
     pub shaper: Option<ShaperTuning>,
+    /// The design checks.
+    pub checks: Vec<Check>,
+    /// The envelope of the internal loads.
+    pub loads: LoadEnvelope,
+    /// The stability of the machine, with a `[stability]` table.
+    pub stability: Option<Stability>,
 }
 
 /// summary.json of `boomdyn compare`.
@@ -217,6 +305,12 @@ pub struct CompareSummary<'a> {
     pub metrics: MotionMetrics,
     /// How the input shaper was tuned, if shaping is on.
     pub shaper: Option<ShaperTuning>,
+    /// The design checks of the flexible run.
+    pub checks: Vec<Check>,
+    /// The envelope of the internal loads of the flexible run.
+    pub loads: LoadEnvelope,
+    /// The stability of the machine, with a `[stability]` table.
+    pub stability: Option<Stability>,
     /// Total wall time of both runs and the outputs (s).
     pub wall_time_s: f64,
 }

@@ -214,6 +214,7 @@ pub fn convergence_csv(rows: &[crate::study::convergence::ConvergenceRow]) -> St
         "max_platform_deviation_m",
         "max_deflection_m",
         "max_bending_moment_nm",
+        "max_section_moment_nm",
         "wall_time_s",
         "steps",
     ]
@@ -231,6 +232,7 @@ pub fn convergence_csv(rows: &[crate::study::convergence::ConvergenceRow]) -> St
             r.max_platform_deviation_m.to_string(),
             r.max_deflection_m.to_string(),
             r.max_bending_moment_nm.to_string(),
+            r.max_section_moment_nm.to_string(),
             r.wall_time_s.to_string(),
             r.steps.to_string(),
         ]
@@ -279,9 +281,9 @@ pub fn write_convergence(
         &plain,
     );
     let (_, dev) = column(&|r| r.max_platform_deviation_m, &plain);
-    let (_, moment) = column(&|r| r.max_bending_moment_nm, &plain);
+    let (_, moment) = column(&|r| r.max_section_moment_nm, &plain);
     let (xc, dev_c) = column(&|r| r.max_platform_deviation_m, &corrected);
-    let (_, moment_c) = column(&|r| r.max_bending_moment_nm, &corrected);
+    let (_, moment_c) = column(&|r| r.max_section_moment_nm, &corrected);
     let finest = rows.last().map_or(0, |r| r.modes);
     let title = format!("convergence with modes per boom (reference: {finest} modes)");
     let one_percent = vec![-2.0; x.len()];
@@ -488,14 +490,15 @@ mod tests {
             max_platform_deviation_m: 0.001,
             max_deflection_m: -0.0,
             max_bending_moment_nm: 2.5e4,
+            max_section_moment_nm: 2.75e4,
             wall_time_s: 0.5,
             steps: 120,
             failure: None,
         };
         assert_eq!(
             convergence_csv(&[row]),
-            "modes,correction_modes,f1_hz,f2_hz,f3_hz,f4_hz,max_platform_deviation_m,max_deflection_m,max_bending_moment_nm,wall_time_s,steps\n\
-             4,3,1.5,2.25,NaN,NaN,0.001,-0,25000,0.5,120\n"
+            "modes,correction_modes,f1_hz,f2_hz,f3_hz,f4_hz,max_platform_deviation_m,max_deflection_m,max_bending_moment_nm,max_section_moment_nm,wall_time_s,steps\n\
+             4,3,1.5,2.25,NaN,NaN,0.001,-0,25000,27500,0.5,120\n"
         );
     }
 }

@@ -14,7 +14,9 @@ mod invariants;
 mod mode;
 mod quadrature;
 
-pub use arm::{Arm, Attachment, Boom, Cylinder, PassiveLaw, Platform, DEFAULT_LOCKED_STIFFNESS};
+pub use arm::{
+    Arm, Attachment, Boom, BoomSection, Cylinder, PassiveLaw, Platform, DEFAULT_LOCKED_STIFFNESS,
+};
 pub(crate) use basis::ModeBasis;
 pub(crate) use compiled::mode_count;
 pub(crate) use compiled::validate;
@@ -25,6 +27,7 @@ pub use error::ModelError;
 pub(crate) use error::Short;
 pub(crate) use error::{finite, non_negative, positive};
 pub use mode::{ModeFamily, ModeValue};
+pub(crate) use quadrature::gauss_legendre;
 
 use serde::{Deserialize, Serialize};
 

@@ -193,7 +193,7 @@ impl PreparedRun {
         references: &[Reference],
         command: &Command,
     ) -> Result<Vec<Option<Correction>>, CaseError> {
-        if let Some(k) = self.arm.booms.iter().position(|b| tip_deflects(b)) {
+        if let Some(k) = self.arm.booms.iter().position(tip_deflects) {
             return Err(CaseError::CompensationTipDeflects {
                 boom: k + 1,
                 family: self.arm.booms[k].mode_family.name(),

@@ -5,6 +5,7 @@
 
 use super::scenario::{Scenario, ScenarioError};
 use crate::analysis::frequencies_at;
+use crate::analysis::loads::{LoadSampler, DEFAULT_SECTIONS};
 use crate::analysis::CylinderModel;
 use crate::model::Formulation;
 use serde::Serialize;
@@ -28,6 +29,10 @@ pub struct ConvergenceRow {
     /// max over time, booms and sections (64 per boom and every attachment) of |EI v_k''| from
     /// the modes (N m).
     pub max_bending_moment_nm: f64,
+    /// max over time, booms and sections (21 per boom and every attachment) of |M| by force
+    /// summation on the free body beyond the section (`analysis::loads`, N m): exact at the
+    /// cylinders' point loads, where the mode series smooths.
+    pub max_section_moment_nm: f64,
     /// Wall time of the flexible run (s).
     pub wall_time_s: f64,
     /// Solver steps of the flexible run.
@@ -88,12 +93,18 @@ pub fn convergence_study(
             .simulate(prepared.formulation, &mut crate::simulation::unobserved)
             .map_err(invalid)?;
         let wall_time_s = start.elapsed().as_secs_f64();
-        let (mut max_deflection, mut max_moment): (f64, f64) = (0.0, 0.0);
+        let (mut max_deflection, mut max_moment, mut max_section): (f64, f64, f64) =
+            (0.0, 0.0, 0.0);
         let r = &run.results;
+        let mut loads = LoadSampler::new(&model, DEFAULT_SECTIONS);
         for i in 0..r.len() {
             let z = r.z(i);
             max_deflection = max_deflection.max(model.max_deflection(&z));
             max_moment = max_moment.max(model.max_bending_moment(&z));
+            let sample = loads.sample(r, i);
+            for s in &sample.sections {
+                max_section = max_section.max(s[2].abs());
+            }
         }
         let correction_modes = model
             .bases()
@@ -114,6 +125,7 @@ pub fn convergence_study(
             max_platform_deviation_m: deviation,
             max_deflection_m: max_deflection,
             max_bending_moment_nm: max_moment,
+            max_section_moment_nm: max_section,
             wall_time_s,
             steps: run.statistics.steps,
             failure: run.failure.map(|e| e.to_string()),

@@ -8,9 +8,11 @@
 
 use super::case::{Case, CaseError, Drives, ShaperTuning};
 use super::scenario::{PreparedRun, Scenario, ScenarioError};
+use crate::analysis::checks::{assess, Assessment, Check, CheckName, Stability};
+use crate::analysis::loads::LoadEnvelope;
 use crate::analysis::metrics::{compare as deviations, motion_metrics, Deviations, MotionMetrics};
 use crate::analysis::modal::ClosedLoop;
-use crate::model::Formulation;
+use crate::model::{Formulation, Model};
 use crate::simulation::RunResult;
 use std::ops::ControlFlow;
 
@@ -51,6 +53,27 @@ pub struct RunOutcome {
     pub shaper: Option<ShaperTuning>,
     /// Cylinder forces at t = 0 (N): the hold or given preloads.
     pub initial_forces: Vec<f64>,
+    /// The compiled model of [`RunOutcome::run`], for its internal loads at every sample
+    /// ([`crate::analysis::loads::LoadSampler`], loads.csv).
+    pub model: Model,
+    /// The envelope of its internal loads: peaks, where and when, dynamic factors, stresses.
+    pub envelope: LoadEnvelope,
+    /// The stability of the machine, when the scenario has a `[stability]` table.
+    pub stability: Option<Stability>,
+    /// The design checks of the run against the scenario's limits.
+    pub checks: Vec<Check>,
+}
+
+impl RunOutcome {
+    /// The checks that failed.
+    pub fn failed_checks(&self) -> impl Iterator<Item = &Check> {
+        self.checks.iter().filter(|c| !c.passed)
+    }
+
+    /// The check `name`, if the run has it (the stability margin needs a `[stability]` table).
+    pub fn check(&self, name: CheckName) -> Option<&Check> {
+        self.checks.iter().find(|c| c.name == name)
+    }
 }
 
 /// A flexible case against the rigid arm: [`RunOutcome`] and the deviations of Figs. 3-6.
@@ -157,6 +180,19 @@ impl SetUp {
             .map_err(setup(&origin))?;
         let motion = [case.actuation.motion_start(), case.actuation.motion_end()];
         let metrics = motion_metrics(&run.results, &ideal.results, motion);
+        let sections: Vec<_> = prepared.arm.booms.iter().map(|b| b.section).collect();
+        let Assessment {
+            envelope,
+            stability,
+            checks,
+        } = assess(
+            &case.model,
+            &run.results,
+            &metrics,
+            &prepared.checks,
+            prepared.stability.as_ref(),
+            &sections,
+        );
         Ok(RunOutcome {
             scenario,
             run,
@@ -164,6 +200,10 @@ impl SetUp {
             metrics,
             shaper: case.tuning,
             initial_forces: case.initial_forces,
+            model: case.model,
+            envelope,
+            stability,
+            checks,
         })
     }
 }

@@ -7,6 +7,7 @@
 //! the file, with 1-based indices.
 
 use super::fields;
+use crate::analysis::checks::{CheckLimits, StabilitySpec};
 use crate::analysis::statics::hold_preloads_for;
 use crate::control::{ControlSettings, Manoeuvre};
 use crate::dynamics::Workspace;
@@ -429,6 +430,16 @@ pub struct Scenario {
     /// Input shaping and active damping.
     #[serde(default, skip_serializing_if = "is_default_control")]
     pub control: ControlSettings,
+    /// Limits of the design checks (EN 280-1 defaults where it gives a value).
+    #[serde(default, skip_serializing_if = "is_default_checks")]
+    pub checks: CheckLimits,
+    /// The chassis and the loads of the stability check; none: no stability check.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stability: Option<StabilitySpec>,
+}
+
+fn is_default_checks(c: &CheckLimits) -> bool {
+    *c == CheckLimits::default()
 }
 
 fn is_default_control(c: &ControlSettings) -> bool {
@@ -456,6 +467,10 @@ pub(crate) struct PreparedRun {
     pub manoeuvre: Manoeuvre,
     /// Input shaping and active damping.
     pub control: ControlSettings,
+    /// Limits of the design checks.
+    pub checks: CheckLimits,
+    /// The stability check, if any.
+    pub stability: Option<StabilitySpec>,
 }
 
 impl PreparedRun {
@@ -721,6 +736,7 @@ impl Scenario {
             gravity: self.gravity,
         };
         crate::model::validate(&arm).map_err(&err)?;
+        self.check_design().map_err(&err)?;
         // Initial cylinder lengths from the exact kinematics of the initial state.
         let model = Model::compile(&arm, Formulation::Full).map_err(&err)?;
         self.check_memory(&model)
@@ -784,7 +800,66 @@ impl Scenario {
             at_equilibrium: self.initial.at_equilibrium,
             manoeuvre,
             control: self.control.clone(),
+            checks: self.checks,
+            stability: self.stability,
         })
+    }
+
+    /// Check the boom sections, the limits of the checks and the stability data against their
+    /// ranges in the field table.
+    fn check_design(&self) -> Result<(), ModelError> {
+        for (k, b) in self.booms.iter().enumerate() {
+            if let Some(section) = &b.section {
+                let f = |name: &str| format!("booms[{}].section.{name}", k + 1);
+                in_range(f("area"), section.area)?;
+                in_range(f("section_modulus"), section.section_modulus)?;
+            }
+        }
+        let c = &self.checks;
+        for (name, v) in [
+            ("platform_speed_vertical", c.platform_speed_vertical),
+            ("platform_speed_horizontal", c.platform_speed_horizontal),
+            ("platform_acceleration", c.platform_acceleration),
+            ("platform_tilt", c.platform_tilt),
+            ("residual_peak_to_peak", c.residual_peak_to_peak),
+            ("residual_peak_acceleration", c.residual_peak_acceleration),
+        ] {
+            in_range(format!("checks.{name}"), v)?;
+        }
+        if let Some(s) = &self.stability {
+            for (name, v) in [
+                ("chassis_mass", s.chassis_mass),
+                (
+                    "chassis_centre_of_gravity[1]",
+                    s.chassis_centre_of_gravity[0],
+                ),
+                (
+                    "chassis_centre_of_gravity[2]",
+                    s.chassis_centre_of_gravity[1],
+                ),
+                ("ground_level", s.ground_level),
+                ("wind_speed", s.wind_speed),
+                ("air_density", s.air_density),
+                ("platform_drag_area", s.platform_drag_area),
+                ("boom_drag_width", s.boom_drag_width),
+                ("manual_force", s.manual_force),
+                ("manual_force_height", s.manual_force_height),
+            ] {
+                in_range(format!("stability.{name}"), v)?;
+            }
+            let [rear, front] = s.tipping_lines;
+            let expected = fields::expected("stability.tipping_lines");
+            for (i, v) in [rear, front].into_iter().enumerate() {
+                if !v.is_finite() || (i == 1 && v <= rear) {
+                    return Err(ModelError::OutOfRange {
+                        field: format!("stability.tipping_lines[{}]", i + 1),
+                        value: v,
+                        expected,
+                    });
+                }
+            }
+        }
+        Ok(())
     }
 }
 
@@ -795,15 +870,19 @@ pub const MAX_RESULT_BYTES: usize = 2 << 30;
 impl Scenario {
     /// Refuse an output grid whose samples would not fit [`MAX_RESULT_BYTES`]: per sample, 8
     /// bytes for every channel of the run (the columns of `model`'s results: the full
-    /// formulation, an upper bound for the rigid one) and of its rigid twin (the same without
-    /// the modal coordinates and rates), and about 24 bytes of CSV text for every channel of
-    /// the run. Checked before the samples are allocated.
+    /// formulation, an upper bound for the rigid one, and its accelerations) and of its rigid
+    /// twin (the same without the modal coordinates and rates), and about 24 bytes of CSV text
+    /// for every channel of the run. Checked before the samples are allocated.
     fn check_memory(&self, model: &Model) -> Result<(), SettingsError> {
         let channels = crate::simulation::Results::for_model(model, 0)
             .columns()
             .len();
         let twin = channels - 2 * (model.coordinates() - model.booms.len());
-        let per_sample = 8 * (channels + twin) + 24 * channels;
+        // The accelerations z'' recorded beside the columns (for the internal loads, which are
+        // computed and written sample by sample, never stored): one per coordinate, the twin's
+        // angles alone.
+        let accelerations = model.coordinates() + model.booms.len();
+        let per_sample = 8 * (channels + twin + accelerations) + 24 * channels;
         let grid = OutputGrid {
             t_end: self.time.t_end,
             dt_out: self.time.dt_out,

@@ -250,6 +250,7 @@ fn three_boom_arm() -> Arm {
         mode_family: ModeFamily::PinnedPinnedSine,
         damping_ratio: 0.0,
         correction_modes: false,
+        section: None,
     });
     let mut third = arm.cylinders[1];
     third.base = Attachment::Boom {

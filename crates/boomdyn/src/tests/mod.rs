@@ -7,6 +7,7 @@ mod compensation;
 mod drives;
 mod equations;
 mod jacobian;
+mod loads;
 mod modal;
 mod plant;
 mod simulation;
