@@ -105,7 +105,14 @@ pub fn cmd_modes(
             dominant.join(", ")
         );
     }
-    create_dir(case.out())?;
+    let outputs = [
+        "modes.csv",
+        "modes.json",
+        "mode_shapes.png",
+        "mode_shapes.svg",
+        "report.html",
+    ];
+    create_dir(case.out(), &outputs)?;
     write_atomically(
         &case.out().join("modes.csv"),
         modes_csv(modes, names).as_bytes(),
@@ -186,7 +193,12 @@ pub fn cmd_map(
         start.elapsed().as_secs_f64(),
         threads(rayon::current_num_threads())
     );
-    create_dir(case.out())?;
+    let outputs = [
+        "frequency_map.csv",
+        "frequency_map.png",
+        "frequency_map.svg",
+    ];
+    create_dir(case.out(), &outputs)?;
     write_atomically(
         &case.out().join("frequency_map.csv"),
         frequency_map_csv(&t1, &t2, &f1, &f2).as_bytes(),
@@ -310,7 +322,13 @@ pub fn cmd_convergence(
             }
         }
     }
-    create_dir(out)?;
+    let outputs = [
+        "convergence.csv",
+        "convergence.json",
+        "convergence.png",
+        "convergence.svg",
+    ];
+    create_dir(out, &outputs)?;
     write_atomically(
         &out.join("convergence.csv"),
         convergence_csv(&rows).as_bytes(),

@@ -175,8 +175,11 @@ pub fn load(
 
 /// Make the output folder ready before any work: create it (and its parents), remove what
 /// killed runs left in it, check that it can be written into.
-pub fn create_dir(dir: &Path) -> Result<()> {
+/// Then remove the files `outputs` of an earlier run there, so that the folder holds the
+/// outputs of one run only, complete or absent.
+pub fn create_dir(dir: &Path, outputs: &[&str]) -> Result<()> {
     crate::interrupt::watch(dir);
     boomdyn::io::output::prepare_folder(dir)
+        .and_then(|()| boomdyn::io::output::remove_outputs(dir, outputs))
         .with_context(|| format!("cannot use output folder {}", dir.display()))
 }

@@ -20,7 +20,14 @@ pub fn cmd_control(case: &CaseArgs, report: &ReportArgs) -> Result<()> {
     }
     // A refused scenario writes nothing: checked before the folder is made.
     scenario.validate(&origin)?;
-    create_dir(case.out())?;
+    let outputs = [
+        "control.csv",
+        "control.json",
+        "control_platform.png",
+        "control_platform.svg",
+        "report.html",
+    ];
+    create_dir(case.out(), &outputs)?;
     let rows = control_study(&scenario, &origin, &mut |v| eprintln!("running {v} ..."))?;
     write_atomically(
         &case.out().join("control.csv"),

@@ -14,6 +14,26 @@ use indicatif::{ProgressBar, ProgressStyle};
 use std::ops::ControlFlow;
 use std::time::Instant;
 
+/// Everything `run` writes into its folder.
+const RUN_OUTPUTS: &[&str] = &["timeseries.csv", "loads.csv", "summary.json", "report.html"];
+
+/// Everything `compare` writes into its folder.
+const COMPARE_OUTPUTS: &[&str] = &[
+    "flexible.csv",
+    "rigid.csv",
+    "loads.csv",
+    "summary.json",
+    "fig3_theta2.png",
+    "fig3_theta2.svg",
+    "fig4_px.png",
+    "fig4_px.svg",
+    "fig5_q11.png",
+    "fig5_q11.svg",
+    "fig6_dtheta2.png",
+    "fig6_dtheta2.svg",
+    "report.html",
+];
+
 /// Progress bars on a terminal, one per stage of a run, labelled `labels[stage]`.
 struct Bars {
     t_end: f64,
@@ -170,7 +190,7 @@ pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArgs) -
     // A refused scenario writes nothing; the folder is made before the runs, so that one that
     // cannot be made is said before any time is spent.
     let set_up = SetUp::new(&scenario, &origin)?;
-    create_dir(case.out())?;
+    create_dir(case.out(), RUN_OUTPUTS)?;
     let mut bars = Bars::new(scenario.time.t_end, name, "ideal");
     let outcome = set_up.run(&mut |stage, t| bars.update(stage, t));
     bars.finish();
@@ -268,7 +288,7 @@ pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArg
     let name = scenario.formulation.name();
     comparable(&scenario)?;
     let set_up = SetUp::new(&scenario, &origin)?;
-    create_dir(case.out())?;
+    create_dir(case.out(), COMPARE_OUTPUTS)?;
     let mut bars = Bars::new(scenario.time.t_end, name, "rigid");
     let comparison = compare_set_up(set_up, &mut |stage, t| bars.update(stage, t));
     bars.finish();

@@ -1055,3 +1055,32 @@ fn an_interrupted_run_keeps_its_samples_and_leaves_no_temporary_file() {
     assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
     assert_eq!(temporaries(&out), Vec::<String>::new());
 }
+
+/// A run into a folder with an earlier run's outputs removes them first: the folder never holds
+/// a mixture of two runs (here the old page and loads are gone although this run writes
+/// neither), and files that are not outputs of the command stay.
+#[test]
+fn a_run_into_a_used_folder_leaves_no_output_of_the_earlier_run() {
+    let out = scratch("stale");
+    std::fs::create_dir_all(&out).unwrap();
+    for name in ["report.html", "loads.csv", "summary.json", "notes.txt"] {
+        std::fs::write(out.join(name), "old").unwrap();
+    }
+    let o = boomdyn(&[
+        "run",
+        "--t-end",
+        "0.05",
+        "--no-report",
+        "--no-loads",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!out.join("report.html").exists() && !out.join("loads.csv").exists());
+    let summary = std::fs::read_to_string(out.join("summary.json")).unwrap();
+    assert!(summary.contains("\"t_end\": 0.05"), "the new summary");
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "old"
+    );
+}

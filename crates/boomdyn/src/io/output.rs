@@ -37,6 +37,21 @@ fn temporary_owner(name: &str) -> Option<u32> {
     fields.next()?.parse().ok()
 }
 
+/// Remove the files `names` from `dir` where they exist: the outputs of an earlier run of the
+/// same command, so that the folder never holds a mixture of two runs (a run killed after
+/// writing its first file leaves that file and none of the old ones beside it).
+pub fn remove_outputs(dir: &Path, names: &[&str]) -> Result<(), OutputError> {
+    for name in names {
+        let path = dir.join(name);
+        match std::fs::remove_file(&path) {
+            Ok(()) => {}
+            Err(e) if e.kind() == io::ErrorKind::NotFound => {}
+            Err(source) => return Err(OutputError { path, source }),
+        }
+    }
+    Ok(())
+}
+
 /// Remove the temporary files of this process from `dir` (on an interruption: the files a write
 /// in progress would have renamed into place). Errors are ignored: this is a last clean-up.
 pub fn remove_own_temporaries(dir: &Path) {
