@@ -36,6 +36,11 @@ pub fn stop_gracefully() {
     GRACEFUL.store(true, Ordering::SeqCst);
 }
 
+/// A signal exits at once again (the simulation is over).
+pub fn stop_at_once() {
+    GRACEFUL.store(false, Ordering::SeqCst);
+}
+
 /// Whether a stop was asked for.
 pub fn requested() -> bool {
     REQUESTED.load(Ordering::SeqCst)

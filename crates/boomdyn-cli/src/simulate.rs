@@ -60,7 +60,7 @@ impl Bars {
         // the comparison covers the same span).
         if crate::interrupt::requested() {
             let at = *self.stopped_at.get_or_insert(t);
-            if stage == Stage::Run || t > at {
+            if stage == Stage::Run || t >= at {
                 return ControlFlow::Break(());
             }
         }
@@ -95,6 +95,8 @@ impl Bars {
         if let Some((_, bar)) = self.current.take() {
             bar.finish_and_clear();
         }
+        // No sample is left to stop at: a signal from here on exits at once.
+        crate::interrupt::stop_at_once();
     }
 }
 

@@ -337,6 +337,14 @@ fn main() {
                     to_worker.send(text.clone()).expect("the worker is alive");
                     match outcomes.recv_timeout(hang) {
                         Ok(Outcome::Ran(again) | Outcome::Stopped(again)) if again == bits => {}
+                        // Stopped by the wall-time limit the second time (a loaded machine):
+                        // where it stops is not reproducible, so there is nothing to compare.
+                        Ok(Outcome::OutOfTime) => {}
+                        Err(_) => {
+                            findings.push((format!("hang: no result after {} s", o.hang), text));
+                            report(&o, n, &findings);
+                            std::process::exit(1);
+                        }
                         other => findings.push((
                             format!("not the same bits on a second run: {other:?}"),
                             text,

@@ -384,11 +384,19 @@ fn physically_meaningless_inputs_are_refused_naming_the_field() {
 /// A parse error in a very long line quotes a window around the error, not the whole line.
 #[test]
 fn a_parse_error_in_a_long_line_is_quoted_short() {
-    let long = format!("name = \"{}\" = 1", "x".repeat(3000));
-    let m = refusal(&edited("name = \"hold\"", &long));
-    assert!(m.len() < 600, "{} characters: {m}", m.len());
-    assert!(
-        m.contains('…') && m.contains('^') && m.contains("line"),
-        "{m}"
-    );
+    // The error far along a line, and at column ~70 of a line longer than the excerpt.
+    for n in [3000, 60] {
+        let long = format!("name = \"{}\" = 1", "x".repeat(n));
+        let m = refusal(&edited("name = \"hold\"", &long));
+        assert!(m.len() < 600, "{} characters: {m}", m.len());
+        assert!(
+            m.contains('…') && m.contains('^') && m.contains("line"),
+            "{m}"
+        );
+        // The caret stays under the error: the second `=` of the line.
+        let lines: Vec<Vec<char>> = m.lines().map(|l| l.chars().collect()).collect();
+        let caret = lines.iter().find_map(|l| l.iter().position(|&c| c == '^'));
+        let source = lines.iter().find(|l| l.contains(&'x')).unwrap();
+        assert_eq!(caret.map(|i| source[i]), Some('='), "{m}");
+    }
 }

@@ -199,6 +199,9 @@ impl Model {
             let v: f64 = (0..b.modes)
                 .map(|p| z[b.mode_offset + p] * self.mode_shape(k, p, x).value)
                 .sum();
+            if v.is_nan() {
+                return f64::NAN;
+            }
             max = max.max(v.abs());
         }
         max

@@ -14,8 +14,10 @@
 //! functions of a uniform boom (sines, clamped-free) mass orthogonality to a mode implies
 //! stiffness orthogonality (integration by parts, EI phi'''' = rho omega^2 phi, the boundary
 //! terms vanish for these supports), so the boom's reduced M and K are diagonal and omega_i is
-//! the natural frequency of correction mode i on the boom alone. Each psi_i is scaled to a
-//! largest |psi_i| of 1, positive where it is largest.
+//! the natural frequency of correction mode i on the boom alone. The free-free family's modes
+//! are shifted to keep the base on its pin and are no eigenfunctions: there the correction
+//! modes are stiffness-coupled to the dynamic ones and omega_i is only their Rayleigh quotient.
+//! Each psi_i is scaled to a largest |psi_i| of 1, positive where it is largest.
 //!
 //! Unit-load deflections (EI = 1; the scale drops out in the normalization), b = l - a:
 //! - simply supported (sines): w = b x (l^2 - b^2 - x^2) / 6l for x <= a, and the mirror image

@@ -222,7 +222,9 @@ fn short_excerpt(message: &str) -> String {
     lines
         .iter()
         .map(|l| match l.split_once('|') {
-            Some((gutter, rest)) if rest.chars().count() > EXCERPT => {
+            // Every gutter line (source and caret) moves by the same start, so that the caret
+            // stays under the error.
+            Some((gutter, rest)) if start > 0 || rest.chars().count() > EXCERPT => {
                 format!("{gutter}|{}", cut(rest, start))
             }
             _ => cut(l, 0),
