@@ -311,11 +311,7 @@ fn main() {
         to_worker.send(text.clone()).expect("the worker is alive");
         let outcome = match outcomes.recv_timeout(hang) {
             Ok(outcome) => outcome,
-            Err(_) => {
-                findings.push((format!("hang: no result after {} s", o.hang), text));
-                report(&o, n + 1, &findings);
-                std::process::exit(1);
-            }
+            Err(_) => stop_on_hang(&o, n + 1, findings, text),
         };
         let took = began.elapsed().as_secs_f64();
         if took > slowest.0 {
@@ -340,11 +336,7 @@ fn main() {
                         // Stopped by the wall-time limit the second time (a loaded machine):
                         // where it stops is not reproducible, so there is nothing to compare.
                         Ok(Outcome::OutOfTime) => {}
-                        Err(_) => {
-                            findings.push((format!("hang: no result after {} s", o.hang), text));
-                            report(&o, n, &findings);
-                            std::process::exit(1);
-                        }
+                        Err(_) => stop_on_hang(&o, n, findings, text),
                         other => findings.push((
                             format!("not the same bits on a second run: {other:?}"),
                             text,
@@ -366,6 +358,14 @@ fn main() {
     if !findings.is_empty() {
         std::process::exit(1);
     }
+}
+
+/// A case gave no result within the hang limit: the worker is still busy with it, so no later
+/// result could be matched to its input. Report everything found and stop.
+fn stop_on_hang(o: &Options, cases: u64, mut findings: Vec<(String, String)>, text: String) -> ! {
+    findings.push((format!("hang: no result after {} s", o.hang), text));
+    report(o, cases, &findings);
+    std::process::exit(1);
 }
 
 /// Print and save the findings.

@@ -36,6 +36,20 @@ use super::mode::{ModeFamily, ModeValue};
 use super::quadrature::gauss_legendre;
 use nalgebra::{DMatrix, SymmetricEigen};
 
+/// A shape that is zero everywhere.
+const ZERO: ModeValue = ModeValue {
+    value: 0.0,
+    slope: 0.0,
+    curvature: 0.0,
+};
+
+/// v += w s, value, slope and curvature alike.
+fn add_scaled(v: &mut ModeValue, w: f64, s: ModeValue) {
+    v.value += w * s.value;
+    v.slope += w * s.slope;
+    v.curvature += w * s.curvature;
+}
+
 /// How the boom is supported for its static-correction shapes (from its mode family).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Support {
@@ -216,10 +230,7 @@ impl ModeBasis {
         let residual = |a: usize, x: f64| -> ModeValue {
             let mut v = basis.loads[a].evaluate(x);
             for p in 0..n {
-                let f = phi(p, x);
-                v.value -= c[(p, a)] * f.value;
-                v.slope -= c[(p, a)] * f.slope;
-                v.curvature -= c[(p, a)] * f.curvature;
+                add_scaled(&mut v, -c[(p, a)], phi(p, x));
             }
             v
         };
@@ -259,16 +270,9 @@ impl ModeBasis {
             // Scale to a largest |psi| of 1: the largest on a grid with the load points, refined
             // by Newton on psi' = 0 when it lies inside a piece.
             let shape = |x: f64| -> ModeValue {
-                let mut v = ModeValue {
-                    value: 0.0,
-                    slope: 0.0,
-                    curvature: 0.0,
-                };
-                for (a, w) in coefficients.iter().enumerate() {
-                    let r = residual(a, x);
-                    v.value += w * r.value;
-                    v.slope += w * r.slope;
-                    v.curvature += w * r.curvature;
+                let mut v = ZERO;
+                for (a, &w) in coefficients.iter().enumerate() {
+                    add_scaled(&mut v, w, residual(a, x));
                 }
                 v
             };
@@ -344,22 +348,12 @@ impl ModeBasis {
             return self.family.evaluate(p + 1, x, self.length);
         }
         let i = p - self.dynamic;
-        let mut v = ModeValue {
-            value: 0.0,
-            slope: 0.0,
-            curvature: 0.0,
-        };
-        for (load, w) in self.loads.iter().zip(&self.weights[i]) {
-            let s = load.evaluate(x);
-            v.value += w * s.value;
-            v.slope += w * s.slope;
-            v.curvature += w * s.curvature;
+        let mut v = ZERO;
+        for (load, &w) in self.loads.iter().zip(&self.weights[i]) {
+            add_scaled(&mut v, w, load.evaluate(x));
         }
-        for (q, c) in self.projections[i].iter().enumerate() {
-            let f = self.family.evaluate(q + 1, x, self.length);
-            v.value -= c * f.value;
-            v.slope -= c * f.slope;
-            v.curvature -= c * f.curvature;
+        for (q, &c) in self.projections[i].iter().enumerate() {
+            add_scaled(&mut v, -c, self.family.evaluate(q + 1, x, self.length));
         }
         v
     }
