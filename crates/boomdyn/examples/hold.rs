@@ -60,6 +60,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             cylinder(ground, on(1, 1.8)),
             cylinder(on(1, 7.5 - 1.8), on(2, 0.9)),
         ],
+        point_masses: Vec::new(),
+        joints: Vec::new(),
         initial: InitialSpec {
             theta: vec![2.09, 0.52],
             dtheta: vec![0.0, 0.0],

@@ -4,7 +4,8 @@
 //! chassis.
 //!
 //! A section at abscissa x of boom k cuts the arm in two. The part beyond it (boom k from x to
-//! l_k, every boom outboard of k, the platform) is in d'Alembert balance with the section:
+//! l_k, every boom outboard of k, the point masses on them, the platform) is in d'Alembert
+//! balance with the section:
 //!   S(x) = sum over that part of m (g_vec - R'') + the cylinder forces on its points,
 //!   M(x) = sum of (R - R(x)) x (the same forces)             (z component, counterclockwise +),
 //! where g_vec = (0, -g), the boom mass is distributed, rho_k ds, and the accelerations are those
@@ -18,14 +19,15 @@
 //!   sagging under -Y loads has M > 0), and dM/dx = -V.
 //! A cylinder end at abscissa a loads every section with x <= a: a section at a point load
 //! gives the values just inboard of it; the platform, at x = l of the last boom, loads the
-//! section at its tip. The integral over each segment between two sections uses a Gauss rule,
+//! section at its tip. A point mass is a section too: m (g - a) at its point, and -J psi'' of
+//! its rotary inertia (psi the centre line's tangent angle there). The integral over each segment between two sections uses a Gauss rule,
 //! condensed once into its mass moments (`Segment`), so point loads stay exact (the mode
 //! series smooths them) and a sample costs O(sections n^2). Beside it, the bending moment of
 //! the mode series, EI_k v''(x) = EI_k sum_p q_p phi_p''(x): the two agree where the modes have
 //! converged, away from point loads.
 //!
-//! The joint at the base of boom k carries S(0) of boom k (the pin force) and M(0), which is
-//! the balance residual: 0 to rounding in `full` and `rigid`, whose accelerations are the exact
+//! The joint at the base of boom k carries S(0) of boom k (the pin force) and M(0) plus the
+//! moment of a joint spring and damper on boom k, which is the balance residual: 0 to rounding in `full` and `rigid`, whose accelerations are the exact
 //! Lagrange equations of these kinematics. In `paper` the accelerations are the paper's
 //! (kinetic energy frozen at q = 0, gravity on the rigid part), while the summation uses the
 //! exact kinematics and gravity on every mass: the loads are those of the paper's motion, and
@@ -42,7 +44,7 @@
 use crate::dynamics::kinematics::Jacobian;
 use crate::dynamics::size::Dynamic;
 use crate::dynamics::Workspace;
-use crate::model::{gauss_legendre, BoomSection, CylinderEnd, ModeValue, Model};
+use crate::model::{gauss_legendre, BoomSection, CylinderEnd, ModeValue, Model, TangentPoint};
 use crate::simulation::Results;
 use serde::Serialize;
 
@@ -147,6 +149,8 @@ struct BoomGrid {
     /// Segment i, between sections i and i+1.
     segments: Vec<Segment>,
     loads: Vec<PointLoad>,
+    /// The point masses on this boom: (index in `Arm::point_masses`, section).
+    masses: Vec<(usize, usize)>,
 }
 
 /// The mass of one segment between two sections condensed into the moments of its Gauss rule,
@@ -266,7 +270,16 @@ fn grids(model: &Model, count: usize) -> Vec<BoomGrid> {
                     }
                 }
             }
+            for pm in model.arm.point_masses.iter().filter(|pm| pm.boom == k) {
+                extra.push(pm.abscissa);
+            }
             let abscissae = section_abscissae(b.length, count, &extra);
+            let section_at = |at: f64| {
+                abscissae
+                    .iter()
+                    .position(|&x| (x - at).abs() < 1e-9)
+                    .expect("every attachment and point mass is a section")
+            };
             let values = |x: f64| -> Vec<ModeValue> {
                 (0..b.modes).map(|p| mode_shape(model, k, p, x)).collect()
             };
@@ -294,10 +307,7 @@ fn grids(model: &Model, count: usize) -> Vec<BoomGrid> {
                 for (end, sign) in c.ends.iter().zip([-1.0, 1.0]) {
                     if let CylinderEnd::Boom { boom, abscissa, .. } = *end {
                         if boom == k {
-                            let section = abscissae
-                                .iter()
-                                .position(|&x| (x - abscissa).abs() < 1e-9)
-                                .expect("every attachment is a section");
+                            let section = section_at(abscissa);
                             loads.push(PointLoad {
                                 cylinder: j,
                                 sign,
@@ -307,11 +317,16 @@ fn grids(model: &Model, count: usize) -> Vec<BoomGrid> {
                     }
                 }
             }
+            let masses = (model.arm.point_masses.iter().enumerate())
+                .filter(|(_, pm)| pm.boom == k)
+                .map(|(i, pm)| (i, section_at(pm.abscissa)))
+                .collect();
             BoomGrid {
                 abscissae,
                 at_sections,
                 segments,
                 loads,
+                masses,
             }
         })
         .collect()
@@ -345,6 +360,8 @@ struct Evaluator<'a> {
     joints: Vec<[f64; 3]>,
     ends: Vec<[[f64; 2]; 2]>,
     platform: ([f64; 2], [f64; 2], [f64; 2]),
+    /// The joint springs' moments on the boom behind each joint (N m), 0 without a spring.
+    joint_moments: Vec<f64>,
 }
 
 /// Position, velocity and acceleration (m, m/s, m/s^2) of the tip of boom `boom` (the base of
@@ -391,6 +408,7 @@ impl<'a> Evaluator<'a> {
             joints: vec![[0.0; 3]; model.boom_count()],
             ends: vec![[[0.0; 2]; 2]; model.cylinders.len()],
             platform: Default::default(),
+            joint_moments: vec![0.0; model.boom_count()],
             grids,
         }
     }
@@ -436,6 +454,10 @@ impl<'a> Evaluator<'a> {
     fn evaluate(&mut self, z: &[f64], zdot: &[f64], zddot: &[f64], forces: &[f64]) {
         let model = self.model;
         let nb = model.boom_count();
+        self.joint_moments.fill(0.0);
+        for (joint, _, _, tau) in model.joint_moments(z, zdot) {
+            self.joint_moments[joint] = tau;
+        }
         model.update_frames(z, zdot, &mut self.ws);
         let mut base = ([0.0; 2], [0.0; 2]);
         for k in 0..nb {
@@ -530,6 +552,26 @@ impl<'a> Evaluator<'a> {
                     s[1] += f[1];
                     m += cross([end[0] - r[0], end[1] - r[1]], f);
                 }
+                for &(index, _) in grid.masses.iter().filter(|(_, at)| *at == i) {
+                    // A point mass at the section: d'Alembert force m (g - a) through the
+                    // section's point, and the moment -J psi'' of its rotary inertia.
+                    let pm = &model.arm.point_masses[index];
+                    let (_, a) = self.point(k, x, v);
+                    s[0] += pm.mass * (g[0] - a[0]);
+                    s[1] += pm.mass * (g[1] - a[1]);
+                    if pm.inertia > 0.0 {
+                        let tangent = TangentPoint {
+                            boom: k,
+                            slopes: grid.at_sections[i].iter().map(|m| m.slope).collect(),
+                        };
+                        let t = model.tangent(&tangent, z, zdot);
+                        let q = &zddot[b.mode_offset..b.mode_offset + b.modes];
+                        let bending: f64 =
+                            tangent.slopes.iter().zip(q).map(|(sl, qdd)| sl * qdd).sum();
+                        let psi_ddot = zddot[b.theta_index] + t.weight * bending + t.bias;
+                        m -= pm.inertia * psi_ddot;
+                    }
+                }
                 let f = &self.frames[k];
                 let curvature: f64 = grid.at_sections[i]
                     .iter()
@@ -543,7 +585,9 @@ impl<'a> Evaluator<'a> {
                     ei * curvature,
                 ];
             }
-            self.joints[k] = [s[0], s[1], m];
+            // The joint spring's moment on boom k balances M(0) at a sprung pin.
+            let spring = self.joint_moments.get(k).copied().unwrap_or(0.0);
+            self.joints[k] = [s[0], s[1], m + spring];
         }
     }
 

@@ -90,7 +90,12 @@ pub fn static_equilibrium(
     formulation: Formulation,
     pose: &[f64],
 ) -> Result<(Arm, Equilibrium), AnalysisError> {
-    let rigid = super::statics::hold_preloads(arm, pose)?;
+    let (pose, rigid) = super::statics::held_pose(arm, pose, &vec![true; arm.cylinders.len()])?;
+    let pose = &pose[..];
+    // Free joints: their angles are unknowns beside the modal coordinates.
+    let free: Vec<usize> = (0..arm.booms.len())
+        .filter(|&k| !super::statics::joint_is_driven(arm, k))
+        .collect();
     let mut arm = arm.clone();
     for (c, f0) in arm.cylinders.iter_mut().zip(&rigid) {
         c.law.preload = *f0;
@@ -149,10 +154,12 @@ pub fn static_equilibrium(
                 },
             ));
         }
-        // Unknowns: q (columns by central differences) and f0 (columns J_j exactly).
-        let unknowns = nz - nb + preloads.len();
+        // Unknowns: the free angles and q (columns by central differences) and f0 (columns
+        // J_j exactly).
+        let differenced: Vec<usize> = free.iter().copied().chain(nb..nz).collect();
+        let unknowns = differenced.len() + preloads.len();
         let mut jac = DMatrix::zeros(nz, unknowns);
-        for (col, i) in (nb..nz).enumerate() {
+        for (col, &i) in differenced.iter().enumerate() {
             let h = 1e-7;
             let mut zp = z.clone();
             zp[i] += h;
@@ -166,7 +173,7 @@ pub fn static_equilibrium(
         model.assemble(&z, &zero, DriveInputs::passive(), &mut ws);
         for (j, s) in ws.cylinders.iter().enumerate() {
             for k in 0..nz {
-                jac[(k, nz - nb + j)] = s.jacobian[k];
+                jac[(k, differenced.len() + j)] = s.jacobian[k];
             }
         }
         let step =
@@ -176,11 +183,11 @@ pub fn static_equilibrium(
                     iterations,
                     residual: norm,
                 })?;
-        for (col, i) in (nb..nz).enumerate() {
+        for (col, &i) in differenced.iter().enumerate() {
             z[i] += step[col];
         }
         for (j, f0) in preloads.iter_mut().enumerate() {
-            *f0 += step[nz - nb + j];
+            *f0 += step[differenced.len() + j];
         }
         iterations += 1;
     }
@@ -413,6 +420,8 @@ mod tests {
             cylinders: vec![],
             platform: Platform { mass: 0.0 },
             gravity: 0.0,
+            point_masses: Vec::new(),
+            joints: Vec::new(),
         };
         let model = Model::compile(&arm, Formulation::Full).unwrap();
         let lin = linearize(&model, &[0.0; 5], CylinderModel::Locked);
@@ -439,6 +448,8 @@ mod tests {
             cylinders: vec![],
             platform: Platform { mass: 0.0 },
             gravity: 0.0,
+            point_masses: Vec::new(),
+            joints: Vec::new(),
         };
         for formulation in [Formulation::Full, Formulation::Paper] {
             let model = Model::compile(&arm, formulation).unwrap();

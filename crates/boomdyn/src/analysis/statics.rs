@@ -6,10 +6,12 @@
 //! cylinders marked "hold" are the unknowns; the other cylinders keep their given preloads and
 //! every spring keeps its free length, so their forces move to the right-hand side. With as many
 //! hold cylinders as booms this is a square linear system, solved with the model's own gravity
-//! load and cylinder Jacobians: nothing is typed in by hand.
+//! load and cylinder Jacobians: nothing is typed in by hand. A joint that no cylinder spans is a
+//! free pin: the angle of the boom behind it is an unknown instead, and the link hangs in its
+//! own (stable) equilibrium, found by Newton with the joint springs of the arm.
 
 use crate::dynamics::{DriveInputs, Workspace};
-use crate::model::{Arm, Drive, Formulation, Model, ModelError};
+use crate::model::{Arm, Attachment, Drive, Formulation, Model, ModelError};
 use nalgebra::{DMatrix, DVector};
 
 /// Axial stiffness that stands in for an ideal stroke servo in the locked modal analysis (N/m):
@@ -43,14 +45,49 @@ pub fn statics_equivalent(arm: &Arm, lengths: Option<&[f64]>) -> Arm {
 
 /// Preloads f0 (N), one per cylinder, that hold the rigid `arm` at rest at the angles `pose`
 /// (rad), solving for every cylinder. Requires as many cylinders as booms.
+#[cfg(test)]
 pub fn hold_preloads(arm: &Arm, pose: &[f64]) -> Result<Vec<f64>, ModelError> {
     hold_preloads_for(arm, pose, &vec![true; arm.cylinders.len()])
 }
 
 /// Preloads f0 (N), one per cylinder, that hold the rigid `arm` at rest at `pose` (rad): the
 /// cylinders with `hold[j]` get the solved preload, the others keep the preload in `arm`.
-/// Requires as many hold cylinders as booms and a pose where they can hold the arm.
+/// Requires as many hold cylinders as booms whose joint a cylinder spans, and a pose where they
+/// can hold the arm; free joints hang in their equilibrium ([`held_pose`]).
+#[cfg(test)]
 pub fn hold_preloads_for(arm: &Arm, pose: &[f64], hold: &[bool]) -> Result<Vec<f64>, ModelError> {
+    held_pose(arm, pose, hold).map(|(_, preloads)| preloads)
+}
+
+/// Whether some cylinder spans joint k (0-based; it joins boom k to what is inside it): one end
+/// on the ground or a boom inside k, the other on boom k or beyond. A joint that no cylinder
+/// spans is a free pin.
+pub fn joint_is_driven(arm: &Arm, k: usize) -> bool {
+    // The body an end sits on: 0 for the ground, boom b + 1 otherwise.
+    let body = |a: Attachment| match a {
+        Attachment::Ground { .. } => 0,
+        Attachment::Boom { boom, .. } => boom + 1,
+    };
+    arm.cylinders.iter().any(|c| {
+        let (a, b) = (body(c.base), body(c.rod));
+        a.min(b) <= k && a.max(b) > k
+    })
+}
+
+/// The rest pose and hold preloads of the rigid `arm` near `pose` (rad). The unknowns are the
+/// preloads of the cylinders with `hold[j]` and the angles of the booms behind free joints
+/// (joints no cylinder spans, see [`joint_is_driven`]), one per boom in all; the other angles
+/// stay as given (absolute). The residual f_theta(pose) + J_theta^T f0 = 0 is linear in f0
+/// (columns J_j exactly) and solved for the free angles by Newton (columns by central
+/// differences). A free link must hang stably: its own stiffness -d f_free / d theta_free with
+/// the driven angles and the preloads fixed must be positive definite; if Newton from `pose`
+/// finds an unstable balance (a link standing on its head), it starts again from the free links
+/// hanging straight down.
+pub fn held_pose(
+    arm: &Arm,
+    pose: &[f64],
+    hold: &[bool],
+) -> Result<(Vec<f64>, Vec<f64>), ModelError> {
     let nb = arm.booms.len();
     if pose.len() != nb {
         return Err(ModelError::WrongLength {
@@ -63,10 +100,25 @@ pub fn hold_preloads_for(arm: &Arm, pose: &[f64], hold: &[bool]) -> Result<Vec<f
     let held: Vec<usize> = (0..arm.cylinders.len())
         .filter(|&j| hold.get(j) == Some(&true))
         .collect();
-    if held.len() != nb {
+    let free: Vec<usize> = (0..nb).filter(|&k| !joint_is_driven(arm, k)).collect();
+    if held.len() + free.len() != nb {
+        let joints = if free.is_empty() {
+            String::new()
+        } else {
+            format!(
+                " less the {} free joint{} ({}) that hang in their own equilibrium",
+                free.len(),
+                if free.len() == 1 { "" } else { "s" },
+                free.iter()
+                    .map(|k| (k + 1).to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )
+        };
         return Err(ModelError::HoldUnsolvable {
             reason: format!(
-                "{} cylinders with preload = \"hold\" for {} booms: the hold preloads need exactly one per boom",
+                "{} cylinders with preload = \"hold\" for {} booms{joints}: the hold preloads \
+                 need exactly one per driven joint",
                 held.len(),
                 nb
             ),
@@ -79,36 +131,155 @@ pub fn hold_preloads_for(arm: &Arm, pose: &[f64], hold: &[bool]) -> Result<Vec<f
         known.cylinders[j].law.preload = 0.0;
     }
     let model = Model::compile(&known, Formulation::Rigid)?;
-    let mut ws = Workspace::new(&model);
-    let zdot = vec![0.0; nb];
-    // Everything but the unknown preloads: gravity, springs, the given preloads.
-    model.assemble(pose, &zdot, DriveInputs::passive(), &mut ws);
-    let rest = DVector::from_column_slice(ws.force.as_slice());
-    let mut jt = DMatrix::zeros(nb, nb);
-    for (col, &j) in held.iter().enumerate() {
-        for i in 0..nb {
-            jt[(i, col)] = ws.cylinders[j].jacobian[i];
+    let solve = |start: &[f64]| solve_rest(&model, start, &held, &free);
+    let (pose, solved) = match solve(pose)? {
+        Rest::Stable(p, f) => (p, f),
+        Rest::Unstable(_) => {
+            let mut hanging = pose.to_vec();
+            for &k in &free {
+                hanging[k] = -std::f64::consts::FRAC_PI_2;
+            }
+            match solve(&hanging)? {
+                Rest::Stable(p, f) => (p, f),
+                Rest::Unstable(p) => {
+                    return Err(ModelError::HoldUnsolvable {
+                        reason: format!(
+                            "the free joint{} {} found only an unstable balance (at theta = {}): \
+                             give the free links a pose near where they hang",
+                            if free.len() == 1 { "" } else { "s" },
+                            free.iter()
+                                .map(|k| (k + 1).to_string())
+                                .collect::<Vec<_>>()
+                                .join(", "),
+                            free.iter()
+                                .map(|&k| format!("{:.4}", p[k]))
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    })
+                }
+            }
         }
-    }
-    let singular = || ModelError::HoldUnsolvable {
-        reason: "the Jacobian of the hold cylinders J_theta is singular at this pose".into(),
     };
-    if rest.iter().any(|f| !f.is_finite()) {
-        return Err(ModelError::HoldUnsolvable {
-            reason: "the loads on the arm at this pose are not finite numbers: the masses, \
-                     lengths and gravity are beyond any physical range"
-                .into(),
-        });
-    }
-    let solved = jt.lu().solve(&(-rest)).ok_or_else(singular)?;
-    if solved.iter().any(|f| !f.is_finite()) {
-        return Err(singular());
-    }
     let mut preloads: Vec<f64> = arm.cylinders.iter().map(|c| c.law.preload).collect();
     for (col, &j) in held.iter().enumerate() {
         preloads[j] = solved[col];
     }
-    Ok(preloads)
+    Ok((pose, preloads))
+}
+
+/// What Newton found: a stable rest (pose, hold preloads) or an unstable one (pose).
+enum Rest {
+    Stable(Vec<f64>, Vec<f64>),
+    Unstable(Vec<f64>),
+}
+
+/// Newton on (hold preloads, free angles) of [`held_pose`] from `start`.
+fn solve_rest(
+    model: &Model,
+    start: &[f64],
+    held: &[usize],
+    free: &[usize],
+) -> Result<Rest, ModelError> {
+    let nb = start.len();
+    let mut ws = Workspace::new(model);
+    let zdot = vec![0.0; nb];
+    // Everything but the unknown preloads: gravity, springs, joint springs, given preloads.
+    let rest_force = |theta: &[f64], ws: &mut Workspace| -> Result<DVector<f64>, ModelError> {
+        model.assemble(theta, &zdot, DriveInputs::passive(), ws);
+        let f = DVector::from_column_slice(ws.force.as_slice());
+        if f.iter().any(|v| !v.is_finite()) {
+            return Err(ModelError::HoldUnsolvable {
+                reason: "the loads on the arm at this pose are not finite numbers: the masses, \
+                         lengths and gravity are beyond any physical range"
+                    .into(),
+            });
+        }
+        Ok(f)
+    };
+    let singular = || ModelError::HoldUnsolvable {
+        reason: "the Jacobian of the hold cylinders J_theta is singular at this pose".into(),
+    };
+    let mut theta = start.to_vec();
+    let mut preloads = vec![0.0; held.len()];
+    let h = 1e-7;
+    for iteration in 0..60 {
+        let rest = rest_force(&theta, &mut ws)?;
+        let mut jt = DMatrix::zeros(nb, nb);
+        for (col, &j) in held.iter().enumerate() {
+            for i in 0..nb {
+                jt[(i, col)] = ws.cylinders[j].jacobian[i];
+            }
+        }
+        let residual = &rest + jt.columns(0, held.len()) * DVector::from_column_slice(&preloads);
+        let scale = rest.amax().max(1.0);
+        // The free columns: d(rest + J f0)/d theta_k by central differences.
+        let mut stiffness = DMatrix::zeros(nb, free.len());
+        for (c, &k) in free.iter().enumerate() {
+            let side = |sign: f64, ws: &mut Workspace| -> Result<DVector<f64>, ModelError> {
+                let mut t = theta.clone();
+                t[k] += sign * h;
+                let r = rest_force(&t, ws)?;
+                let mut r = r;
+                for (col, &j) in held.iter().enumerate() {
+                    for i in 0..nb {
+                        r[i] += ws.cylinders[j].jacobian[i] * preloads[col];
+                    }
+                }
+                Ok(r)
+            };
+            let d = (side(1.0, &mut ws)? - side(-1.0, &mut ws)?) / (2.0 * h);
+            stiffness.set_column(c, &d);
+            jt.set_column(held.len() + c, &d);
+        }
+        if free.is_empty() || residual.amax() <= 1e-11 * scale {
+            if free.is_empty() {
+                // Linear in the preloads: one solve.
+                let solved = jt.lu().solve(&(-rest)).ok_or_else(singular)?;
+                if solved.iter().any(|f| !f.is_finite()) {
+                    return Err(singular());
+                }
+                return Ok(Rest::Stable(theta, solved.iter().copied().collect()));
+            }
+            let own = DMatrix::from_fn(free.len(), free.len(), |r, c| -stiffness[(free[r], c)]);
+            let stable = own.symmetric_eigenvalues().min() > 0.0;
+            return Ok(if stable {
+                Rest::Stable(theta, preloads)
+            } else {
+                Rest::Unstable(theta)
+            });
+        }
+        let step = jt.lu().solve(&(-&residual)).ok_or_else(singular)?;
+        if step.iter().any(|v| !v.is_finite()) {
+            return Err(singular());
+        }
+        // The preloads enter linearly: take them; limit the angle steps to 0.5 rad.
+        let largest = free
+            .iter()
+            .enumerate()
+            .map(|(c, _)| step[held.len() + c].abs())
+            .fold(0.0, f64::max);
+        let damp = if largest > 0.5 { 0.5 / largest } else { 1.0 };
+        for (col, p) in preloads.iter_mut().enumerate() {
+            *p += step[col];
+        }
+        for (c, &k) in free.iter().enumerate() {
+            theta[k] += damp * step[held.len() + c];
+        }
+        if iteration == 59 {
+            break;
+        }
+    }
+    Err(ModelError::HoldUnsolvable {
+        reason: format!(
+            "Newton found no rest pose of the free joint{} {} in 60 iterations",
+            if free.len() == 1 { "" } else { "s" },
+            free.iter()
+                .map(|k| (k + 1).to_string())
+                .collect::<Vec<_>>()
+                .join(", ")
+        ),
+    })
 }
 
 #[cfg(test)]
@@ -189,7 +360,10 @@ mod tests {
             let f0 = hold_preloads_for(&arm, &pose[..], &hold);
             if hold == [true, false] {
                 // One hold cylinder for two booms cannot hold the arm.
-                assert!(f0.unwrap_err().to_string().contains("exactly one per boom"));
+                assert!(f0
+                    .unwrap_err()
+                    .to_string()
+                    .contains("exactly one per driven joint"));
                 continue;
             }
             let f0 = f0.unwrap();

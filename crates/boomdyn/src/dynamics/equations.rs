@@ -327,12 +327,85 @@ impl Model {
             state.drive_force = drive_force;
             state.force_without_inertia = force;
         }
+        self.add_inertias_and_joints(size, z, zdot, ws);
         let mass = &mut ws.mass.as_mut_slice()[..nz * nz];
         for i in 0..nz {
             for j in 0..i {
                 mass[i + nz * j] = mass[j + nz * i];
             }
         }
+    }
+
+    /// Add the point masses' rotary inertias and the joint springs and dampers (upper triangle
+    /// of `ws.mass`, and `ws.force`). With the tangent angle psi = w(z) . z' of
+    /// [`Model::tangent`], a rotary inertia J has T = 1/2 J psi'^2, so M += J w w^T and, because
+    /// dw_a/dz_b is symmetric (w depends on z through the slope s alone), its Lagrange terms
+    /// reduce to f -= J w (w' . z'). A joint with relative rotation r = psi_out - psi_in adds
+    /// the moment tau = -k (r - r0) - d r' through dr/dz = w_out - w_in.
+    fn add_inertias_and_joints<T: Scalar, S: Size>(
+        &self,
+        size: S,
+        z: &[T],
+        zdot: &[T],
+        ws: &mut Workspace<T>,
+    ) {
+        let nz = size.get();
+        let mass = &mut ws.mass.as_mut_slice()[..nz * nz];
+        let force = &mut ws.force.as_mut_slice()[..nz];
+        for i in &self.inertias {
+            let t = self.tangent(&i.at, z, zdot);
+            let b = &self.booms[i.at.boom];
+            let j = i.inertia;
+            let (th, q0) = (b.theta_index, b.mode_offset);
+            mass[th + nz * th] += T::from(j);
+            force[th] -= t.bias * j;
+            for (p, &sp) in i.at.slopes.iter().enumerate() {
+                let wp = t.weight * sp;
+                mass[th + nz * (q0 + p)] += wp * j;
+                force[q0 + p] -= wp * t.bias * j;
+                for (r, &sr) in i.at.slopes.iter().enumerate().skip(p) {
+                    mass[(q0 + p) + nz * (q0 + r)] += wp * t.weight * sr * j;
+                }
+            }
+        }
+        for joint in &self.joints {
+            let outer = self.tangent(&joint.outer, z, zdot);
+            let inner = joint.inner.as_ref().map(|p| (p, self.tangent(p, z, zdot)));
+            let (mut r, mut rate) = (outer.angle, outer.rate);
+            if let Some((_, t)) = &inner {
+                r -= t.angle;
+                rate -= t.rate;
+            }
+            let tau = -(r - joint.reference_angle) * joint.stiffness - rate * joint.damping;
+            let sides =
+                std::iter::once((&joint.outer, outer, 1.0)).chain(inner.map(|(p, t)| (p, t, -1.0)));
+            for (point, t, sign) in sides {
+                let b = &self.booms[point.boom];
+                force[b.theta_index] += tau * sign;
+                for (p, &sp) in point.slopes.iter().enumerate() {
+                    force[b.mode_offset + p] += tau * t.weight * (sp * sign);
+                }
+            }
+        }
+    }
+
+    /// The relative rotation r (rad) and its rate (rad/s) of every joint with a spring or
+    /// damper, and the moment tau (N m) it applies to the outer boom, at (z, z').
+    pub(crate) fn joint_moments(&self, z: &[f64], zdot: &[f64]) -> Vec<(usize, f64, f64, f64)> {
+        self.joints
+            .iter()
+            .map(|joint| {
+                let outer = self.tangent(&joint.outer, z, zdot);
+                let (mut r, mut rate) = (outer.angle, outer.rate);
+                if let Some(p) = &joint.inner {
+                    let t = self.tangent(p, z, zdot);
+                    r -= t.angle;
+                    rate -= t.rate;
+                }
+                let tau = -joint.stiffness * (r - joint.reference_angle) - joint.damping * rate;
+                (joint.joint, r, rate, tau)
+            })
+            .collect()
     }
 
     /// Subtract the `paper` formulation's velocity terms of one mass point from `ws.force`.

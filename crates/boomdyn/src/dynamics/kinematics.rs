@@ -9,11 +9,14 @@
 //! velocity-dependent part of the acceleration (R'' with z'' = 0) is
 //!   a_bias = sum_j [ -th_j'^2 (a_j e_j + b_j n_j) - 2 th_j' b_j' e_j ].
 //! The frozen Jacobian W0 of the `paper` formulation is W at q = 0: dR/dth_j = a_j n_j.
+//!
+//! A body fixed to the centre line (a point mass's rotary inertia, a joint spring's side) turns
+//! with its tangent, psi = th_k + atan(v_k'(x)) exactly, th_k + v_k'(x) in `paper` ([`Tangent`]).
 
 use super::scalar::{sum, Scalar};
 use super::size::Size;
 use super::Workspace;
-use crate::model::{CylinderEnd, Model};
+use crate::model::{CylinderEnd, Formulation, Model, TangentPoint};
 
 /// Position, velocity and bias acceleration of one point; its Jacobian is in the buffer given.
 #[derive(Debug, Clone, Copy)]
@@ -56,7 +59,62 @@ fn modal_sum<T: Scalar>(phi: &[f64], q: &[T]) -> T {
     sum(phi.iter().zip(q).map(|(&p, &q)| q * p))
 }
 
+/// The tangent angle of a boom's centre line at a [`TangentPoint`] and its derivatives:
+/// psi = theta + atan(s) (`full`) or theta + s (`paper`, and rigid booms where s = 0), with the
+/// slope s = sum_p phi_p'(x) q_p. Then psi' = w . z' with w_theta = 1, w_(q_p) = weight phi_p',
+/// and psi'' = w . z'' + bias.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Tangent<T> {
+    /// psi (rad).
+    pub(crate) angle: T,
+    /// psi' (rad/s).
+    pub(crate) rate: T,
+    /// 1 / (1 + s^2) in `full`, 1 in `paper`: the factor of phi_p' in w.
+    pub(crate) weight: T,
+    /// w' . z' = -2 s s'^2 / (1 + s^2)^2 in `full`, 0 in `paper` (rad/s^2).
+    pub(crate) bias: T,
+}
+
 impl Model {
+    /// The tangent angle at `point` for (z, z'), in this model's formulation.
+    pub(crate) fn tangent<T: Scalar>(
+        &self,
+        point: &TangentPoint,
+        z: &[T],
+        zdot: &[T],
+    ) -> Tangent<T> {
+        let b = &self.booms[point.boom];
+        let q = &z[b.mode_offset..b.mode_offset + b.modes];
+        let qd = &zdot[b.mode_offset..b.mode_offset + b.modes];
+        let (theta, theta_rate) = (z[b.theta_index], zdot[b.theta_index]);
+        if b.modes == 0 {
+            return Tangent {
+                angle: theta,
+                rate: theta_rate,
+                weight: T::one(),
+                bias: T::zero(),
+            };
+        }
+        let s = modal_sum(&point.slopes, q);
+        let sd = modal_sum(&point.slopes, qd);
+        if self.formulation == Formulation::Paper {
+            Tangent {
+                angle: theta + s,
+                rate: theta_rate + sd,
+                weight: T::one(),
+                bias: T::zero(),
+            }
+        } else {
+            let weight = (s * s + 1.0).recip();
+            Tangent {
+                angle: theta + s.atan(),
+                rate: theta_rate + weight * sd,
+                weight,
+                bias: -(s * sd * sd * weight * weight * 2.0),
+            }
+        }
+    }
+
     /// Fill the per-boom frames of `ws` (e_k, n_k, th_k', tip deflections and their rates).
     pub(crate) fn update_frames<T: Scalar>(&self, z: &[T], zdot: &[T], ws: &mut Workspace<T>) {
         for (k, b) in self.booms.iter().enumerate() {

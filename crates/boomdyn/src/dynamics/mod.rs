@@ -141,12 +141,14 @@ pub struct Energy {
     pub strain: f64,
     /// Cylinder potential -f0 (y - y_free) + c/2 (y - y_free)^2.
     pub cylinders: f64,
+    /// Joint springs 1/2 k (r - r0)^2.
+    pub joints: f64,
 }
 
 impl Energy {
     /// Sum of all parts (J).
     pub fn total(&self) -> f64 {
-        self.kinetic + self.gravity + self.strain + self.cylinders
+        self.kinetic + self.gravity + self.strain + self.cylinders + self.joints
     }
 }
 
@@ -383,11 +385,19 @@ impl Model {
                 -c.law.preload * dy + 0.5 * c.law.stiffness * dy * dy
             })
             .sum();
+        let zero = vec![0.0; zdot.len()];
+        let joints = self
+            .joint_moments(z, &zero)
+            .iter()
+            .zip(&self.joints)
+            .map(|(&(_, r, _, _), j)| 0.5 * j.stiffness * (r - j.reference_angle).powi(2))
+            .sum();
         Energy {
             kinetic,
             gravity,
             strain,
             cylinders,
+            joints,
         }
     }
 }

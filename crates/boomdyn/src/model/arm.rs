@@ -132,6 +132,55 @@ pub struct Arm {
     pub platform: Platform,
     /// Gravitational acceleration g (m/s^2), acting along -Y.
     pub gravity: f64,
+    /// Point masses on the booms (a winch, a counterweight, a hanging payload's hook block).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub point_masses: Vec<PointMass>,
+    /// Rotational springs and dampers at the joints (free joints, passive links).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joints: Vec<JointLaw>,
+}
+
+/// A rigid body of negligible size fixed to a boom's deflected centre line.
+///
+/// Its centre moves with the deflection at `abscissa` (a mass point of the kinetic energy and
+/// of gravity, exactly as the quadrature points are) and it turns with the centre line's
+/// tangent: the angle psi = theta_k + atan(v'(x)) in `full` (v' = sum phi_p'(x) q_p), the
+/// small-slope psi = theta_k + v'(x) in `paper`, theta_k when rigid (model.md, "Point masses").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointMass {
+    /// Boom carrying it, 0-based.
+    pub boom: usize,
+    /// Chord abscissa from the boom's base joint (m).
+    pub abscissa: f64,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Moment of inertia about its own centre, normal to the plane of motion (kg m^2).
+    #[serde(default)]
+    pub inertia: f64,
+}
+
+/// A rotational spring and viscous damper across joint k, which joins boom k to what is inside
+/// it (boom k-1, or the turret for k = 1).
+///
+/// With r the joint's relative rotation, psi_k(0) - psi_(k-1)(l_(k-1)) (tangent angles of the
+/// two centre lines at the pin, as for [`PointMass`]; psi_0 = 0), the joint adds the moment
+/// -stiffness (r - reference_angle) - damping r' to the generalized forces through dr/dz.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointLaw {
+    /// Joint index k, 0-based (joint 0 joins boom 0 to the turret).
+    pub joint: usize,
+    /// Rotational stiffness (N m/rad).
+    #[serde(default)]
+    pub stiffness: f64,
+    /// Rotational viscous damping (N m s/rad).
+    #[serde(default)]
+    pub damping: f64,
+    /// Relative rotation at which the spring is relaxed (rad); the scenario sets it to the
+    /// relative rotation of the initial state.
+    #[serde(default)]
+    pub reference_angle: f64,
 }
 
 impl Arm {
@@ -196,6 +245,8 @@ impl Arm {
             ],
             platform: Platform { mass: 150.0 },
             gravity: 9.81,
+            point_masses: Vec::new(),
+            joints: Vec::new(),
         }
     }
 }

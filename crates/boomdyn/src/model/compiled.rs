@@ -3,7 +3,7 @@
 //! Coordinates z = [theta_1 .. theta_N, q_11 .. q_1n1, q_21 .., ..., q_Nn_N] (absolute chord angles
 //! first, then the modal coordinates boom by boom, as the seed's z = [theta q]).
 
-use super::{finite, non_negative, positive};
+use super::{finite, non_negative, positive, Short};
 
 use super::{Arm, Attachment, Drive, Formulation, ModeBasis, ModeValue, ModelError, PassiveLaw};
 use nalgebra::DMatrix;
@@ -42,6 +42,43 @@ pub(crate) struct MassPoint {
     pub(crate) mass: f64,
     /// Offset in [`Model::mode_table`] of phi_p(abscissa), p = 1..n_k.
     pub(crate) modes: usize,
+}
+
+/// A point of a boom's centre line whose tangent angle enters the equations (a point mass's
+/// rotary inertia, one side of a joint spring): psi = theta + atan(sum_p slopes_p q_p) in
+/// `full`, theta + sum_p slopes_p q_p in `paper` (see `dynamics::equations`).
+#[derive(Debug, Clone)]
+pub(crate) struct TangentPoint {
+    /// Boom, 0-based.
+    pub(crate) boom: usize,
+    /// phi_p'(x), p = 1..n_k (1/m).
+    pub(crate) slopes: Vec<f64>,
+}
+
+/// The rotary inertia of a point mass about its own centre.
+#[derive(Debug, Clone)]
+pub(crate) struct CompiledInertia {
+    /// Where it turns with the centre line.
+    pub(crate) at: TangentPoint,
+    /// Moment of inertia (kg m^2).
+    pub(crate) inertia: f64,
+}
+
+/// A compiled joint spring and damper: r = psi(outer) - psi(inner), inner absent for joint 1.
+#[derive(Debug, Clone)]
+pub(crate) struct CompiledJoint {
+    /// Joint index k, 0-based: boom k's base.
+    pub(crate) joint: usize,
+    /// Tangent at the base of boom k.
+    pub(crate) outer: TangentPoint,
+    /// Tangent at the tip of boom k-1 (None at the turret).
+    pub(crate) inner: Option<TangentPoint>,
+    /// N m/rad.
+    pub(crate) stiffness: f64,
+    /// N m s/rad.
+    pub(crate) damping: f64,
+    /// Relaxed relative rotation (rad).
+    pub(crate) reference_angle: f64,
 }
 
 /// One end of a compiled cylinder.
@@ -124,10 +161,15 @@ pub struct Model {
     pub(crate) gravity: f64,
     /// Booms in chain order.
     pub(crate) booms: Vec<CompiledBoom>,
-    /// Kinetic-energy mass points: every boom's quadrature points, then the platform.
+    /// Kinetic-energy mass points: every boom's quadrature points, the point masses, then the
+    /// platform (always last).
     pub(crate) mass_points: Vec<MassPoint>,
     /// Cylinders.
     pub(crate) cylinders: Vec<CompiledCylinder>,
+    /// Rotary inertias of the point masses that have one.
+    pub(crate) inertias: Vec<CompiledInertia>,
+    /// Joint springs and dampers.
+    pub(crate) joints: Vec<CompiledJoint>,
     /// Flat table of mode values phi_p(x) referenced by offsets.
     pub(crate) mode_table: Vec<f64>,
     /// The arm this model was compiled from (with the formulation's mode counts).
@@ -238,6 +280,42 @@ impl Model {
             });
             mode_offset += modes;
         }
+        for pm in &arm.point_masses {
+            let offset = push_modes(&mut mode_table, pm.boom, pm.abscissa);
+            mass_points.push(MassPoint {
+                boom: pm.boom,
+                abscissa: pm.abscissa,
+                mass: pm.mass,
+                modes: offset,
+            });
+        }
+        let tangent = |boom: usize, x: f64| TangentPoint {
+            boom,
+            slopes: (0..bases[boom].len())
+                .map(|p| bases[boom].evaluate(p, x).slope)
+                .collect(),
+        };
+        let inertias: Vec<CompiledInertia> = arm
+            .point_masses
+            .iter()
+            .filter(|pm| pm.inertia > 0.0)
+            .map(|pm| CompiledInertia {
+                at: tangent(pm.boom, pm.abscissa),
+                inertia: pm.inertia,
+            })
+            .collect();
+        let joints = arm
+            .joints
+            .iter()
+            .map(|j| CompiledJoint {
+                joint: j.joint,
+                outer: tangent(j.joint, 0.0),
+                inner: (j.joint > 0).then(|| tangent(j.joint - 1, arm.booms[j.joint - 1].length)),
+                stiffness: j.stiffness,
+                damping: j.damping,
+                reference_angle: j.reference_angle,
+            })
+            .collect();
         let last = nb - 1;
         mass_points.push(MassPoint {
             boom: last,
@@ -267,6 +345,9 @@ impl Model {
             .collect();
         let invariants =
             super::invariants::Invariants::new(&booms, &mass_points, &mode_table, mode_offset);
+        if arm.booms.iter().any(|b| b.mass == 0.0) {
+            check_inertia(&arm, &booms, &invariants, &inertias)?;
+        }
         Ok(Model {
             invariants,
             formulation,
@@ -274,6 +355,8 @@ impl Model {
             booms,
             mass_points,
             cylinders,
+            inertias,
+            joints,
             mode_table,
             coordinates: mode_offset,
             arm,
@@ -336,6 +419,72 @@ impl Model {
     }
 }
 
+/// Refuse an arm whose massless links leave the mass matrix singular: M(theta, q = 0) at a
+/// generic pose (relative angles 0.7 rad apart, no two booms parallel) must be positive
+/// definite. With q = 0 both formulations give M_ab = C_ab cos(theta_a - theta_b) plus the rotary
+/// inertias (the piston masses, which only add, are left out, so this is conservative). A
+/// matrix singular at a generic pose is singular almost everywhere: a link without mass of its
+/// own and without mass beyond its joint, or more massless links than the point masses beyond
+/// them can move. The boom named is the one whose angle pivot fails first.
+fn check_inertia(
+    arm: &Arm,
+    booms: &[CompiledBoom],
+    invariants: &super::invariants::Invariants,
+    inertias: &[CompiledInertia],
+) -> Result<(), ModelError> {
+    let nz = invariants.moments.len();
+    let angle = |k: usize| 0.3 + 0.7 * k as f64;
+    let mut m = DMatrix::<f64>::zeros(nz, nz);
+    for a in 0..nz {
+        for b in 0..nz {
+            let (ka, kb) = (invariants.boom_of[a], invariants.boom_of[b]);
+            m[(a, b)] = invariants.coupling[(a, b)] * (angle(ka) - angle(kb)).cos();
+        }
+    }
+    for i in inertias {
+        let b = &booms[i.at.boom];
+        let mut w = vec![0.0; nz];
+        w[b.theta_index] = 1.0;
+        for (p, s) in i.at.slopes.iter().enumerate() {
+            w[b.mode_offset + p] = *s;
+        }
+        for a in 0..nz {
+            for c in 0..nz {
+                m[(a, c)] += i.inertia * w[a] * w[c];
+            }
+        }
+    }
+    // Pivots of the angles in chain order: the first that vanishes (relative to the largest
+    // diagonal entry) names the boom.
+    let scale = (0..nz).map(|a| m[(a, a)]).fold(0.0, f64::max);
+    let mut pivots = m.clone();
+    for k in 0..nz {
+        let d = pivots[(k, k)];
+        if d.is_nan() || d <= 1e-12 * scale {
+            let boom = invariants.boom_of[k];
+            return Err(ModelError::Invalid {
+                field: format!("booms[{}].mass", boom + 1),
+                message: format!(
+                    "with mass = {} kg the mass matrix is singular: the angle of boom {} has no \
+                     inertia left once the booms inside it are accounted for (a massless rigid \
+                     link needs mass beyond its joint that it moves: a point mass, the platform \
+                     or an outboard boom, and no more massless links than those masses can \
+                     carry); give the link mass or add a [[point_masses]] entry on it",
+                    Short(arm.booms[boom].mass),
+                    boom + 1
+                ),
+            });
+        }
+        for i in k + 1..nz {
+            let f = pivots[(i, k)] / d;
+            for j in k..nz {
+                pivots[(i, j)] -= f * pivots[(k, j)];
+            }
+        }
+    }
+    Ok(())
+}
+
 /// The most Ritz modes a boom may have: beyond it the quadrature and the mass matrix grow
 /// without a gain in accuracy that the convergence study could show.
 pub const MAX_MODES: usize = 64;
@@ -363,13 +512,66 @@ pub(crate) fn validate(arm: &Arm) -> Result<(), ModelError> {
     for (i, b) in arm.booms.iter().enumerate() {
         let f = |name: &str| format!("booms[{}].{name}", i + 1);
         positive(f("length"), b.length)?;
-        positive(f("mass"), b.mass)?;
+        if b.modes == 0 && !b.correction_modes {
+            // A rigid link may be massless (its inertia from point masses and outboard booms);
+            // `Model::compile` checks that the mass matrix stays positive definite.
+            non_negative(f("mass"), b.mass)?;
+        } else if !(b.mass.is_finite() && b.mass > 0.0) {
+            return Err(ModelError::OutOfRange {
+                field: f("mass"),
+                value: b.mass,
+                expected: "a finite number > 0 for an elastic boom (mass = 0 is allowed only \
+                           for a rigid link: modes = 0, no correction modes)",
+            });
+        }
         positive(f("bending_stiffness"), b.bending_stiffness)?;
         non_negative(f("damping_ratio"), b.damping_ratio)?;
         mode_count(f("modes"), b.modes)?;
     }
     non_negative("platform.mass", arm.platform.mass)?;
     non_negative("gravity", arm.gravity)?;
+    for (i, pm) in arm.point_masses.iter().enumerate() {
+        let f = |name: &str| format!("point_masses[{}].{name}", i + 1);
+        let Some(boom) = arm.booms.get(pm.boom) else {
+            return Err(ModelError::NoSuchBoom {
+                field: f("boom"),
+                boom: pm.boom + 1,
+                count: arm.booms.len(),
+            });
+        };
+        if !(pm.abscissa.is_finite() && (0.0..=boom.length).contains(&pm.abscissa)) {
+            return Err(ModelError::AttachmentOutsideBoom {
+                field: f("at"),
+                boom: pm.boom + 1,
+                abscissa: pm.abscissa,
+                length: boom.length,
+            });
+        }
+        non_negative(f("mass"), pm.mass)?;
+        non_negative(f("inertia"), pm.inertia)?;
+    }
+    for (i, j) in arm.joints.iter().enumerate() {
+        let f = |name: &str| format!("joints[{}].{name}", i + 1);
+        if j.joint >= arm.booms.len() {
+            return Err(ModelError::NoSuchBoom {
+                field: f("joint"),
+                boom: j.joint + 1,
+                count: arm.booms.len(),
+            });
+        }
+        if arm.joints[..i].iter().any(|o| o.joint == j.joint) {
+            return Err(ModelError::Invalid {
+                field: f("joint"),
+                message: format!(
+                    "joint {} is given twice: expected one [[joints]] table per joint",
+                    j.joint + 1
+                ),
+            });
+        }
+        non_negative(f("stiffness"), j.stiffness)?;
+        non_negative(f("damping"), j.damping)?;
+        finite(f("reference_angle"), j.reference_angle)?;
+    }
     for (j, c) in arm.cylinders.iter().enumerate() {
         for (end, a) in [("base", c.base), ("rod", c.rod)] {
             match a {

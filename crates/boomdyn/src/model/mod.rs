@@ -15,13 +15,14 @@ mod mode;
 mod quadrature;
 
 pub use arm::{
-    Arm, Attachment, Boom, BoomSection, Cylinder, PassiveLaw, Platform, DEFAULT_LOCKED_STIFFNESS,
+    Arm, Attachment, Boom, BoomSection, Cylinder, JointLaw, PassiveLaw, Platform, PointMass,
+    DEFAULT_LOCKED_STIFFNESS,
 };
 pub(crate) use basis::ModeBasis;
 pub(crate) use compiled::mode_count;
 pub(crate) use compiled::validate;
-pub(crate) use compiled::CylinderEnd;
 pub use compiled::{BoomBasis, Model, MAX_MODES};
+pub(crate) use compiled::{CylinderEnd, TangentPoint};
 pub use drive::{typical as typical_hydraulics, Drive, HydraulicCylinder};
 pub use error::ModelError;
 pub(crate) use error::Short;

@@ -94,6 +94,8 @@ fn seed_scenario(name: &str, t_end: f64, preload: Option<Preload>) -> Scenario {
         platform: Platform { mass: 150.0 },
         booms: vec![boom(7.5, 650.0, 6e8), boom(8.5, 550.0, 5e8)],
         cylinders,
+        point_masses: Vec::new(),
+        joints: Vec::new(),
         initial: InitialSpec {
             theta: vec![2.09, 0.52],
             dtheta: vec![0.0, 0.0],

@@ -8,11 +8,12 @@
 
 use super::fields;
 use crate::analysis::checks::{CheckLimits, StabilitySpec};
-use crate::analysis::statics::hold_preloads_for;
+use crate::analysis::statics::held_pose;
 use crate::control::{ControlSettings, Manoeuvre};
 use crate::dynamics::Workspace;
 use crate::model::{
-    Arm, Attachment, Boom, Cylinder, Drive, Formulation, Model, ModelError, PassiveLaw, Platform,
+    Arm, Attachment, Boom, Cylinder, Drive, Formulation, JointLaw, Model, ModelError, PassiveLaw,
+    Platform, PointMass,
 };
 use crate::solve::{OutputGrid, SolverSettings};
 use serde::de::{self, Deserializer, Visitor};
@@ -333,6 +334,37 @@ pub struct AttachmentSpec {
     pub at: Option<f64>,
 }
 
+/// A point mass of the scenario: `{ boom = k, at = x, mass = m, inertia = J }` (k from 1; m,
+/// kg, kg m^2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PointMassSpec {
+    /// Boom number, from 1.
+    pub boom: usize,
+    /// Abscissa from the boom's base joint (m).
+    pub at: f64,
+    /// Mass (kg).
+    pub mass: f64,
+    /// Moment of inertia about its own centre (kg m^2).
+    #[serde(default)]
+    pub inertia: f64,
+}
+
+/// A joint's rotational spring and damper: `{ joint = k, stiffness, damping }` (k from 1; joint
+/// k joins boom k to what is inside it). The spring is relaxed at the initial relative angle.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JointSpec {
+    /// Joint number, from 1.
+    pub joint: usize,
+    /// Rotational stiffness (N m/rad).
+    #[serde(default)]
+    pub stiffness: f64,
+    /// Rotational viscous damping (N m s/rad).
+    #[serde(default)]
+    pub damping: f64,
+}
+
 /// A cylinder of the scenario: its two ends, its drive, and the seed's passive law (eq. 10).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -424,6 +456,12 @@ pub struct Scenario {
     /// Cylinders.
     #[serde(default)]
     pub cylinders: Vec<CylinderSpec>,
+    /// Point masses on the booms.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub point_masses: Vec<PointMassSpec>,
+    /// Joint springs and dampers (only where wanted; a joint no cylinder spans is a free pin).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joints: Vec<JointSpec>,
     /// Initial state.
     pub initial: InitialSpec,
     /// Reference motion of the driven cylinders, if any.
@@ -731,11 +769,43 @@ impl Scenario {
                 drive: c.drive,
             });
         }
+        let number = |field: String, k: usize| {
+            if k == 0 || k > nb {
+                Err(err(ModelError::NoSuchBoom {
+                    field,
+                    boom: k,
+                    count: nb,
+                }))
+            } else {
+                Ok(k - 1)
+            }
+        };
+        let mut point_masses = Vec::with_capacity(self.point_masses.len());
+        for (i, p) in self.point_masses.iter().enumerate() {
+            point_masses.push(PointMass {
+                boom: number(format!("point_masses[{}].boom", i + 1), p.boom)?,
+                abscissa: p.at,
+                mass: p.mass,
+                inertia: p.inertia,
+            });
+        }
+        let mut joints = Vec::with_capacity(self.joints.len());
+        for (i, j) in self.joints.iter().enumerate() {
+            joints.push(JointLaw {
+                joint: number(format!("joints[{}].joint", i + 1), j.joint)?,
+                stiffness: j.stiffness,
+                damping: j.damping,
+                // Set from the initial state below.
+                reference_angle: 0.0,
+            });
+        }
         let mut arm = Arm {
             booms: self.booms.clone(),
             cylinders,
             platform: self.platform,
             gravity: self.gravity,
+            point_masses,
+            joints,
         };
         crate::model::validate(&arm).map_err(&err)?;
         self.check_design().map_err(&err)?;
@@ -764,28 +834,45 @@ impl Scenario {
                 }));
             }
         }
-        let states = model.cylinder_states(&z, &zdot, &mut ws);
-        for (j, (c, s)) in arm.cylinders.iter_mut().zip(&states).enumerate() {
-            if s.length.is_nan() || s.length <= 1e-9 {
-                return Err(err(ModelError::ZeroLengthCylinder {
-                    cylinder: j + 1,
-                    length: s.length,
-                }));
-            }
-            if self.cylinders[j].free_length.is_none() {
-                c.law.free_length = s.length;
-            }
+        // The joint springs are relaxed at the relative rotations of the initial state as given.
+        for (law, (_, r, _, _)) in arm.joints.iter_mut().zip(model.joint_moments(&z, &zdot)) {
+            law.reference_angle = r;
         }
-        if self.cylinders.iter().any(|c| c.preload == Preload::Hold) {
-            let hold: Vec<bool> = self
-                .cylinders
-                .iter()
-                .map(|c| c.preload == Preload::Hold)
-                .collect();
-            let preloads = hold_preloads_for(&arm, &self.initial.theta, &hold).map_err(&err)?;
+        let hold: Vec<bool> = self
+            .cylinders
+            .iter()
+            .map(|c| c.preload == Preload::Hold)
+            .collect();
+        let mut states = model.cylinder_states(&z, &zdot, &mut ws);
+        // With free joints the hold moves the free links to where they hang, which moves the
+        // cylinders beyond them: their initial lengths (and unset free lengths) follow the held
+        // pose, until it stops moving (two passes unless a cylinder spring is stiff).
+        for pass in 0.. {
+            for (j, (c, s)) in arm.cylinders.iter_mut().zip(&states).enumerate() {
+                if s.length.is_nan() || s.length <= 1e-9 {
+                    return Err(err(ModelError::ZeroLengthCylinder {
+                        cylinder: j + 1,
+                        length: s.length,
+                    }));
+                }
+                if self.cylinders[j].free_length.is_none() {
+                    c.law.free_length = s.length;
+                }
+            }
+            if !hold.contains(&true) {
+                break;
+            }
+            let (pose, preloads) = held_pose(&arm, &z0[..nb], &hold).map_err(&err)?;
             for (c, f0) in arm.cylinders.iter_mut().zip(preloads) {
                 c.law.preload = f0;
             }
+            let moved = pose.iter().zip(&z0).any(|(a, b)| (a - b).abs() > 1e-12);
+            if !moved || pass == 20 {
+                break;
+            }
+            z0[..nb].copy_from_slice(&pose);
+            let (z, zdot) = model_layout(&model, &arm.booms, &z0, &zdot0);
+            states = model.cylinder_states(&z, &zdot, &mut ws);
         }
         let manoeuvre = self.manoeuvre.clone().unwrap_or_default();
         self.check_drives(&arm, &manoeuvre, &states, origin, &err)?;

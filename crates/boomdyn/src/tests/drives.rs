@@ -60,6 +60,8 @@ fn single_boom(modes: usize, gravity: f64, piston_mass: f64) -> (Arm, HydraulicC
         }],
         platform: Platform { mass: 100.0 },
         gravity,
+        point_masses: Vec::new(),
+        joints: Vec::new(),
     };
     (arm, h)
 }

@@ -175,10 +175,10 @@ fn cylinder_jacobian_matches_finite_differences_of_length() {
 }
 
 /// Check f(z, z') against the Lagrange equations of T = 1/2 z'^T M z' and of the potential
-/// V = E_gravity + E_strain + E_cylinders (dampers off):
+/// V = E_gravity + E_strain + E_cylinders + E_joints (dampers off):
 ///   f = -dV/dz - (M' z' - 1/2 d(z'^T M z')/dz),
 /// with the right side formed by central differences of the mass matrix and of the energy.
-fn assert_lagrange(model: &Model, z: &[f64], zd: &[f64]) {
+pub(super) fn assert_lagrange(model: &Model, z: &[f64], zd: &[f64]) {
     let nz = model.coordinates();
     let formulation = model.formulation;
     let ws = std::cell::RefCell::new(Workspace::new(model));
@@ -187,7 +187,7 @@ fn assert_lagrange(model: &Model, z: &[f64], zd: &[f64]) {
     let zero = vec![0.0; nz];
     let potential = |z: &[f64]| {
         let e = model.energy(z, &zero, &mut ws.borrow_mut());
-        e.gravity + e.strain + e.cylinders
+        e.gravity + e.strain + e.cylinders + e.joints
     };
     let kinetic_metric = |z: &[f64]| {
         let m = model.mass_matrix(z, &mut ws.borrow_mut());

@@ -8,6 +8,7 @@ mod drives;
 mod equations;
 mod jacobian;
 mod loads;
+mod machines;
 mod modal;
 mod plant;
 mod simulation;
