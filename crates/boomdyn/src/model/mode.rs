@@ -25,6 +25,11 @@
 
 use serde::{Deserialize, Serialize};
 use std::f64::consts::PI;
+use std::sync::OnceLock;
+
+/// How many frequency parameters per family are computed once and kept: every mode a model can
+/// have ([`crate::model::MAX_MODES`]).
+pub(crate) const ROOT_TABLE_LEN: usize = 64;
 
 /// A family of mode shapes on a boom of length `l` (m).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
@@ -98,7 +103,27 @@ impl ModeFamily {
     /// root of the family's characteristic equation (sin(beta l) = 0, cos cosh = -1, cos cosh = 1
     /// without the rigid-body root 0). The boom alone, with these supports, has
     /// omega_p = (beta_p l)^2 / l^2 sqrt(EI / rho).
+    ///
+    /// The Newton roots of the first 64 modes (every mode a model can have) of each family are computed once
+    /// per process and then read from a table (the same bits: the iteration is deterministic);
+    /// higher modes are solved for on each call.
     pub fn frequency_parameter(self, p: usize) -> f64 {
+        static CLAMPED_FREE: OnceLock<[f64; ROOT_TABLE_LEN]> = OnceLock::new();
+        static FREE_FREE: OnceLock<[f64; ROOT_TABLE_LEN]> = OnceLock::new();
+        let table = match self {
+            ModeFamily::PinnedPinnedSine => return p as f64 * PI,
+            ModeFamily::ClampedFree => &CLAMPED_FREE,
+            ModeFamily::FreeFree => &FREE_FREE,
+        };
+        match p.checked_sub(1).filter(|&i| i < ROOT_TABLE_LEN) {
+            Some(i) => table.get_or_init(|| std::array::from_fn(|i| self.solve_root(i + 1)))[i],
+            None => self.solve_root(p),
+        }
+    }
+
+    /// The p-th root of the characteristic equation by Newton's method (not the sine family's,
+    /// which is p pi).
+    fn solve_root(self, p: usize) -> f64 {
         let p = p as f64;
         match self {
             ModeFamily::PinnedPinnedSine => p * PI,
@@ -258,6 +283,20 @@ mod tests {
             );
             assert!((f.cos() - 1.0 / f.cosh()).abs() < tol(f), "free-free {p}");
         }
+    }
+
+    #[test]
+    fn kept_roots_are_the_bits_newton_gives() {
+        for family in [ModeFamily::ClampedFree, ModeFamily::FreeFree] {
+            for p in 1..=ROOT_TABLE_LEN + 2 {
+                assert_eq!(
+                    family.frequency_parameter(p).to_bits(),
+                    family.solve_root(p).to_bits(),
+                    "{family:?} {p}"
+                );
+            }
+        }
+        assert_eq!(ROOT_TABLE_LEN, crate::model::MAX_MODES);
     }
 
     #[test]
