@@ -400,3 +400,52 @@ fn a_parse_error_in_a_long_line_is_quoted_short() {
         assert_eq!(caret.map(|i| source[i]), Some('='), "{m}");
     }
 }
+
+/// Inputs so large that the equations of motion fail at the initial state (the mass matrix is
+/// no longer positive definite, the accelerations overflow) are refused before the run, naming
+/// the field: the run used to record NaN accelerations and forces at t = 0. The same refusal
+/// comes from `validate`, `run` and the stepping API.
+#[test]
+fn inputs_that_break_the_equations_at_the_initial_state_are_refused_naming_the_field() {
+    use boomdyn::study::ScenarioError;
+    let base = preset("hold").unwrap();
+    type Edit = fn(&mut Scenario);
+    let cases: [(Edit, &str, &str); 3] = [
+        (
+            |s| s.platform.mass = 1e300,
+            "platform.mass = 1e300",
+            "mass matrix is not positive definite",
+        ),
+        (
+            |s| s.booms[1].mass = 1e300,
+            "booms[2].mass = 1e300",
+            "",
+        ),
+        (
+            |s| s.cylinders[0].piston_mass = 1e300,
+            "cylinders[1].piston_mass = 1e300",
+            "mass matrix is not positive definite",
+        ),
+    ];
+    for (edit, field, reason) in cases {
+        let mut s = base.clone();
+        edit(&mut s);
+        let e = s.validate("t").unwrap_err();
+        assert!(matches!(e, ScenarioError::InitialState { .. }), "{e:?}");
+        let m = e.to_string();
+        assert!(
+            m.contains(&format!("the input farthest from physical sizes is {field}"))
+                && m.contains(reason)
+                && m.contains("cannot be evaluated at the initial state"),
+            "{m}"
+        );
+        let run = boomdyn::study::run::run(&s, "t", &mut boomdyn::study::run::quiet);
+        assert!(matches!(run, Err(ScenarioError::InitialState { .. })));
+        assert!(boomdyn::study::plant::Plant::new(&s, "t").is_err());
+    }
+    // A large platform that the equations still carry runs.
+    let mut heavy = base.clone();
+    heavy.platform.mass = 1e6;
+    heavy.time.t_end = 0.01;
+    heavy.validate("t").unwrap();
+}

@@ -21,7 +21,7 @@ use crate::analysis::modal::{
 use crate::analysis::statics::statics_equivalent;
 use crate::control::{Actuation, Reference, ReferenceError, Shaper, ShaperError};
 use crate::dynamics::hydraulics::{self, HydraulicState, RestState, RestStateError};
-use crate::dynamics::Workspace;
+use crate::dynamics::{DynamicsError, Workspace};
 use crate::model::{Arm, Drive, Formulation, Model, ModelError};
 use crate::simulation::{ArmSystem, SimulationError, StateLayout};
 use serde::Serialize;
@@ -201,6 +201,22 @@ pub(crate) struct Case {
 }
 
 impl Case {
+    /// Why the equations of motion cannot be evaluated at x(0) and time `t`, if they cannot:
+    /// the mass matrix not factorizable, the constraints singular, or a rate or cylinder force
+    /// not finite. A run that failed this would record NaN at its first sample.
+    pub fn initial_failure(&self, t: f64) -> Result<Option<DynamicsError>, CaseError> {
+        let system = ArmSystem::driven(self.model.clone(), self.actuation.clone())?;
+        system.layout().check(&self.x0)?;
+        let mut scratch = system.scratch();
+        let mut rates = vec![0.0; self.x0.len()];
+        if let Err(e) = system.derivative(t, &self.x0, &mut scratch, &mut rates) {
+            return Ok(Some(e));
+        }
+        let forces = scratch.workspace.cylinders.iter().map(|c| c.force);
+        let finite = self.x0.iter().chain(&rates).copied().chain(forces).all(f64::is_finite);
+        Ok((!finite).then_some(DynamicsError::NonFinite))
+    }
+
     /// Integrate this case over `grid` with `settings`; `progress(t)` at every sample.
     pub fn simulate(
         &self,

@@ -237,6 +237,7 @@ impl Plant {
         let case = prepared
             .case(prepared.formulation, Drives::AsGiven)
             .map_err(setup)?;
+        super::run::refuse_failing_start(scenario, origin, &case)?;
         let system = ArmSystem::driven(case.model, case.actuation)
             .map_err(|e| setup(super::CaseError::Simulation(e)))?;
         let system = Rc::new(system);

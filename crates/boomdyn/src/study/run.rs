@@ -130,6 +130,9 @@ impl SetUp {
         let twin = prepared
             .case(Formulation::Rigid, Drives::Ideal)
             .map_err(setup(origin))?;
+        for c in [&case, &twin] {
+            refuse_failing_start(scenario, origin, c)?;
+        }
         Ok(SetUp {
             scenario: scenario.clone(),
             origin: origin.to_string(),
@@ -206,6 +209,28 @@ impl SetUp {
             checks,
         })
     }
+}
+
+/// Refuse `case` of `scenario` if its equations of motion cannot be evaluated at its initial
+/// state (t = 0), naming the scenario's most extreme number as the likely cause: before
+/// anything is integrated or written.
+pub(crate) fn refuse_failing_start(
+    scenario: &Scenario,
+    origin: &str,
+    case: &Case,
+) -> Result<(), ScenarioError> {
+    let Some(reason) = case.initial_failure(0.0).map_err(setup(origin))? else {
+        return Ok(());
+    };
+    let (field, value) = scenario
+        .extreme_input()
+        .unwrap_or_else(|| ("platform.mass".into(), scenario.platform.mass));
+    Err(ScenarioError::InitialState {
+        origin: origin.to_string(),
+        reason,
+        field,
+        value,
+    })
 }
 
 /// Run `scenario` and its rigid, ideally tracked twin; `origin` names the scenario in errors.

@@ -69,6 +69,21 @@ pub enum ScenarioError {
         /// What failed.
         source: super::case::CaseError,
     },
+    /// The equations of motion cannot be evaluated at the initial state (the mass matrix is not
+    /// positive definite, a force is not finite): an input far beyond physical sizes, most
+    /// likely the one named.
+    #[error("scenario {origin}: the equations of motion cannot be evaluated at the initial state ({reason}): the input farthest from physical sizes is {field} = {}; expected masses, lengths, stiffnesses and forces of a real machine", crate::model::Short(*value))]
+    InitialState {
+        /// File path or preset name.
+        origin: String,
+        /// What failed in the equations.
+        reason: crate::dynamics::DynamicsError,
+        /// The likely culprit: the number of the arm whose decimal exponent is largest in
+        /// magnitude (`platform.mass`, `booms[2].bending_stiffness`, ...).
+        field: String,
+        /// Its value.
+        value: f64,
+    },
     /// The scenario cannot be written as TOML.
     #[error("scenario {name:?} cannot be written as TOML: {message}")]
     Serialize {
@@ -537,6 +552,52 @@ impl Scenario {
             name: self.name.clone(),
             message: e.to_string(),
         })
+    }
+
+    /// The number of the arm's description farthest from unit size on a log scale (the largest
+    /// |log10 |v||, zeros left out): the likely cause when the equations fail at the initial
+    /// state. The time, solver, checks and stability settings do not enter the equations and
+    /// are not considered. Paths as in error messages, 1-based: `booms[2].mass`, `initial.q[1][2]`.
+    pub(crate) fn extreme_input(&self) -> Option<(String, f64)> {
+        fn walk(path: String, v: &toml::Value, best: &mut Option<(String, f64)>) {
+            let number = match v {
+                toml::Value::Float(x) => *x,
+                toml::Value::Integer(i) => *i as f64,
+                toml::Value::Table(t) => {
+                    for (k, v) in t {
+                        let sep = if path.is_empty() { "" } else { "." };
+                        walk(format!("{path}{sep}{k}"), v, best);
+                    }
+                    return;
+                }
+                toml::Value::Array(a) => {
+                    for (i, v) in a.iter().enumerate() {
+                        walk(format!("{path}[{}]", i + 1), v, best);
+                    }
+                    return;
+                }
+                _ => return,
+            };
+            if number == 0.0 {
+                return;
+            }
+            let size = |x: f64| match x.is_finite() {
+                true => x.abs().log10().abs(),
+                false => f64::INFINITY,
+            };
+            if best.as_ref().is_none_or(|(_, b)| size(number) > size(*b)) {
+                *best = Some((path, number));
+            }
+        }
+        let toml::Value::Table(mut table) = toml::Value::try_from(self).ok()? else {
+            return None;
+        };
+        for settings in ["time", "solver", "checks", "stability", "name", "description"] {
+            table.remove(settings);
+        }
+        let mut best = None;
+        walk(String::new(), &toml::Value::Table(table), &mut best);
+        best
     }
 
     /// The scenario with `overrides` applied (those given replace the scenario's values).
