@@ -40,7 +40,7 @@ pub enum SweepFileError {
     Output(#[from] OutputError),
     /// A journal from a different sweep is in the output folder.
     #[error(
-        "{path} belongs to a different sweep definition or shard, or was written by a boomdyn from before the journal signature became a SHA-256: use another --out folder or delete it"
+        "{path} belongs to a different sweep definition or shard, or was written by a boomdyn from before the journal signature became a SHA-256 or its rows carried a row_check: use another --out folder or delete it"
     )]
     ForeignJournal {
         /// The journal.
@@ -146,6 +146,30 @@ pub fn header(study: &Study) -> Vec<String> {
     h
 }
 
+/// The name of the journal's last column: a check of the row's other cells ([`row_check`]).
+const ROW_CHECK: &str = "row_check";
+
+/// The check of a journal row: the first 8 bytes of the SHA-256 of its cells (each prefixed by
+/// its length), in hex. A row torn or garbled anywhere, even to the right width and ending in
+/// a newline, no longer matches its check and its case runs again.
+fn row_check(cells: &[String]) -> String {
+    use sha2::{Digest, Sha256};
+    let mut hash = Sha256::new();
+    for c in cells {
+        hash.update((c.len() as u64).to_le_bytes());
+        hash.update(c.as_bytes());
+    }
+    let digest = hash.finalize();
+    digest[..8].iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// The journal's header: the table's columns and the row check.
+fn journal_header(table: &[String]) -> Vec<String> {
+    let mut h = table.to_vec();
+    h.push(ROW_CHECK.into());
+    h
+}
+
 /// A case failed if its error cell, the last, is not empty.
 fn failed(cells: &[String]) -> bool {
     cells.last().is_some_and(|e| !e.is_empty())
@@ -180,9 +204,11 @@ fn parse_signature(line: &str) -> Option<(u64, Shard, usize)> {
 }
 
 /// The header and the rows of the complete lines of a journal's `body` (the text after its
-/// signature line: the header, then one row per finished case), by case index from 0. A row of
-/// another width or with a case number out of `1..=cases` is left out, so that its case runs
-/// again; of two rows of one case (a case run again after a torn line) the last is kept.
+/// signature line: the header, then one row per finished case ending in its [`row_check`]),
+/// by case index from 0, without their checks. A row of another width, whose check does not
+/// match its cells, or with a case number out of `1..=cases` is left out, so that its case
+/// runs again; of two rows of one case (a case run again after a torn line) the last is kept.
+/// A header without the check column (a journal of an older boomdyn) gives no rows.
 fn journal_rows(body: &str, cases: usize) -> (Vec<String>, BTreeMap<usize, Vec<String>>) {
     let mut reader = csv::ReaderBuilder::new()
         .has_headers(false)
@@ -194,13 +220,21 @@ fn journal_rows(body: &str, cases: usize) -> (Vec<String>, BTreeMap<usize, Vec<S
         .map(|r| r.iter().map(str::to_string).collect())
         .unwrap_or_default();
     let mut done = BTreeMap::new();
+    if header.last().map(String::as_str) != Some(ROW_CHECK) {
+        return (header, done);
+    }
     for record in records {
-        if record.len() != header.len() {
+        let mut cells: Vec<String> = record.iter().map(str::to_string).collect();
+        if cells.len() != header.len() {
             continue;
         }
-        if let Ok(index) = record[0].parse::<usize>() {
+        let check = cells.pop().unwrap_or_default();
+        if check != row_check(&cells) {
+            continue;
+        }
+        if let Ok(index) = cells[0].parse::<usize>() {
             if index >= 1 && index <= cases {
-                done.insert(index - 1, record.iter().map(str::to_string).collect());
+                done.insert(index - 1, cells);
             }
         }
     }
@@ -265,10 +299,25 @@ impl Journal {
         let signature = signature(study, shard);
         let header = header(study);
         let mut done = BTreeMap::new();
-        // An empty journal (a kill between its creation and its first write) starts afresh.
-        if let Some(text) = std::fs::read_to_string(&path)
-            .ok()
-            .filter(|t| !t.is_empty())
+        let head = {
+            let mut head = csv::Writer::from_writer(format!("{signature}\n").into_bytes());
+            head.write_record(journal_header(&header))
+                .map_err(|e| io_err(e.into()))?;
+            head.into_inner().map_err(|e| io_err(e.into_error()))?
+        };
+        // An empty journal, or one torn within its signature and header (a kill between its
+        // creation and its first complete write), starts afresh.
+        let text = std::fs::read_to_string(&path).ok();
+        if let Some(text) = &text {
+            if !text.is_empty() && head.starts_with(text.as_bytes()) && text.len() < head.len() {
+                let f = std::fs::OpenOptions::new()
+                    .write(true)
+                    .open(&path)
+                    .map_err(io_err)?;
+                f.set_len(0).map_err(io_err)?;
+            }
+        }
+        if let Some(text) = text.filter(|t| t.len() >= head.len() || !head.starts_with(t.as_bytes()))
         {
             if text.lines().next() != Some(signature.as_str()) {
                 return Err(SweepFileError::ForeignJournal { path });
@@ -286,7 +335,7 @@ impl Journal {
             }
             let body = text[..keep].split_once('\n').map_or("", |(_, rest)| rest);
             let (found, rows) = journal_rows(body, study.cases.len());
-            if !found.is_empty() && found != header {
+            if !found.is_empty() && found != journal_header(&header) {
                 return Err(SweepFileError::ForeignJournal { path });
             }
             done = rows;
@@ -299,11 +348,7 @@ impl Journal {
             .map_err(io_err)?;
         if file.metadata().map_err(io_err)?.len() == 0 {
             // The signature line (by hand: it comes before the CSV and is not a record) and
-            // the header in one write, so that an interruption cannot leave one without the
-            // other.
-            let mut head = csv::Writer::from_writer(format!("{signature}\n").into_bytes());
-            head.write_record(&header).map_err(|e| io_err(e.into()))?;
-            let head = head.into_inner().map_err(|e| io_err(e.into_error()))?;
+            // the header in one write; a tear within them is found above.
             file.write_all(&head).map_err(io_err)?;
             file.flush().map_err(io_err)?;
         }
@@ -364,7 +409,9 @@ impl Journal {
         };
         {
             let mut w = self.writer.lock().expect("journal lock");
-            w.write_record(&cells).map_err(|e| io_err(e.into()))?;
+            let check = row_check(&cells);
+            w.write_record(cells.iter().chain([&check]))
+                .map_err(|e| io_err(e.into()))?;
             w.flush().map_err(io_err)?;
         }
         let mut rows = self.rows.lock().expect("rows lock");
@@ -457,7 +504,12 @@ pub fn merge_shards(dirs: &[PathBuf], out: &Path) -> Result<StudyTally, SweepFil
         })?;
         // Only complete lines: a torn last line is a case not finished.
         let body = &body[..body.rfind('\n').map_or(0, |i| i + 1)];
-        let (header, part_rows) = journal_rows(body, cases);
+        let (mut header, part_rows) = journal_rows(body, cases);
+        if !header.is_empty() && header.pop().as_deref() != Some(ROW_CHECK) {
+            return Err(not_a_shard(format!(
+                "its header has no {ROW_CHECK} column: a journal of an older boomdyn"
+            )));
+        }
         let part = Part {
             path,
             signature: first.to_string(),
@@ -582,16 +634,18 @@ mod tests {
             })),
         };
         let mut w = csv::Writer::from_writer(Vec::new());
-        w.write_record(header(&st)).unwrap();
-        w.write_record(case_row(&failed_case)).unwrap();
+        w.write_record(journal_header(&header(&st))).unwrap();
+        let row = case_row(&failed_case);
+        w.write_record(row.iter().chain([&row_check(&row)]))
+            .unwrap();
         let text = String::from_utf8(w.into_inner().unwrap()).unwrap();
         assert_eq!(text.lines().count(), 2, "{text}");
         assert!(
-            text.ends_with(",\"case 2 does not fit the study: bad \"\"mass\"\", -1 see above\"\n"),
+            text.contains(",\"case 2 does not fit the study: bad \"\"mass\"\", -1 see above\","),
             "{text}"
         );
         let (found, rows) = journal_rows(&text, st.cases.len());
-        assert_eq!(found, header(&st));
+        assert_eq!(found, journal_header(&header(&st)));
         assert_eq!(rows.len(), 1);
         assert_eq!(
             rows[&1].last().unwrap(),
@@ -811,6 +865,79 @@ mod tests {
         assert_eq!((tally.ran, tally.rows), (3, 3));
         let text = std::fs::read_to_string(out.join(JOURNAL)).unwrap();
         assert!(text.starts_with("# boomdyn sweep "), "{text}");
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
+    /// A row torn or garbled in place (a cell cut short, the line still whole and of the right
+    /// width) fails its check: its case runs again, and the other rows are kept.
+    #[test]
+    fn a_journal_row_garbled_to_its_full_width_runs_again() {
+        let st = short_study();
+        let out = scratch("garbled");
+        run_study(&st, &out, Shard::WHOLE, &|_, _| {}).unwrap();
+        let journal = out.join(JOURNAL);
+        let text = std::fs::read_to_string(&journal).unwrap();
+        let first = table(&out.join(TABLE));
+        // Case 2 failed: its error cell cut short. Case 1: a digit of a metric dropped.
+        let mut lines: Vec<String> = text.lines().map(str::to_string).collect();
+        let error = &first[1][first[1].len() - 1];
+        let two = lines.iter().position(|l| l.starts_with("2,")).unwrap();
+        let whole = lines[two].clone();
+        lines[two] = lines[two].replace(error.as_str(), &error[..error.len() / 2]);
+        assert_ne!(lines[two], whole, "the error cell is written as it is");
+        let one = lines.iter().position(|l| l.starts_with("1,")).unwrap();
+        // max_moment_n_m: many digits, and no other cell of the row shares them.
+        let moment = header(&st).iter().position(|h| h == "max_moment_n_m").unwrap();
+        let metric = &first[0][moment];
+        assert!(metric.len() > 6, "{metric}");
+        lines[one] = lines[one].replacen(metric.as_str(), &metric[..metric.len() - 1], 1);
+        let garbled = format!("{}\n", lines.join("\n"));
+        assert_ne!(garbled, text);
+        std::fs::write(&journal, &garbled).unwrap();
+        let (found, rows) = journal_rows(garbled.split_once('\n').unwrap().1, 3);
+        assert_eq!(found.len(), header(&st).len() + 1);
+        assert_eq!(rows.keys().copied().collect::<Vec<_>>(), [2]);
+
+        let reopened = Journal::open(&st, &out, Shard::WHOLE).unwrap();
+        assert_eq!(reopened.pending(), [0, 1]);
+        drop(reopened);
+        let tally = run_study(&st, &out, Shard::WHOLE, &|_, _| {}).unwrap();
+        assert_eq!((tally.ran, tally.failed, tally.rows), (2, 1, 3));
+        let again = table(&out.join(TABLE));
+        assert_eq!(again[1], first[1]);
+        let _ = std::fs::remove_dir_all(&out);
+    }
+
+    /// A kill within the first write leaves part of the signature and header: the study
+    /// starts afresh; a journal whose rows carry no check (an older boomdyn's) is refused.
+    #[test]
+    fn a_journal_torn_in_its_header_starts_afresh_and_one_without_checks_is_refused() {
+        let st = short_study();
+        let out = scratch("torn-head");
+        std::fs::create_dir_all(&out).unwrap();
+        let head = format!(
+            "{}\n{}\n",
+            signature(&st, Shard::WHOLE),
+            journal_header(&header(&st)).join(",")
+        );
+        for cut in [5, head.find('\n').unwrap() + 1, head.len() - 4] {
+            std::fs::write(out.join(JOURNAL), &head[..cut]).unwrap();
+            let tally = run_study(&st, &out, Shard::WHOLE, &|_, _| {}).unwrap();
+            assert_eq!((tally.ran, tally.rows), (3, 3), "cut at {cut}");
+            let text = std::fs::read_to_string(out.join(JOURNAL)).unwrap();
+            assert!(text.starts_with(&head), "cut at {cut}: {text}");
+            assert_eq!(text.lines().count(), 5, "cut at {cut}: {text}");
+        }
+        let old = format!(
+            "{}\n{}\n",
+            signature(&st, Shard::WHOLE),
+            header(&st).join(",")
+        );
+        std::fs::write(out.join(JOURNAL), old).unwrap();
+        assert!(matches!(
+            Journal::open(&st, &out, Shard::WHOLE),
+            Err(SweepFileError::ForeignJournal { .. })
+        ));
         let _ = std::fs::remove_dir_all(&out);
     }
 
