@@ -112,7 +112,7 @@ pub fn cmd_modes(
         "mode_shapes.svg",
         "report.html",
     ];
-    create_dir(case.out(), &outputs)?;
+    let folder = create_dir(case.out(), "modes", &outputs, None)?;
     write_atomically(
         &case.out().join("modes.csv"),
         modes_csv(modes, names).as_bytes(),
@@ -141,7 +141,7 @@ pub fn cmd_modes(
             .write(case.out())?;
         eprintln!("wrote {}", path.display());
     }
-    Ok(())
+    folder.complete()
 }
 
 /// A range "a:b" of `n` points.
@@ -198,7 +198,7 @@ pub fn cmd_map(
         "frequency_map.png",
         "frequency_map.svg",
     ];
-    create_dir(case.out(), &outputs)?;
+    let folder = create_dir(case.out(), "map", &outputs, None)?;
     write_atomically(
         &case.out().join("frequency_map.csv"),
         frequency_map_csv(&t1, &t2, &f1, &f2).as_bytes(),
@@ -220,7 +220,7 @@ pub fn cmd_map(
         "wrote frequency_map.csv and frequency_map.png/.svg to {}",
         case.out().display()
     );
-    Ok(())
+    folder.complete()
 }
 
 /// `boomdyn convergence`.
@@ -328,7 +328,7 @@ pub fn cmd_convergence(
         "convergence.png",
         "convergence.svg",
     ];
-    create_dir(out, &outputs)?;
+    let folder = create_dir(out, "convergence", &outputs, None)?;
     write_atomically(
         &out.join("convergence.csv"),
         convergence_csv(&rows).as_bytes(),
@@ -341,6 +341,7 @@ pub fn cmd_convergence(
         "wrote convergence.csv, convergence.json and convergence.png/.svg to {}",
         out.display()
     );
+    folder.complete()?;
     if let Some(r) = rows.iter().find(|r| r.failure.is_some()) {
         bail!(
             "the run with {} modes failed: {}",
@@ -371,6 +372,9 @@ pub fn cmd_sweep(path: &std::path::Path, shard: Shard, out: &std::path::Path) ->
             .progress_chars("=> "),
     );
     let start = Instant::now();
+    // A signal removes this process's temporary files there (sweep.csv's, while it is
+    // written); the journal keeps every finished case.
+    crate::interrupt::watch(out);
     let tally = boomdyn::io::run_study(&study, out, shard, &|done, of| {
         bar.set_length(of as u64);
         bar.set_position(done as u64)
@@ -388,6 +392,7 @@ pub fn cmd_sweep(path: &std::path::Path, shard: Shard, out: &std::path::Path) ->
 }
 
 pub fn cmd_sweep_merge(dirs: &[std::path::PathBuf], out: &std::path::Path) -> Result<()> {
+    crate::interrupt::watch(out);
     let tally = boomdyn::io::merge_shards(dirs, out)?;
     eprintln!(
         "{} cases from {} shards, {} failed; wrote {}",

@@ -173,13 +173,55 @@ pub fn load(
     Ok((s, origin))
 }
 
+/// An output folder in use by a command: its marker ([`boomdyn::io::output::MARKER`]) says
+/// the outputs are unfinished until [`Outputs::complete`] is called, after the last of them.
+pub struct Outputs {
+    dir: PathBuf,
+    command: &'static str,
+    names: Vec<String>,
+}
+
+impl Outputs {
+    /// Mark the folder's outputs complete (the marker names those written); call after the
+    /// last output is written.
+    pub fn complete(&self) -> Result<()> {
+        boomdyn::io::output::complete_outputs(&self.dir, self.command, &self.names)
+            .with_context(|| format!("cannot use output folder {}", self.dir.display()))
+    }
+}
+
+/// The name of `file` if it is a file directly inside the folder `dir`.
+fn name_inside(dir: &Path, file: &Path) -> Option<String> {
+    let parent = match file.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    let same = parent.canonicalize().ok()? == dir.canonicalize().ok()?;
+    same.then(|| file.file_name()?.to_str().map(str::to_string))
+        .flatten()
+}
+
 /// Make the output folder ready before any work: create it (and its parents), remove what
 /// killed runs left in it, check that it can be written into.
-/// Then remove the files `outputs` of an earlier run there, so that the folder holds the
-/// outputs of one run only, complete or absent.
-pub fn create_dir(dir: &Path, outputs: &[&str]) -> Result<()> {
+/// Then mark it as being written by `command` and remove the files `outputs` (and `extra`, a
+/// file such as `--gif` when it is inside the folder) of an earlier run there, and every file
+/// the earlier run's marker names, so that the folder holds the outputs of one run only; the
+/// marker says complete once [`Outputs::complete`] is called.
+pub fn create_dir(
+    dir: &Path,
+    command: &'static str,
+    outputs: &[&str],
+    extra: Option<&Path>,
+) -> Result<Outputs> {
     crate::interrupt::watch(dir);
-    boomdyn::io::output::prepare_folder(dir)
-        .and_then(|()| boomdyn::io::output::remove_outputs(dir, outputs))
-        .with_context(|| format!("cannot use output folder {}", dir.display()))
+    let context = || format!("cannot use output folder {}", dir.display());
+    boomdyn::io::output::prepare_folder(dir).with_context(context)?;
+    let mut names: Vec<String> = outputs.iter().map(|n| n.to_string()).collect();
+    names.extend(extra.and_then(|f| name_inside(dir, f)));
+    boomdyn::io::output::begin_outputs(dir, command, &names).with_context(context)?;
+    Ok(Outputs {
+        dir: dir.to_owned(),
+        command,
+        names,
+    })
 }

@@ -27,7 +27,7 @@ pub fn cmd_control(case: &CaseArgs, report: &ReportArgs) -> Result<()> {
         "control_platform.svg",
         "report.html",
     ];
-    create_dir(case.out(), &outputs)?;
+    let outputs = create_dir(case.out(), "control", &outputs, None)?;
     let rows = control_study(&scenario, &origin, &mut |v| eprintln!("running {v} ..."))?;
     write_atomically(
         &case.out().join("control.csv"),
@@ -73,6 +73,7 @@ pub fn cmd_control(case: &CaseArgs, report: &ReportArgs) -> Result<()> {
             .write(case.out())?;
         eprintln!("wrote {}", path.display());
     }
+    outputs.complete()?;
     for r in &rows {
         if let Some(e) = &r.failure {
             bail!("{} run: {e}", r.variant);

@@ -192,7 +192,7 @@ pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArgs) -
     // A refused scenario writes nothing; the folder is made before the runs, so that one that
     // cannot be made is said before any time is spent.
     let set_up = SetUp::new(&scenario, &origin)?;
-    create_dir(case.out(), RUN_OUTPUTS)?;
+    let outputs = create_dir(case.out(), "run", RUN_OUTPUTS, animation.gif.as_deref())?;
     let mut bars = Bars::new(scenario.time.t_end, name, "ideal");
     let outcome = set_up.run(&mut |stage, t| bars.update(stage, t));
     bars.finish();
@@ -257,6 +257,7 @@ pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArgs) -
     if let Some(page) = page {
         write_report(page?.with_summary(&run_summary)?, case.out(), animation)?;
     }
+    outputs.complete()?;
     for (label, r) in [(name, &outcome.run), ("ideal", &outcome.ideal)] {
         if let Some(e) = &r.failure {
             bail!(
@@ -290,7 +291,12 @@ pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArg
     let name = scenario.formulation.name();
     comparable(&scenario)?;
     let set_up = SetUp::new(&scenario, &origin)?;
-    create_dir(case.out(), COMPARE_OUTPUTS)?;
+    let outputs = create_dir(
+        case.out(),
+        "compare",
+        COMPARE_OUTPUTS,
+        animation.gif.as_deref(),
+    )?;
     let mut bars = Bars::new(scenario.time.t_end, name, "rigid");
     let comparison = compare_set_up(set_up, &mut |stage, t| bars.update(stage, t));
     bars.finish();
@@ -363,6 +369,7 @@ pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArg
         let page = page?.with_summary(&summary)?.with_figure_files(&svgs)?;
         write_report(page, case.out(), animation)?;
     }
+    outputs.complete()?;
     for (label, run) in [(name, flexible), ("rigid", rigid)] {
         if let Some(e) = &run.failure {
             bail!("{label} run: {e}; the samples up to then are written");

@@ -977,6 +977,26 @@ fn every_command_runs_with_correction_modes_and_every_mode_family() {
     let _ = std::fs::remove_dir_all(&dir);
 }
 
+/// `run` of hold in `full` with 8 modes over 200 s into `out`: minutes of simulation, to be
+/// interrupted; stderr piped.
+fn long_run(out: &Path) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_boomdyn"))
+        .args(["run", "--preset", "hold", "--formulation", "full"])
+        .args([
+            "--modes",
+            "8",
+            "--t-end",
+            "200",
+            "--dt-out",
+            "0.01",
+            "--no-report",
+        ])
+        .args(["--out", out.to_str().unwrap()])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the binary starts")
+}
+
 /// Ctrl-C during `run` stops the simulation at a sample and writes what was computed (the
 /// message names the time reached); in a command without such a stop, SIGTERM exits at once
 /// with code 130. Neither leaves a temporary file in the output folder.
@@ -1000,32 +1020,8 @@ fn an_interrupted_run_keeps_its_samples_and_leaves_no_temporary_file() {
             })
             .unwrap_or_default()
     };
-    let start = |out: &Path| {
-        Command::new(env!("CARGO_BIN_EXE_boomdyn"))
-            .args([
-                "run",
-                "--preset",
-                "hold",
-                "--formulation",
-                "full",
-                "--modes",
-                "8",
-            ])
-            .args([
-                "--t-end",
-                "200",
-                "--dt-out",
-                "0.01",
-                "--no-report",
-                "--out",
-                out.to_str().unwrap(),
-            ])
-            .stderr(std::process::Stdio::piped())
-            .spawn()
-            .expect("the binary starts")
-    };
     let out = scratch("sigint");
-    let child = start(&out);
+    let child = long_run(&out);
     std::thread::sleep(std::time::Duration::from_millis(1500));
     signal("-INT", child.id());
     let o = child.wait_with_output().unwrap();
@@ -1083,4 +1079,153 @@ fn a_run_into_a_used_folder_leaves_no_output_of_the_earlier_run() {
         std::fs::read_to_string(out.join("notes.txt")).unwrap(),
         "old"
     );
+}
+
+/// The completion marker `outputs.json` as JSON.
+fn marker(dir: &Path) -> serde_json::Value {
+    let text = std::fs::read_to_string(dir.join("outputs.json")).expect("outputs.json");
+    serde_json::from_str(&text).expect("outputs.json is JSON")
+}
+
+/// The files a marker names.
+fn marked_files(m: &serde_json::Value) -> Vec<String> {
+    m["files"]
+        .as_array()
+        .expect("files")
+        .iter()
+        .map(|f| f.as_str().expect("a name").to_string())
+        .collect()
+}
+
+/// Wait (polling, up to `limit`) until `ready()`; false if it never was.
+fn wait_until(limit: std::time::Duration, ready: impl Fn() -> bool) -> bool {
+    let start = std::time::Instant::now();
+    while start.elapsed() < limit {
+        if ready() {
+            return true;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    ready()
+}
+
+/// A folder is marked complete after its last output and names the files written; the next
+/// run into it removes them, a `--gif` written into the folder by an earlier run included; a
+/// run killed (SIGKILL: no handler runs) while it simulates leaves the marker saying it is not
+/// complete, and none of the earlier run's files beside it. The user's own files stay.
+#[test]
+fn a_killed_run_leaves_its_folder_marked_unfinished_and_no_file_of_the_run_before() {
+    let out = scratch("marker");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("notes.txt"), "mine").unwrap();
+    let out_s = out.to_str().unwrap();
+    let gif = out.join("arm.gif");
+    let short = |extra: &[&str]| {
+        let mut args = vec!["run", "--t-end", "0.05", "--no-loads", "--out", out_s];
+        args.extend_from_slice(extra);
+        let o = boomdyn(&args);
+        assert!(o.status.success(), "{}", stderr(&o));
+    };
+    short(&["--gif", gif.to_str().unwrap()]);
+    let m = marker(&out);
+    assert_eq!(m["command"], "run");
+    assert_eq!(m["complete"], true);
+    assert_eq!(
+        marked_files(&m),
+        ["arm.gif", "report.html", "summary.json", "timeseries.csv"]
+    );
+    assert!(gif.exists());
+    // Without --gif, the earlier run's GIF goes with its other outputs.
+    short(&["--no-report"]);
+    assert!(!gif.exists(), "the GIF of the run before is removed");
+    assert!(!out.join("report.html").exists());
+    assert_eq!(
+        marked_files(&marker(&out)),
+        ["summary.json", "timeseries.csv"]
+    );
+    short(&["--gif", gif.to_str().unwrap()]);
+
+    // A long run, killed while it simulates.
+    let child = long_run(&out);
+    let unfinished = || {
+        std::fs::read_to_string(out.join("outputs.json"))
+            .is_ok_and(|t| t.contains("\"complete\": false"))
+    };
+    let started = wait_until(std::time::Duration::from_secs(60), unfinished);
+    let ok = Command::new("kill")
+        .args(["-KILL", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    let status = child.wait_with_output().unwrap().status;
+    assert!(started && ok, "the run marked its folder before simulating");
+    assert!(!status.success());
+    let m = marker(&out);
+    assert_eq!(m["complete"], false);
+    let named = marked_files(&m);
+    for name in [
+        "arm.gif",
+        "report.html",
+        "summary.json",
+        "timeseries.csv",
+        "loads.csv",
+    ] {
+        assert!(named.iter().any(|n| n == name), "{name} in {named:?}");
+        assert!(!out.join(name).exists(), "{name} of the run before is gone");
+    }
+    assert_eq!(
+        std::fs::read_to_string(out.join("notes.txt")).unwrap(),
+        "mine"
+    );
+    short(&[]);
+    let m = marker(&out);
+    assert_eq!(m["complete"], true);
+    assert_eq!(
+        marked_files(&m),
+        ["report.html", "summary.json", "timeseries.csv"]
+    );
+    assert!(!gif.exists());
+    let _ = std::fs::remove_dir_all(&out);
+}
+
+/// A signal during a sweep exits with 130 and removes this process's temporary files from the
+/// sweep's folder (here one planted under its name, as `sweep.csv`'s would be while it is
+/// written), keeping the journal's finished cases.
+#[test]
+fn an_interrupted_sweep_removes_its_temporary_files_and_keeps_its_journal() {
+    let dir = scratch("sweep-signal");
+    let out = dir.join("out");
+    std::fs::create_dir_all(&dir).unwrap();
+    // 400 cases of 2 s: far longer than the wait for the first one.
+    let many: Vec<String> = (0..400)
+        .map(|i| format!("{}", 2.0 + 1e-3 * i as f64))
+        .collect();
+    let sweep = format!(
+        "sampling = \"list\"\nbase = {{ preset = \"hold\" }}\n[[parameters]]\nfield = \"time.t_end\"\nvalues = [{}]\n",
+        many.join(", ")
+    );
+    std::fs::write(dir.join("sweep.toml"), sweep).unwrap();
+    let child = Command::new(env!("CARGO_BIN_EXE_boomdyn"))
+        .args(["sweep", dir.join("sweep.toml").to_str().unwrap()])
+        .args(["--out", out.to_str().unwrap()])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("the binary starts");
+    let journal = out.join("sweep.journal.csv");
+    let rows =
+        || std::fs::read_to_string(&journal).map_or(0, |t| t.lines().count().saturating_sub(2));
+    let running = wait_until(std::time::Duration::from_secs(60), || rows() >= 1);
+    let planted = out.join(format!(".sweep.csv.{}.AbC123.boomdyn.tmp", child.id()));
+    std::fs::write(&planted, "partial").unwrap();
+    let ok = Command::new("kill")
+        .args(["-INT", &child.id().to_string()])
+        .status()
+        .unwrap()
+        .success();
+    let o = child.wait_with_output().unwrap();
+    assert!(running && ok, "the sweep ran cases: {}", stderr(&o));
+    assert_eq!(o.status.code(), Some(130), "{}", stderr(&o));
+    assert!(!planted.exists(), "the process's temporary file is removed");
+    assert!(rows() >= 1 && !out.join("sweep.csv").exists());
+    let _ = std::fs::remove_dir_all(&dir);
 }

@@ -52,6 +52,81 @@ pub fn remove_outputs(dir: &Path, names: &[&str]) -> Result<(), OutputError> {
     Ok(())
 }
 
+/// The marker of an output folder, written by [`begin_outputs`] and [`complete_outputs`]: which
+/// command writes there, which files are its outputs, and whether they are all written.
+pub const MARKER: &str = "outputs.json";
+
+/// The content of [`MARKER`].
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, serde::Deserialize)]
+pub struct OutputMarker {
+    /// The command that writes the folder (`run`, `compare`, ...).
+    pub command: String,
+    /// Whether every output of the command was written: written last, after them, so that a
+    /// folder whose marker says false (or has none) holds an unfinished run.
+    pub complete: bool,
+    /// The output files of the run, names inside the folder (while it runs: every file it may
+    /// write and those of the run before it, so that a kill at any point leaves a marker that
+    /// names every file the next run must remove).
+    pub files: Vec<String>,
+}
+
+/// Whether `name` is a plain file name inside an output folder (no folder part, not the
+/// marker): what a marker may name for removal.
+fn plain_output_name(name: &str) -> bool {
+    let mut parts = Path::new(name).components();
+    matches!(
+        (parts.next(), parts.next()),
+        (Some(std::path::Component::Normal(n)), None) if n == name && name != MARKER
+    )
+}
+
+/// The marker of `dir`, if it has one that can be read.
+pub fn read_marker(dir: &Path) -> Option<OutputMarker> {
+    let text = std::fs::read_to_string(dir.join(MARKER)).ok()?;
+    serde_json::from_str(&text).ok()
+}
+
+/// Start `command`'s outputs `names` in `dir` (made ready by [`prepare_folder`]): the marker
+/// says complete = false and names them and the files of the marker before it; then those files
+/// are removed. A kill at any point from here leaves a folder whose marker says it is not
+/// complete and names every file the next run removes: outputs of two runs never stand side
+/// by side under a complete marker. Files not named (the user's own) stay.
+pub fn begin_outputs(dir: &Path, command: &str, names: &[String]) -> Result<(), OutputError> {
+    let mut files: Vec<String> = names.to_vec();
+    if let Some(old) = read_marker(dir) {
+        files.extend(old.files);
+    }
+    files.retain(|n| plain_output_name(n));
+    files.sort();
+    files.dedup();
+    let marker = OutputMarker {
+        command: command.to_string(),
+        complete: false,
+        files: files.clone(),
+    };
+    write_json(&dir.join(MARKER), &marker)?;
+    let names: Vec<&str> = files.iter().map(String::as_str).collect();
+    remove_outputs(dir, &names)
+}
+
+/// Mark `command`'s outputs in `dir` complete, last: the marker names those of `names` that
+/// were written.
+pub fn complete_outputs(dir: &Path, command: &str, names: &[String]) -> Result<(), OutputError> {
+    let mut files: Vec<String> = names
+        .iter()
+        .filter(|n| plain_output_name(n) && dir.join(n).is_file())
+        .cloned()
+        .collect();
+    files.sort();
+    files.dedup();
+    let marker = OutputMarker {
+        command: command.to_string(),
+        complete: true,
+        files,
+    };
+    write_json(&dir.join(MARKER), &marker)
+}
+
 /// Remove the temporary files of this process from `dir` (on an interruption: the files a write
 /// in progress would have renamed into place). Errors are ignored: this is a last clean-up.
 pub fn remove_own_temporaries(dir: &Path) {
@@ -444,6 +519,58 @@ mod tests {
             std::env::temp_dir().join(format!("boomdyn-io-output-{name}-{}", std::process::id()));
         let _ = std::fs::remove_dir_all(&dir);
         dir
+    }
+
+    /// The marker says unfinished from the start, names the earlier marker's files as well
+    /// and removes them; complete names what was written. A marker that names a path out of the
+    /// folder (edited by hand) removes nothing there.
+    #[test]
+    fn the_marker_names_every_file_to_remove_and_only_files_inside_the_folder() {
+        let root = scratch("marker");
+        let dir = root.join("out");
+        prepare_folder(&dir).unwrap();
+        std::fs::write(root.join("victim"), "keep").unwrap();
+        let names = |v: &[&str]| -> Vec<String> { v.iter().map(|n| n.to_string()).collect() };
+        begin_outputs(&dir, "run", &names(&["a.csv", "b.json", "c.gif"])).unwrap();
+        assert_eq!(
+            read_marker(&dir).unwrap(),
+            OutputMarker {
+                command: "run".into(),
+                complete: false,
+                files: names(&["a.csv", "b.json", "c.gif"]),
+            }
+        );
+        std::fs::write(dir.join("b.json"), "new").unwrap();
+        std::fs::write(dir.join("a.csv"), "new").unwrap();
+        std::fs::write(dir.join("mine.txt"), "mine").unwrap();
+        complete_outputs(&dir, "run", &names(&["b.json", "a.csv", "c.gif"])).unwrap();
+        let done = read_marker(&dir).unwrap();
+        assert!(done.complete);
+        assert_eq!(done.files, names(&["a.csv", "b.json"]));
+        // The next command removes the earlier outputs and names them until it completes.
+        begin_outputs(&dir, "compare", &names(&["d.csv"])).unwrap();
+        let next = read_marker(&dir).unwrap();
+        assert_eq!(
+            (next.complete, next.files),
+            (false, names(&["a.csv", "b.json", "d.csv"]))
+        );
+        assert!(!dir.join("a.csv").exists() && !dir.join("b.json").exists());
+        assert!(dir.join("mine.txt").exists());
+        // A hand-edited marker naming other places.
+        let bad = OutputMarker {
+            command: "run".into(),
+            complete: true,
+            files: names(&["../victim", "/tmp", "sub/x", MARKER, "", "mine.txt"]),
+        };
+        write_json(&dir.join(MARKER), &bad).unwrap();
+        begin_outputs(&dir, "run", &[]).unwrap();
+        assert_eq!(read_marker(&dir).unwrap().files, names(&["mine.txt"]));
+        assert!(root.join("victim").exists());
+        assert!(
+            !dir.join("mine.txt").exists(),
+            "a plain name it gives is removed"
+        );
+        let _ = std::fs::remove_dir_all(&root);
     }
 
     /// A run killed while writing leaves `.NAME.PID.RANDOM.boomdyn.tmp`: the next run's
