@@ -416,11 +416,7 @@ fn inputs_that_break_the_equations_at_the_initial_state_are_refused_naming_the_f
             "platform.mass = 1e300",
             "mass matrix is not positive definite",
         ),
-        (
-            |s| s.booms[1].mass = 1e300,
-            "booms[2].mass = 1e300",
-            "",
-        ),
+        (|s| s.booms[1].mass = 1e300, "booms[2].mass = 1e300", ""),
         (
             |s| s.cylinders[0].piston_mass = 1e300,
             "cylinders[1].piston_mass = 1e300",
@@ -434,8 +430,9 @@ fn inputs_that_break_the_equations_at_the_initial_state_are_refused_naming_the_f
         assert!(matches!(e, ScenarioError::InitialState { .. }), "{e:?}");
         let m = e.to_string();
         assert!(
-            m.contains(&format!("the input farthest from physical sizes is {field}"))
-                && m.contains(reason)
+            m.contains(&format!(
+                "the input farthest from physical sizes is {field}"
+            )) && m.contains(reason)
                 && m.contains("cannot be evaluated at the initial state"),
             "{m}"
         );

@@ -317,7 +317,8 @@ impl Journal {
                 f.set_len(0).map_err(io_err)?;
             }
         }
-        if let Some(text) = text.filter(|t| t.len() >= head.len() || !head.starts_with(t.as_bytes()))
+        if let Some(text) =
+            text.filter(|t| t.len() >= head.len() || !head.starts_with(t.as_bytes()))
         {
             if text.lines().next() != Some(signature.as_str()) {
                 return Err(SweepFileError::ForeignJournal { path });
@@ -887,7 +888,10 @@ mod tests {
         assert_ne!(lines[two], whole, "the error cell is written as it is");
         let one = lines.iter().position(|l| l.starts_with("1,")).unwrap();
         // max_moment_n_m: many digits, and no other cell of the row shares them.
-        let moment = header(&st).iter().position(|h| h == "max_moment_n_m").unwrap();
+        let moment = header(&st)
+            .iter()
+            .position(|h| h == "max_moment_n_m")
+            .unwrap();
         let metric = &first[0][moment];
         assert!(metric.len() > 6, "{metric}");
         lines[one] = lines[one].replacen(metric.as_str(), &metric[..metric.len() - 1], 1);

@@ -213,7 +213,13 @@ impl Case {
             return Ok(Some(e));
         }
         let forces = scratch.workspace.cylinders.iter().map(|c| c.force);
-        let finite = self.x0.iter().chain(&rates).copied().chain(forces).all(f64::is_finite);
+        let finite = self
+            .x0
+            .iter()
+            .chain(&rates)
+            .copied()
+            .chain(forces)
+            .all(f64::is_finite);
         Ok((!finite).then_some(DynamicsError::NonFinite))
     }
 

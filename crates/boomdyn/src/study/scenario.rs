@@ -592,7 +592,14 @@ impl Scenario {
         let toml::Value::Table(mut table) = toml::Value::try_from(self).ok()? else {
             return None;
         };
-        for settings in ["time", "solver", "checks", "stability", "name", "description"] {
+        for settings in [
+            "time",
+            "solver",
+            "checks",
+            "stability",
+            "name",
+            "description",
+        ] {
             table.remove(settings);
         }
         let mut best = None;
