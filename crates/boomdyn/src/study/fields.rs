@@ -215,7 +215,7 @@ pub const FIELDS: &[FieldDoc] = &[
     f(
         "solver.max_wall_time",
         "s",
-        "Stop with an error (the samples up to then kept) after this much wall time of one integration",
+        "Stop with an error (the samples up to then kept) after this much wall time of one integration; no limit by default, so that results never depend on the machine's speed (max_steps bounds every run)",
         Text("no limit"),
         Positive,
     ),
