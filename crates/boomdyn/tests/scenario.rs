@@ -431,7 +431,7 @@ fn inputs_that_break_the_equations_at_the_initial_state_are_refused_naming_the_f
         let m = e.to_string();
         assert!(
             m.contains(&format!(
-                "the input farthest from physical sizes is {field}"
+                "the most extreme input, the likely cause, is {field}"
             )) && m.contains(reason)
                 && m.contains("cannot be evaluated at the initial state"),
             "{m}"

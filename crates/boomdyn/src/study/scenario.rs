@@ -72,7 +72,7 @@ pub enum ScenarioError {
     /// The equations of motion cannot be evaluated at the initial state (the mass matrix is not
     /// positive definite, a force is not finite): an input far beyond physical sizes, most
     /// likely the one named.
-    #[error("scenario {origin}: the equations of motion cannot be evaluated at the initial state ({reason}): the input farthest from physical sizes is {field} = {}; expected masses, lengths, stiffnesses and forces of a real machine", crate::model::Short(*value))]
+    #[error("scenario {origin}: the equations of motion cannot be evaluated at the initial state ({reason}): the most extreme input, the likely cause, is {field} = {}; expected masses, lengths, stiffnesses and forces of a real machine", crate::model::Short(*value))]
     InitialState {
         /// File path or preset name.
         origin: String,
