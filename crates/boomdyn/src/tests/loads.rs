@@ -428,3 +428,77 @@ fn static_overturning_moment_equals_the_moments_of_the_masses_and_wind_and_manua
         restoring_moments(&sample, &calm, G, false)
     );
 }
+
+/// Point masses with rotary inertia and sprung, damped joints in `full`: the force summation
+/// (which adds each point mass's m (g - a) and -J psi'' and each spring's moment at its pin)
+/// balances at every pin to rounding, as the exact Lagrange equations require; without the
+/// rotary inertia or the spring moment in the summation it would miss by J psi'' or tau (both
+/// checked to be large here). At a section just outboard of a pin the bending moment is minus
+/// the spring's moment on that boom.
+#[test]
+fn pins_balance_with_point_masses_rotary_inertia_and_joint_springs() {
+    use crate::model::{JointLaw, PointMass};
+    let mut arm = Arm::seed(4, [0.0, 0.0]);
+    arm.cylinders.clear();
+    arm.point_masses = vec![
+        PointMass {
+            boom: 0,
+            abscissa: 3.3,
+            mass: 150.0,
+            inertia: 60.0,
+        },
+        PointMass {
+            boom: 1,
+            abscissa: 8.5,
+            mass: 40.0,
+            inertia: 25.0,
+        },
+    ];
+    arm.joints = vec![
+        JointLaw {
+            joint: 0,
+            stiffness: 3e5,
+            damping: 2e3,
+            reference_angle: 2.0,
+        },
+        JointLaw {
+            joint: 1,
+            stiffness: 1e5,
+            damping: 1e3,
+            reference_angle: -1.4,
+        },
+    ];
+    let model = Model::compile(&arm, Formulation::Full).unwrap();
+    let mut x0 = vec![0.0; 2 * model.coordinates()];
+    x0[..2].copy_from_slice(&POSE);
+    let run = run(&model, &x0, 0.3, 0.01, 1e-9);
+    let loads = arm_loads(&model, &run.results, DEFAULT_SECTIONS);
+    let (mut pin, mut peak, mut spring) = (0.0f64, 0.0f64, 0.0f64);
+    for i in 1..loads.time.len() {
+        let x: Vec<f64> = run.results.state(i);
+        let nz = model.coordinates();
+        let moments = model.joint_moments(&x[..nz], &x[nz..]);
+        for (k, j) in loads.joints.iter().enumerate() {
+            pin = pin.max(j.moment[i].abs());
+            spring = spring.max(moments[k].3.abs());
+            let base = loads
+                .sections
+                .iter()
+                .find(|s| s.section.boom == k + 1 && s.section.abscissa == 0.0)
+                .unwrap();
+            assert!(
+                (base.moment[i] + moments[k].3).abs() < 1e-6 * moments[k].3.abs().max(1.0),
+                "boom {}: M(0) = {} vs -tau = {}",
+                k + 1,
+                base.moment[i],
+                -moments[k].3
+            );
+        }
+        for s in &loads.sections {
+            peak = peak.max(s.moment[i].abs());
+        }
+    }
+    assert!(spring > 1e4, "the springs must work: {spring} N m");
+    // Rounding of sums of ~1e5 N m terms: 1e-9 of the peak.
+    assert!(pin < 1e-9 * peak, "pin residual {pin} N m of {peak} N m");
+}
