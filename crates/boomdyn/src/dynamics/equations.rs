@@ -528,7 +528,7 @@ impl Model {
         if constrained > 0 {
             self.add_stroke_constraints(constrained, inputs, ws, out)?;
         }
-        if out.iter().any(|a| !a.re().is_finite()) {
+        if out.iter().any(|&a| !a.holds(a, |a, _| a.is_finite())) {
             return Err(DynamicsError::NonFinite);
         }
         for c in 0..self.cylinders.len() {
@@ -626,15 +626,14 @@ fn cholesky_in_place<T: Scalar, S: Size>(size: S, a: &mut [T]) -> bool {
             column[i] -= dot;
         }
         // D_j = a_jj - sum_k g_k^2 / D_k, and U_kj = g_k / D_k.
-        let floor = 16.0 * n as f64 * f64::EPSILON * column[j].re().abs();
+        let floor = column[j].abs() * (16.0 * n as f64 * f64::EPSILON);
         let mut d = column[j];
         for k in 0..j {
             let u = column[k] * before[k * n + k];
             d -= column[k] * u;
             column[k] = u;
         }
-        let dr = d.re();
-        if dr.is_nan() || dr <= floor || dr.is_infinite() {
+        if !d.holds(floor, |d, floor| !(d.is_nan() || d <= floor || d.is_infinite())) {
             return false;
         }
         column[j] = d.recip();

@@ -10,6 +10,7 @@
 pub mod equations;
 pub mod hydraulics;
 pub mod kinematics;
+pub(crate) mod program;
 pub mod scalar;
 pub mod size;
 

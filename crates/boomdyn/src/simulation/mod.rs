@@ -11,13 +11,14 @@
 
 use crate::control::Actuation;
 use crate::dynamics::hydraulics::{self, HydraulicState};
+use crate::dynamics::program::{self, Program};
 use crate::dynamics::{DriveInputBuffers, DynamicsError, Scalar, Workspace};
 use crate::model::{Drive, Model};
 use crate::solve::{
     integrator, OdeSystem, OutputGrid, SolveError, SolverSettings, SolverStatistics,
 };
 use num_dual::Dual64;
-use std::cell::{Cell, RefCell};
+use std::cell::{Cell, OnceCell, RefCell};
 use std::ops::{ControlFlow, Range};
 use std::rc::Rc;
 use std::time::Instant;
@@ -165,6 +166,13 @@ pub(crate) struct ArmSystem {
     scratch: RefCell<Scratch>,
     tangent: RefCell<TangentScratch>,
     failure: Cell<Option<DynamicsError>>,
+    /// The specialized program of the accelerations (`dynamics::program`), traced at the first
+    /// evaluation of [`OdeSystem::rhs`]; `None` inside when the model has none. Not traced at
+    /// all when programs are switched off.
+    program: OnceCell<Option<Program>>,
+    specialized: bool,
+    /// The program's registers.
+    registers: RefCell<Vec<f64>>,
 }
 
 /// Dual-number scratch of [`OdeSystem::jacobian_vector_product`]: x + eps v, g(x + eps v) and
@@ -198,6 +206,9 @@ impl ArmSystem {
             layout,
             tangent,
             failure: Cell::new(None),
+            program: OnceCell::new(),
+            specialized: program::enabled(),
+            registers: RefCell::new(Vec::new()),
         })
     }
 
@@ -268,10 +279,18 @@ impl ArmSystem {
     ) -> Result<(), DynamicsError> {
         let nz = self.layout.coordinates();
         let (z, zdot) = (&x[..nz], &x[nz..2 * nz]);
-        let (dz, dzdot) = dxdt[..2 * nz].split_at_mut(nz);
-        dz.copy_from_slice(zdot);
+        self.drive_inputs(t, x, &mut scratch.inputs);
+        let dzdot = &mut dxdt[nz..2 * nz];
+        self.model
+            .accelerations(z, zdot, scratch.inputs.inputs(), &mut scratch.workspace, dzdot)?;
+        self.drive_rates(t, x, &scratch.workspace.cylinders, dxdt);
+        Ok(())
+    }
+
+    /// What the drives feed the equations at (t, x): chamber pressures, stroke references,
+    /// force offsets.
+    fn drive_inputs<T: Scalar>(&self, t: f64, x: &[T], inputs: &mut DriveInputBuffers<T>) {
         let act = &self.actuation;
-        let inputs = &mut scratch.inputs;
         for (j, c) in self.model.cylinders.iter().enumerate() {
             match (&c.drive, self.layout.hydraulic(j)) {
                 (Drive::Hydraulic(_), Some(block)) => {
@@ -286,15 +305,27 @@ impl ArmSystem {
                 _ => {}
             }
         }
-        let ws = &mut scratch.workspace;
-        self.model
-            .accelerations(z, zdot, inputs.inputs(), ws, dzdot)?;
+    }
+
+    /// dx/dt but z'' from the cylinder states after the accelerations: z' and the rates of the
+    /// drive states.
+    fn drive_rates<T: Scalar>(
+        &self,
+        t: f64,
+        x: &[T],
+        cylinders: &[crate::dynamics::CylinderState<T>],
+        dxdt: &mut [T],
+    ) {
+        let nz = self.layout.coordinates();
+        let (z, zdot) = (&x[..nz], &x[nz..2 * nz]);
+        dxdt[..nz].copy_from_slice(zdot);
+        let act = &self.actuation;
         for (j, c) in self.model.cylinders.iter().enumerate() {
             let (Drive::Hydraulic(h), Some(block)) = (&c.drive, self.layout.hydraulic(j)) else {
                 continue;
             };
             let state = HydraulicState::read(&x[block.clone()]);
-            let s = &ws.cylinders[j];
+            let s = &cylinders[j];
             let signal = act.damping_signal(j, h, state.pressures, z);
             let highpassed = signal - state.filtered_signal;
             let command = act.valve_command(j, h, t, s.length, state.pressures, highpassed);
@@ -305,7 +336,59 @@ impl ArmSystem {
             };
             state.write_rates(h, s.length, s.rate, command, filter_rate, &mut dxdt[block]);
         }
-        Ok(())
+    }
+
+    /// The model's program, traced at a slight perturbation of `x` (away from exact zeros of
+    /// computed values, which would become guards) on first use; `None` if programs are off or
+    /// the model has none.
+    fn program(&self, t: f64, x: &[f64]) -> Option<&Program> {
+        if !self.specialized {
+            return None;
+        }
+        self.program
+            .get_or_init(|| {
+                let nz = self.layout.coordinates();
+                let traced: Vec<f64> = x
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &v)| v + 1e-7 * (1.0 + v.abs()) * (0.5 + 0.5 * ((i * 7919 % 97) as f64 / 97.0)))
+                    .collect();
+                let mut inputs = DriveInputBuffers::unloaded(&self.model);
+                self.drive_inputs(t, &traced, &mut inputs);
+                let program = Program::trace(
+                    &self.model,
+                    &traced[..nz],
+                    &traced[nz..2 * nz],
+                    inputs.inputs(),
+                )
+                .ok()?;
+                *self.registers.borrow_mut() = program.registers();
+                Some(program)
+            })
+            .as_ref()
+    }
+
+    /// dx/dt through the program, if the model has one and its guards hold at (t, x).
+    fn specialized_derivative(&self, t: f64, x: &[f64], scratch: &mut Scratch, dxdt: &mut [f64]) -> bool {
+        let Some(program) = self.program(t, x) else {
+            return false;
+        };
+        let nz = self.layout.coordinates();
+        self.drive_inputs(t, x, &mut scratch.inputs);
+        let mut registers = self.registers.borrow_mut();
+        let cylinders = &mut scratch.workspace.cylinders;
+        if !program.accelerations(
+            &x[..nz],
+            &x[nz..2 * nz],
+            scratch.inputs.inputs(),
+            &mut registers,
+            &mut dxdt[nz..2 * nz],
+            cylinders,
+        ) {
+            return false;
+        }
+        self.drive_rates(t, x, cylinders, dxdt);
+        true
     }
 }
 
@@ -320,6 +403,10 @@ impl OdeSystem for ArmSystem {
             return;
         }
         let mut scratch = self.scratch.borrow_mut();
+        if self.specialized_derivative(t, x, &mut scratch, dxdt) {
+            self.failure.set(None);
+            return;
+        }
         match self.derivative(t, x, &mut scratch, dxdt) {
             Ok(()) => self.failure.set(None),
             Err(e) => {

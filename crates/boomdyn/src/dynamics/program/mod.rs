@@ -1,0 +1,282 @@
+//! The specialized evaluation of z'' for one compiled model: a straight-line program derived
+//! from the generic equations by tracing them, not a second copy of them.
+//!
+//! [`Program::trace`] evaluates [`Model::accelerations`] once over the recording number type
+//! of [`record`], at a given state. The tape holds the assembly of M and f, the cylinder
+//! kinematics and forces, the factor and the solves at the model's size, with the model's data
+//! folded in as constants, constant subexpressions computed once, common subexpressions shared
+//! and (here) the dead code removed. What it computes is what the generic code computes, to the
+//! bit: the same f64 operations on the same operands in the same order. Every later change of
+//! the generic equations reaches the program by the next trace.
+//!
+//! The outputs are z'' and the length and rate of every cylinder (what the drive states and
+//! the valve commands read after the accelerations). The decisions the generic code takes on
+//! values are *guards* of the program ([`record`] says which): the program is the generic code
+//! only where every guard comes out as at the trace, so [`Program::accelerations`] reports a
+//! differing guard and the caller evaluates that state with the generic code, which also gives
+//! its errors (an indefinite mass matrix, a non-finite result). A tape that reads a value in a
+//! way it cannot record refuses the model ([`Refusal`]): it always runs generic.
+//!
+//! The program runs as machine code from Cranelift ([`jit`]); the compiled tape's interpreter
+//! ([`run`]) is the reference it is tested against.
+
+mod jit;
+mod record;
+mod run;
+
+use super::{CylinderState, DriveInputs, Workspace};
+use crate::model::Model;
+use record::Rec;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// Why a model has no program: it runs the generic code.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum Refusal {
+    /// The traced code read a value in a way the tape cannot record.
+    #[error("the equations read a value the program cannot follow ({0})")]
+    Untraceable(&'static str),
+    /// The generic code failed at the traced state.
+    #[error("the equations fail at the traced state")]
+    TraceFailed,
+    /// A master adds forces to passive cylinders (their offsets are not inputs of the program).
+    #[error("force offsets are not inputs of the program")]
+    ForceOffsets,
+    /// The program does not reproduce the generic code at the traced state (a bug, checked
+    /// once per trace).
+    #[error("the program disagrees with the generic code")]
+    Disagrees,
+    /// Cranelift has no back end for this machine, or failed.
+    #[error("no machine code for this machine")]
+    NoMachineCode,
+}
+
+static ENABLED: AtomicBool = AtomicBool::new(true);
+
+/// Whether new simulations use programs (on by default; off with the environment variable
+/// `BOOMDYN_RHS=generic`, or [`set_enabled`]): the switch for side-by-side measurements.
+pub fn enabled() -> bool {
+    static FROM_ENV: std::sync::Once = std::sync::Once::new();
+    FROM_ENV.call_once(|| {
+        if std::env::var("BOOMDYN_RHS").is_ok_and(|v| v == "generic") {
+            ENABLED.store(false, Ordering::Relaxed);
+        }
+    });
+    ENABLED.load(Ordering::Relaxed)
+}
+
+/// Switch programs on or off for simulations set up from now on.
+pub fn set_enabled(on: bool) {
+    enabled();
+    ENABLED.store(on, Ordering::Relaxed);
+}
+
+/// The straight-line program of [`Model::accelerations`] for one model.
+#[derive(Debug, Clone)]
+pub struct Program {
+    coordinates: usize,
+    cylinders: usize,
+    code: Arc<run::Code>,
+    machine: Arc<jit::Machine>,
+}
+
+/// Input slots: z, z', (p_A, p_B) of every cylinder, (y_ref, y_ref', y_ref'') of every
+/// cylinder.
+fn slots(nz: usize, nc: usize) -> (usize, usize, usize) {
+    (2 * nz, 2 * nz + 2 * nc, 2 * nz + 5 * nc)
+}
+
+impl Program {
+    /// Trace the model's accelerations at (z, z', inputs) and compile the tape. The state
+    /// should be a typical one (the guards are taken there), away from exact zeros of computed
+    /// values: the simulation traces a slightly perturbed initial state.
+    pub fn trace(
+        model: &Model,
+        z: &[f64],
+        zdot: &[f64],
+        inputs: DriveInputs<'_, f64>,
+    ) -> Result<Program, Refusal> {
+        let (nz, nc) = (model.coordinates(), model.cylinders.len());
+        if inputs.force_offsets.iter().any(|&f| f != 0.0) {
+            return Err(Refusal::ForceOffsets);
+        }
+        let (pressure_slot, stroke_slot, _) = slots(nz, nc);
+        let (tape, outputs) = record::record(|| {
+            let slot = |k: usize| k as u32;
+            let zr: Vec<Rec> = (0..nz).map(|i| record::input(slot(i), z[i])).collect();
+            let vr: Vec<Rec> = (0..nz)
+                .map(|i| record::input(slot(nz + i), zdot[i]))
+                .collect();
+            let pressures: Vec<[Rec; 2]> = (0..nc)
+                .map(|c| {
+                    let p = inputs.chamber_pressures.get(c).copied().unwrap_or([0.0; 2]);
+                    let k = pressure_slot + 2 * c;
+                    [record::input(slot(k), p[0]), record::input(slot(k + 1), p[1])]
+                })
+                .collect();
+            let strokes: Vec<[f64; 3]> = (0..nc)
+                .map(|c| {
+                    let r = inputs.stroke_references.get(c).copied().unwrap_or([0.0; 3]);
+                    let k = stroke_slot + 3 * c;
+                    [0, 1, 2].map(|i| record::parameter(slot(k + i), r[i]))
+                })
+                .collect();
+            let mut ws = Workspace::<Rec>::for_scalar(model);
+            let mut out = vec![Rec::from(0.0); nz];
+            let traced = DriveInputs {
+                chamber_pressures: &pressures,
+                stroke_references: &strokes,
+                force_offsets: &[],
+            };
+            model
+                .accelerations(&zr, &vr, traced, &mut ws, &mut out)
+                .ok()
+                .map(|()| {
+                    let mut nodes: Vec<u32> = out.iter().map(|&a| record::node(a)).collect();
+                    for s in &ws.cylinders {
+                        nodes.push(record::node(s.length));
+                        nodes.push(record::node(s.rate));
+                    }
+                    nodes
+                })
+        });
+        if let Some(reason) = tape.taint {
+            return Err(Refusal::Untraceable(reason));
+        }
+        let outputs = outputs.ok_or(Refusal::TraceFailed)?;
+        let code = run::Code::compile(&tape, slots(nz, nc).2, &outputs);
+        let machine = jit::Machine::compile(&code).ok_or(Refusal::NoMachineCode)?;
+        let program = Program {
+            coordinates: nz,
+            cylinders: nc,
+            code: Arc::new(code),
+            machine: Arc::new(machine),
+        };
+        program.check(model, z, zdot, inputs)?;
+        Ok(program)
+    }
+
+    /// The program against the generic code at the traced state, bit for bit.
+    fn check(
+        &self,
+        model: &Model,
+        z: &[f64],
+        zdot: &[f64],
+        inputs: DriveInputs<'_, f64>,
+    ) -> Result<(), Refusal> {
+        let nz = self.coordinates;
+        let mut ws = Workspace::new(model);
+        let mut generic = vec![0.0; nz];
+        model
+            .accelerations(z, zdot, inputs, &mut ws, &mut generic)
+            .map_err(|_| Refusal::TraceFailed)?;
+        let mut registers = self.registers();
+        let mut out = vec![0.0; nz];
+        let mut cylinders = ws.cylinders.clone();
+        let same = self.accelerations(z, zdot, inputs, &mut registers, &mut out, &mut cylinders)
+            && out.iter().zip(&generic).all(|(a, b)| a.to_bits() == b.to_bits())
+            && cylinders.iter().zip(&ws.cylinders).all(|(a, b)| {
+                a.length.to_bits() == b.length.to_bits() && a.rate.to_bits() == b.rate.to_bits()
+            });
+        if same {
+            Ok(())
+        } else {
+            Err(Refusal::Disagrees)
+        }
+    }
+
+    /// Scratch for [`Program::accelerations`]: the input slots, then the machine's outputs.
+    pub fn registers(&self) -> Vec<f64> {
+        vec![0.0; self.code.inputs() + self.code.machine_outputs()]
+    }
+
+    /// Number of operations of the program (after folding, sharing and dead-code removal).
+    pub fn operations(&self) -> usize {
+        self.code.operations()
+    }
+
+    /// Number of guards.
+    pub fn guards(&self) -> usize {
+        self.code.guards()
+    }
+
+    /// z'' into `out` and the length and rate of every cylinder into `cylinders`, as
+    /// [`Model::accelerations`] gives them, using `registers` from [`Program::registers`].
+    /// False if a guard differs from the trace (or the inputs hold a force offset): then
+    /// nothing is defined and the state is the generic code's.
+    pub fn accelerations(
+        &self,
+        z: &[f64],
+        zdot: &[f64],
+        inputs: DriveInputs<'_, f64>,
+        registers: &mut [f64],
+        out: &mut [f64],
+        cylinders: &mut [CylinderState],
+    ) -> bool {
+        let (nz, nc) = (self.coordinates, self.cylinders);
+        if inputs.force_offsets.iter().any(|&f| f != 0.0) {
+            return false;
+        }
+        let (pressure_slot, stroke_slot, _) = slots(nz, nc);
+        registers[..nz].copy_from_slice(&z[..nz]);
+        registers[nz..2 * nz].copy_from_slice(&zdot[..nz]);
+        for (c, p) in inputs.chamber_pressures.iter().take(nc).enumerate() {
+            registers[pressure_slot + 2 * c..][..2].copy_from_slice(p);
+        }
+        for (c, r) in inputs.stroke_references.iter().take(nc).enumerate() {
+            registers[stroke_slot + 3 * c..][..3].copy_from_slice(r);
+        }
+        let (slots, results) = registers.split_at_mut(self.code.inputs());
+        if !self.machine.run(&self.code, slots, results) {
+            return false;
+        }
+        let (outputs, operands) = results.split_at(nz + 2 * nc);
+        let guards_hold = self
+            .code
+            .function_guards()
+            .zip(operands.chunks_exact(2))
+            .all(|(g, ab)| g.test.apply(ab[0], ab[1]) == g.expected);
+        if !guards_hold {
+            return false;
+        }
+        out[..nz].copy_from_slice(&outputs[..nz]);
+        for (c, s) in cylinders.iter_mut().take(nc).enumerate() {
+            s.length = outputs[nz + 2 * c];
+            s.rate = outputs[nz + 2 * c + 1];
+        }
+        true
+    }
+}
+
+#[cfg(test)]
+mod probe {
+    use super::*;
+    use crate::model::{Arm, Formulation};
+    #[test]
+    fn probe_sizes() {
+        let arm = Arm::seed(2, [2e4, 1e4]);
+        let model = Model::compile(&arm, Formulation::Paper).unwrap();
+        let nz = model.coordinates();
+        let mut z: Vec<f64> = (0..nz).map(|i| 1e-3 * (i as f64 + 1.0)).collect();
+        z[..2].copy_from_slice(&[2.09, 0.52]);
+        let zd: Vec<f64> = (0..nz).map(|i| 0.01 * (i as f64 + 1.0)).collect();
+        let t0 = std::time::Instant::now();
+        let p = Program::trace(&model, &z, &zd, DriveInputs::passive()).unwrap();
+        eprintln!("trace {:?} ops {} guards {}", t0.elapsed(), p.operations(), p.guards());
+        eprintln!("{}", p.code.stats());
+        let mut r = p.registers();
+        let mut out = vec![0.0; nz];
+        let mut ws = Workspace::new(&model);
+        let mut cyl = ws.cylinders.clone();
+        let t0 = std::time::Instant::now();
+        for _ in 0..100000 {
+            assert!(p.accelerations(&z, &zd, DriveInputs::passive(), &mut r, &mut out, &mut cyl));
+        }
+        eprintln!("program {:?}", t0.elapsed() / 100000);
+        let t0 = std::time::Instant::now();
+        for _ in 0..100000 {
+            model.accelerations(&z, &zd, DriveInputs::passive(), &mut ws, &mut out).unwrap();
+        }
+        eprintln!("generic {:?}", t0.elapsed() / 100000);
+    }
+}

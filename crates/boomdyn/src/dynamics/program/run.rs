@@ -1,0 +1,230 @@
+//! The compiled tape: the operations that an output or a guard needs (dead code removed), in
+//! tape order, on numbered registers (the inputs first, then the constants, then one register
+//! per operation), with a register interpreter as the reference for the machine code.
+//!
+//! The interpreter was measured as the executor and not kept for it: on the seed arm (812
+//! operations) it took 4.6 us per evaluation against 0.45 us for the generic code, the branch
+//! of every operation being unpredictable (docs/solver.md).
+
+pub(super) use super::record::Test;
+use super::record::{Fun, Fun2, Op, Tape};
+
+/// One operation; operands are register numbers, the result goes to the next register.
+#[derive(Debug, Clone, Copy)]
+pub(super) enum Ins {
+    Add(u32, u32),
+    Sub(u32, u32),
+    Mul(u32, u32),
+    Div(u32, u32),
+    Neg(u32),
+    Fun(Fun, u32),
+    Fun2(Fun2, u32, u32),
+    Clamp(u32, f64, f64),
+}
+
+/// A guard on registers.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Guard {
+    pub test: Test,
+    pub a: u32,
+    pub b: u32,
+    pub expected: bool,
+}
+
+/// The program: registers, operations, guards and outputs.
+#[derive(Debug, Clone)]
+pub(super) struct Code {
+    inputs: usize,
+    /// Inputs and constants, the first registers.
+    initial: Vec<f64>,
+    instructions: Vec<Ins>,
+    guards: Vec<Guard>,
+    outputs: Vec<u32>,
+}
+
+impl Code {
+    /// Compile `tape` with `inputs` input slots for the output nodes `outputs`.
+    pub fn compile(tape: &Tape, inputs: usize, outputs: &[u32]) -> Code {
+        let nodes = &tape.nodes;
+        let mut live = vec![false; nodes.len()];
+        for &o in outputs {
+            live[o as usize] = true;
+        }
+        for g in &tape.guards {
+            live[g.a as usize] = true;
+            live[g.b as usize] = true;
+        }
+        for i in (0..nodes.len()).rev() {
+            if !live[i] {
+                continue;
+            }
+            let mut mark = |k: u32| live[k as usize] = true;
+            match nodes[i] {
+                Op::Input(_) | Op::Const(_) => {}
+                Op::Add(a, b) | Op::Sub(a, b) | Op::Mul(a, b) | Op::Div(a, b) => {
+                    mark(a);
+                    mark(b);
+                }
+                Op::Fun2(_, a, b) => {
+                    mark(a);
+                    mark(b);
+                }
+                Op::Neg(a) | Op::Fun(_, a) | Op::Clamp(a, ..) => mark(a),
+            }
+        }
+        let mut register = vec![u32::MAX; nodes.len()];
+        let mut initial = vec![0.0; inputs];
+        for (i, op) in nodes.iter().enumerate() {
+            match *op {
+                Op::Input(slot) => register[i] = slot,
+                Op::Const(bits) if live[i] => {
+                    register[i] = initial.len() as u32;
+                    initial.push(f64::from_bits(bits));
+                }
+                _ => {}
+            }
+        }
+        let mut next = initial.len() as u32;
+        let mut instructions = Vec::new();
+        for (i, op) in nodes.iter().enumerate() {
+            if !live[i] {
+                continue;
+            }
+            let r = |k: u32| register[k as usize];
+            let ins = match *op {
+                Op::Input(_) | Op::Const(_) => continue,
+                Op::Add(a, b) => Ins::Add(r(a), r(b)),
+                Op::Sub(a, b) => Ins::Sub(r(a), r(b)),
+                Op::Mul(a, b) => Ins::Mul(r(a), r(b)),
+                Op::Div(a, b) => Ins::Div(r(a), r(b)),
+                Op::Neg(a) => Ins::Neg(r(a)),
+                Op::Fun(f, a) => Ins::Fun(f, r(a)),
+                Op::Fun2(f, a, b) => Ins::Fun2(f, r(a), r(b)),
+                Op::Clamp(a, lo, hi) => Ins::Clamp(r(a), f64::from_bits(lo), f64::from_bits(hi)),
+            };
+            instructions.push(ins);
+            register[i] = next;
+            next += 1;
+        }
+        let guards = tape
+            .guards
+            .iter()
+            .map(|g| Guard {
+                test: g.test,
+                a: register[g.a as usize],
+                b: register[g.b as usize],
+                expected: g.expected,
+            })
+            .collect();
+        Code {
+            inputs,
+            initial,
+            instructions,
+            guards,
+            outputs: outputs.iter().map(|&o| register[o as usize]).collect(),
+        }
+    }
+
+    /// Number of input slots.
+    pub fn inputs(&self) -> usize {
+        self.inputs
+    }
+
+    /// The constants, registers `inputs()..`.
+    pub fn constants(&self) -> &[f64] {
+        &self.initial[self.inputs..]
+    }
+
+    /// The operations; operation k writes register `inputs() + constants().len() + k`.
+    pub fn instructions(&self) -> &[Ins] {
+        &self.instructions
+    }
+
+    /// Number of registers.
+    pub fn registers_len(&self) -> usize {
+        self.initial.len() + self.instructions.len()
+    }
+
+    /// The guards.
+    pub fn guard_list(&self) -> &[Guard] {
+        &self.guards
+    }
+
+    /// Number of values the machine code stores: the outputs, then both operands of every
+    /// guard whose test is a function.
+    pub fn machine_outputs(&self) -> usize {
+        self.outputs.len() + 2 * self.function_guards().count()
+    }
+
+    /// The guards whose test is a function, in order.
+    pub fn function_guards(&self) -> impl Iterator<Item = &Guard> {
+        self.guards.iter().filter(|g| matches!(g.test, Test::Holds(_)))
+    }
+
+    /// Registers with the constants loaded (inputs zero), for [`Code::run`].
+    #[cfg(test)]
+    pub fn registers(&self) -> Vec<f64> {
+        let mut r = self.initial.clone();
+        r.resize(self.initial.len() + self.instructions.len(), 0.0);
+        r
+    }
+
+    /// The output registers.
+    pub fn outputs(&self) -> &[u32] {
+        &self.outputs
+    }
+
+    /// Number of operations.
+    pub fn operations(&self) -> usize {
+        self.instructions.len()
+    }
+
+    /// Number of guards.
+    pub fn guards(&self) -> usize {
+        self.guards.len()
+    }
+
+    /// Interpret on `registers` (from [`Code::registers`], inputs filled in); false if a guard
+    /// differs from the trace.
+    #[cfg(test)]
+    pub fn run(&self, registers: &mut [f64]) -> bool {
+        let first = self.initial.len();
+        let r = &mut registers[..first + self.instructions.len()];
+        for (k, ins) in self.instructions.iter().enumerate() {
+            let x = |i: u32| r[i as usize];
+            let v = match *ins {
+                Ins::Add(a, b) => x(a) + x(b),
+                Ins::Sub(a, b) => x(a) - x(b),
+                Ins::Mul(a, b) => x(a) * x(b),
+                Ins::Div(a, b) => x(a) / x(b),
+                Ins::Neg(a) => -x(a),
+                Ins::Fun(f, a) => f.apply(x(a)),
+                Ins::Fun2(f, a, b) => f.apply(x(a), x(b)),
+                Ins::Clamp(a, lo, hi) => x(a).clamp(lo, hi),
+            };
+            r[first + k] = v;
+        }
+        self.guards
+            .iter()
+            .all(|g| g.test.apply(r[g.a as usize], r[g.b as usize]) == g.expected)
+    }
+
+    #[cfg(test)]
+    pub fn stats(&self) -> String {
+        let first = self.initial.len() as u32;
+        let c = |i: u32| if i >= self.inputs as u32 && i < first { Some(self.initial[i as usize]) } else { None };
+        let mut m = std::collections::BTreeMap::new();
+        for ins in &self.instructions {
+            let key = match *ins {
+                Ins::Add(a, b) => format!("add {:?} {:?}", c(a).map(|x| if x == 0.0 {"0"} else {"k"}), c(b).map(|x| if x == 0.0 {"0"} else {"k"})),
+                Ins::Sub(a, b) => format!("sub {:?} {:?}", c(a).map(|x| if x == 0.0 {"0"} else {"k"}), c(b).map(|x| if x == 0.0 {"0"} else {"k"})),
+                Ins::Mul(a, b) => format!("mul {:?} {:?}", c(a).map(|x| if x == 0.0 {"0"} else {"k"}), c(b).map(|x| if x == 0.0 {"0"} else {"k"})),
+                Ins::Div(..) => "div".into(),
+                Ins::Neg(..) => "neg".into(),
+                other => format!("{:?}", other).chars().take(12).collect(),
+            };
+            *m.entry(key).or_insert(0) += 1;
+        }
+        format!("{m:?}")
+    }
+}
