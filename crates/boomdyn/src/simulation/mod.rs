@@ -158,6 +158,12 @@ impl<T: Scalar> Scratch<T> {
     }
 }
 
+/// Evaluations of the generic right-hand side before a system traces its program: a program
+/// costs about 0.4 ms to trace and, for a structure not compiled before, 6 ms to compile, and
+/// saves roughly 0.1-0.2 us per evaluation (seed arm), so short runs (the rigid twin, a few
+/// hundred evaluations) keep the generic code.
+const PROGRAM_AFTER: u32 = 20_000;
+
 /// The equations of motion with their drives as a first-order system for the solver.
 pub(crate) struct ArmSystem {
     model: Model,
@@ -166,11 +172,13 @@ pub(crate) struct ArmSystem {
     scratch: RefCell<Scratch>,
     tangent: RefCell<TangentScratch>,
     failure: Cell<Option<DynamicsError>>,
-    /// The specialized program of the accelerations (`dynamics::program`), traced at the first
-    /// evaluation of [`OdeSystem::rhs`]; `None` inside when the model has none. Not traced at
-    /// all when programs are switched off.
+    /// The specialized program of the accelerations (`dynamics::program`), traced at the
+    /// [`PROGRAM_AFTER`]-th evaluation of [`OdeSystem::rhs`]; `None` inside when the model has
+    /// none. Not traced at all when programs are switched off.
     program: OnceCell<Option<Program>>,
     specialized: bool,
+    /// Evaluations of [`OdeSystem::rhs`] so far, up to [`PROGRAM_AFTER`].
+    evaluations: Cell<u32>,
     /// The program's registers.
     registers: RefCell<Vec<f64>>,
 }
@@ -208,6 +216,7 @@ impl ArmSystem {
             failure: Cell::new(None),
             program: OnceCell::new(),
             specialized: program::enabled(),
+            evaluations: Cell::new(0),
             registers: RefCell::new(Vec::new()),
         })
     }
@@ -343,6 +352,11 @@ impl ArmSystem {
     /// the model has none.
     fn program(&self, t: f64, x: &[f64]) -> Option<&Program> {
         if !self.specialized {
+            return None;
+        }
+        let n = self.evaluations.get();
+        if n < PROGRAM_AFTER {
+            self.evaluations.set(n + 1);
             return None;
         }
         self.program

@@ -10,4 +10,5 @@ mod jacobian;
 mod loads;
 mod modal;
 mod plant;
+mod program;
 mod simulation;

@@ -1,9 +1,13 @@
 //! Machine code for a compiled tape, by Cranelift.
 //!
-//! The program becomes one function `fn(inputs: *const f64, outputs: *mut f64) -> u32` without
-//! branches: it loads the inputs, computes every operation in SSA values (Cranelift allocates
-//! the registers), stores the outputs, and returns nonzero if a comparison guard came out
-//! otherwise than at the trace. The arithmetic is the tape's, operation for operation:
+//! The program becomes one function `fn(inputs, constants: *const f64, outputs: *mut f64) ->
+//! u32` without branches: it loads the inputs, computes every operation in SSA values
+//! (Cranelift allocates the registers), stores the outputs, and returns nonzero if a
+//! comparison guard came out otherwise than at the trace. The constants are read from memory
+//! where they are used (as Cranelift reads its own constants from a pool), so that models that
+//! differ only in their data (the cases of a sweep) share one machine code: [`Machine::get`]
+//! keeps the code of every program structure it compiled (compiling costs about 6 ms, tracing
+//! 0.4 ms, on the seed arm). The arithmetic is the tape's, operation for operation:
 //! add, subtract, multiply, divide, negate, square root and absolute value are single IEEE
 //! instructions (the same bits as Rust's f64 operations, no fused multiply-add); every other
 //! function (sin, cos, tanh, max, clamp, ...) calls the Rust f64 function through a wrapper, so
@@ -18,9 +22,18 @@ use cranelift_codegen::settings::{self, Configurable};
 use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
 use cranelift_jit::{JITBuilder, JITModule};
 use cranelift_module::{default_libcall_names, Linkage, Module};
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex};
 
 /// The signature of the generated function.
-type Entry = unsafe extern "C" fn(*const f64, *mut f64) -> u32;
+type Entry = unsafe extern "C" fn(*const f64, *const f64, *mut f64) -> u32;
+
+/// Machine code by program structure ([`Code::structure`]); cleared when it holds
+/// [`CACHED`] programs.
+static MACHINES: Mutex<Option<HashMap<Vec<u64>, Arc<Machine>>>> = Mutex::new(None);
+
+/// Number of program structures whose code is kept.
+const CACHED: usize = 64;
 
 /// The generated function and the memory that holds it.
 pub(super) struct Machine {
@@ -61,9 +74,31 @@ extern "C" fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
 }
 
 impl Machine {
+    /// Machine code for `code`: compiled, or the code of an earlier program of the same
+    /// structure.
+    pub fn get(code: &Code) -> Option<Arc<Machine>> {
+        let key = code.structure();
+        // A poisoned lock only means that another thread panicked while holding it; the map
+        // is consistent after every statement, so it is used as it is.
+        let cached = |m: &mut Option<HashMap<Vec<u64>, Arc<Machine>>>| {
+            m.get_or_insert_with(HashMap::new).get(&key).cloned()
+        };
+        if let Some(m) = cached(&mut MACHINES.lock().unwrap_or_else(|e| e.into_inner())) {
+            return Some(m);
+        }
+        let machine = Arc::new(Machine::compile(code)?);
+        let mut map = MACHINES.lock().unwrap_or_else(|e| e.into_inner());
+        let map = map.get_or_insert_with(HashMap::new);
+        if map.len() >= CACHED {
+            map.clear();
+        }
+        map.insert(key, machine.clone());
+        Some(machine)
+    }
+
     /// Machine code for `code`; None where Cranelift has no back end for this machine or
     /// fails.
-    pub fn compile(code: &Code) -> Option<Machine> {
+    fn compile(code: &Code) -> Option<Machine> {
         let mut flags = settings::builder();
         flags.set("opt_level", "speed").ok()?;
         flags.set("use_colocated_libcalls", "false").ok()?;
@@ -80,8 +115,9 @@ impl Machine {
         let pointer = module.target_config().pointer_type();
         let mut context = module.make_context();
         let signature = &mut context.func.signature;
-        signature.params.push(AbiParam::new(pointer));
-        signature.params.push(AbiParam::new(pointer));
+        for _ in 0..3 {
+            signature.params.push(AbiParam::new(pointer));
+        }
         signature.returns.push(AbiParam::new(types::I32));
 
         let f64_signature = |module: &JITModule, code: bool, arguments: usize| {
@@ -116,19 +152,34 @@ impl Machine {
         b.append_block_params_for_function_params(block);
         b.switch_to_block(block);
         b.seal_block(block);
-        let (inputs, outputs) = (b.block_params(block)[0], b.block_params(block)[1]);
+        let parameters = b.block_params(block);
+        let (inputs, constants, outputs) = (parameters[0], parameters[1], parameters[2]);
         let memory = MemFlagsData::trusted();
         let offset = |k: usize| i32::try_from(8 * k).ok();
 
-        let mut values: Vec<Value> = Vec::with_capacity(code.registers_len());
+        // Inputs and results are SSA values; a constant is loaded where it is used.
+        let mut values: Vec<Option<Value>> = Vec::with_capacity(code.registers_len());
         for k in 0..code.inputs() {
-            values.push(b.ins().load(types::F64, memory, inputs, offset(k)?));
+            values.push(Some(b.ins().load(types::F64, memory, inputs, offset(k)?)));
         }
-        for &c in code.constants() {
-            values.push(b.ins().f64const(c));
-        }
+        values.resize(code.inputs() + code.constants().len(), None);
+        let first_constant = code.inputs();
+        let read = |b: &mut FunctionBuilder, values: &[Option<Value>], i: u32| -> Option<Value> {
+            match values[i as usize] {
+                Some(v) => Some(v),
+                None => {
+                    let k = i as usize - first_constant;
+                    Some(b.ins().load(types::F64, memory, constants, offset(k)?))
+                }
+            }
+        };
         for ins in code.instructions() {
-            let x = |i: u32| values[i as usize];
+            let operands = match *ins {
+                Ins::Add(a, c) | Ins::Sub(a, c) | Ins::Mul(a, c) | Ins::Div(a, c) | Ins::Fun2(_, a, c) => [a, c],
+                Ins::Neg(a) | Ins::Fun(_, a) | Ins::Clamp(a, ..) => [a, a],
+            };
+            let (va, vc) = (read(&mut b, &values, operands[0])?, read(&mut b, &values, operands[1])?);
+            let x = |i: u32| if i == operands[0] { va } else { vc };
             let v = match *ins {
                 Ins::Add(a, c) => b.ins().fadd(x(a), x(c)),
                 Ins::Sub(a, c) => b.ins().fsub(x(a), x(c)),
@@ -158,15 +209,16 @@ impl Machine {
                     b.inst_results(call)[0]
                 }
             };
-            values.push(v);
+            values.push(Some(v));
         }
         for (k, &o) in code.outputs().iter().enumerate() {
-            b.ins().store(memory, values[o as usize], outputs, offset(k)?);
+            let v = read(&mut b, &values, o)?;
+            b.ins().store(memory, v, outputs, offset(k)?);
         }
         let mut stored = code.outputs().len();
         let mut mismatch = b.ins().iconst(types::I8, 0);
         for g in code.guard_list() {
-            let (a, c) = (values[g.a as usize], values[g.b as usize]);
+            let (a, c) = (read(&mut b, &values, g.a)?, read(&mut b, &values, g.b)?);
             let condition = match g.test {
                 Test::Eq => FloatCC::Equal,
                 Test::Lt => FloatCC::LessThan,
@@ -205,11 +257,13 @@ impl Machine {
     /// Run on `inputs` (the program's input slots) into `outputs` (the outputs, then the
     /// operands of the function guards); false if a comparison guard differs from the trace.
     pub fn run(&self, code: &Code, inputs: &[f64], outputs: &mut [f64]) -> bool {
+        let constants = code.constants();
         if inputs.len() < code.inputs() || outputs.len() < code.machine_outputs() {
             return false;
         }
-        // SAFETY: the function reads `code.inputs()` values from `inputs` and writes
-        // `code.machine_outputs()` into `outputs`, both checked above.
-        unsafe { (self.entry)(inputs.as_ptr(), outputs.as_mut_ptr()) == 0 }
+        // SAFETY: the function reads `code.inputs()` values from `inputs` and
+        // `constants.len()` from `constants`, and writes `code.machine_outputs()` into
+        // `outputs`, all checked above (the code is of this structure, `Machine::get`).
+        unsafe { (self.entry)(inputs.as_ptr(), constants.as_ptr(), outputs.as_mut_ptr()) == 0 }
     }
 }

@@ -145,12 +145,12 @@ impl Program {
         }
         let outputs = outputs.ok_or(Refusal::TraceFailed)?;
         let code = run::Code::compile(&tape, slots(nz, nc).2, &outputs);
-        let machine = jit::Machine::compile(&code).ok_or(Refusal::NoMachineCode)?;
+        let machine = jit::Machine::get(&code).ok_or(Refusal::NoMachineCode)?;
         let program = Program {
             coordinates: nz,
             cylinders: nc,
             code: Arc::new(code),
-            machine: Arc::new(machine),
+            machine,
         };
         program.check(model, z, zdot, inputs)?;
         Ok(program)
@@ -249,34 +249,34 @@ impl Program {
 }
 
 #[cfg(test)]
-mod probe {
+mod tests {
     use super::*;
     use crate::model::{Arm, Formulation};
+
+    /// The machine code and the interpreter of the compiled tape give the same bits (the
+    /// interpreter reads the tape as it is; the machine code is Cranelift's translation of it).
     #[test]
-    fn probe_sizes() {
-        let arm = Arm::seed(2, [2e4, 1e4]);
-        let model = Model::compile(&arm, Formulation::Paper).unwrap();
-        let nz = model.coordinates();
-        let mut z: Vec<f64> = (0..nz).map(|i| 1e-3 * (i as f64 + 1.0)).collect();
-        z[..2].copy_from_slice(&[2.09, 0.52]);
-        let zd: Vec<f64> = (0..nz).map(|i| 0.01 * (i as f64 + 1.0)).collect();
-        let t0 = std::time::Instant::now();
-        let p = Program::trace(&model, &z, &zd, DriveInputs::passive()).unwrap();
-        eprintln!("trace {:?} ops {} guards {}", t0.elapsed(), p.operations(), p.guards());
-        eprintln!("{}", p.code.stats());
-        let mut r = p.registers();
-        let mut out = vec![0.0; nz];
-        let mut ws = Workspace::new(&model);
-        let mut cyl = ws.cylinders.clone();
-        let t0 = std::time::Instant::now();
-        for _ in 0..100000 {
-            assert!(p.accelerations(&z, &zd, DriveInputs::passive(), &mut r, &mut out, &mut cyl));
+    fn machine_code_and_interpreter_agree() {
+        for formulation in [Formulation::Paper, Formulation::Full] {
+            let model = Model::compile(&Arm::seed(2, [2e4, 1e4]), formulation).unwrap();
+            let nz = model.coordinates();
+            let mut z: Vec<f64> = (0..nz).map(|i| 1e-3 * (i as f64 + 1.0)).collect();
+            z[..2].copy_from_slice(&[2.09, 0.52]);
+            let zd: Vec<f64> = (0..nz).map(|i| 0.01 * (i as f64 + 1.0)).collect();
+            let p = Program::trace(&model, &z, &zd, DriveInputs::passive()).unwrap();
+            assert!(p.code.operations() > 100 && p.code.guards() > 0, "{formulation:?}");
+            z[2] = -2e-3;
+            let mut registers = p.registers();
+            let mut out = vec![0.0; nz];
+            let mut cylinders = Workspace::new(&model).cylinders;
+            assert!(p.accelerations(&z, &zd, DriveInputs::passive(), &mut registers, &mut out, &mut cylinders));
+            let mut interpreted = p.code.registers();
+            interpreted[..nz].copy_from_slice(&z);
+            interpreted[nz..2 * nz].copy_from_slice(&zd);
+            assert!(p.code.run(&mut interpreted));
+            for (k, &o) in p.code.outputs()[..nz].iter().enumerate() {
+                assert_eq!(interpreted[o as usize].to_bits(), out[k].to_bits(), "{formulation:?} {k}");
+            }
         }
-        eprintln!("program {:?}", t0.elapsed() / 100000);
-        let t0 = std::time::Instant::now();
-        for _ in 0..100000 {
-            model.accelerations(&z, &zd, DriveInputs::passive(), &mut ws, &mut out).unwrap();
-        }
-        eprintln!("generic {:?}", t0.elapsed() / 100000);
     }
 }

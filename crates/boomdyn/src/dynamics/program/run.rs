@@ -125,6 +125,38 @@ impl Code {
         }
     }
 
+    /// Everything of the program but the values of its constants, as numbers: programs of
+    /// equal structure run the same machine code.
+    pub fn structure(&self) -> Vec<u64> {
+        let mut key = vec![self.inputs as u64, self.initial.len() as u64];
+        let pair = |a: u32, b: u32| (u64::from(a) << 32) | u64::from(b);
+        for ins in &self.instructions {
+            match *ins {
+                Ins::Add(a, b) => key.extend([1, pair(a, b)]),
+                Ins::Sub(a, b) => key.extend([2, pair(a, b)]),
+                Ins::Mul(a, b) => key.extend([3, pair(a, b)]),
+                Ins::Div(a, b) => key.extend([4, pair(a, b)]),
+                Ins::Neg(a) => key.extend([5, u64::from(a)]),
+                Ins::Fun(f, a) => key.extend([6, f as u64, u64::from(a)]),
+                Ins::Fun2(f, a, b) => key.extend([7, f as u64, pair(a, b)]),
+                Ins::Clamp(a, lo, hi) => key.extend([8, u64::from(a), lo.to_bits(), hi.to_bits()]),
+            }
+        }
+        for g in &self.guards {
+            let test = match g.test {
+                Test::Eq => 1,
+                Test::Lt => 2,
+                Test::Le => 3,
+                Test::Gt => 4,
+                Test::Ge => 5,
+                Test::Holds(_) => 6,
+            };
+            key.extend([test, pair(g.a, g.b), u64::from(g.expected)]);
+        }
+        key.extend(self.outputs.iter().map(|&o| u64::from(o)));
+        key
+    }
+
     /// Number of input slots.
     pub fn inputs(&self) -> usize {
         self.inputs
@@ -207,24 +239,5 @@ impl Code {
         self.guards
             .iter()
             .all(|g| g.test.apply(r[g.a as usize], r[g.b as usize]) == g.expected)
-    }
-
-    #[cfg(test)]
-    pub fn stats(&self) -> String {
-        let first = self.initial.len() as u32;
-        let c = |i: u32| if i >= self.inputs as u32 && i < first { Some(self.initial[i as usize]) } else { None };
-        let mut m = std::collections::BTreeMap::new();
-        for ins in &self.instructions {
-            let key = match *ins {
-                Ins::Add(a, b) => format!("add {:?} {:?}", c(a).map(|x| if x == 0.0 {"0"} else {"k"}), c(b).map(|x| if x == 0.0 {"0"} else {"k"})),
-                Ins::Sub(a, b) => format!("sub {:?} {:?}", c(a).map(|x| if x == 0.0 {"0"} else {"k"}), c(b).map(|x| if x == 0.0 {"0"} else {"k"})),
-                Ins::Mul(a, b) => format!("mul {:?} {:?}", c(a).map(|x| if x == 0.0 {"0"} else {"k"}), c(b).map(|x| if x == 0.0 {"0"} else {"k"})),
-                Ins::Div(..) => "div".into(),
-                Ins::Neg(..) => "neg".into(),
-                other => format!("{:?}", other).chars().take(12).collect(),
-            };
-            *m.entry(key).or_insert(0) += 1;
-        }
-        format!("{m:?}")
     }
 }

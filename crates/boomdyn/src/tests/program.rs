@@ -1,0 +1,161 @@
+//! The specialized program of the accelerations (`dynamics::program`) against the generic code
+//! it is traced from: the same bits on random states for every formulation and drive, guards
+//! that hand a state back when a decision of the generic code differs from the trace, and
+//! whole simulations identical with and without programs.
+
+use super::common::uniform;
+use crate::dynamics::program::{self, Program};
+use crate::dynamics::{DriveInputs, Workspace};
+use crate::model::{Arm, Drive, Formulation, HydraulicCylinder, Model};
+use crate::simulation::{simulate, unobserved};
+use crate::solve::{Method, OutputGrid};
+use crate::study::preset;
+
+/// The seed arm (2 modes per boom) with its second cylinder driven by `drive` ("passive",
+/// "stroke" or "hydraulic", the hydraulic one mid-stroke at `z` with a stroke of `stroke`).
+fn arm(drive: &str, formulation: Formulation, z: &[f64], stroke: f64) -> Model {
+    let mut arm = Arm::seed(2, [2e4, 1e4]);
+    match drive {
+        "stroke" => arm.cylinders[1].drive = Drive::Stroke {},
+        "hydraulic" => {
+            let passive = Model::compile(&arm, formulation).unwrap();
+            let nz = passive.coordinates();
+            let y = passive.cylinder_states(&z[..nz], &vec![0.0; nz], &mut Workspace::new(&passive))[1]
+                .length;
+            let h = HydraulicCylinder::typical(7.854e-3, 5.391e-3, y - 0.5 * stroke, stroke);
+            arm.cylinders[1].drive = Drive::Hydraulic(h);
+        }
+        _ => {}
+    }
+    Model::compile(&arm, formulation).unwrap()
+}
+
+/// A state near the seed's pose: z, z', chamber pressures and stroke references.
+type State = (Vec<f64>, Vec<f64>, Vec<[f64; 2]>, Vec<[f64; 3]>);
+
+fn state(nz: usize, spread: f64, u: &mut impl FnMut() -> f64) -> State {
+    let mut z: Vec<f64> = (0..nz).map(|_| 1e-3 * u()).collect();
+    z[0] = 2.09 + spread * u();
+    z[1] = 0.52 + spread * u();
+    let zd = (0..nz).map(|_| 0.2 * u()).collect();
+    let pressures = (0..2).map(|_| [1e7 + 5e6 * u(), 5e6 + 2e6 * u()]).collect();
+    let references = (0..2).map(|_| [3.0 + 0.1 * u(), 0.05 * u(), 0.2 * u()]).collect();
+    (z, zd, pressures, references)
+}
+
+fn inputs<'a>(s: &'a State) -> DriveInputs<'a, f64> {
+    DriveInputs {
+        chamber_pressures: &s.2,
+        stroke_references: &s.3,
+        force_offsets: &[],
+    }
+}
+
+/// z'' and the cylinder lengths and rates of the program, or None if a guard differed.
+fn run(p: &Program, model: &Model, s: &State) -> Option<(Vec<f64>, Vec<[f64; 2]>)> {
+    let nz = model.coordinates();
+    let mut registers = p.registers();
+    let mut out = vec![0.0; nz];
+    let mut cylinders = Workspace::new(model).cylinders;
+    p.accelerations(&s.0, &s.1, inputs(s), &mut registers, &mut out, &mut cylinders)
+        .then(|| (out, cylinders.iter().map(|c| [c.length, c.rate]).collect()))
+}
+
+fn generic(model: &Model, s: &State) -> (Vec<f64>, Vec<[f64; 2]>) {
+    let mut ws = Workspace::new(model);
+    let mut out = vec![0.0; model.coordinates()];
+    model.accelerations(&s.0, &s.1, inputs(s), &mut ws, &mut out).unwrap();
+    (out, ws.cylinders.iter().map(|c| [c.length, c.rate]).collect())
+}
+
+fn bits(r: &(Vec<f64>, Vec<[f64; 2]>)) -> Vec<u64> {
+    r.0.iter().chain(r.1.iter().flatten()).map(|x| x.to_bits()).collect()
+}
+
+/// On 200 random states around the traced one (angles within 0.05 rad, modal coordinates,
+/// rates, pressures and stroke references at random), the program gives z'' and the cylinder
+/// lengths and rates of the generic code to the bit, for every formulation and drive, and its
+/// guards hold on all of them (no end stop is reached, M stays definite).
+#[test]
+fn the_program_is_the_generic_code_on_random_states() {
+    let mut u = uniform(20);
+    for formulation in [Formulation::Paper, Formulation::Full, Formulation::Rigid] {
+        for drive in ["passive", "stroke", "hydraulic"] {
+            let case = format!("{formulation:?}, {drive}");
+            let z0 = state(6, 0.0, &mut u).0;
+            let model = arm(drive, formulation, &z0, 1.0);
+            let nz = model.coordinates();
+            let traced = state(nz, 0.0, &mut u);
+            let p = Program::trace(&model, &traced.0, &traced.1, inputs(&traced))
+                .unwrap_or_else(|e| panic!("{case}: {e}"));
+            for _ in 0..200 {
+                let s = state(nz, 0.05, &mut u);
+                let expected = generic(&model, &s);
+                let found = run(&p, &model, &s).unwrap_or_else(|| panic!("{case}: a guard"));
+                assert_eq!(bits(&found), bits(&expected), "{case}");
+                assert!(found.0.iter().all(|a| a.is_finite() && *a != 0.0), "{case}");
+            }
+        }
+    }
+}
+
+/// The end stops of a hydraulic cylinder are comparisons of the generic code (s < 0,
+/// s > stroke): traced mid-stroke, the program hands back every state past an end, and the
+/// states it keeps are the generic code's to the bit.
+#[test]
+fn a_guard_that_differs_hands_the_state_back() {
+    let mut u = uniform(21);
+    let z0 = state(6, 0.0, &mut u).0;
+    // A stroke of 2 cm: angles 0.05 rad apart reach both ends.
+    let model = arm("hydraulic", Formulation::Full, &z0, 0.02);
+    let nz = model.coordinates();
+    let mut traced = state(nz, 0.0, &mut u);
+    traced.0[..2].copy_from_slice(&z0[..2]);
+    let p = Program::trace(&model, &traced.0, &traced.1, inputs(&traced)).unwrap();
+    let Drive::Hydraulic(h) = &model.cylinders[1].drive else {
+        unreachable!()
+    };
+    let (mut inside, mut outside) = (0, 0);
+    for _ in 0..200 {
+        let s = state(nz, 0.05, &mut u);
+        let expected = generic(&model, &s);
+        let stroke = expected.1[1][0] - h.closed_length;
+        match run(&p, &model, &s) {
+            Some(found) => {
+                assert!((0.0..=h.stroke).contains(&stroke), "{stroke}");
+                assert_eq!(bits(&found), bits(&expected));
+                inside += 1;
+            }
+            None => {
+                assert!(!(0.0..=h.stroke).contains(&stroke), "{stroke}");
+                outside += 1;
+            }
+        }
+    }
+    assert!(inside > 10 && outside > 10, "{inside} inside, {outside} outside");
+}
+
+/// A whole simulation (`hold`, 3 s, dop853: some 80 000 evaluations, the program from the
+/// 20 000th on) gives the same samples to the bit with programs on and off.
+#[test]
+fn simulations_are_the_same_with_and_without_programs() {
+    let mut scenario = preset("hold").unwrap();
+    scenario.solver.method = Method::Dop853;
+    let mut prepared = scenario.prepare("hold").unwrap();
+    prepared.grid = OutputGrid {
+        t_end: 3.0,
+        dt_out: 0.01,
+    };
+    let model = Model::compile(&prepared.arm, Formulation::Paper).unwrap();
+    let x0 = prepared.initial_state(&model);
+    let run = |on: bool| {
+        program::set_enabled(on);
+        let r = simulate(&model, &x0, prepared.grid, &prepared.solver, &mut unobserved).unwrap();
+        program::set_enabled(true);
+        assert!(r.failure.is_none() && r.statistics.rhs_evaluations > 50_000);
+        r
+    };
+    let (generic, specialized) = (run(false), run(true));
+    assert_eq!(generic.results, specialized.results);
+    assert_eq!(generic.statistics, specialized.statistics);
+}
