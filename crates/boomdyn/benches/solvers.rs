@@ -4,7 +4,7 @@
 //! `cargo bench -p boomdyn --features internals --bench solvers` (all), or with a filter, e.g.
 //! `cargo bench -p boomdyn --features internals --bench solvers -- hold_paper_10s`.
 
-use boomdyn::internals::{accelerations as rhs, Case, Workspace};
+use boomdyn::internals::{accelerations as rhs, program, set_programs, Case, Workspace};
 use boomdyn::model::{Arm, Attachment, Boom, Cylinder, Formulation, ModeFamily, Model};
 use boomdyn::simulation::RunResult;
 use boomdyn::solve::{Method, OutputGrid, SolverSettings};
@@ -81,7 +81,52 @@ fn accelerations(c: &mut Criterion) {
                     black_box(&acc);
                 })
             });
+            // The specialized program of the same model at the same state, beside it.
+            if let Some(mut program) = program(&model, &z, &zd) {
+                let id = BenchmarkId::new(format!("{}_program", formulation.name()), &name);
+                group.bench_function(id, |b| {
+                    b.iter(|| {
+                        assert!(program(black_box(&z), black_box(&zd), &mut acc));
+                        black_box(&acc);
+                    })
+                });
+            }
         }
+    }
+    group.finish();
+}
+
+/// `hold`, 10 s, paper, dop853 at rtol 1e-6 (atol 1e-9), samples every 1 ms, with the generic
+/// right-hand side and with programs, alternated in one group.
+fn hold_programs(c: &mut Criterion) {
+    let mut scenario = preset("hold").unwrap();
+    scenario.time.t_end = 10.0;
+    scenario.time.dt_out = 1e-3;
+    let case = Case::new(&scenario, Formulation::Paper).unwrap();
+    let grid = OutputGrid {
+        t_end: 10.0,
+        dt_out: 1e-3,
+    };
+    let settings = SolverSettings {
+        method: Method::Dop853,
+        rtol: 1e-6,
+        atol: 1e-9,
+        ..SolverSettings::default()
+    };
+    let mut group = c.benchmark_group("hold_programs");
+    group
+        .sample_size(10)
+        .measurement_time(Duration::from_secs(5));
+    for on in [false, true] {
+        let name = if on { "program" } else { "generic" };
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                set_programs(on);
+                let result = case.simulate(grid, &settings);
+                set_programs(true);
+                black_box(result.statistics)
+            })
+        });
     }
     group.finish();
 }
@@ -173,5 +218,12 @@ fn hold_damped(c: &mut Criterion) {
     hold(c, "hold_paper_10s_damping2pct", 0.02);
 }
 
-criterion_group!(benches, accelerations, hold_undamped, hold_damped, luffing);
+criterion_group!(
+    benches,
+    accelerations,
+    hold_programs,
+    hold_undamped,
+    hold_damped,
+    luffing
+);
 criterion_main!(benches);

@@ -112,6 +112,30 @@ pub mod internals {
         model.accelerations(z, zdot, inputs, ws, out).is_ok()
     }
 
+    /// Switch the specialized programs of the right-hand side (`dynamics::program`) on or off
+    /// for simulations set up from now on (on by default; `BOOMDYN_RHS=generic` starts off).
+    pub fn set_programs(on: bool) {
+        crate::dynamics::program::set_enabled(on);
+    }
+
+    /// The program of `model`'s accelerations, traced at (z, z'), as a function that writes z''
+    /// at a state into `out` (false if a guard hands the state back to the generic code, or
+    /// the model has no program): the specialized counterpart of [`accelerations`], for the
+    /// benchmarks. None if the model has no program.
+    pub fn program(
+        model: &Model,
+        z: &[f64],
+        zdot: &[f64],
+    ) -> Option<impl FnMut(&[f64], &[f64], &mut [f64]) -> bool> {
+        let inputs = crate::dynamics::DriveInputs::passive();
+        let program = crate::dynamics::program::Program::trace(model, z, zdot, inputs).ok()?;
+        let mut registers = program.registers();
+        let mut cylinders = Workspace::new(model).cylinders;
+        Some(move |z: &[f64], zdot: &[f64], out: &mut [f64]| {
+            program.accelerations(z, zdot, inputs, &mut registers, out, &mut cylinders)
+        })
+    }
+
     /// A scenario set up once in one formulation with its drives as given, to integrate
     /// repeatedly with other solver settings.
     pub struct Case(crate::study::case::Case);

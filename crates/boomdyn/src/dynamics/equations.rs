@@ -633,7 +633,9 @@ fn cholesky_in_place<T: Scalar, S: Size>(size: S, a: &mut [T]) -> bool {
             d -= column[k] * u;
             column[k] = u;
         }
-        if !d.holds(floor, |d, floor| !(d.is_nan() || d <= floor || d.is_infinite())) {
+        if !d.holds(floor, |d, floor| {
+            !(d.is_nan() || d <= floor || d.is_infinite())
+        }) {
             return false;
         }
         column[j] = d.recip();

@@ -290,8 +290,13 @@ impl ArmSystem {
         let (z, zdot) = (&x[..nz], &x[nz..2 * nz]);
         self.drive_inputs(t, x, &mut scratch.inputs);
         let dzdot = &mut dxdt[nz..2 * nz];
-        self.model
-            .accelerations(z, zdot, scratch.inputs.inputs(), &mut scratch.workspace, dzdot)?;
+        self.model.accelerations(
+            z,
+            zdot,
+            scratch.inputs.inputs(),
+            &mut scratch.workspace,
+            dzdot,
+        )?;
         self.drive_rates(t, x, &scratch.workspace.cylinders, dxdt);
         Ok(())
     }
@@ -365,7 +370,9 @@ impl ArmSystem {
                 let traced: Vec<f64> = x
                     .iter()
                     .enumerate()
-                    .map(|(i, &v)| v + 1e-7 * (1.0 + v.abs()) * (0.5 + 0.5 * ((i * 7919 % 97) as f64 / 97.0)))
+                    .map(|(i, &v)| {
+                        v + 1e-7 * (1.0 + v.abs()) * (0.5 + 0.5 * ((i * 7919 % 97) as f64 / 97.0))
+                    })
                     .collect();
                 let mut inputs = DriveInputBuffers::unloaded(&self.model);
                 self.drive_inputs(t, &traced, &mut inputs);
@@ -383,7 +390,13 @@ impl ArmSystem {
     }
 
     /// dx/dt through the program, if the model has one and its guards hold at (t, x).
-    fn specialized_derivative(&self, t: f64, x: &[f64], scratch: &mut Scratch, dxdt: &mut [f64]) -> bool {
+    fn specialized_derivative(
+        &self,
+        t: f64,
+        x: &[f64],
+        scratch: &mut Scratch,
+        dxdt: &mut [f64],
+    ) -> bool {
         let Some(program) = self.program(t, x) else {
             return false;
         };

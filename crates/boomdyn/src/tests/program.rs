@@ -20,8 +20,9 @@ fn arm(drive: &str, formulation: Formulation, z: &[f64], stroke: f64) -> Model {
         "hydraulic" => {
             let passive = Model::compile(&arm, formulation).unwrap();
             let nz = passive.coordinates();
-            let y = passive.cylinder_states(&z[..nz], &vec![0.0; nz], &mut Workspace::new(&passive))[1]
-                .length;
+            let y =
+                passive.cylinder_states(&z[..nz], &vec![0.0; nz], &mut Workspace::new(&passive))[1]
+                    .length;
             let h = HydraulicCylinder::typical(7.854e-3, 5.391e-3, y - 0.5 * stroke, stroke);
             arm.cylinders[1].drive = Drive::Hydraulic(h);
         }
@@ -39,7 +40,9 @@ fn state(nz: usize, spread: f64, u: &mut impl FnMut() -> f64) -> State {
     z[1] = 0.52 + spread * u();
     let zd = (0..nz).map(|_| 0.2 * u()).collect();
     let pressures = (0..2).map(|_| [1e7 + 5e6 * u(), 5e6 + 2e6 * u()]).collect();
-    let references = (0..2).map(|_| [3.0 + 0.1 * u(), 0.05 * u(), 0.2 * u()]).collect();
+    let references = (0..2)
+        .map(|_| [3.0 + 0.1 * u(), 0.05 * u(), 0.2 * u()])
+        .collect();
     (z, zd, pressures, references)
 }
 
@@ -57,19 +60,34 @@ fn run(p: &Program, model: &Model, s: &State) -> Option<(Vec<f64>, Vec<[f64; 2]>
     let mut registers = p.registers();
     let mut out = vec![0.0; nz];
     let mut cylinders = Workspace::new(model).cylinders;
-    p.accelerations(&s.0, &s.1, inputs(s), &mut registers, &mut out, &mut cylinders)
-        .then(|| (out, cylinders.iter().map(|c| [c.length, c.rate]).collect()))
+    p.accelerations(
+        &s.0,
+        &s.1,
+        inputs(s),
+        &mut registers,
+        &mut out,
+        &mut cylinders,
+    )
+    .then(|| (out, cylinders.iter().map(|c| [c.length, c.rate]).collect()))
 }
 
 fn generic(model: &Model, s: &State) -> (Vec<f64>, Vec<[f64; 2]>) {
     let mut ws = Workspace::new(model);
     let mut out = vec![0.0; model.coordinates()];
-    model.accelerations(&s.0, &s.1, inputs(s), &mut ws, &mut out).unwrap();
-    (out, ws.cylinders.iter().map(|c| [c.length, c.rate]).collect())
+    model
+        .accelerations(&s.0, &s.1, inputs(s), &mut ws, &mut out)
+        .unwrap();
+    (
+        out,
+        ws.cylinders.iter().map(|c| [c.length, c.rate]).collect(),
+    )
 }
 
 fn bits(r: &(Vec<f64>, Vec<[f64; 2]>)) -> Vec<u64> {
-    r.0.iter().chain(r.1.iter().flatten()).map(|x| x.to_bits()).collect()
+    r.0.iter()
+        .chain(r.1.iter().flatten())
+        .map(|x| x.to_bits())
+        .collect()
 }
 
 /// On 200 random states around the traced one (angles within 0.05 rad, modal coordinates,
@@ -132,7 +150,10 @@ fn a_guard_that_differs_hands_the_state_back() {
             }
         }
     }
-    assert!(inside > 10 && outside > 10, "{inside} inside, {outside} outside");
+    assert!(
+        inside > 10 && outside > 10,
+        "{inside} inside, {outside} outside"
+    );
 }
 
 /// A whole simulation (`hold`, 3 s, dop853: some 80 000 evaluations, the program from the
@@ -150,7 +171,14 @@ fn simulations_are_the_same_with_and_without_programs() {
     let x0 = prepared.initial_state(&model);
     let run = |on: bool| {
         program::set_enabled(on);
-        let r = simulate(&model, &x0, prepared.grid, &prepared.solver, &mut unobserved).unwrap();
+        let r = simulate(
+            &model,
+            &x0,
+            prepared.grid,
+            &prepared.solver,
+            &mut unobserved,
+        )
+        .unwrap();
         program::set_enabled(true);
         assert!(r.failure.is_none() && r.statistics.rhs_evaluations > 50_000);
         r

@@ -17,7 +17,9 @@
 
 use super::record::{Fun, Fun2};
 use super::run::{Code, Ins, Test};
-use cranelift_codegen::ir::{condcodes::FloatCC, types, AbiParam, InstBuilder, MemFlagsData, Value};
+use cranelift_codegen::ir::{
+    condcodes::FloatCC, types, AbiParam, InstBuilder, MemFlagsData, Value,
+};
 use cranelift_codegen::settings::{self, Configurable};
 use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
 use cranelift_jit::{JITBuilder, JITModule};
@@ -132,13 +134,25 @@ impl Machine {
             s
         };
         let f1 = module
-            .declare_function("boomdyn_function_1", Linkage::Import, &f64_signature(&module, true, 1))
+            .declare_function(
+                "boomdyn_function_1",
+                Linkage::Import,
+                &f64_signature(&module, true, 1),
+            )
             .ok()?;
         let f2 = module
-            .declare_function("boomdyn_function_2", Linkage::Import, &f64_signature(&module, true, 2))
+            .declare_function(
+                "boomdyn_function_2",
+                Linkage::Import,
+                &f64_signature(&module, true, 2),
+            )
             .ok()?;
         let fc = module
-            .declare_function("boomdyn_clamp", Linkage::Import, &f64_signature(&module, false, 3))
+            .declare_function(
+                "boomdyn_clamp",
+                Linkage::Import,
+                &f64_signature(&module, false, 3),
+            )
             .ok()?;
 
         let mut function_context = FunctionBuilderContext::new();
@@ -175,10 +189,17 @@ impl Machine {
         };
         for ins in code.instructions() {
             let operands = match *ins {
-                Ins::Add(a, c) | Ins::Sub(a, c) | Ins::Mul(a, c) | Ins::Div(a, c) | Ins::Fun2(_, a, c) => [a, c],
+                Ins::Add(a, c)
+                | Ins::Sub(a, c)
+                | Ins::Mul(a, c)
+                | Ins::Div(a, c)
+                | Ins::Fun2(_, a, c) => [a, c],
                 Ins::Neg(a) | Ins::Fun(_, a) | Ins::Clamp(a, ..) => [a, a],
             };
-            let (va, vc) = (read(&mut b, &values, operands[0])?, read(&mut b, &values, operands[1])?);
+            let (va, vc) = (
+                read(&mut b, &values, operands[0])?,
+                read(&mut b, &values, operands[1])?,
+            );
             let x = |i: u32| if i == operands[0] { va } else { vc };
             let v = match *ins {
                 Ins::Add(a, c) => b.ins().fadd(x(a), x(c)),

@@ -111,7 +111,10 @@ impl Program {
                 .map(|c| {
                     let p = inputs.chamber_pressures.get(c).copied().unwrap_or([0.0; 2]);
                     let k = pressure_slot + 2 * c;
-                    [record::input(slot(k), p[0]), record::input(slot(k + 1), p[1])]
+                    [
+                        record::input(slot(k), p[0]),
+                        record::input(slot(k + 1), p[1]),
+                    ]
                 })
                 .collect();
             let strokes: Vec<[f64; 3]> = (0..nc)
@@ -174,7 +177,10 @@ impl Program {
         let mut out = vec![0.0; nz];
         let mut cylinders = ws.cylinders.clone();
         let same = self.accelerations(z, zdot, inputs, &mut registers, &mut out, &mut cylinders)
-            && out.iter().zip(&generic).all(|(a, b)| a.to_bits() == b.to_bits())
+            && out
+                .iter()
+                .zip(&generic)
+                .all(|(a, b)| a.to_bits() == b.to_bits())
             && cylinders.iter().zip(&ws.cylinders).all(|(a, b)| {
                 a.length.to_bits() == b.length.to_bits() && a.rate.to_bits() == b.rate.to_bits()
             });
@@ -188,16 +194,6 @@ impl Program {
     /// Scratch for [`Program::accelerations`]: the input slots, then the machine's outputs.
     pub fn registers(&self) -> Vec<f64> {
         vec![0.0; self.code.inputs() + self.code.machine_outputs()]
-    }
-
-    /// Number of operations of the program (after folding, sharing and dead-code removal).
-    pub fn operations(&self) -> usize {
-        self.code.operations()
-    }
-
-    /// Number of guards.
-    pub fn guards(&self) -> usize {
-        self.code.guards()
     }
 
     /// z'' into `out` and the length and rate of every cylinder into `cylinders`, as
@@ -264,18 +260,32 @@ mod tests {
             z[..2].copy_from_slice(&[2.09, 0.52]);
             let zd: Vec<f64> = (0..nz).map(|i| 0.01 * (i as f64 + 1.0)).collect();
             let p = Program::trace(&model, &z, &zd, DriveInputs::passive()).unwrap();
-            assert!(p.code.operations() > 100 && p.code.guards() > 0, "{formulation:?}");
+            assert!(
+                p.code.operations() > 100 && p.code.guards() > 0,
+                "{formulation:?}"
+            );
             z[2] = -2e-3;
             let mut registers = p.registers();
             let mut out = vec![0.0; nz];
             let mut cylinders = Workspace::new(&model).cylinders;
-            assert!(p.accelerations(&z, &zd, DriveInputs::passive(), &mut registers, &mut out, &mut cylinders));
+            assert!(p.accelerations(
+                &z,
+                &zd,
+                DriveInputs::passive(),
+                &mut registers,
+                &mut out,
+                &mut cylinders
+            ));
             let mut interpreted = p.code.registers();
             interpreted[..nz].copy_from_slice(&z);
             interpreted[nz..2 * nz].copy_from_slice(&zd);
             assert!(p.code.run(&mut interpreted));
             for (k, &o) in p.code.outputs()[..nz].iter().enumerate() {
-                assert_eq!(interpreted[o as usize].to_bits(), out[k].to_bits(), "{formulation:?} {k}");
+                assert_eq!(
+                    interpreted[o as usize].to_bits(),
+                    out[k].to_bits(),
+                    "{formulation:?} {k}"
+                );
             }
         }
     }

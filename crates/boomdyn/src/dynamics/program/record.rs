@@ -135,7 +135,14 @@ pub(super) enum Fun2 {
 
 impl Fun2 {
     /// Every function, in the order of the variants (a function's code is its index).
-    pub(super) const ALL: [Fun2; 6] = [Fun2::Max, Fun2::Min, Fun2::Atan2, Fun2::Powf, Fun2::Log, Fun2::Rem];
+    pub(super) const ALL: [Fun2; 6] = [
+        Fun2::Max,
+        Fun2::Min,
+        Fun2::Atan2,
+        Fun2::Powf,
+        Fun2::Log,
+        Fun2::Rem,
+    ];
 
     /// The f64 function itself.
     #[inline]
@@ -323,7 +330,8 @@ impl Rec {
             let probe = op(0, 0);
             // Identities exact in IEEE arithmetic.
             let is = |c: Option<f64>, bits: u64| c.is_some_and(|c| c.to_bits() == bits);
-            let (one, zero, minus_zero) = (1.0_f64.to_bits(), 0.0_f64.to_bits(), (-0.0_f64).to_bits());
+            let (one, zero, minus_zero) =
+                (1.0_f64.to_bits(), 0.0_f64.to_bits(), (-0.0_f64).to_bits());
             match probe {
                 Op::Mul(..) if is(cb, one) => return self.id,
                 Op::Mul(..) if is(ca, one) => return other.id,

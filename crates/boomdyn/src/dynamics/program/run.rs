@@ -190,7 +190,9 @@ impl Code {
 
     /// The guards whose test is a function, in order.
     pub fn function_guards(&self) -> impl Iterator<Item = &Guard> {
-        self.guards.iter().filter(|g| matches!(g.test, Test::Holds(_)))
+        self.guards
+            .iter()
+            .filter(|g| matches!(g.test, Test::Holds(_)))
     }
 
     /// Registers with the constants loaded (inputs zero), for [`Code::run`].
