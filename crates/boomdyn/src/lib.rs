@@ -126,15 +126,18 @@ pub mod internals {
         model: &Model,
         z: &[f64],
         zdot: &[f64],
-    ) -> Option<impl FnMut(&[f64], &[f64], &mut [f64]) -> bool> {
+    ) -> Option<ProgramAccelerations> {
         let inputs = crate::dynamics::DriveInputs::passive();
         let program = crate::dynamics::program::Program::trace(model, z, zdot, inputs).ok()?;
         let mut registers = program.registers();
         let mut cylinders = Workspace::new(model).cylinders;
-        Some(move |z: &[f64], zdot: &[f64], out: &mut [f64]| {
+        Some(Box::new(move |z: &[f64], zdot: &[f64], out: &mut [f64]| {
             program.accelerations(z, zdot, inputs, &mut registers, out, &mut cylinders)
-        })
+        }))
     }
+
+    /// z'' at (z, z') into the last argument, from a program ([`program`]).
+    pub type ProgramAccelerations = Box<dyn FnMut(&[f64], &[f64], &mut [f64]) -> bool>;
 
     /// A scenario set up once in one formulation with its drives as given, to integrate
     /// repeatedly with other solver settings.

@@ -209,11 +209,13 @@ impl Code {
     }
 
     /// Number of operations.
+    #[cfg(test)]
     pub fn operations(&self) -> usize {
         self.instructions.len()
     }
 
     /// Number of guards.
+    #[cfg(test)]
     pub fn guards(&self) -> usize {
         self.guards.len()
     }
