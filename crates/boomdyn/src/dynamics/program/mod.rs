@@ -66,6 +66,7 @@ pub fn enabled() -> bool {
 }
 
 /// Switch programs on or off for simulations set up from now on.
+#[cfg(any(test, feature = "internals"))]
 pub fn set_enabled(on: bool) {
     enabled();
     ENABLED.store(on, Ordering::Relaxed);
