@@ -122,11 +122,7 @@ pub mod internals {
     /// at a state into `out` (false if a guard hands the state back to the generic code, or
     /// the model has no program): the specialized counterpart of [`accelerations`], for the
     /// benchmarks. None if the model has no program.
-    pub fn program(
-        model: &Model,
-        z: &[f64],
-        zdot: &[f64],
-    ) -> Option<ProgramAccelerations> {
+    pub fn program(model: &Model, z: &[f64], zdot: &[f64]) -> Option<ProgramAccelerations> {
         let inputs = crate::dynamics::DriveInputs::passive();
         let program = crate::dynamics::program::Program::trace(model, z, zdot, inputs).ok()?;
         let mut registers = program.registers();
