@@ -20,7 +20,7 @@ pub trait Scalar: DualNum<Primitive = f64> + Copy + nalgebra::Scalar {
     fn is_exact_zero(self) -> bool;
     /// Whether `test` holds for the real parts of `self` and `other`: the decisions of the
     /// equations on values (the definiteness and finiteness tests), named so that the
-    /// specialized program ([`crate::dynamics::program`]) records them as guards instead of
+    /// specialized program (`dynamics::program`) records them as guards instead of
     /// losing them.
     #[inline]
     fn holds(self, other: Self, test: fn(f64, f64) -> bool) -> bool {

@@ -46,10 +46,22 @@ pub enum Refusal {
     /// once per trace).
     #[error("the program disagrees with the generic code")]
     Disagrees,
+    /// More coordinates than the sizes compiled for a constant size (`with_size!`), or a tape
+    /// longer than [`MAX_OPERATIONS`]: there the generic code's loops are the better code, and
+    /// machine code would take long to compile.
+    #[error("the model is too large for a program")]
+    TooLarge,
     /// Cranelift has no back end for this machine, or failed.
     #[error("no machine code for this machine")]
     NoMachineCode,
 }
+
+/// The most coordinates a model with a program has (the largest size `with_size!` compiles
+/// for).
+const MAX_COORDINATES: usize = 12;
+
+/// The longest program compiled (the seed arm's has 812 operations).
+const MAX_OPERATIONS: usize = 20_000;
 
 static ENABLED: AtomicBool = AtomicBool::new(true);
 
@@ -101,6 +113,9 @@ impl Program {
         if inputs.force_offsets.iter().any(|&f| f != 0.0) {
             return Err(Refusal::ForceOffsets);
         }
+        if nz > MAX_COORDINATES {
+            return Err(Refusal::TooLarge);
+        }
         let (pressure_slot, stroke_slot, _) = slots(nz, nc);
         let (tape, outputs) = record::record(|| {
             let slot = |k: usize| k as u32;
@@ -149,6 +164,9 @@ impl Program {
         }
         let outputs = outputs.ok_or(Refusal::TraceFailed)?;
         let code = run::Code::compile(&tape, slots(nz, nc).2, &outputs);
+        if code.instructions().len() > MAX_OPERATIONS {
+            return Err(Refusal::TooLarge);
+        }
         let machine = jit::Machine::get(&code).ok_or(Refusal::NoMachineCode)?;
         let program = Program {
             coordinates: nz,
