@@ -11,4 +11,5 @@ mod loads;
 mod machines;
 mod modal;
 mod plant;
+mod program;
 mod simulation;
