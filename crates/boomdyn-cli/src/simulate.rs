@@ -198,7 +198,8 @@ pub fn cmd_run(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArgs) -
     bars.finish();
     let outcome = outcome?;
     let forces = &outcome.initial_forces;
-    let report = RunReport::new(&outcome.run, name, forces.clone());
+    let report = RunReport::new(&outcome.run, name, forces.clone())
+        .with_hydraulic_start(&outcome.hydraulic_start);
     let ideal_report = RunReport::new(&outcome.ideal, "rigid", forces.clone());
     let csv = case.out().join("timeseries.csv");
     let loads_csv = case.out().join("loads.csv");
@@ -302,7 +303,8 @@ pub fn cmd_compare(case: &CaseArgs, animation: &AnimationArgs, checks: &CheckArg
     let deviations = *deviations;
     let (flexible, rigid) = (&outcome.run, &outcome.ideal);
     let forces = &outcome.initial_forces;
-    let flexible_report = RunReport::new(flexible, name, forces.clone());
+    let flexible_report = RunReport::new(flexible, name, forces.clone())
+        .with_hydraulic_start(&outcome.hydraulic_start);
     let rigid_report = RunReport::new(rigid, "rigid", forces.clone());
     // The page is drawn on a second core while the files are written (see cmd_run).
     let (figures, page) = rayon::join(

@@ -44,7 +44,7 @@ impl Outcome {
         let name = o.scenario.formulation.name();
         let forces = &o.initial_forces;
         (
-            RunReport::new(&o.run, name, forces.clone()),
+            RunReport::new(&o.run, name, forces.clone()).with_hydraulic_start(&o.hydraulic_start),
             RunReport::new(&o.ideal, "rigid", forces.clone()),
         )
     }

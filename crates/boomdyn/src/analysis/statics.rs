@@ -21,7 +21,7 @@ const SERVO_STIFFNESS: f64 = 1e11;
 pub fn statics_equivalent(arm: &Arm, lengths: Option<&[f64]>) -> Arm {
     let mut arm = arm.clone();
     for (j, c) in arm.cylinders.iter_mut().enumerate() {
-        match c.drive {
+        match &c.drive {
             Drive::Passive {} => {}
             Drive::Stroke {} => {
                 c.law.stiffness = 0.0;
@@ -32,7 +32,15 @@ pub fn statics_equivalent(arm: &Arm, lengths: Option<&[f64]>) -> Arm {
                 c.law.stiffness = 0.0;
                 c.law.damping = h.viscous_friction;
                 if let Some(y) = lengths {
-                    c.locked_stiffness = h.oil_column_stiffness(y[j]);
+                    // The pressures of the rest state that carries the preload, for a
+                    // pressure-dependent bulk modulus (those of the rod-pressure start when
+                    // there is none; a constant modulus does not look at them).
+                    let pressures = crate::dynamics::hydraulics::rest_state(h, c.law.preload, y[j])
+                        .map(|r| r.pressures)
+                        .unwrap_or_else(|_| {
+                            crate::dynamics::hydraulics::initial_pressures(h, c.law.preload, y[j])
+                        });
+                    c.locked_stiffness = h.oil_column_stiffness(y[j], pressures);
                 }
             }
         }
@@ -149,7 +157,7 @@ mod tests {
         let hydraulic = Drive::Hydraulic(HydraulicCylinder::typical(7.854e-3, 5.391e-3, 2.0, 1.0));
         let hold = [true, true, false];
         for drive in [Drive::Stroke {}, hydraulic] {
-            let arm = with_third(8e3, drive);
+            let arm = with_third(8e3, drive.clone());
             let f0 = hold_preloads_for(&arm, &pose, &hold).unwrap();
             assert_eq!(f0[2], 8e3);
             let mut passive = with_third(8e3, Drive::Passive {});

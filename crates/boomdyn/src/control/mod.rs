@@ -10,7 +10,9 @@
 //! saturated to [-1, 1]; s is the cylinder's load force p_A A_A - p_B A_B (N) or the bending
 //! moment EI v''(l/2) at the middle of the boom that carries the rod end (N m). The high pass
 //! (s - s_f) lets the slow changes of the static load through without a command, so the
-//! feedback only acts on vibration. After an emergency stop u = 0.
+//! feedback only acts on vibration. A cylinder with an open-loop command has no controller:
+//! u = sat( x_hold + offset(t) - g (s - s_f) ), with the holding spool x_hold of its static start
+//! and the command's piecewise-linear offsets. After an emergency stop u = 0.
 //!
 //! A master outside the scenario (a co-simulation, see [`crate::study::plant`]) may override
 //! each cylinder's drive through `ExternalInputs`: the valve command u of a hydraulic cylinder
@@ -163,6 +165,9 @@ pub(crate) struct Actuation {
     strain_coefficients: Vec<Vec<(usize, f64)>>,
     /// Inputs set from outside the scenario; none set by default.
     pub external: ExternalInputs,
+    /// The holding spool position of each cylinder found by the static start (0 for those
+    /// without one): the base of an open-loop command's offsets.
+    pub holding_spools: Vec<f64>,
 }
 
 /// Drive inputs set from outside the scenario, one entry per cylinder, each held until it is
@@ -259,6 +264,7 @@ impl Actuation {
             active_damping,
             strain_coefficients,
             external: ExternalInputs::none(model.cylinders.len()),
+            holding_spools: vec![0.0; model.cylinders.len()],
         }
     }
 
@@ -340,8 +346,19 @@ impl Actuation {
         if r.stopped(t) {
             return T::zero();
         }
+        let gain = self
+            .active_damping
+            .as_ref()
+            .and_then(|a| a.gains.get(cylinder).copied())
+            .unwrap_or(0.0);
+        if let Some(command) = &h.command {
+            // Open loop: the holding spool plus the table's offset at t.
+            let offset = crate::dynamics::hydraulics::piecewise_linear(&command.offsets, t);
+            let u = self.holding_spools.get(cylinder).copied().unwrap_or(0.0) + offset;
+            return (T::from(u) - highpassed * gain).clamp_real(-1.0, 1.0);
+        }
         let [y_ref, rate_ref, acc_ref] = r.sample(t);
-        let feedforward = if h.flow_feedforward {
+        let feedforward = if h.flow_feedforward() {
             // Lead the spool's first-order lag: command the rate it will reach tau later.
             let rate_ref = rate_ref + h.valve_time_constant * acc_ref;
             let kv = crate::dynamics::hydraulics::flow_coefficient(h);
@@ -354,14 +371,9 @@ impl Actuation {
             };
             T::from(area * rate_ref) / ((supply - p_in).max_real(floor).sqrt() * kv)
         } else {
-            T::from(h.velocity_feedforward * rate_ref)
+            T::from(h.velocity_feedforward() * rate_ref)
         };
-        let gain = self
-            .active_damping
-            .as_ref()
-            .and_then(|a| a.gains.get(cylinder).copied())
-            .unwrap_or(0.0);
-        ((T::from(y_ref) - length) * h.position_gain + feedforward - highpassed * gain)
+        ((T::from(y_ref) - length) * h.position_gain() + feedforward - highpassed * gain)
             .clamp_real(-1.0, 1.0)
     }
 }

@@ -257,9 +257,19 @@ pub struct RunReport {
     pub failure: Option<String>,
     /// Hold or given preloads of the cylinders (N).
     pub preloads: Vec<f64>,
+    /// The static start of each hydraulic cylinder: the holding spool position and the chamber
+    /// pressures (Pa) at t = 0; left out when no cylinder is hydraulic.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub hydraulic_start: Vec<crate::study::HydraulicStart>,
 }
 
 impl RunReport {
+    /// This report with the hydraulic cylinders' static starts.
+    pub fn with_hydraulic_start(mut self, start: &[crate::study::HydraulicStart]) -> RunReport {
+        self.hydraulic_start = start.to_vec();
+        self
+    }
+
     /// Report of `run` of `formulation` with cylinder `preloads` (N).
     pub fn new(run: &RunResult, formulation: &str, preloads: Vec<f64>) -> RunReport {
         let t_reached = run
@@ -280,6 +290,7 @@ impl RunReport {
             samples: run.results.len(),
             failure: run.failure.as_ref().map(|e| e.to_string()),
             preloads,
+            hydraulic_start: Vec::new(),
         }
     }
 }

@@ -88,7 +88,7 @@ pub struct PassiveLaw {
 }
 
 /// A hydraulic cylinder between two attachment points.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Cylinder {
     /// Barrel end.
     pub base: Attachment,

@@ -61,7 +61,7 @@ pub(crate) enum CylinderEnd {
 }
 
 /// A compiled cylinder.
-#[derive(Debug, Clone, Copy)]
+#[derive(Debug, Clone)]
 pub(crate) struct CompiledCylinder {
     /// Barrel end and rod end.
     pub(crate) ends: [CylinderEnd; 2],
@@ -261,7 +261,7 @@ impl Model {
                     ends: [end(c.base, &mut mode_table), end(c.rod, &mut mode_table)],
                     law: c.law,
                     locked_stiffness: c.locked_stiffness,
-                    drive: c.drive,
+                    drive: c.drive.clone(),
                 }
             })
             .collect();

@@ -22,7 +22,10 @@ pub(crate) use compiled::mode_count;
 pub(crate) use compiled::validate;
 pub(crate) use compiled::CylinderEnd;
 pub use compiled::{BoomBasis, Model, MAX_MODES};
-pub use drive::{typical as typical_hydraulics, Drive, HydraulicCylinder};
+pub use drive::{
+    typical as typical_hydraulics, BulkModulus, Drive, HydraulicCylinder, OpenLoopCommand,
+    OrificeValve, Table, Valve, ATMOSPHERIC_PRESSURE,
+};
 pub use error::ModelError;
 pub(crate) use error::Short;
 pub(crate) use error::{finite, non_negative, positive};

@@ -432,10 +432,19 @@ impl Sampler {
             }
             if let (Some(h), Some(block)) = (&mut c.hydraulic, system.layout.hydraulic(j)) {
                 let state = HydraulicState::read(&x[block]);
+                // The spool the flows see: without a spool lag, the command itself.
+                let spool = match &model.cylinders[j].drive {
+                    Drive::Hydraulic(d) if d.valve_time_constant == 0.0 => {
+                        let signal = act.damping_signal(j, d, state.pressures, z);
+                        let highpassed = signal - state.filtered_signal;
+                        act.valve_command(j, d, t, s.length, state.pressures, highpassed)
+                    }
+                    _ => state.spool,
+                };
                 *h = HydraulicSample {
                     piston_pressure: state.pressures[0],
                     rod_pressure: state.pressures[1],
-                    spool: state.spool,
+                    spool,
                 };
             }
         }

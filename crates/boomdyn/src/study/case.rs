@@ -185,6 +185,47 @@ pub struct ShaperTuning {
     pub duration_s: f64,
 }
 
+/// The static start of one hydraulic cylinder, for summary.json (`run.hydraulic_start`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct HydraulicStart {
+    /// Cylinder number, from 1.
+    pub cylinder: usize,
+    /// The spool position that holds the arm at rest (in [-1, 1]).
+    pub holding_spool: f64,
+    /// Piston-side pressure p_A at t = 0 (Pa, gauge).
+    pub pressure_a: f64,
+    /// Rod-side pressure p_B at t = 0 (Pa, gauge).
+    pub pressure_b: f64,
+}
+
+/// The static starts of the hydraulic cylinders among `rest` (one entry per cylinder).
+fn hydraulic_starts(rest: &[Option<RestState>]) -> Vec<HydraulicStart> {
+    rest.iter()
+        .enumerate()
+        .filter_map(|(j, r)| {
+            r.map(|r| HydraulicStart {
+                cylinder: j + 1,
+                holding_spool: r.spool,
+                pressure_a: r.pressures[0],
+                pressure_b: r.pressures[1],
+            })
+        })
+        .collect()
+}
+
+/// Actuation of `model` with `references`, the scenario's active damping and the holding
+/// spools of the rest states `rest` (the base of open-loop commands).
+fn actuation(
+    model: &Model,
+    references: Vec<Reference>,
+    active_damping: Option<crate::control::ActiveDamping>,
+    rest: &[Option<RestState>],
+) -> Actuation {
+    let mut actuation = Actuation::new(model, references, active_damping);
+    actuation.holding_spools = rest.iter().map(|r| r.map_or(0.0, |r| r.spool)).collect();
+    actuation
+}
+
 /// A case ready to integrate.
 #[derive(Debug, Clone)]
 pub(crate) struct Case {
@@ -198,6 +239,8 @@ pub(crate) struct Case {
     pub initial_forces: Vec<f64>,
     /// The shaper's tuning, if shaping is on.
     pub tuning: Option<ShaperTuning>,
+    /// The static start of each hydraulic cylinder.
+    pub hydraulic_start: Vec<HydraulicStart>,
 }
 
 impl Case {
@@ -444,7 +487,12 @@ impl PreparedRun {
                 .map(|r| r.with_shaper(Some(shaper.clone())))
                 .collect();
         }
-        let actuation = Actuation::new(&model, references, self.control.active_damping.clone());
+        let actuation = actuation(
+            &model,
+            references,
+            self.control.active_damping.clone(),
+            &rest,
+        );
         let x0 = state_vector(&model, &actuation, &rest, &z0, &zdot0);
         let initial_forces: Vec<f64> = arm.cylinders.iter().map(|c| c.law.preload).collect();
         Ok(Case {
@@ -453,6 +501,7 @@ impl PreparedRun {
             x0,
             initial_forces,
             tuning,
+            hydraulic_start: hydraulic_starts(&rest),
         })
     }
 
@@ -565,7 +614,7 @@ impl PreparedRun {
             .zip(&rest)
             .map(|(s, r)| Reference::hold(s.length + r.map_or(0.0, |r| r.position_error)))
             .collect();
-        let actuation = Actuation::new(&model, holds, self.control.active_damping.clone());
+        let actuation = actuation(&model, holds, self.control.active_damping.clone(), &rest);
         let x = state_vector(&model, &actuation, &rest, &z, &zero);
         let system = ArmSystem::driven(model, actuation)?;
         Ok((pose, closed_loop_modes(&system, 0.0, &x)?))

@@ -25,6 +25,6 @@ pub mod run;
 pub mod scenario;
 pub mod sweep;
 
-pub use case::{CaseError, ShaperTuning};
+pub use case::{CaseError, HydraulicStart, ShaperTuning};
 pub use presets::{preset, PRESETS};
 pub use scenario::{Overrides, Scenario, ScenarioError};

@@ -116,7 +116,7 @@ impl Parameter {
             Parameter::Rtol => Some(scenario.solver.rtol),
             Parameter::PositionGain { cylinder } => match scenario.cylinders.get(cylinder) {
                 Some(c) => match &c.drive {
-                    Drive::Hydraulic(h) => Some(h.position_gain),
+                    Drive::Hydraulic(h) => Some(h.position_gain()),
                     _ => None,
                 },
                 None => None,
@@ -136,7 +136,7 @@ impl Parameter {
             Parameter::Rtol => scenario.solver.rtol = value,
             Parameter::PositionGain { cylinder } => match scenario.cylinders.get_mut(cylinder) {
                 Some(c) => match &mut c.drive {
-                    Drive::Hydraulic(h) => h.position_gain = value,
+                    Drive::Hydraulic(h) => h.position_gain = Some(value),
                     _ => return false,
                 },
                 None => return false,

@@ -116,7 +116,7 @@ fn hydraulic(closed_length: f64) -> Drive {
     let rod: f64 = 0.056;
     let area = |d: f64| std::f64::consts::PI * d * d / 4.0;
     let mut h = HydraulicCylinder::typical(area(bore), area(bore) - area(rod), closed_length, 1.0);
-    h.flow_feedforward = true;
+    h.flow_feedforward = Some(true);
     Drive::Hydraulic(h)
 }
 

@@ -53,6 +53,8 @@ pub struct RunOutcome {
     pub shaper: Option<ShaperTuning>,
     /// Cylinder forces at t = 0 (N): the hold or given preloads.
     pub initial_forces: Vec<f64>,
+    /// The static start of each hydraulic cylinder (holding spool and pressures).
+    pub hydraulic_start: Vec<super::case::HydraulicStart>,
     /// The compiled model of [`RunOutcome::run`], for its internal loads at every sample
     /// ([`crate::analysis::loads::LoadSampler`], loads.csv).
     pub model: Model,
@@ -200,6 +202,7 @@ impl SetUp {
             metrics,
             shaper: case.tuning,
             initial_forces: case.initial_forces,
+            hydraulic_start: case.hydraulic_start,
             model: case.model,
             envelope,
             stability,

@@ -334,7 +334,7 @@ pub struct AttachmentSpec {
 }
 
 /// A cylinder of the scenario: its two ends, its drive, and the seed's passive law (eq. 10).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CylinderSpec {
     /// Barrel end.
@@ -696,7 +696,7 @@ impl Scenario {
             };
             let field = |name: &str| format!("cylinders[{}].{name}", j + 1);
             let passive_only = |name: &str, v: Option<f64>| -> Result<f64, ScenarioError> {
-                match (c.drive, v) {
+                match (&c.drive, v) {
                     (Drive::Passive {}, Some(v)) => Ok(v),
                     (Drive::Passive {}, None) => Err(err(ModelError::Invalid {
                         field: field(name),
@@ -728,7 +728,7 @@ impl Scenario {
                 locked_stiffness: c
                     .locked_stiffness
                     .unwrap_or(crate::model::DEFAULT_LOCKED_STIFFNESS),
-                drive: c.drive,
+                drive: c.drive.clone(),
             });
         }
         let mut arm = Arm {
@@ -923,12 +923,25 @@ impl Scenario {
                 why: "at most one plan per cylinder",
             }));
         }
+        // The first cylinder driven by an open-loop command, which follows no reference.
+        let commanded = arm
+            .cylinders
+            .iter()
+            .position(|c| matches!(&c.drive, Drive::Hydraulic(h) if h.command.is_some()));
         for (j, plan) in manoeuvre.cylinders.iter().enumerate() {
             let field = format!("manoeuvre.cylinders[{}]", j + 1);
             if !plan.segments.is_empty() && arm.cylinders[j].drive.is_passive() {
                 return Err(invalid(
                     field,
                     "cylinder has a passive drive, which cannot follow a reference: give it drive = { kind = \"stroke\" } or a hydraulic drive".into(),
+                ));
+            }
+            if !plan.segments.is_empty()
+                && matches!(&arm.cylinders[j].drive, Drive::Hydraulic(h) if h.command.is_some())
+            {
+                return Err(invalid(
+                    field,
+                    format!("cylinder {} is driven by its open-loop cylinders[{}].drive.command, which follows no reference: expected an empty plan for it, or a position controller instead of the command", j + 1, j + 1),
                 ));
             }
             crate::control::Reference::new(
@@ -948,6 +961,21 @@ impl Scenario {
             in_range("manoeuvre.stop_time".into(), t).map_err(err)?;
         }
         let control = &self.control;
+        if let Some(j) = commanded {
+            let field = if control.shaper != crate::control::ShaperChoice::None {
+                Some("control.shaper")
+            } else if !control.compensation.is_none() {
+                Some("control.compensation")
+            } else {
+                None
+            };
+            if let Some(field) = field {
+                return Err(invalid(
+                    field.into(),
+                    format!("shapes or compensates references, but cylinder {} is driven by an open-loop cylinders[{}].drive.command, which follows none: expected \"none\" with open-loop commands", j + 1, j + 1),
+                ));
+            }
+        }
         if control.shaper != crate::control::ShaperChoice::None {
             if manoeuvre.cylinders.iter().all(|p| p.segments.is_empty()) {
                 return Err(invalid(

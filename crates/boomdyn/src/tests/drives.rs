@@ -26,8 +26,8 @@ const THETA0: f64 = 0.5;
 /// boom at 1.5 m, with the valve closed (no controller), no leakage and no friction.
 fn single_boom(modes: usize, gravity: f64, piston_mass: f64) -> (Arm, HydraulicCylinder) {
     let mut h = HydraulicCylinder::typical(7.854e-3, 5.391e-3, 1.8, 1.0);
-    h.position_gain = 0.0;
-    h.velocity_feedforward = 0.0;
+    h.position_gain = Some(0.0);
+    h.velocity_feedforward = Some(0.0);
     h.leakage = 0.0;
     h.viscous_friction = 0.0;
     h.coulomb_friction = 0.0;
@@ -56,7 +56,7 @@ fn single_boom(modes: usize, gravity: f64, piston_mass: f64) -> (Arm, HydraulicC
                 free_length: 2.0,
             },
             locked_stiffness: 1.0,
-            drive: Drive::Hydraulic(h),
+            drive: Drive::Hydraulic(h.clone()),
         }],
         platform: Platform { mass: 100.0 },
         gravity,
@@ -132,7 +132,7 @@ fn locked_hydraulic_cylinder_oscillates_at_the_oil_column_frequency() {
     let measured = periods as f64 / (crossings[periods] - crossings[0]);
     let g = JointGeometry::of(&arm, 0).unwrap();
     let [y, r, _] = g.length(THETA0);
-    let k = h.oil_column_stiffness(y);
+    let k = h.oil_column_stiffness(y, [0.0; 2]);
     let inertia = 500.0 * 25.0 / 3.0 + 100.0 * 25.0 + 20.0 * r * r;
     let predicted = (k * r * r / inertia).sqrt() / (2.0 * std::f64::consts::PI);
     assert!(
@@ -154,6 +154,7 @@ fn closed_valve_energy_balances() {
     let mut ws = Workspace::new(&model);
     let y0 = model.cylinder_states(&x0[..nz], &x0[nz..2 * nz], &mut ws)[0].length;
     let (va0, vb0) = h.volumes(y0);
+    let beta = crate::dynamics::hydraulics::bulk_modulus(&h, 0.0);
     let [pa0, pb0] = HydraulicState::read(&x0[2 * nz..]).pressures;
     let run = closed_valve_run(&model, actuation, &x0, 2.0, 1e-3);
     let ts = &run.results;
@@ -164,11 +165,10 @@ fn closed_valve_energy_balances() {
         let e = model.energy(&x[..nz], &x[nz..], &mut ws);
         let y = ts.cylinders[0].length[i];
         let (va, vb) = h.volumes(y);
-        let oil = chamber_energy(h.bulk_modulus, va0, pa0, va)
-            + chamber_energy(h.bulk_modulus, vb0, pb0, vb);
+        let oil = chamber_energy(beta, va0, pa0, va) + chamber_energy(beta, vb0, pb0, vb);
         // The pressures follow p = p0 + beta ln(V0 / V) exactly when nothing flows.
         let pa = ts.cylinders[0].hydraulic.as_ref().unwrap().piston_pressure[i];
-        let expected = pa0 + h.bulk_modulus * (va0 / va).ln();
+        let expected = pa0 + beta * (va0 / va).ln();
         assert!(
             (pa - expected).abs() < 1e-6 * pa0.max(1e6),
             "p_A {pa} vs {expected}"
@@ -246,10 +246,10 @@ fn stroke_drives_track_their_references_to_solver_tolerance() {
 #[test]
 fn end_stop_and_relief_valve_hold() {
     let (mut arm, mut h) = single_boom(0, 9.81, 20.0);
-    h.position_gain = 20.0;
+    h.position_gain = Some(20.0);
     h.supply_pressure = 3.0e7;
     h.viscous_friction = 2e3;
-    arm.cylinders[0].drive = Drive::Hydraulic(h);
+    arm.cylinders[0].drive = Drive::Hydraulic(h.clone());
     let model = Model::compile(&arm, Formulation::Rigid).unwrap();
     let mut ws = Workspace::new(&model);
     let y0 = model.cylinder_states(&[THETA0], &[0.0], &mut ws)[0].length;
@@ -380,8 +380,8 @@ fn closed_loop_modes_find_the_oil_column_frequency() {
     let g = JointGeometry::of(&arm, 0).unwrap();
     let [y, r, _] = g.length(THETA0);
     let inertia = 500.0 * 25.0 / 3.0 + 100.0 * 25.0 + 20.0 * r * r;
-    let predicted =
-        (h.oil_column_stiffness(y) * r * r / inertia).sqrt() / (2.0 * std::f64::consts::PI);
+    let predicted = (h.oil_column_stiffness(y, [0.0; 2]) * r * r / inertia).sqrt()
+        / (2.0 * std::f64::consts::PI);
     let m = modes[0];
     assert!(
         ((m.frequency_hz - predicted) / predicted).abs() < 1e-6,
@@ -441,7 +441,7 @@ fn active_damping_and_flow_feedforward_do_their_jobs() {
     let mut gain = s.clone();
     for c in &mut gain.cylinders {
         if let Drive::Hydraulic(h) = &mut c.drive {
-            h.flow_feedforward = false;
+            h.flow_feedforward = Some(false);
         }
     }
     let (flow, fixed) = (deviation(&s), deviation(&gain));

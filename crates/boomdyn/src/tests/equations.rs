@@ -252,7 +252,7 @@ fn three_boom_arm() -> Arm {
         correction_modes: false,
         section: None,
     });
-    let mut third = arm.cylinders[1];
+    let mut third = arm.cylinders[1].clone();
     third.base = Attachment::Boom {
         boom: 1,
         abscissa: 7.0,
