@@ -1,14 +1,18 @@
-//! The presets of model.md (`free`, `collapse`, `hold`) and their commented TOML form.
+//! The presets of model.md (`free`, `collapse`, `hold`), the manoeuvres of drives.md
+//! (`luffing`, `unfold`, `estop`), the three-section `articulating` platform, and their
+//! commented TOML form.
 
 use super::scenario::{
     AttachmentSpec, CylinderSpec, InitialSpec, Preload, Scenario, ScenarioError, TimeSpec,
 };
 use crate::control::{ControlSettings, CylinderPlan, Manoeuvre, Profile, Segment};
-use crate::model::{Boom, Drive, Formulation, HydraulicCylinder, ModeFamily, Platform};
+use crate::model::{
+    Boom, BulkModulus, Drive, Formulation, HydraulicCylinder, ModeFamily, Platform,
+};
 use crate::solve::SolverSettings;
 
 /// Names and one-line descriptions of the presets.
-pub const PRESETS: [(&str, &str); 6] = [
+pub const PRESETS: [(&str, &str); 7] = [
     (
         "free",
         "the paper's arm without cylinders falling under gravity for 1 s: total energy must stay constant; falling, it exceeds the platform speed, acceleration and residual-vibration limits on purpose",
@@ -32,6 +36,10 @@ pub const PRESETS: [(&str, &str); 6] = [
     (
         "estop",
         "the luffing motion stopped abruptly half way (valves closed at 3.5 s); 5 s after the stop; the stop exceeds the platform speed, acceleration and residual-vibration limits on purpose",
+    ),
+    (
+        "articulating",
+        "a three-section articulating platform (5 m riser, 9 m main boom, 2.5 m jib, 230 kg basket) on three hydraulic drives with pressure-dependent oil, started at rest by the hydraulic static start: the main boom is raised 15 degrees in 6 s (quintic) while the jib keeps its absolute angle and the riser holds; 5 s of residual vibration after; the basket rises at up to 0.67 m/s, above the 0.4 m/s limit",
     ),
 ];
 
@@ -155,6 +163,123 @@ fn manoeuvre_scenario(
     s
 }
 
+/// The point at `at` (m) along boom `boom` (0-based) of a rigid arm of `lengths` (m) at the
+/// absolute angles `theta` (rad), boom 1 hinged at the origin.
+fn point_on(lengths: &[f64], theta: &[f64], boom: usize, at: f64) -> [f64; 2] {
+    let mut p = [0.0, 0.0];
+    for k in 0..boom {
+        p[0] += lengths[k] * theta[k].cos();
+        p[1] += lengths[k] * theta[k].sin();
+    }
+    [p[0] + at * theta[boom].cos(), p[1] + at * theta[boom].sin()]
+}
+
+/// The three-section articulating platform: riser, main boom and jib of welded steel boxes
+/// (EI from 300x200x6, 250x200x5 and 150x150x5 mm sections), each lifted by a cylinder with a
+/// proportional valve, flow feed-forward and pressure-dependent oil (1/a = 1.43e9 Pa at 0,
+/// 1.48e9 Pa at 100 bar). The cylinders are sized so that the holding pressures stay near
+/// 100 bar, and each is closed 0.35 m below its initial length (1 m stroke).
+fn articulating() -> Scenario {
+    let name = "articulating";
+    let mut s = seed_scenario(name, 12.0, Some(Preload::Hold));
+    s.formulation = Formulation::Full;
+    s.time.dt_out = 2e-3;
+    s.platform = Platform { mass: 230.0 };
+    let boom = |length, mass, bending_stiffness| Boom {
+        length,
+        mass,
+        bending_stiffness,
+        modes: 2,
+        mode_family: ModeFamily::PinnedPinnedSine,
+        damping_ratio: 0.02,
+        correction_modes: false,
+        section: None,
+    };
+    s.booms = vec![
+        boom(5.0, 900.0, 4.0e7),
+        boom(9.0, 800.0, 2.5e7),
+        boom(2.5, 200.0, 5.0e6),
+    ];
+    let theta = [1.75, 0.35, -0.3];
+    s.initial.theta = theta.to_vec();
+    s.initial.dtheta = vec![0.0; 3];
+    s.initial.at_equilibrium = true;
+    let lengths: Vec<f64> = s.booms.iter().map(|b| b.length).collect();
+    let on = |boom: usize, at: f64| AttachmentSpec {
+        ground: None,
+        boom: Some(boom),
+        at: Some(at),
+    };
+    let ground = [0.9, -0.5];
+    // (base, rod, base point, rod point, bore, rod diameter), booms 1-based in the specs.
+    let cylinders = [
+        (
+            AttachmentSpec {
+                ground: Some(ground),
+                ..Default::default()
+            },
+            on(1, 1.8),
+            ground,
+            point_on(&lengths, &theta, 0, 1.8),
+            0.125,
+            0.070,
+        ),
+        (
+            on(1, 3.5),
+            on(2, 1.5),
+            point_on(&lengths, &theta, 0, 3.5),
+            point_on(&lengths, &theta, 1, 1.5),
+            0.110,
+            0.063,
+        ),
+        (
+            on(2, 7.8),
+            on(3, 0.8),
+            point_on(&lengths, &theta, 1, 7.8),
+            point_on(&lengths, &theta, 2, 0.8),
+            0.080,
+            0.045,
+        ),
+    ];
+    let area = |d: f64| std::f64::consts::PI * d * d / 4.0;
+    s.cylinders = cylinders
+        .into_iter()
+        .map(|(base, rod, a, b, bore, rod_diameter)| {
+            let length = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+            let mut h = HydraulicCylinder::typical(
+                area(bore),
+                area(bore) - area(rod_diameter),
+                ((length - 0.35) * 1e3).round() / 1e3,
+                1.0,
+            );
+            h.flow_feedforward = Some(true);
+            h.bulk_modulus = BulkModulus::Polynomial {
+                a: 7.0e-10,
+                b: -1.0e-18,
+            };
+            CylinderSpec {
+                base,
+                rod,
+                preload: Preload::Hold,
+                stiffness: None,
+                damping: None,
+                piston_mass: 30.0,
+                free_length: None,
+                locked_stiffness: None,
+                drive: Drive::Hydraulic(h),
+            }
+        })
+        .collect();
+    s.manoeuvre = Some(Manoeuvre {
+        cylinders: vec![Vec::new(), turn(0.5, 15.0, 6.0), turn(0.5, -15.0, 6.0)]
+            .into_iter()
+            .map(|segments| CylinderPlan { segments })
+            .collect(),
+        stop_time: None,
+    });
+    s
+}
+
 /// Hold for `rest` seconds, then change the joint angle by `degrees` over `duration` (quintic).
 fn turn(rest: f64, degrees: f64, duration: f64) -> Vec<Segment> {
     vec![
@@ -206,6 +331,7 @@ pub fn preset(name: &str) -> Result<Scenario, ScenarioError> {
             [turn(0.5, -20.0, 6.0), turn(0.5, 20.0, 6.0)],
             Some(3.5),
         )),
+        "articulating" => Ok(articulating()),
         other => Err(ScenarioError::UnknownPreset {
             name: other.to_string(),
             expected: PRESETS

@@ -450,3 +450,63 @@ fn active_damping_and_flow_feedforward_do_their_jobs() {
         "flow feed-forward {flow} m, fixed gain {fixed} m"
     );
 }
+
+/// An open-loop spool command on an open-centre orifice valve without spool lag starts at rest:
+/// the static start puts the spool at the holding position (not the centre) with the pressures
+/// that carry the load, so before the first nonzero offset (at 1 s) nothing moves. Measured:
+/// the joint rates stay below 1e-7 rad/s over that second (the solver's atol of 1e-9 on the
+/// states bounds the drift per step; 1e-6 rad/s is 4 orders below the 2e-2 rad/s the offset
+/// then causes, checked too, so the test fails on a start off the holding spool, whose
+/// open-centre flow of ~1e-5 m^3/s moves the boom at ~1e-3 rad/s at once).
+#[test]
+fn an_open_loop_command_starts_at_rest_on_its_holding_spool() {
+    use crate::model::{OpenLoopCommand, OrificeValve, Valve};
+    let mut s = crate::study::preset("articulating").unwrap();
+    s.manoeuvre = None;
+    s.time.t_end = 1.6;
+    s.time.dt_out = 0.01;
+    let Drive::Hydraulic(h) = &mut s.cylinders[1].drive else {
+        panic!("articulating has hydraulic drives")
+    };
+    h.flow_feedforward = None;
+    h.position_gain = None;
+    h.velocity_feedforward = None;
+    h.valve_time_constant = 0.0;
+    let rising = vec![[-0.02, 0.0], [1.0, 4e-5]];
+    let falling = vec![[-1.0, 4e-5], [0.02, 0.0]];
+    h.valve = Valve::Orifice(OrificeValve {
+        discharge_coefficient: 0.7,
+        oil_density: 870.0,
+        pa: rising.clone(),
+        at: falling.clone(),
+        pb: falling,
+        bt: rising,
+    });
+    h.command = Some(OpenLoopCommand {
+        offsets: vec![[0.0, 0.0], [1.0, 0.0], [1.2, 0.2]],
+    });
+    let outcome = crate::study::run::run(&s, "test", &mut crate::study::run::quiet).unwrap();
+    let start = &outcome.hydraulic_start;
+    assert_eq!(start.len(), 3);
+    assert_eq!(start[1].cylinder, 2);
+    assert!(start[1].holding_spool > 1e-3, "{:?}", start[1]);
+    let r = &outcome.run.results;
+    let mut before: f64 = 0.0;
+    let mut after: f64 = 0.0;
+    for i in 0..r.len() {
+        let rate = r.booms[1].angular_velocity[i] - r.booms[0].angular_velocity[i];
+        if r.time[i] < 1.0 {
+            before = before.max(rate.abs());
+        } else {
+            after = after.max(rate.abs());
+        }
+    }
+    assert!(
+        before < 1e-6,
+        "joint 2 moves at {before} rad/s before the command"
+    );
+    assert!(
+        after > 1e-2,
+        "the command moves joint 2 at only {after} rad/s"
+    );
+}
