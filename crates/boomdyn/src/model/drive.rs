@@ -12,6 +12,10 @@ use serde::{Deserialize, Serialize};
 ///
 /// The unit-like variants are empty struct variants so that unknown fields next to their
 /// `kind` are refused, as everywhere else in a scenario.
+///
+/// The hydraulic variant is large (its parameters and valve tables inline); there is one drive
+/// per cylinder and the right-hand side matches on it at every evaluation, so it is not boxed.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Drive {
@@ -448,7 +452,7 @@ impl BulkModulus {
                     points.push(vertex);
                 }
                 let denominator_ok = a + 2.0 * b * ceiling > 0.0;
-                if !denominator_ok || points.iter().any(|&p| !(numerator(p) > 0.0)) {
+                if !denominator_ok || points.iter().any(|&p| numerator(p) <= 0.0) {
                     return Err(ModelError::Invalid {
                         field: f("b"),
                         message: format!(

@@ -163,7 +163,8 @@ const fn hyd(
 }
 
 /// What omitting a field of the entrained-air fluid means.
-const AIR_FORM: &str = "required in the entrained-air form { oil, air_fraction, polytropic_exponent }";
+const AIR_FORM: &str =
+    "required in the entrained-air form { oil, air_fraction, polytropic_exponent }";
 
 /// Every field of a scenario file, in the order of the file.
 pub const FIELDS: &[FieldDoc] = &[
