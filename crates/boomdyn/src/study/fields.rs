@@ -162,6 +162,10 @@ const fn hyd(
     f(path, unit, doc, Value(default), allowed)
 }
 
+/// What omitting a field of the entrained-air fluid means.
+const AIR_FORM: &str =
+    "required in the entrained-air form { oil, air_fraction, polytropic_exponent }";
+
 /// Every field of a scenario file, in the order of the file.
 pub const FIELDS: &[FieldDoc] = &[
     f("name", "", "Short name (the preset's name, or free text)", Value("\"\""), Allowed::Any),
@@ -381,9 +385,102 @@ pub const FIELDS: &[FieldDoc] = &[
     ),
     f("cylinders[].drive.closed_length", "m", "Length between the attachment points with the piston at the bottom", Required, Positive),
     f("cylinders[].drive.stroke", "m", "Usable stroke: end stops at closed_length and closed_length + stroke", Required, Positive),
-    hyd("cylinders[].drive.dead_volume_piston", "m^3", "Oil volume of chamber A at zero stroke, hoses and valve ports included", "0.001", Positive),
-    hyd("cylinders[].drive.dead_volume_rod", "m^3", "Oil volume of chamber B at full stroke, hoses included", "0.001", Positive),
-    hyd("cylinders[].drive.bulk_modulus", "Pa", "Effective bulk modulus beta: mineral oil 1.5e9, lowered by hoses and air", "1000000000.0", Positive),
+    hyd("cylinders[].drive.dead_volume_piston", "m^3", "Oil volume of chamber A at zero stroke, hoses and valve ports included; 0 allowed (the chamber is then floored at the oil of 1 mm of stroke)", "0.001", NonNegative),
+    hyd("cylinders[].drive.dead_volume_rod", "m^3", "Oil volume of chamber B at full stroke, hoses included; 0 allowed (floored as for A)", "0.001", NonNegative),
+    hyd(
+        "cylinders[].drive.bulk_modulus",
+        "Pa",
+        "Effective bulk modulus beta: a number (mineral oil 1.5e9, lowered by hoses and air), { a, b } for beta(p) = (1 + a p + b p^2) / (a + 2 b p), or { oil, air_fraction, polytropic_exponent } for oil with entrained air (docs/drives.md); pressure-dependent laws are evaluated at the gauge pressure clamped to [0, 2 max(supply, relief)]",
+        "1000000000.0",
+        Allowed::Text("a finite number > 0, or one of the two tables"),
+    ),
+    f("cylinders[].drive.bulk_modulus.a", "1/Pa", "a of the volume law V0 / (1 + a p + b p^2); 1/a is the modulus at p = 0 (1/1.5e9 = 6.7e-10)", Required, Positive),
+    f(
+        "cylinders[].drive.bulk_modulus.b",
+        "1/Pa^2",
+        "b of the volume law V0 / (1 + a p + b p^2)",
+        Required,
+        Allowed::Text("a finite number with 1 + a p + b p^2 > 0 and a + 2 b p > 0 for p from 0 to twice the higher of supply and relief pressure"),
+    ),
+    f("cylinders[].drive.bulk_modulus.oil", "Pa", "Modulus of the air-free oil (mineral oil 1.5e9)", Text(AIR_FORM), Positive),
+    f(
+        "cylinders[].drive.bulk_modulus.air_fraction",
+        "",
+        "Volume fraction of free air at atmospheric pressure (101325 Pa absolute)",
+        Text(AIR_FORM),
+        Allowed::Text("a volume fraction >= 0 and < 1"),
+    ),
+    f(
+        "cylinders[].drive.bulk_modulus.polytropic_exponent",
+        "",
+        "Polytropic exponent n of the air, P V^n = const: 1 isothermal (slow), 1.4 adiabatic (fast)",
+        Text(AIR_FORM),
+        Allowed::Text("a number from 1 (isothermal) to 1.4 (adiabatic)"),
+    ),
+    f(
+        "cylinders[].drive.valve",
+        "",
+        "The valve: { kind = \"proportional\" } (critical centre, rated_flow and rated_pressure_drop) or { kind = \"orifice\", discharge_coefficient, oil_density, pa, at, pb, bt } (four metering edges, Q = c_d a sqrt(2 dp / rho))",
+        Value("{ kind = \"proportional\" }"),
+        Allowed::Any,
+    ),
+    f(
+        "cylinders[].drive.valve.kind",
+        "",
+        "Valve kind: proportional = today's critical-centre valve, orifice = four tabulated metering edges",
+        Required,
+        Allowed::Text("\"proportional\" or \"orifice\""),
+    ),
+    f(
+        "cylinders[].drive.valve.discharge_coefficient",
+        "",
+        "Discharge coefficient c_d of every edge (sharp edges: 0.6-0.7)",
+        Required,
+        Allowed::Text("a number > 0 and <= 1"),
+    ),
+    f("cylinders[].drive.valve.oil_density", "kg/m^3", "Oil density rho (mineral oil 870)", Required, Positive),
+    f(
+        "cylinders[].drive.valve.pa",
+        "m^2",
+        "Edge P->A: [spool position, opening area] pairs, spool positions strictly increasing, linear between, constant outside",
+        Required,
+        Allowed::Text("at least one pair, finite, the first column strictly increasing, areas >= 0"),
+    ),
+    f(
+        "cylinders[].drive.valve.at",
+        "m^2",
+        "Edge A->T, as pa",
+        Required,
+        Allowed::Text("at least one pair, finite, the first column strictly increasing, areas >= 0"),
+    ),
+    f(
+        "cylinders[].drive.valve.pb",
+        "m^2",
+        "Edge P->B, as pa",
+        Required,
+        Allowed::Text("at least one pair, finite, the first column strictly increasing, areas >= 0"),
+    ),
+    f(
+        "cylinders[].drive.valve.bt",
+        "m^2",
+        "Edge B->T, as pa",
+        Required,
+        Allowed::Text("at least one pair, finite, the first column strictly increasing, areas >= 0"),
+    ),
+    f(
+        "cylinders[].drive.command",
+        "",
+        "Open-loop spool command instead of the position controller: { offsets = [[t, offset], ...] }, offsets from the holding spool position of the static start",
+        Text("none: the position controller commands the valve"),
+        Allowed::Any,
+    ),
+    f(
+        "cylinders[].drive.command.offsets",
+        "s, 1",
+        "[t, spool offset] pairs: linear between, constant before the first and after the last; the command (holding spool + offset) is saturated to [-1, 1]",
+        Required,
+        Allowed::Text("at least one pair, finite, t >= 0 strictly increasing"),
+    ),
     hyd("cylinders[].drive.supply_pressure", "Pa", "Supply pressure p_S (200 bar)", "20000000.0", Positive),
     hyd(
         "cylinders[].drive.tank_pressure",
@@ -392,9 +489,9 @@ pub const FIELDS: &[FieldDoc] = &[
         "0.0",
         Allowed::Text("a finite number >= 0, below supply_pressure"),
     ),
-    hyd("cylinders[].drive.rated_flow", "m^3/s", "Valve flow at full opening and rated_pressure_drop across one land (60 l/min)", "0.001", Positive),
-    hyd("cylinders[].drive.rated_pressure_drop", "Pa", "Pressure drop across one land at which rated_flow is specified", "3500000.0", Positive),
-    hyd("cylinders[].drive.valve_time_constant", "s", "Time constant of the first-order spool dynamics", "0.015", Positive),
+    hyd("cylinders[].drive.rated_flow", "m^3/s", "Valve flow at full opening and rated_pressure_drop across one land (60 l/min); proportional valve only", "0.001", Positive),
+    hyd("cylinders[].drive.rated_pressure_drop", "Pa", "Pressure drop across one land at which rated_flow is specified; proportional valve only", "3500000.0", Positive),
+    hyd("cylinders[].drive.valve_time_constant", "s", "Time constant of the first-order spool dynamics; 0: the spool follows the command at once", "0.015", NonNegative),
     hyd("cylinders[].drive.regularization_pressure", "Pa", "Pressure drop below which the orifice law sqrt(dp) turns linear", "100000.0", Positive),
     hyd("cylinders[].drive.leakage", "m^3/(s Pa)", "Internal leakage from A to B per pressure difference", "1e-12", NonNegative),
     hyd("cylinders[].drive.viscous_friction", "N s/m", "Viscous friction coefficient of the seals", "2000.0", NonNegative),
@@ -404,20 +501,26 @@ pub const FIELDS: &[FieldDoc] = &[
     hyd("cylinders[].drive.end_stop_damping", "N s/m", "Contact damping of the end stops, faded in over the first 0.1 mm", "2000000.0", NonNegative),
     hyd("cylinders[].drive.relief_pressure", "Pa", "Cracking pressure of the relief valve of each chamber", "25000000.0", Positive),
     hyd("cylinders[].drive.relief_gain", "m^3/(s Pa)", "Relief flow per pressure above cracking", "1e-9", NonNegative),
-    hyd("cylinders[].drive.position_gain", "1/m", "Position gain: valve opening per metre of stroke error", "4.0", NonNegative),
-    hyd(
-        "cylinders[].drive.velocity_feedforward",
-        "s/m",
-        "Valve opening per m/s of reference rate, when flow_feedforward is off",
-        "5.0",
+    f(
+        "cylinders[].drive.position_gain",
+        "1/m",
+        "Position gain: valve opening per metre of stroke error; refused beside command",
+        Text("4.0 (none with command)"),
         NonNegative,
     ),
-    hyd(
+    f(
+        "cylinders[].drive.velocity_feedforward",
+        "s/m",
+        "Valve opening per m/s of reference rate, when flow_feedforward is off; refused beside command",
+        Text("5.0 (none with command)"),
+        NonNegative,
+    ),
+    f(
         "cylinders[].drive.flow_feedforward",
         "",
-        "Feed-forward by the inverse valve model instead of velocity_feedforward",
-        "false",
-        Allowed::Text("true or false"),
+        "Feed-forward by the inverse valve model instead of velocity_feedforward; proportional valve only, refused beside command",
+        Text("false"),
+        Allowed::Text("true or false; true only with the proportional valve"),
     ),
     hyd(
         "cylinders[].drive.rod_pressure",
