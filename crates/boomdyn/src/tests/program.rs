@@ -12,9 +12,23 @@ use crate::solve::{Method, OutputGrid};
 use crate::study::preset;
 
 /// The seed arm (2 modes per boom) with its second cylinder driven by `drive` ("passive",
-/// "stroke" or "hydraulic", the hydraulic one mid-stroke at `z` with a stroke of `stroke`).
+/// "stroke" or "hydraulic", the hydraulic one mid-stroke at `z` with a stroke of `stroke`), and
+/// a point mass with rotary inertia on boom 2 and a sprung, damped joint 2, so that the
+/// tangent-angle terms (atan, 1 / (1 + s^2)) are traced too.
 fn arm(drive: &str, formulation: Formulation, z: &[f64], stroke: f64) -> Model {
     let mut arm = Arm::seed(2, [2e4, 1e4]);
+    arm.point_masses.push(crate::model::PointMass {
+        boom: 1,
+        abscissa: 5.5,
+        mass: 60.0,
+        inertia: 20.0,
+    });
+    arm.joints.push(crate::model::JointLaw {
+        joint: 1,
+        stiffness: 2e4,
+        damping: 500.0,
+        reference_angle: -1.5,
+    });
     match drive {
         "stroke" => arm.cylinders[1].drive = Drive::Stroke {},
         "hydraulic" => {
