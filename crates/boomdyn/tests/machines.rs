@@ -168,3 +168,28 @@ fn point_masses_and_joints_are_refused_by_field() {
     let e = scenario(&bare).validate("t").unwrap_err().to_string();
     assert!(e.contains("booms[2].mass") && e.contains("singular"), "{e}");
 }
+
+/// The modal analysis holds the driven joints and lets the free link hang: its lowest mode is
+/// the load's pendulum, sqrt(m g d / I_O) / (2 pi) with I_O = m d^2 + J = 0.4004 Hz here, and its
+/// damping ratio that of the joint damper, c / (2 sqrt(m g d I_O)). The crane above the pin
+/// moves a little with the load (the two nearest modes are 4 and 24 times higher), which shifts
+/// both by well under 2 %.
+#[test]
+fn the_free_links_pendulum_is_the_lowest_mode_with_its_damper_s_damping() {
+    use boomdyn::analysis::CylinderModel;
+    let (m, j, d, g, c): (f64, f64, f64, f64, f64) = (800.0, 60.0, 1.5, 9.81, 200.0);
+    let s = Scenario::preset("knuckle").unwrap();
+    let analysis =
+        boomdyn::study::modes::modes(&s, "knuckle", None, CylinderModel::Locked).unwrap();
+    let first = &analysis.modes[0];
+    let io = m * d * d + j;
+    let f = (m * g * d / io).sqrt() / (2.0 * std::f64::consts::PI);
+    let zeta = c / (2.0 * (m * g * d * io).sqrt());
+    let found = first.frequency_hz.unwrap();
+    assert!((found / f - 1.0).abs() < 0.02, "{found} Hz against {f} Hz");
+    assert!(
+        (first.damping_ratio / zeta - 1.0).abs() < 0.02,
+        "{} against {zeta}",
+        first.damping_ratio
+    );
+}

@@ -63,7 +63,7 @@ impl HydraulicCylinder {
     }
 
     /// The smallest chamber volumes (V_A, V_B) (m^3): 1 % of the dead volume, or with no dead
-    /// volume the oil of [`ZERO_DEAD_VOLUME_STROKE`] of stroke, A x 1 mm.
+    /// volume the oil of `ZERO_DEAD_VOLUME_STROKE` of stroke, A x 1 mm.
     pub fn volume_floors(&self) -> [f64; 2] {
         let floor = |dead: f64, area: f64| {
             if dead > 0.0 {

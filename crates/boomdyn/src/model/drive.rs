@@ -1,7 +1,7 @@
 //! How a cylinder is driven: the seed's passive law, an ideal stroke servo, or a
 //! valve-controlled differential cylinder with its oil columns (SI units throughout).
 //!
-//! The hydraulic equations themselves are in [`crate::dynamics::hydraulics`]; this module only
+//! The hydraulic equations themselves are in `dynamics::hydraulics`; this module only
 //! holds the parameters (cylinder, valve, fluid, open-loop command), their typical values for
 //! an arm of the seed's size, and their checks.
 
@@ -77,7 +77,7 @@ pub struct HydraulicCylinder {
     pub stroke: f64,
     /// Oil volume of chamber A at zero stroke, hoses and valve ports included (m^3); 0 allowed
     /// (the chamber volume is then floored at the oil of 1 mm of stroke, see
-    /// [`crate::dynamics::hydraulics`]).
+    /// `dynamics::hydraulics`).
     #[serde(default = "typical::dead_volume")]
     pub dead_volume_piston: f64,
     /// Oil volume of chamber B at full stroke, hoses included (m^3); 0 allowed as for A.
@@ -416,7 +416,7 @@ pub enum BulkModulus {
         b: f64,
     },
     /// Oil with entrained air: `{ oil, air_fraction, polytropic_exponent }`, the effective
-    /// modulus of [`crate::dynamics::hydraulics`] (Merritt's mixture law with polytropic air).
+    /// modulus of `dynamics::hydraulics` (Merritt's mixture law with polytropic air).
     EntrainedAir {
         /// Modulus of the air-free oil (Pa).
         oil: f64,
@@ -571,7 +571,7 @@ impl<'de> Deserialize<'de> for BulkModulus {
 }
 
 /// A piecewise-linear table of (x, y) pairs, x strictly increasing: linear between the points,
-/// constant outside (evaluated by [`crate::dynamics::hydraulics::piecewise_linear`]).
+/// constant outside (evaluated by `dynamics::hydraulics::piecewise_linear`).
 pub type Table = Vec<[f64; 2]>;
 
 /// Check a table under `field`: at least one point, finite, x strictly increasing, y >= 0 when

@@ -32,13 +32,15 @@ pub enum ModesError {
         /// Booms.
         expected: usize,
     },
-    /// Holding a pose needs one cylinder per boom.
-    #[error("holding a pose needs one cylinder per boom: the scenario has {cylinders} cylinders for {booms} booms")]
+    /// Holding a pose needs one cylinder per driven joint (a joint no cylinder spans is free).
+    #[error("holding a pose needs one cylinder per boom whose joint is not free: the scenario has {cylinders} cylinders for {booms} booms with {free} free joints")]
     CylindersPerBoom {
         /// Cylinders of the scenario.
         cylinders: usize,
         /// Booms.
         booms: usize,
+        /// Joints that no cylinder spans.
+        free: usize,
     },
     /// A map over (theta1, theta2) needs two booms.
     #[error("a frequency map needs at least two booms: it varies theta1 and theta2")]
@@ -81,10 +83,15 @@ fn held_scenario(
         scenario.initial.theta = p.to_vec();
     }
     let prepared = scenario.prepare(origin)?;
-    if prepared.arm.cylinders.len() != prepared.arm.booms.len() {
+    let arm = &prepared.arm;
+    let free = (0..arm.booms.len())
+        .filter(|&k| !crate::analysis::statics::joint_is_driven(arm, k))
+        .count();
+    if arm.cylinders.len() + free != arm.booms.len() {
         return Err(ModesError::CylindersPerBoom {
-            cylinders: prepared.arm.cylinders.len(),
-            booms: prepared.arm.booms.len(),
+            cylinders: arm.cylinders.len(),
+            booms: arm.booms.len(),
+            free,
         });
     }
     Ok((scenario, prepared))
