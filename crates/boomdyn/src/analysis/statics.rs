@@ -117,10 +117,7 @@ pub fn held_pose(
                 " less the {} free joint{} ({}) that hang in their own equilibrium",
                 free.len(),
                 if free.len() == 1 { "" } else { "s" },
-                free.iter()
-                    .map(|k| (k + 1).to_string())
-                    .collect::<Vec<_>>()
-                    .join(", ")
+                numbers(&free)
             )
         };
         return Err(ModelError::HoldUnsolvable {
@@ -155,10 +152,7 @@ pub fn held_pose(
                             "the free joint{} {} found only an unstable balance (at theta = {}): \
                              give the free links a pose near where they hang",
                             if free.len() == 1 { "" } else { "s" },
-                            free.iter()
-                                .map(|k| (k + 1).to_string())
-                                .collect::<Vec<_>>()
-                                .join(", "),
+                            numbers(&free),
                             free.iter()
                                 .map(|&k| format!("{:.4}", p[k]))
                                 .collect::<Vec<_>>()
@@ -174,6 +168,12 @@ pub fn held_pose(
         preloads[j] = solved[col];
     }
     Ok((pose, preloads))
+}
+
+/// Joint numbers from 1, "2, 3", for messages.
+fn numbers(joints: &[usize]) -> String {
+    let n: Vec<String> = joints.iter().map(|k| (k + 1).to_string()).collect();
+    n.join(", ")
 }
 
 /// What Newton found: a stable rest (pose, hold preloads) or an unstable one (pose).
@@ -282,10 +282,7 @@ fn solve_rest(
         reason: format!(
             "Newton found no rest pose of the free joint{} {} in 60 iterations",
             if free.len() == 1 { "" } else { "s" },
-            free.iter()
-                .map(|k| (k + 1).to_string())
-                .collect::<Vec<_>>()
-                .join(", ")
+            numbers(free)
         ),
     })
 }

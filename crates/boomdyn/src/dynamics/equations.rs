@@ -26,11 +26,11 @@
 //! (the Christoffel symbols of M0_ab = C_ab cos(th_a - th_b)), and every evaluation costs O(n^2).
 //! A test checks that both agree to rounding.
 
-use super::kinematics::Jacobian;
+use super::kinematics::{Jacobian, Tangent};
 use super::scalar::{dot, dot_f64, sum, Scalar};
 use super::size::{with_size, Dynamic, Size};
 use super::{CylinderState, DriveInputs, DynamicsError, Workspace};
-use crate::model::{CylinderEnd, Drive, Formulation, Model};
+use crate::model::{CompiledJoint, CylinderEnd, Drive, Formulation, Model};
 use nalgebra::DMatrix;
 
 impl Model {
@@ -369,16 +369,9 @@ impl Model {
             }
         }
         for joint in &self.joints {
-            let outer = self.tangent(&joint.outer, z, zdot);
-            let inner = joint.inner.as_ref().map(|p| (p, self.tangent(p, z, zdot)));
-            let (mut r, mut rate) = (outer.angle, outer.rate);
-            if let Some((_, t)) = &inner {
-                r -= t.angle;
-                rate -= t.rate;
-            }
-            let tau = -(r - joint.reference_angle) * joint.stiffness - rate * joint.damping;
-            let sides =
-                std::iter::once((&joint.outer, outer, 1.0)).chain(inner.map(|(p, t)| (p, t, -1.0)));
+            let (outer, inner, _, _, tau) = self.joint_state(joint, z, zdot);
+            let sides = std::iter::once((&joint.outer, outer, 1.0))
+                .chain(joint.inner.as_ref().zip(inner).map(|(p, t)| (p, t, -1.0)));
             for (point, t, sign) in sides {
                 let b = &self.booms[point.boom];
                 force[b.theta_index] += tau * sign;
@@ -389,20 +382,33 @@ impl Model {
         }
     }
 
+    /// The tangents at both sides of `joint`, its relative rotation r = psi_out - psi_in (rad),
+    /// its rate (rad/s) and the moment tau = -k (r - r0) - d r' on the outer boom (N m).
+    #[allow(clippy::type_complexity)] // one joint's whole state, read by two callers
+    fn joint_state<T: Scalar>(
+        &self,
+        joint: &CompiledJoint,
+        z: &[T],
+        zdot: &[T],
+    ) -> (Tangent<T>, Option<Tangent<T>>, T, T, T) {
+        let outer = self.tangent(&joint.outer, z, zdot);
+        let inner = joint.inner.as_ref().map(|p| self.tangent(p, z, zdot));
+        let (mut r, mut rate) = (outer.angle, outer.rate);
+        if let Some(t) = &inner {
+            r -= t.angle;
+            rate -= t.rate;
+        }
+        let tau = -(r - joint.reference_angle) * joint.stiffness - rate * joint.damping;
+        (outer, inner, r, rate, tau)
+    }
+
     /// The relative rotation r (rad) and its rate (rad/s) of every joint with a spring or
     /// damper, and the moment tau (N m) it applies to the outer boom, at (z, z').
     pub(crate) fn joint_moments(&self, z: &[f64], zdot: &[f64]) -> Vec<(usize, f64, f64, f64)> {
         self.joints
             .iter()
             .map(|joint| {
-                let outer = self.tangent(&joint.outer, z, zdot);
-                let (mut r, mut rate) = (outer.angle, outer.rate);
-                if let Some(p) = &joint.inner {
-                    let t = self.tangent(p, z, zdot);
-                    r -= t.angle;
-                    rate -= t.rate;
-                }
-                let tau = -joint.stiffness * (r - joint.reference_angle) - joint.damping * rate;
+                let (_, _, r, rate, tau) = self.joint_state(joint, z, zdot);
                 (joint.joint, r, rate, tau)
             })
             .collect()

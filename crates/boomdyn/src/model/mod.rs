@@ -22,7 +22,7 @@ pub(crate) use basis::ModeBasis;
 pub(crate) use compiled::mode_count;
 pub(crate) use compiled::validate;
 pub use compiled::{BoomBasis, Model, MAX_MODES};
-pub(crate) use compiled::{CylinderEnd, TangentPoint};
+pub(crate) use compiled::{CompiledJoint, CylinderEnd, TangentPoint};
 pub use drive::{
     typical as typical_hydraulics, BulkModulus, Drive, HydraulicCylinder, OpenLoopCommand,
     OrificeValve, Table, Valve, ATMOSPHERIC_PRESSURE,
