@@ -27,7 +27,7 @@
 //! A test checks that both agree to rounding.
 
 use super::kinematics::{Jacobian, Tangent};
-use super::scalar::{dot, dot_f64, sum, Scalar};
+use super::scalar::{dot, dot_f64, sum, Check, Scalar};
 use super::size::{with_size, Dynamic, Size};
 use super::{CylinderState, DriveInputs, DynamicsError, Workspace};
 use crate::model::{CompiledJoint, CylinderEnd, Drive, Formulation, Model};
@@ -607,7 +607,7 @@ impl Model {
         if constrained > 0 {
             self.add_stroke_constraints(constrained, inputs, ws, out)?;
         }
-        if out.iter().any(|&a| !a.holds(a, |a, _| a.is_finite())) {
+        if out.iter().any(|&a| !a.holds(a, Check::Finite)) {
             return Err(DynamicsError::NonFinite);
         }
         for c in 0..self.cylinders.len() {
@@ -712,9 +712,7 @@ fn cholesky_in_place<T: Scalar, S: Size>(size: S, a: &mut [T]) -> bool {
             d -= column[k] * u;
             column[k] = u;
         }
-        if !d.holds(floor, |d, floor| {
-            !(d.is_nan() || d <= floor || d.is_infinite())
-        }) {
+        if !d.holds(floor, Check::FiniteAbove) {
             return false;
         }
         column[j] = d.recip();

@@ -18,13 +18,36 @@ pub trait Scalar: DualNum<Primitive = f64> + Copy + nalgebra::Scalar {
     fn clamp_real(self, lo: f64, hi: f64) -> Self;
     /// Whether the number is exactly zero, derivative part included (a structural zero).
     fn is_exact_zero(self) -> bool;
-    /// Whether `test` holds for the real parts of `self` and `other`: the decisions of the
+    /// Whether `check` holds for the real parts of `self` and `other`: the decisions of the
     /// equations on values (the definiteness and finiteness tests), named so that the
     /// specialized program (`dynamics::program`) records them as guards instead of
     /// losing them.
     #[inline]
-    fn holds(self, other: Self, test: fn(f64, f64) -> bool) -> bool {
-        test(self.re(), other.re())
+    fn holds(self, other: Self, check: Check) -> bool {
+        check.apply(self.re(), other.re())
+    }
+}
+
+/// A test of the equations on a value (with a second value as its bound), for
+/// [`Scalar::holds`]: a closed list, so that the specialized program can compute every test
+/// as comparisons in its machine code.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Check {
+    /// `a` is finite (`b` is not read).
+    Finite,
+    /// `a` is finite and above `b`, as `!(a.is_nan() || a <= b || a.is_infinite())` (the
+    /// pivot test of the factor: true also for a finite `a` when `b` is NaN).
+    FiniteAbove,
+}
+
+impl Check {
+    /// The outcome for (a, b).
+    #[inline]
+    pub fn apply(self, a: f64, b: f64) -> bool {
+        match self {
+            Check::Finite => a.is_finite(),
+            Check::FiniteAbove => !(a.is_nan() || a <= b || a.is_infinite()),
+        }
     }
 }
 

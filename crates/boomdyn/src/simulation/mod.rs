@@ -158,11 +158,12 @@ impl<T: Scalar> Scratch<T> {
     }
 }
 
-/// Evaluations of the generic right-hand side before a system traces its program: a program
-/// costs about 0.4 ms to trace and, for a structure not compiled before, 6 ms to compile, and
-/// saves roughly 0.1-0.2 us per evaluation (seed arm), so short runs (the rigid twin, a few
-/// hundred evaluations) keep the generic code.
-const PROGRAM_AFTER: u32 = 20_000;
+/// Evaluations of the generic right-hand side (and samples) before a system traces its
+/// program: a program costs about 0.4 ms to trace and, for a structure not compiled before in
+/// the process, 6 ms to compile, and saves roughly 0.1-0.2 us per evaluation (seed arm), so
+/// short runs (the rigid twin, about 1 200 evaluations) keep the generic code, and from a few
+/// thousand on the trace pays for itself (the cases of a sweep share the compiled code).
+const PROGRAM_AFTER: u32 = 5_000;
 
 /// The equations of motion with their drives as a first-order system for the solver.
 pub(crate) struct ArmSystem {
@@ -510,9 +511,12 @@ impl Sampler {
         let z = &x[..nz];
         let r = &mut self.sample;
         r.time = t;
-        let ok = system
-            .derivative(t, x, &mut self.scratch, &mut self.dx)
-            .is_ok();
+        // The program gives the generic code's bits for z'' and the cylinders' lengths, rates
+        // and forces, all that is read of the evaluation here.
+        let ok = system.specialized_derivative(t, x, &mut self.scratch, &mut self.dx)
+            || system
+                .derivative(t, x, &mut self.scratch, &mut self.dx)
+                .is_ok();
         let zddot = |i: usize| if ok { self.dx[nz + i] } else { f64::NAN };
         for (b, boom) in model.booms.iter().zip(&mut r.booms) {
             boom.angle = x[b.theta_index];

@@ -68,8 +68,8 @@ fn inputs<'a>(s: &'a State) -> DriveInputs<'a, f64> {
     }
 }
 
-/// z'' and the cylinder lengths and rates of the program, or None if a guard differed.
-fn run(p: &Program, model: &Model, s: &State) -> Option<(Vec<f64>, Vec<[f64; 2]>)> {
+/// z'' and the cylinder lengths, rates and forces of the program, or None if a guard differed.
+fn run(p: &Program, model: &Model, s: &State) -> Option<(Vec<f64>, Vec<[f64; 3]>)> {
     let nz = model.coordinates();
     let mut registers = p.registers();
     let mut out = vec![0.0; nz];
@@ -82,10 +82,18 @@ fn run(p: &Program, model: &Model, s: &State) -> Option<(Vec<f64>, Vec<[f64; 2]>
         &mut out,
         &mut cylinders,
     )
-    .then(|| (out, cylinders.iter().map(|c| [c.length, c.rate]).collect()))
+    .then(|| {
+        (
+            out,
+            cylinders
+                .iter()
+                .map(|c| [c.length, c.rate, c.force])
+                .collect(),
+        )
+    })
 }
 
-fn generic(model: &Model, s: &State) -> (Vec<f64>, Vec<[f64; 2]>) {
+fn generic(model: &Model, s: &State) -> (Vec<f64>, Vec<[f64; 3]>) {
     let mut ws = Workspace::new(model);
     let mut out = vec![0.0; model.coordinates()];
     model
@@ -93,11 +101,14 @@ fn generic(model: &Model, s: &State) -> (Vec<f64>, Vec<[f64; 2]>) {
         .unwrap();
     (
         out,
-        ws.cylinders.iter().map(|c| [c.length, c.rate]).collect(),
+        ws.cylinders
+            .iter()
+            .map(|c| [c.length, c.rate, c.force])
+            .collect(),
     )
 }
 
-fn bits(r: &(Vec<f64>, Vec<[f64; 2]>)) -> Vec<u64> {
+fn bits(r: &(Vec<f64>, Vec<[f64; 3]>)) -> Vec<u64> {
     r.0.iter()
         .chain(r.1.iter().flatten())
         .map(|x| x.to_bits())
@@ -106,7 +117,7 @@ fn bits(r: &(Vec<f64>, Vec<[f64; 2]>)) -> Vec<u64> {
 
 /// On 200 random states around the traced one (angles within 0.05 rad, modal coordinates,
 /// rates, pressures and stroke references at random), the program gives z'' and the cylinder
-/// lengths and rates of the generic code to the bit, for every formulation and drive, and its
+/// lengths, rates and forces of the generic code to the bit, for every formulation and drive, and its
 /// guards hold on all of them (no end stop is reached, M stays definite).
 #[test]
 fn the_program_is_the_generic_code_on_random_states() {
@@ -171,7 +182,7 @@ fn a_guard_that_differs_hands_the_state_back() {
 }
 
 /// A whole simulation (`hold`, 3 s, dop853: some 80 000 evaluations, the program from the
-/// 20 000th on) gives the same samples to the bit with programs on and off.
+/// 5 000th on) gives the same samples to the bit with programs on and off.
 #[test]
 fn simulations_are_the_same_with_and_without_programs() {
     let mut scenario = preset("hold").unwrap();

@@ -1,22 +1,23 @@
 //! Machine code for a compiled tape, by Cranelift.
 //!
 //! The program becomes one function `fn(inputs, constants: *const f64, outputs: *mut f64) ->
-//! u32` without branches: it loads the inputs, computes every operation in SSA values
-//! (Cranelift allocates the registers), stores the outputs, and returns nonzero if a
-//! comparison guard came out otherwise than at the trace. The constants are read from memory
-//! where they are used (as Cranelift reads its own constants from a pool), so that models that
+//! u32` without branches: it computes every operation in SSA values (Cranelift allocates the
+//! registers), stores the outputs, and returns nonzero if a guard came out otherwise than at
+//! the trace. The operations come in tape order; each output is stored and each guard tested
+//! as soon as its values exist. Inputs and constants are read from memory where
+//! they are used (as Cranelift reads its own constants from a pool), so that models that
 //! differ only in their data (the cases of a sweep) share one machine code: [`Machine::get`]
 //! keeps the code of every program structure it compiled (compiling costs about 6 ms, tracing
 //! 0.4 ms, on the seed arm). The arithmetic is the tape's, operation for operation:
 //! add, subtract, multiply, divide, negate, square root and absolute value are single IEEE
 //! instructions (the same bits as Rust's f64 operations, no fused multiply-add); every other
 //! function (sin, cos, tanh, max, clamp, ...) calls the Rust f64 function through a wrapper, so
-//! that its bits and its NaN rules are Rust's. Guards whose test is an arbitrary function
-//! ([`crate::dynamics::Scalar::holds`]) store their operands after the outputs; the caller
-//! evaluates them.
+//! that its bits and its NaN rules are Rust's. Every guard is a comparison, the checks of
+//! [`crate::dynamics::Scalar::holds`] included (`Check::Finite` as |a| != inf, ordered).
 
 use super::record::{Fun, Fun2};
 use super::run::{Code, Ins, Test};
+use crate::dynamics::scalar::Check;
 use cranelift_codegen::ir::{
     condcodes::FloatCC, types, AbiParam, InstBuilder, MemFlagsData, Value,
 };
@@ -171,91 +172,103 @@ impl Machine {
         let memory = MemFlagsData::trusted();
         let offset = |k: usize| i32::try_from(8 * k).ok();
 
-        // Inputs and results are SSA values; a constant is loaded where it is used.
-        let mut values: Vec<Option<Value>> = Vec::with_capacity(code.registers_len());
-        for k in 0..code.inputs() {
-            values.push(Some(b.ins().load(types::F64, memory, inputs, offset(k)?)));
-        }
-        values.resize(code.inputs() + code.constants().len(), None);
-        let first_constant = code.inputs();
+        // Results are SSA values; an input or a constant is loaded from memory where it is
+        // used (x86 folds such a load into the operation), so that only computed values take
+        // registers.
+        let first = code.inputs() + code.constants().len();
+        let mut values: Vec<Option<Value>> = vec![None; code.registers_len()];
         let read = |b: &mut FunctionBuilder, values: &[Option<Value>], i: u32| -> Option<Value> {
-            match values[i as usize] {
+            let i = i as usize;
+            match values[i] {
                 Some(v) => Some(v),
+                None if i < code.inputs() => {
+                    Some(b.ins().load(types::F64, memory, inputs, offset(i)?))
+                }
                 None => {
-                    let k = i as usize - first_constant;
+                    let k = i - code.inputs();
                     Some(b.ins().load(types::F64, memory, constants, offset(k)?))
                 }
             }
         };
-        for ins in code.instructions() {
-            let operands = match *ins {
-                Ins::Add(a, c)
-                | Ins::Sub(a, c)
-                | Ins::Mul(a, c)
-                | Ins::Div(a, c)
-                | Ins::Fun2(_, a, c) => [a, c],
-                Ins::Neg(a) | Ins::Fun(_, a) | Ins::Clamp(a, ..) => [a, a],
-            };
-            let (va, vc) = (
-                read(&mut b, &values, operands[0])?,
-                read(&mut b, &values, operands[1])?,
-            );
-            let x = |i: u32| if i == operands[0] { va } else { vc };
-            let v = match *ins {
-                Ins::Add(a, c) => b.ins().fadd(x(a), x(c)),
-                Ins::Sub(a, c) => b.ins().fsub(x(a), x(c)),
-                Ins::Mul(a, c) => b.ins().fmul(x(a), x(c)),
-                Ins::Div(a, c) => b.ins().fdiv(x(a), x(c)),
-                Ins::Neg(a) => b.ins().fneg(x(a)),
-                Ins::Fun(Fun::Sqrt, a) => b.ins().sqrt(x(a)),
-                Ins::Fun(Fun::Abs, a) => b.ins().fabs(x(a)),
-                // f64::recip is 1 / x.
-                Ins::Fun(Fun::Recip, a) => {
-                    let one = b.ins().f64const(1.0);
-                    b.ins().fdiv(one, x(a))
-                }
-                Ins::Fun(f, a) => {
-                    let which = b.ins().iconst(types::I32, f as i64);
-                    let call = b.ins().call(r1, &[which, x(a)]);
-                    b.inst_results(call)[0]
-                }
-                Ins::Fun2(f, a, c) => {
-                    let which = b.ins().iconst(types::I32, f as i64);
-                    let call = b.ins().call(r2, &[which, x(a), x(c)]);
-                    b.inst_results(call)[0]
-                }
-                Ins::Clamp(a, lo, hi) => {
-                    let (lo, hi) = (b.ins().f64const(lo), b.ins().f64const(hi));
-                    let call = b.ins().call(rc, &[x(a), lo, hi]);
-                    b.inst_results(call)[0]
-                }
-            };
-            values.push(Some(v));
-        }
-        for (k, &o) in code.outputs().iter().enumerate() {
-            let v = read(&mut b, &values, o)?;
-            b.ins().store(memory, v, outputs, offset(k)?);
-        }
-        let mut stored = code.outputs().len();
+        let events = events(code);
         let mut mismatch = b.ins().iconst(types::I8, 0);
-        for g in code.guard_list() {
-            let (a, c) = (read(&mut b, &values, g.a)?, read(&mut b, &values, g.b)?);
-            let condition = match g.test {
-                Test::Eq => FloatCC::Equal,
-                Test::Lt => FloatCC::LessThan,
-                Test::Le => FloatCC::LessThanOrEqual,
-                Test::Gt => FloatCC::GreaterThan,
-                Test::Ge => FloatCC::GreaterThanOrEqual,
-                Test::Holds(_) => {
-                    b.ins().store(memory, a, outputs, offset(stored)?);
-                    b.ins().store(memory, c, outputs, offset(stored + 1)?);
-                    stored += 2;
-                    continue;
+        for step in 0..=code.instructions().len() {
+            if let Some(k) = step.checked_sub(1) {
+                let ins = code.instructions()[k];
+                let operands = operands(ins);
+                let (va, vc) = (
+                    read(&mut b, &values, operands[0])?,
+                    read(&mut b, &values, operands[1])?,
+                );
+                let x = |i: u32| if i == operands[0] { va } else { vc };
+                let v = match ins {
+                    Ins::Add(a, c) => b.ins().fadd(x(a), x(c)),
+                    Ins::Sub(a, c) => b.ins().fsub(x(a), x(c)),
+                    Ins::Mul(a, c) => b.ins().fmul(x(a), x(c)),
+                    Ins::Div(a, c) => b.ins().fdiv(x(a), x(c)),
+                    Ins::Neg(a) => b.ins().fneg(x(a)),
+                    Ins::Fun(Fun::Sqrt, a) => b.ins().sqrt(x(a)),
+                    Ins::Fun(Fun::Abs, a) => b.ins().fabs(x(a)),
+                    // f64::recip is 1 / x.
+                    Ins::Fun(Fun::Recip, a) => {
+                        let one = b.ins().f64const(1.0);
+                        b.ins().fdiv(one, x(a))
+                    }
+                    Ins::Fun(f, a) => {
+                        let which = b.ins().iconst(types::I32, f as i64);
+                        let call = b.ins().call(r1, &[which, x(a)]);
+                        b.inst_results(call)[0]
+                    }
+                    Ins::Fun2(f, a, c) => {
+                        let which = b.ins().iconst(types::I32, f as i64);
+                        let call = b.ins().call(r2, &[which, x(a), x(c)]);
+                        b.inst_results(call)[0]
+                    }
+                    Ins::Clamp(a, lo, hi) => {
+                        let (lo, hi) = (b.ins().f64const(lo), b.ins().f64const(hi));
+                        let call = b.ins().call(rc, &[x(a), lo, hi]);
+                        b.inst_results(call)[0]
+                    }
+                };
+                values[first + k] = Some(v);
+            }
+            for event in &events[step] {
+                match *event {
+                    Event::Store(slot, register) => {
+                        let v = read(&mut b, &values, register)?;
+                        b.ins().store(memory, v, outputs, offset(slot)?);
+                    }
+                    Event::Guard(g) => {
+                        let g = code.guard_list()[g];
+                        let (a, c) = (read(&mut b, &values, g.a)?, read(&mut b, &values, g.b)?);
+                        let mut compare = |condition, x, y| b.ins().fcmp(condition, x, y);
+                        let outcome = match g.test {
+                            Test::Eq => compare(FloatCC::Equal, a, c),
+                            Test::Lt => compare(FloatCC::LessThan, a, c),
+                            Test::Le => compare(FloatCC::LessThanOrEqual, a, c),
+                            Test::Gt => compare(FloatCC::GreaterThan, a, c),
+                            Test::Ge => compare(FloatCC::GreaterThanOrEqual, a, c),
+                            // Finite: |a| is ordered and not infinity.
+                            Test::Holds(Check::Finite) => {
+                                let (magnitude, infinity) =
+                                    (b.ins().fabs(a), b.ins().f64const(f64::INFINITY));
+                                b.ins().fcmp(FloatCC::OrderedNotEqual, magnitude, infinity)
+                            }
+                            // Finite and not (a <= b): a > b or b is NaN.
+                            Test::Holds(Check::FiniteAbove) => {
+                                let (magnitude, infinity) =
+                                    (b.ins().fabs(a), b.ins().f64const(f64::INFINITY));
+                                let finite =
+                                    b.ins().fcmp(FloatCC::OrderedNotEqual, magnitude, infinity);
+                                let above = b.ins().fcmp(FloatCC::UnorderedOrGreaterThan, a, c);
+                                b.ins().band(finite, above)
+                            }
+                        };
+                        let differs = b.ins().bxor_imm_u(outcome, i64::from(g.expected));
+                        mismatch = b.ins().bor(mismatch, differs);
+                    }
                 }
-            };
-            let outcome = b.ins().fcmp(condition, a, c);
-            let differs = b.ins().bxor_imm_u(outcome, i64::from(g.expected));
-            mismatch = b.ins().bor(mismatch, differs);
+            }
         }
         let result = b.ins().uextend(types::I32, mismatch);
         b.ins().return_(&[result]);
@@ -275,16 +288,117 @@ impl Machine {
         })
     }
 
-    /// Run on `inputs` (the program's input slots) into `outputs` (the outputs, then the
-    /// operands of the function guards); false if a comparison guard differs from the trace.
+    /// Run on `inputs` (the program's input slots) into `outputs`; false if a guard differs
+    /// from the trace.
     pub fn run(&self, code: &Code, inputs: &[f64], outputs: &mut [f64]) -> bool {
         let constants = code.constants();
-        if inputs.len() < code.inputs() || outputs.len() < code.machine_outputs() {
+        if inputs.len() < code.inputs() || outputs.len() < code.outputs().len() {
             return false;
         }
         // SAFETY: the function reads `code.inputs()` values from `inputs` and
-        // `constants.len()` from `constants`, and writes `code.machine_outputs()` into
+        // `constants.len()` from `constants`, and writes `code.outputs().len()` into
         // `outputs`, all checked above (the code is of this structure, `Machine::get`).
         unsafe { (self.entry)(inputs.as_ptr(), constants.as_ptr(), outputs.as_mut_ptr()) == 0 }
+    }
+}
+
+/// The operands of an operation (a unary one's twice).
+fn operands(ins: Ins) -> [u32; 2] {
+    match ins {
+        Ins::Add(a, c) | Ins::Sub(a, c) | Ins::Mul(a, c) | Ins::Div(a, c) | Ins::Fun2(_, a, c) => {
+            [a, c]
+        }
+        Ins::Neg(a) | Ins::Fun(_, a) | Ins::Clamp(a, ..) => [a, a],
+    }
+}
+
+/// What the machine code does beside the operations.
+enum Event {
+    /// Store register `.1` into output slot `.0`.
+    Store(usize, u32),
+    /// Test guard k.
+    Guard(usize),
+}
+
+/// The events after every operation (index 0: before the first one): an output is stored, and
+/// a guard tested, as soon as its registers are computed, so that no value waits in a register
+/// for the end. (Computing the operations depth first from the outputs instead of in tape
+/// order, to shorten how long values wait, was measured on the seed arm: 777 instead of 839
+/// spill moves and no change of the time beyond the noise, so the tape order is kept.)
+fn events(code: &Code) -> Vec<Vec<Event>> {
+    let first = code.inputs() + code.constants().len();
+    let ready = |r: u32| (r as usize + 1).saturating_sub(first);
+    let mut events: Vec<Vec<Event>> = (0..=code.instructions().len())
+        .map(|_| Vec::new())
+        .collect();
+    for (slot, &o) in code.outputs().iter().enumerate() {
+        events[ready(o)].push(Event::Store(slot, o));
+    }
+    for (k, g) in code.guard_list().iter().enumerate() {
+        events[ready(g.a).max(ready(g.b))].push(Event::Guard(k));
+    }
+    events
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::record;
+    use super::*;
+    use crate::dynamics::Scalar;
+
+    /// Every guard's machine code decides as its test does on the f64 values, NaNs, infinities
+    /// and signed zeros included: the program hands a state back exactly when a test differs
+    /// from the trace.
+    #[test]
+    fn guards_decide_as_their_tests() {
+        let specials = [
+            f64::NAN,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::MAX,
+            -f64::MAX,
+            1.0,
+            0.5,
+            0.0,
+            -0.0,
+            -1.0,
+            f64::MIN_POSITIVE,
+        ];
+        let tests = [
+            Test::Eq,
+            Test::Lt,
+            Test::Le,
+            Test::Gt,
+            Test::Ge,
+            Test::Holds(Check::Finite),
+            Test::Holds(Check::FiniteAbove),
+        ];
+        for test in tests {
+            // Traced where the test holds (1 > 0.5, both finite) and where it fails.
+            for (x, y) in [(1.0, 0.5), (0.5, 1.0)] {
+                let (tape, outputs) = record::record(|| {
+                    let (a, b) = (record::input(0, x), record::input(1, y));
+                    let expected = match test {
+                        Test::Holds(check) => a.holds(b, check),
+                        _ => a.guard(b, test),
+                    };
+                    (expected, vec![record::node(a + b)])
+                });
+                let (expected, outputs) = outputs;
+                let code = Code::compile(&tape, 2, &outputs);
+                let machine = Machine::compile(&code).expect("machine code");
+                for a in specials {
+                    for b in specials {
+                        let mut out = [0.0];
+                        let same = machine.run(&code, &[a, b], &mut out);
+                        assert_eq!(
+                            same,
+                            test.apply(a, b) == expected,
+                            "{test:?} traced at ({x}, {y}), run at ({a}, {b})"
+                        );
+                    }
+                }
+            }
+        }
     }
 }

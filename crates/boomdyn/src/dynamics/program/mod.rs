@@ -9,8 +9,8 @@
 //! bit: the same f64 operations on the same operands in the same order. Every later change of
 //! the generic equations reaches the program by the next trace.
 //!
-//! The outputs are z'' and the length and rate of every cylinder (what the drive states and
-//! the valve commands read after the accelerations). The decisions the generic code takes on
+//! The outputs are z'' and the length, rate and force of every cylinder (what the drive
+//! states and the valve commands read after the accelerations, and the samples' forces). The decisions the generic code takes on
 //! values are *guards* of the program ([`record`] says which): the program is the generic code
 //! only where every guard comes out as at the trace, so [`Program::accelerations`] reports a
 //! differing guard and the caller evaluates that state with the generic code, which also gives
@@ -153,8 +153,7 @@ impl Program {
                 .map(|()| {
                     let mut nodes: Vec<u32> = out.iter().map(|&a| record::node(a)).collect();
                     for s in &ws.cylinders {
-                        nodes.push(record::node(s.length));
-                        nodes.push(record::node(s.rate));
+                        nodes.extend([s.length, s.rate, s.force].map(record::node));
                     }
                     nodes
                 })
@@ -201,7 +200,9 @@ impl Program {
                 .zip(&generic)
                 .all(|(a, b)| a.to_bits() == b.to_bits())
             && cylinders.iter().zip(&ws.cylinders).all(|(a, b)| {
-                a.length.to_bits() == b.length.to_bits() && a.rate.to_bits() == b.rate.to_bits()
+                a.length.to_bits() == b.length.to_bits()
+                    && a.rate.to_bits() == b.rate.to_bits()
+                    && a.force.to_bits() == b.force.to_bits()
             });
         if same {
             Ok(())
@@ -212,11 +213,11 @@ impl Program {
 
     /// Scratch for [`Program::accelerations`]: the input slots, then the machine's outputs.
     pub fn registers(&self) -> Vec<f64> {
-        vec![0.0; self.code.inputs() + self.code.machine_outputs()]
+        vec![0.0; self.code.inputs() + self.code.outputs().len()]
     }
 
-    /// z'' into `out` and the length and rate of every cylinder into `cylinders`, as
-    /// [`Model::accelerations`] gives them, using `registers` from [`Program::registers`].
+    /// z'' into `out` and the length, rate and force of every cylinder into `cylinders`, as
+    /// [`Model::accelerations`] gives them (their other fields are left as they are), using `registers` from [`Program::registers`].
     /// False if a guard differs from the trace (or the inputs hold a force offset): then
     /// nothing is defined and the state is the generic code's.
     pub fn accelerations(
@@ -241,23 +242,17 @@ impl Program {
         for (c, r) in inputs.stroke_references.iter().take(nc).enumerate() {
             registers[stroke_slot + 3 * c..][..3].copy_from_slice(r);
         }
-        let (slots, results) = registers.split_at_mut(self.code.inputs());
-        if !self.machine.run(&self.code, slots, results) {
-            return false;
-        }
-        let (outputs, operands) = results.split_at(nz + 2 * nc);
-        let guards_hold = self
-            .code
-            .function_guards()
-            .zip(operands.chunks_exact(2))
-            .all(|(g, ab)| g.test.apply(ab[0], ab[1]) == g.expected);
-        if !guards_hold {
+        let (slots, outputs) = registers.split_at_mut(self.code.inputs());
+        if !self.machine.run(&self.code, slots, outputs) {
             return false;
         }
         out[..nz].copy_from_slice(&outputs[..nz]);
-        for (c, s) in cylinders.iter_mut().take(nc).enumerate() {
-            s.length = outputs[nz + 2 * c];
-            s.rate = outputs[nz + 2 * c + 1];
+        for (s, o) in cylinders
+            .iter_mut()
+            .take(nc)
+            .zip(outputs[nz..].chunks_exact(3))
+        {
+            (s.length, s.rate, s.force) = (o[0], o[1], o[2]);
         }
         true
     }

@@ -24,6 +24,7 @@
 //! handed to the traced code as NaNs with a registered payload, which the tape turns into
 //! inputs wherever they meet a `Rec`; their value at the trace is the real one.
 
+use crate::dynamics::scalar::Check;
 use num_dual::{DualNum, DualStruct, Mappable};
 use std::cell::RefCell;
 use std::collections::HashMap;
@@ -185,7 +186,7 @@ pub(super) enum Test {
     Gt,
     Ge,
     /// A test of [`crate::dynamics::Scalar::holds`].
-    Holds(fn(f64, f64) -> bool),
+    Holds(Check),
 }
 
 impl Test {
@@ -198,7 +199,7 @@ impl Test {
             Test::Le => a <= b,
             Test::Gt => a > b,
             Test::Ge => a >= b,
-            Test::Holds(test) => test(a, b),
+            Test::Holds(check) => check.apply(a, b),
         }
     }
 }
@@ -718,7 +719,7 @@ impl crate::dynamics::Scalar for Rec {
     fn is_exact_zero(self) -> bool {
         self.guard(Rec::constant(0.0), Test::Eq)
     }
-    fn holds(self, other: Rec, test: fn(f64, f64) -> bool) -> bool {
-        self.guard(other, Test::Holds(test))
+    fn holds(self, other: Rec, check: Check) -> bool {
+        self.guard(other, Test::Holds(check))
     }
 }

@@ -8,6 +8,7 @@
 
 pub(super) use super::record::Test;
 use super::record::{Fun, Fun2, Op, Tape};
+use crate::dynamics::scalar::Check;
 
 /// One operation; operands are register numbers, the result goes to the next register.
 #[derive(Debug, Clone, Copy)]
@@ -149,7 +150,8 @@ impl Code {
                 Test::Le => 3,
                 Test::Gt => 4,
                 Test::Ge => 5,
-                Test::Holds(_) => 6,
+                Test::Holds(Check::Finite) => 6,
+                Test::Holds(Check::FiniteAbove) => 7,
             };
             key.extend([test, pair(g.a, g.b), u64::from(g.expected)]);
         }
@@ -180,19 +182,6 @@ impl Code {
     /// The guards.
     pub fn guard_list(&self) -> &[Guard] {
         &self.guards
-    }
-
-    /// Number of values the machine code stores: the outputs, then both operands of every
-    /// guard whose test is a function.
-    pub fn machine_outputs(&self) -> usize {
-        self.outputs.len() + 2 * self.function_guards().count()
-    }
-
-    /// The guards whose test is a function, in order.
-    pub fn function_guards(&self) -> impl Iterator<Item = &Guard> {
-        self.guards
-            .iter()
-            .filter(|g| matches!(g.test, Test::Holds(_)))
     }
 
     /// Registers with the constants loaded (inputs zero), for [`Code::run`].
