@@ -11,7 +11,7 @@
 
 use crate::control::Actuation;
 use crate::dynamics::hydraulics::{self, HydraulicState};
-use crate::dynamics::program::{self, Program};
+use crate::dynamics::program::{self, Program, Traced};
 use crate::dynamics::{DriveInputBuffers, DynamicsError, Scalar, Workspace};
 use crate::model::{Drive, Model};
 use crate::solve::{
@@ -158,12 +158,18 @@ impl<T: Scalar> Scratch<T> {
     }
 }
 
-/// Evaluations of the generic right-hand side (and samples) before a system traces its
-/// program: a program costs about 0.4 ms to trace and, for a structure not compiled before in
-/// the process, 6 ms to compile, and saves roughly 0.1-0.2 us per evaluation (seed arm), so
-/// short runs (the rigid twin, about 1 200 evaluations) keep the generic code, and from a few
-/// thousand on the trace pays for itself (the cases of a sweep share the compiled code).
-const PROGRAM_AFTER: u32 = 5_000;
+/// Evaluations of the generic right-hand side (samples included) before a system traces its
+/// program. A trace costs about 0.4 ms on the seed arm and the program saves roughly
+/// 0.1-0.2 us per evaluation, so it pays for itself within a few thousand more; if this process
+/// has compiled the machine code of the program's structure before (the cases of a sweep after
+/// the first), the program runs from here on.
+const PROGRAM_TRACE_AT: u32 = 5_000;
+
+/// Evaluations before a traced program whose structure has no machine code yet is compiled
+/// (about 6 ms on the seed arm), so that short runs do not pay for it: a single 2 % damped
+/// `hold` at rtol 1e-4 (6 000 evaluations) took 23-27 ms instead of 12-16 ms when it compiled
+/// at the 5 000th.
+const PROGRAM_COMPILE_AT: u32 = 20_000;
 
 /// The equations of motion with their drives as a first-order system for the solver.
 pub(crate) struct ArmSystem {
@@ -174,11 +180,13 @@ pub(crate) struct ArmSystem {
     tangent: RefCell<TangentScratch>,
     failure: Cell<Option<DynamicsError>>,
     /// The specialized program of the accelerations (`dynamics::program`), traced at the
-    /// [`PROGRAM_AFTER`]-th evaluation of [`OdeSystem::rhs`]; `None` inside when the model has
-    /// none. Not traced at all when programs are switched off.
+    /// [`PROGRAM_TRACE_AT`]-th evaluation and compiled then or at the [`PROGRAM_COMPILE_AT`]-th;
+    /// `None` inside when the model has none. Not traced at all when programs are switched off.
     program: OnceCell<Option<Program>>,
+    /// A trace waiting for its machine code.
+    traced: RefCell<Option<Traced>>,
     specialized: bool,
-    /// Evaluations of [`OdeSystem::rhs`] so far, up to [`PROGRAM_AFTER`].
+    /// Evaluations (and samples) so far, up to [`PROGRAM_COMPILE_AT`].
     evaluations: Cell<u32>,
     /// The program's registers.
     registers: RefCell<Vec<f64>>,
@@ -216,6 +224,7 @@ impl ArmSystem {
             tangent,
             failure: Cell::new(None),
             program: OnceCell::new(),
+            traced: RefCell::new(None),
             specialized: program::enabled(),
             evaluations: Cell::new(0),
             registers: RefCell::new(Vec::new()),
@@ -353,41 +362,58 @@ impl ArmSystem {
         }
     }
 
-    /// The model's program, traced at a slight perturbation of `x` (away from exact zeros of
-    /// computed values, which would become guards) on first use; `None` if programs are off or
-    /// the model has none.
+    /// The model's program: traced at a slight perturbation of `x` (away from exact zeros of
+    /// computed values, which would become guards) at the [`PROGRAM_TRACE_AT`]-th call, used
+    /// from then on if its machine code was compiled before in the process, else from the
+    /// [`PROGRAM_COMPILE_AT`]-th call on; `None` before, if programs are off or if the model
+    /// has none.
     fn program(&self, t: f64, x: &[f64]) -> Option<&Program> {
         if !self.specialized {
             return None;
         }
-        let n = self.evaluations.get();
-        if n < PROGRAM_AFTER {
-            self.evaluations.set(n + 1);
-            return None;
+        if let Some(program) = self.program.get() {
+            return program.as_ref();
         }
-        self.program
-            .get_or_init(|| {
-                let nz = self.layout.coordinates();
-                let traced: Vec<f64> = x
-                    .iter()
-                    .enumerate()
-                    .map(|(i, &v)| {
-                        v + 1e-7 * (1.0 + v.abs()) * (0.5 + 0.5 * ((i * 7919 % 97) as f64 / 97.0))
-                    })
-                    .collect();
-                let mut inputs = DriveInputBuffers::unloaded(&self.model);
-                self.drive_inputs(t, &traced, &mut inputs);
-                let program = Program::trace(
-                    &self.model,
-                    &traced[..nz],
-                    &traced[nz..2 * nz],
-                    inputs.inputs(),
-                )
-                .ok()?;
-                *self.registers.borrow_mut() = program.registers();
-                Some(program)
-            })
-            .as_ref()
+        let n = self.evaluations.get() + 1;
+        self.evaluations.set(n);
+        let ready = |program: Result<Program, program::Refusal>| {
+            let program = program.ok();
+            if let Some(p) = &program {
+                *self.registers.borrow_mut() = p.registers();
+            }
+            // Only this function sets the cell, after the test above.
+            self.program.get_or_init(|| program).as_ref()
+        };
+        if n == PROGRAM_TRACE_AT {
+            let nz = self.layout.coordinates();
+            let traced: Vec<f64> = x
+                .iter()
+                .enumerate()
+                .map(|(i, &v)| {
+                    v + 1e-7 * (1.0 + v.abs()) * (0.5 + 0.5 * ((i * 7919 % 97) as f64 / 97.0))
+                })
+                .collect();
+            let mut inputs = DriveInputBuffers::unloaded(&self.model);
+            self.drive_inputs(t, &traced, &mut inputs);
+            return match Program::trace_compiled(
+                &self.model,
+                &traced[..nz],
+                &traced[nz..2 * nz],
+                inputs.inputs(),
+            ) {
+                Ok(Ok(program)) => ready(Ok(program)),
+                Ok(Err(traced)) => {
+                    *self.traced.borrow_mut() = Some(traced);
+                    None
+                }
+                Err(refusal) => ready(Err(refusal)),
+            };
+        }
+        if n == PROGRAM_COMPILE_AT {
+            let traced = self.traced.borrow_mut().take()?;
+            return ready(traced.compile(&self.model));
+        }
+        None
     }
 
     /// dx/dt through the program, if the model has one and its guards hold at (t, x).

@@ -181,6 +181,38 @@ fn a_guard_that_differs_hands_the_state_back() {
     );
 }
 
+/// A model that differs from a compiled one only in its data (another platform mass: other
+/// constants, the same operations) finds the machine code compiled, and its program is its own
+/// generic code to the bit, not the first model's.
+#[test]
+fn a_model_of_the_same_structure_reuses_the_machine_code() {
+    let mut u = uniform(5);
+    let s = state(6, 0.0, &mut u);
+    let compile = |mass: f64| {
+        let mut arm = Arm::seed(2, [2e4, 1e4]);
+        arm.platform.mass = mass;
+        let model = Model::compile(&arm, Formulation::Full).unwrap();
+        (
+            model.clone(),
+            Program::trace_compiled(&model, &s.0, &s.1, DriveInputs::passive()),
+        )
+    };
+    let (first, traced) = compile(180.0);
+    if let Err(traced) = traced.unwrap() {
+        traced.compile(&first).unwrap();
+    }
+    let (second, traced) = compile(95.0);
+    let Ok(Ok(p)) = traced else {
+        panic!("the second model traced without finding the machine code");
+    };
+    let mut v = state(6, 0.05, &mut u);
+    v.2.clear();
+    v.3.clear();
+    let expected = generic(&second, &v);
+    assert_eq!(bits(&run(&p, &second, &v).unwrap()), bits(&expected));
+    assert_ne!(bits(&generic(&first, &v)), bits(&expected));
+}
+
 /// A whole simulation (`hold`, 3 s, dop853: some 80 000 evaluations, the program from the
 /// 5 000th on) gives the same samples to the bit with programs on and off.
 #[test]

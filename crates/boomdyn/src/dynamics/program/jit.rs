@@ -77,18 +77,24 @@ extern "C" fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
 }
 
 impl Machine {
+    /// The machine code of an earlier program of the same structure as `code`, if this
+    /// process compiled one.
+    pub fn cached(code: &Code) -> Option<Arc<Machine>> {
+        // A poisoned lock only means that another thread panicked while holding it; the map
+        // is consistent after every statement, so it is used as it is.
+        let mut map = MACHINES.lock().unwrap_or_else(|e| e.into_inner());
+        map.get_or_insert_with(HashMap::new)
+            .get(&code.structure())
+            .cloned()
+    }
+
     /// Machine code for `code`: compiled, or the code of an earlier program of the same
     /// structure.
     pub fn get(code: &Code) -> Option<Arc<Machine>> {
-        let key = code.structure();
-        // A poisoned lock only means that another thread panicked while holding it; the map
-        // is consistent after every statement, so it is used as it is.
-        let cached = |m: &mut Option<HashMap<Vec<u64>, Arc<Machine>>>| {
-            m.get_or_insert_with(HashMap::new).get(&key).cloned()
-        };
-        if let Some(m) = cached(&mut MACHINES.lock().unwrap_or_else(|e| e.into_inner())) {
+        if let Some(m) = Machine::cached(code) {
             return Some(m);
         }
+        let key = code.structure();
         let machine = Arc::new(Machine::compile(code)?);
         let mut map = MACHINES.lock().unwrap_or_else(|e| e.into_inner());
         let map = map.get_or_insert_with(HashMap::new);

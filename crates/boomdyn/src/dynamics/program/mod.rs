@@ -99,16 +99,71 @@ fn slots(nz: usize, nc: usize) -> (usize, usize, usize) {
     (2 * nz, 2 * nz + 2 * nc, 2 * nz + 5 * nc)
 }
 
+/// A traced program whose machine code is not compiled yet, with the state it was traced at
+/// (for the check after compiling).
+#[derive(Debug)]
+pub struct Traced {
+    coordinates: usize,
+    cylinders: usize,
+    code: run::Code,
+    z: Vec<f64>,
+    zdot: Vec<f64>,
+    chamber_pressures: Vec<[f64; 2]>,
+    stroke_references: Vec<[f64; 3]>,
+    force_offsets: Vec<f64>,
+}
+
+impl Traced {
+    /// Compile the machine code (about 6 ms on the seed arm) and check the program at the
+    /// traced state.
+    pub fn compile(self, model: &Model) -> Result<Program, Refusal> {
+        let machine = jit::Machine::get(&self.code).ok_or(Refusal::NoMachineCode)?;
+        self.program(model, machine)
+    }
+
+    fn program(self, model: &Model, machine: Arc<jit::Machine>) -> Result<Program, Refusal> {
+        let program = Program {
+            coordinates: self.coordinates,
+            cylinders: self.cylinders,
+            code: Arc::new(self.code),
+            machine,
+        };
+        let inputs = DriveInputs {
+            chamber_pressures: &self.chamber_pressures,
+            stroke_references: &self.stroke_references,
+            force_offsets: &self.force_offsets,
+        };
+        program.check(model, &self.z, &self.zdot, inputs)?;
+        Ok(program)
+    }
+}
+
 impl Program {
     /// Trace the model's accelerations at (z, z', inputs) and compile the tape. The state
     /// should be a typical one (the guards are taken there), away from exact zeros of computed
     /// values: the simulation traces a slightly perturbed initial state.
+    #[cfg(any(test, feature = "internals"))]
     pub fn trace(
         model: &Model,
         z: &[f64],
         zdot: &[f64],
         inputs: DriveInputs<'_, f64>,
     ) -> Result<Program, Refusal> {
+        match Program::trace_compiled(model, z, zdot, inputs)? {
+            Ok(program) => Ok(program),
+            Err(traced) => traced.compile(model),
+        }
+    }
+
+    /// Trace as [`Program::trace`]; the program if this process has compiled the machine code
+    /// of its structure before (then the trace, about 0.4 ms, is all it costs), else the trace,
+    /// to compile when it is worth it.
+    pub fn trace_compiled(
+        model: &Model,
+        z: &[f64],
+        zdot: &[f64],
+        inputs: DriveInputs<'_, f64>,
+    ) -> Result<Result<Program, Traced>, Refusal> {
         let (nz, nc) = (model.coordinates(), model.cylinders.len());
         if inputs.force_offsets.iter().any(|&f| f != 0.0) {
             return Err(Refusal::ForceOffsets);
@@ -166,15 +221,21 @@ impl Program {
         if code.instructions().len() > MAX_OPERATIONS {
             return Err(Refusal::TooLarge);
         }
-        let machine = jit::Machine::get(&code).ok_or(Refusal::NoMachineCode)?;
-        let program = Program {
+        let machine = jit::Machine::cached(&code);
+        let traced = Traced {
             coordinates: nz,
             cylinders: nc,
-            code: Arc::new(code),
-            machine,
+            code,
+            z: z.to_vec(),
+            zdot: zdot.to_vec(),
+            chamber_pressures: inputs.chamber_pressures.to_vec(),
+            stroke_references: inputs.stroke_references.to_vec(),
+            force_offsets: inputs.force_offsets.to_vec(),
         };
-        program.check(model, z, zdot, inputs)?;
-        Ok(program)
+        match machine {
+            Some(machine) => traced.program(model, machine).map(Ok),
+            None => Ok(Err(traced)),
+        }
     }
 
     /// The program against the generic code at the traced state, bit for bit.
