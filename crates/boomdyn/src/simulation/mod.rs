@@ -374,7 +374,7 @@ impl ArmSystem {
         if let Some(program) = self.program.get() {
             return program.as_ref();
         }
-        let n = self.evaluations.get() + 1;
+        let n = self.evaluations.get().saturating_add(1);
         self.evaluations.set(n);
         let ready = |program: Result<Program, program::Refusal>| {
             let program = program.ok();

@@ -179,8 +179,8 @@ impl Machine {
         let offset = |k: usize| i32::try_from(8 * k).ok();
 
         // Results are SSA values; an input or a constant is loaded from memory where it is
-        // used (x86 folds such a load into the operation), so that only computed values take
-        // registers.
+        // used, so that only computed values take registers (Cranelift 0.135 does not fold the
+        // load into the operation: each use is a load of its own, cheaper than a spill).
         let first = code.inputs() + code.constants().len();
         let mut values: Vec<Option<Value>> = vec![None; code.registers_len()];
         let read = |b: &mut FunctionBuilder, values: &[Option<Value>], i: u32| -> Option<Value> {

@@ -1,21 +1,22 @@
 //! The specialized evaluation of z'' for one compiled model: a straight-line program derived
 //! from the generic equations by tracing them, not a second copy of them.
 //!
-//! [`Program::trace`] evaluates [`Model::accelerations`] once over the recording number type
-//! of [`record`], at a given state. The tape holds the assembly of M and f, the cylinder
-//! kinematics and forces, the factor and the solves at the model's size, with the model's data
-//! folded in as constants, constant subexpressions computed once, common subexpressions shared
-//! and (here) the dead code removed. What it computes is what the generic code computes, to the
+//! [`Program::trace_compiled`] evaluates [`Model::accelerations`] once over the recording
+//! number type of [`record`], at a given state. The tape holds the assembly of M and f, the
+//! cylinder kinematics and forces, the factor and the solves at the model's size, with the
+//! model's data folded in as constants, constant subexpressions computed once, common
+//! subexpressions shared and (here) the dead code removed. What it computes is what the generic code computes, to the
 //! bit: the same f64 operations on the same operands in the same order. Every later change of
 //! the generic equations reaches the program by the next trace.
 //!
 //! The outputs are z'' and the length, rate and force of every cylinder (what the drive
-//! states and the valve commands read after the accelerations, and the samples' forces). The decisions the generic code takes on
-//! values are *guards* of the program ([`record`] says which): the program is the generic code
-//! only where every guard comes out as at the trace, so [`Program::accelerations`] reports a
-//! differing guard and the caller evaluates that state with the generic code, which also gives
-//! its errors (an indefinite mass matrix, a non-finite result). A tape that reads a value in a
-//! way it cannot record refuses the model ([`Refusal`]): it always runs generic.
+//! states and the valve commands read after the accelerations, and the samples' forces). The
+//! decisions the generic code takes on values are *guards* of the program ([`record`] says
+//! which): the program is the generic code only where every guard comes out as at the trace,
+//! so [`Program::accelerations`] reports a differing guard and the caller evaluates that state
+//! with the generic code, which also gives its errors (an indefinite mass matrix, a non-finite
+//! result). A tape that reads a value in a way it cannot record refuses the model
+//! ([`Refusal`]): it always runs generic.
 //!
 //! The program runs as machine code from Cranelift ([`jit`]); the compiled tape's interpreter
 //! ([`run`]) is the reference it is tested against.
@@ -155,9 +156,9 @@ impl Program {
         }
     }
 
-    /// Trace as [`Program::trace`]; the program if this process has compiled the machine code
-    /// of its structure before (then the trace, about 0.4 ms, is all it costs), else the trace,
-    /// to compile when it is worth it.
+    /// Trace as `Program::trace` does; the program if this process has compiled the machine
+    /// code of its structure before (then the trace, about 0.4 ms, is all it costs), else the
+    /// trace, to compile ([`Traced::compile`]) when it is worth it.
     pub fn trace_compiled(
         model: &Model,
         z: &[f64],
@@ -278,7 +279,8 @@ impl Program {
     }
 
     /// z'' into `out` and the length, rate and force of every cylinder into `cylinders`, as
-    /// [`Model::accelerations`] gives them (their other fields are left as they are), using `registers` from [`Program::registers`].
+    /// [`Model::accelerations`] gives them (their other fields are left as they are), using
+    /// `registers` from [`Program::registers`].
     /// False if a guard differs from the trace (or the inputs hold a force offset): then
     /// nothing is defined and the state is the generic code's.
     pub fn accelerations(
