@@ -182,6 +182,76 @@ fn point_on(lengths: &[f64], theta: &[f64], boom: usize, at: f64) -> [f64; 2] {
     [p[0] + at * theta[boom].cos(), p[1] + at * theta[boom].sin()]
 }
 
+/// One end of a preset's cylinder: a ground point (m), or a boom (1-based) and the abscissa
+/// along it (m).
+#[derive(Debug, Clone, Copy)]
+enum End {
+    Ground([f64; 2]),
+    Boom(usize, f64),
+}
+
+impl End {
+    fn spec(self) -> AttachmentSpec {
+        match self {
+            End::Ground(p) => AttachmentSpec {
+                ground: Some(p),
+                ..Default::default()
+            },
+            End::Boom(boom, at) => AttachmentSpec {
+                ground: None,
+                boom: Some(boom),
+                at: Some(at),
+            },
+        }
+    }
+
+    /// The point at the pose `theta` of rigid booms of `lengths`.
+    fn point(self, lengths: &[f64], theta: &[f64]) -> [f64; 2] {
+        match self {
+            End::Ground(p) => p,
+            End::Boom(boom, at) => point_on(lengths, theta, boom - 1, at),
+        }
+    }
+}
+
+/// A typical hydraulic drive (`HydraulicCylinder::typical`) between `ends` of the arm at the
+/// pose `theta`, of bore and rod diameters `diameters` (m), closed `margin` (m) below its
+/// initial length, with a 1 m stroke.
+fn sized_drive(
+    lengths: &[f64],
+    theta: &[f64],
+    ends: [End; 2],
+    diameters: [f64; 2],
+    margin: f64,
+) -> HydraulicCylinder {
+    let [a, b] = ends.map(|e| e.point(lengths, theta));
+    let length = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
+    let area = |d: f64| std::f64::consts::PI * d * d / 4.0;
+    let [bore, rod] = diameters;
+    HydraulicCylinder::typical(
+        area(bore),
+        area(bore) - area(rod),
+        ((length - margin) * 1e3).round() / 1e3,
+        1.0,
+    )
+}
+
+/// A cylinder from `base` to `rod` on the drive `h`, preloaded to hold the initial pose, with
+/// a piston of `piston_mass` (kg).
+fn held_cylinder(base: End, rod: End, piston_mass: f64, h: HydraulicCylinder) -> CylinderSpec {
+    CylinderSpec {
+        base: base.spec(),
+        rod: rod.spec(),
+        preload: Preload::Hold,
+        stiffness: None,
+        damping: None,
+        piston_mass,
+        free_length: None,
+        locked_stiffness: None,
+        drive: Drive::Hydraulic(h),
+    }
+}
+
 /// The three-section articulating platform: riser, main boom and jib of welded steel boxes
 /// (EI from 300x200x6, 250x200x5 and 150x150x5 mm sections), each lifted by a cylinder with a
 /// proportional valve, flow feed-forward and pressure-dependent oil (1/a = 1.43e9 Pa at 0,
@@ -213,69 +283,23 @@ fn articulating() -> Scenario {
     s.initial.dtheta = vec![0.0; 3];
     s.initial.at_equilibrium = true;
     let lengths: Vec<f64> = s.booms.iter().map(|b| b.length).collect();
-    let on = |boom: usize, at: f64| AttachmentSpec {
-        ground: None,
-        boom: Some(boom),
-        at: Some(at),
-    };
-    let ground = [0.9, -0.5];
-    // (base, rod, base point, rod point, bore, rod diameter), booms 1-based in the specs.
+    let ground = End::Ground([0.9, -0.5]);
+    // (base, rod, bore, rod diameter), booms 1-based.
     let cylinders = [
-        (
-            AttachmentSpec {
-                ground: Some(ground),
-                ..Default::default()
-            },
-            on(1, 1.8),
-            ground,
-            point_on(&lengths, &theta, 0, 1.8),
-            0.125,
-            0.070,
-        ),
-        (
-            on(1, 3.5),
-            on(2, 1.5),
-            point_on(&lengths, &theta, 0, 3.5),
-            point_on(&lengths, &theta, 1, 1.5),
-            0.110,
-            0.063,
-        ),
-        (
-            on(2, 7.8),
-            on(3, 0.8),
-            point_on(&lengths, &theta, 1, 7.8),
-            point_on(&lengths, &theta, 2, 0.8),
-            0.080,
-            0.045,
-        ),
+        (ground, End::Boom(1, 1.8), 0.125, 0.070),
+        (End::Boom(1, 3.5), End::Boom(2, 1.5), 0.110, 0.063),
+        (End::Boom(2, 7.8), End::Boom(3, 0.8), 0.080, 0.045),
     ];
-    let area = |d: f64| std::f64::consts::PI * d * d / 4.0;
     s.cylinders = cylinders
         .into_iter()
-        .map(|(base, rod, a, b, bore, rod_diameter)| {
-            let length = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-            let mut h = HydraulicCylinder::typical(
-                area(bore),
-                area(bore) - area(rod_diameter),
-                ((length - 0.35) * 1e3).round() / 1e3,
-                1.0,
-            );
+        .map(|(base, rod, bore, rod_diameter)| {
+            let mut h = sized_drive(&lengths, &theta, [base, rod], [bore, rod_diameter], 0.35);
             h.flow_feedforward = Some(true);
             h.bulk_modulus = BulkModulus::Polynomial {
                 a: 7.0e-10,
                 b: -1.0e-18,
             };
-            CylinderSpec {
-                base,
-                rod,
-                preload: Preload::Hold,
-                stiffness: None,
-                damping: None,
-                piston_mass: 30.0,
-                free_length: None,
-                locked_stiffness: None,
-                drive: Drive::Hydraulic(h),
-            }
+            held_cylinder(base, rod, 30.0, h)
         })
         .collect();
     s.manoeuvre = Some(Manoeuvre {
@@ -332,34 +356,10 @@ fn knuckle() -> Scenario {
         damping: 200.0,
     }];
     let lengths: Vec<f64> = s.booms.iter().map(|b| b.length).collect();
-    let on = |boom: usize, at: f64| AttachmentSpec {
-        ground: None,
-        boom: Some(boom),
-        at: Some(at),
-    };
-    let ground = [0.3, -1.2];
     let cylinders = [
-        (
-            AttachmentSpec {
-                ground: Some(ground),
-                ..Default::default()
-            },
-            on(1, 1.5),
-            ground,
-            point_on(&lengths, &theta, 0, 1.5),
-            0.125,
-            0.070,
-        ),
-        (
-            on(1, 3.2),
-            on(2, 0.6),
-            point_on(&lengths, &theta, 0, 3.2),
-            point_on(&lengths, &theta, 1, 0.6),
-            0.110,
-            0.063,
-        ),
+        (End::Ground([0.3, -1.2]), End::Boom(1, 1.5), 0.125, 0.070),
+        (End::Boom(1, 3.2), End::Boom(2, 0.6), 0.110, 0.063),
     ];
-    let area = |d: f64| std::f64::consts::PI * d * d / 4.0;
     // Closed centre with 5 % overlap, 4e-5 m^2 (about 250 l/min at 10 MPa) fully open.
     let rising = vec![[0.05, 0.0], [1.0, 4e-5]];
     let falling = vec![[-1.0, 4e-5], [-0.05, 0.0]];
@@ -370,14 +370,8 @@ fn knuckle() -> Scenario {
     s.cylinders = cylinders
         .into_iter()
         .zip(commands)
-        .map(|((base, rod, a, b, bore, rod_diameter), offsets)| {
-            let length = ((b[0] - a[0]).powi(2) + (b[1] - a[1]).powi(2)).sqrt();
-            let mut h = HydraulicCylinder::typical(
-                area(bore),
-                area(bore) - area(rod_diameter),
-                ((length - 0.4) * 1e3).round() / 1e3,
-                1.0,
-            );
+        .map(|((base, rod, bore, rod_diameter), offsets)| {
+            let mut h = sized_drive(&lengths, &theta, [base, rod], [bore, rod_diameter], 0.4);
             h.valve = Valve::Orifice(OrificeValve {
                 discharge_coefficient: 0.7,
                 oil_density: 870.0,
@@ -390,17 +384,7 @@ fn knuckle() -> Scenario {
             h.position_gain = None;
             h.velocity_feedforward = None;
             h.flow_feedforward = None;
-            CylinderSpec {
-                base,
-                rod,
-                preload: Preload::Hold,
-                stiffness: None,
-                damping: None,
-                piston_mass: 25.0,
-                free_length: None,
-                locked_stiffness: None,
-                drive: Drive::Hydraulic(h),
-            }
+            held_cylinder(base, rod, 25.0, h)
         })
         .collect();
     s.manoeuvre = None;
