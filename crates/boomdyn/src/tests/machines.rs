@@ -175,15 +175,21 @@ fn point_masses_and_joint_springs_satisfy_the_lagrange_equations() {
     }
 }
 
+/// The solver settings of the integrations here: tolerances far below what the tests compare
+/// (periods to 1e-6, energies to 1e-7 relative).
+fn tight() -> SolverSettings {
+    SolverSettings {
+        rtol: 1e-11,
+        atol: 1e-13,
+        ..SolverSettings::default()
+    }
+}
+
 /// Small-amplitude period of the pendulum `arm` (one rigid link, no cylinder) hanging at
 /// theta = -pi/2, from upward crossings of the equilibrium over four periods.
 fn measured_period(arm: &Arm, amplitude: f64) -> f64 {
     let model = Model::compile(arm, Formulation::Rigid).unwrap();
-    let settings = SolverSettings {
-        rtol: 1e-11,
-        atol: 1e-13,
-        ..SolverSettings::default()
-    };
+    let settings = tight();
     let grid = OutputGrid {
         t_end: 16.0,
         dt_out: 1e-4,
@@ -308,11 +314,7 @@ fn free_jointed_double_pendulum_conserves_energy() {
         let mut x0 = vec![0.0; 2 * nz];
         x0[0] = 1.2;
         x0[1] = -0.3;
-        let settings = SolverSettings {
-            rtol: 1e-11,
-            atol: 1e-13,
-            ..SolverSettings::default()
-        };
+        let settings = tight();
         let grid = OutputGrid {
             t_end: 2.0,
             dt_out: 1e-2,

@@ -140,27 +140,15 @@ impl Machine {
             s.returns.push(AbiParam::new(types::F64));
             s
         };
-        let f1 = module
-            .declare_function(
-                "boomdyn_function_1",
-                Linkage::Import,
-                &f64_signature(&module, true, 1),
-            )
-            .ok()?;
-        let f2 = module
-            .declare_function(
-                "boomdyn_function_2",
-                Linkage::Import,
-                &f64_signature(&module, true, 2),
-            )
-            .ok()?;
-        let fc = module
-            .declare_function(
-                "boomdyn_clamp",
-                Linkage::Import,
-                &f64_signature(&module, false, 3),
-            )
-            .ok()?;
+        let mut import = |name: &str, code: bool, arguments: usize| {
+            let signature = f64_signature(&module, code, arguments);
+            module
+                .declare_function(name, Linkage::Import, &signature)
+                .ok()
+        };
+        let f1 = import("boomdyn_function_1", true, 1)?;
+        let f2 = import("boomdyn_function_2", true, 2)?;
+        let fc = import("boomdyn_clamp", false, 3)?;
 
         let mut function_context = FunctionBuilderContext::new();
         let mut b = FunctionBuilder::new(&mut context.func, &mut function_context);
