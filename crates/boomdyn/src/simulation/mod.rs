@@ -11,7 +11,7 @@
 
 use crate::control::Actuation;
 use crate::dynamics::hydraulics::{self, HydraulicState};
-use crate::dynamics::program::{self, Program, Traced};
+use crate::dynamics::program::{self, Program, Refusal, Traced};
 use crate::dynamics::{DriveInputBuffers, DynamicsError, Scalar, Workspace};
 use crate::model::{Drive, Model};
 use crate::solve::{
@@ -21,6 +21,7 @@ use num_dual::Dual64;
 use std::cell::{Cell, OnceCell, RefCell};
 use std::ops::{ControlFlow, Range};
 use std::rc::Rc;
+use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
 
 mod pose;
@@ -159,17 +160,17 @@ impl<T: Scalar> Scratch<T> {
 }
 
 /// Evaluations of the generic right-hand side (samples included) before a system traces its
-/// program. A trace costs about 0.4 ms on the seed arm and the program saves roughly
+/// program. A trace costs about 0.3 ms on the seed arm and the program saves roughly
 /// 0.1-0.2 us per evaluation, so it pays for itself within a few thousand more; if this process
 /// has compiled the machine code of the program's structure before (the cases of a sweep after
-/// the first), the program runs from here on.
+/// the first), the program runs from here on. Otherwise the machine code (about 4 ms on the
+/// seed arm) is compiled on a thread of its own while the generic code goes on, and the
+/// program runs from the first evaluation after it is ready: the program gives the generic
+/// code's bits, so when it starts changes the wall time only, never a result.
 const PROGRAM_TRACE_AT: u32 = 5_000;
 
-/// Evaluations before a traced program whose structure has no machine code yet is compiled
-/// (about 6 ms on the seed arm), so that short runs do not pay for it: a single 2 % damped
-/// `hold` at rtol 1e-4 (6 000 evaluations) took 23-27 ms instead of 12-16 ms when it compiled
-/// at the 5 000th.
-const PROGRAM_COMPILE_AT: u32 = 20_000;
+/// A program being compiled off the solver's thread: set once, when it is ready.
+type Pending = Arc<OnceLock<Result<Program, Refusal>>>;
 
 /// The equations of motion with their drives as a first-order system for the solver.
 pub(crate) struct ArmSystem {
@@ -180,13 +181,14 @@ pub(crate) struct ArmSystem {
     tangent: RefCell<TangentScratch>,
     failure: Cell<Option<DynamicsError>>,
     /// The specialized program of the accelerations (`dynamics::program`), traced at the
-    /// [`PROGRAM_TRACE_AT`]-th evaluation and compiled then or at the [`PROGRAM_COMPILE_AT`]-th;
-    /// `None` inside when the model has none. Not traced at all when programs are switched off.
+    /// [`PROGRAM_TRACE_AT`]-th evaluation and used from then on, or from when its machine code
+    /// is compiled; `None` inside when the model has none. Not traced at all when programs are
+    /// switched off.
     program: OnceCell<Option<Program>>,
-    /// A trace waiting for its machine code.
-    traced: RefCell<Option<Traced>>,
+    /// A trace whose machine code is being compiled on another thread.
+    pending: RefCell<Option<Pending>>,
     specialized: bool,
-    /// Evaluations (and samples) so far, up to [`PROGRAM_COMPILE_AT`].
+    /// Evaluations (and samples) so far, up to [`PROGRAM_TRACE_AT`].
     evaluations: Cell<u32>,
     /// The program's registers.
     registers: RefCell<Vec<f64>>,
@@ -224,7 +226,7 @@ impl ArmSystem {
             tangent,
             failure: Cell::new(None),
             program: OnceCell::new(),
-            traced: RefCell::new(None),
+            pending: RefCell::new(None),
             specialized: program::enabled(),
             evaluations: Cell::new(0),
             registers: RefCell::new(Vec::new()),
@@ -364,9 +366,9 @@ impl ArmSystem {
 
     /// The model's program: traced at a slight perturbation of `x` (away from exact zeros of
     /// computed values, which would become guards) at the [`PROGRAM_TRACE_AT`]-th call, used
-    /// from then on if its machine code was compiled before in the process, else from the
-    /// [`PROGRAM_COMPILE_AT`]-th call on; `None` before, if programs are off or if the model
-    /// has none.
+    /// from then on if its machine code was compiled before in the process, else from the first
+    /// call after [`compile_aside`] has compiled it; `None` before, if programs are off or if
+    /// the model has none.
     fn program(&self, t: f64, x: &[f64]) -> Option<&Program> {
         if !self.specialized {
             return None;
@@ -374,9 +376,7 @@ impl ArmSystem {
         if let Some(program) = self.program.get() {
             return program.as_ref();
         }
-        let n = self.evaluations.get().saturating_add(1);
-        self.evaluations.set(n);
-        let ready = |program: Result<Program, program::Refusal>| {
+        let ready = |program: Result<Program, Refusal>| {
             let program = program.ok();
             if let Some(p) = &program {
                 *self.registers.borrow_mut() = p.registers();
@@ -384,36 +384,55 @@ impl ArmSystem {
             // Only this function sets the cell, after the test above.
             self.program.get_or_init(|| program).as_ref()
         };
-        if n == PROGRAM_TRACE_AT {
-            let nz = self.layout.coordinates();
-            let traced: Vec<f64> = x
-                .iter()
-                .enumerate()
-                .map(|(i, &v)| {
-                    v + 1e-7 * (1.0 + v.abs()) * (0.5 + 0.5 * ((i * 7919 % 97) as f64 / 97.0))
-                })
-                .collect();
-            let mut inputs = DriveInputBuffers::unloaded(&self.model);
-            self.drive_inputs(t, &traced, &mut inputs);
-            return match Program::trace_compiled(
-                &self.model,
-                &traced[..nz],
-                &traced[nz..2 * nz],
-                inputs.inputs(),
-            ) {
-                Ok(Ok(program)) => ready(Ok(program)),
-                Ok(Err(traced)) => {
-                    *self.traced.borrow_mut() = Some(traced);
-                    None
-                }
-                Err(refusal) => ready(Err(refusal)),
-            };
+        let compiled = self
+            .pending
+            .borrow()
+            .as_ref()
+            .map(|pending| pending.get().cloned());
+        match compiled {
+            Some(Some(program)) => return ready(program),
+            Some(None) => return None,
+            None => {}
         }
-        if n == PROGRAM_COMPILE_AT {
-            let traced = self.traced.borrow_mut().take()?;
-            return ready(traced.compile(&self.model));
+        let n = self.evaluations.get().saturating_add(1);
+        self.evaluations.set(n);
+        if n != PROGRAM_TRACE_AT {
+            return None;
         }
-        None
+        let nz = self.layout.coordinates();
+        let traced: Vec<f64> = x
+            .iter()
+            .enumerate()
+            .map(|(i, &v)| {
+                v + 1e-7 * (1.0 + v.abs()) * (0.5 + 0.5 * ((i * 7919 % 97) as f64 / 97.0))
+            })
+            .collect();
+        let mut inputs = DriveInputBuffers::unloaded(&self.model);
+        self.drive_inputs(t, &traced, &mut inputs);
+        match Program::trace_compiled(
+            &self.model,
+            &traced[..nz],
+            &traced[nz..2 * nz],
+            inputs.inputs(),
+        ) {
+            Ok(Ok(program)) => ready(Ok(program)),
+            Ok(Err(traced)) => {
+                *self.pending.borrow_mut() = Some(compile_aside(traced, &self.model));
+                None
+            }
+            Err(refusal) => ready(Err(refusal)),
+        }
+    }
+
+    /// Whether the program runs (`Some(true)`), is being compiled aside (`Some(false)`), or
+    /// neither (`None`: not traced yet, refused, or switched off).
+    #[cfg(test)]
+    pub(crate) fn program_ready(&self) -> Option<bool> {
+        match (self.program.get(), self.pending.borrow().as_ref()) {
+            (Some(p), _) => p.is_some().then_some(true),
+            (None, Some(_)) => Some(false),
+            (None, None) => None,
+        }
     }
 
     /// dx/dt through the program, if the model has one and its guards hold at (t, x).
@@ -444,6 +463,35 @@ impl ArmSystem {
         self.drive_rates(t, x, cylinders, dxdt);
         true
     }
+}
+
+/// Compile the machine code of `traced` on a new thread, with a copy of the model (for the
+/// check at the traced state), or on this one if no thread can be started. A panic in
+/// Cranelift ends that thread only: the program then never becomes ready and the run stays on
+/// the generic code.
+fn compile_aside(traced: Traced, model: &Model) -> Pending {
+    let pending: Pending = Arc::new(OnceLock::new());
+    let slot = pending.clone();
+    let copy = model.clone();
+    // Shared so that the trace comes back if the thread does not start.
+    let trace = Arc::new(Mutex::new(Some(traced)));
+    let taken = trace.clone();
+    let started = std::thread::Builder::new()
+        .name("boomdyn-compile".into())
+        .spawn(move || {
+            let traced = taken.lock().unwrap_or_else(|e| e.into_inner()).take();
+            if let Some(traced) = traced {
+                // This thread is the slot's only writer.
+                let _ = slot.set(traced.compile(&copy));
+            }
+        });
+    if started.is_err() {
+        // The thread never ran, so the trace is still there and the slot empty.
+        if let Some(traced) = trace.lock().unwrap_or_else(|e| e.into_inner()).take() {
+            let _ = pending.set(traced.compile(model));
+        }
+    }
+    pending
 }
 
 impl OdeSystem for ArmSystem {

@@ -244,3 +244,55 @@ fn simulations_are_the_same_with_and_without_programs() {
     assert_eq!(generic.results, specialized.results);
     assert_eq!(generic.statistics, specialized.statistics);
 }
+
+/// A system whose program's machine code is not compiled yet traces it at the 5 000th
+/// evaluation, goes on with the generic code while another thread compiles, and runs the
+/// program from the first evaluation after it is ready, with the generic code's bits. (Three
+/// modes per boom and a point mass on boom 1: a structure no other test compiles, so the trace
+/// finds no machine code.)
+#[test]
+fn a_program_compiled_aside_takes_over_when_ready() {
+    let mut arm = Arm::seed(3, [2e4, 1e4]);
+    arm.point_masses.push(crate::model::PointMass {
+        boom: 0,
+        abscissa: 4.0,
+        mass: 35.0,
+        inertia: 0.0,
+    });
+    let model = Model::compile(&arm, Formulation::Full).unwrap();
+    let nz = model.coordinates();
+    let mut u = uniform(11);
+    let s = state(nz, 0.02, &mut u);
+    let x: Vec<f64> = s.0.iter().chain(&s.1).copied().collect();
+    let system = crate::simulation::ArmSystem::driven(
+        model.clone(),
+        crate::control::Actuation::holding(&model, &s.0),
+    )
+    .unwrap();
+    let mut dxdt = vec![0.0; x.len()];
+    use crate::solve::OdeSystem;
+    for _ in 0..4_999 {
+        system.rhs(0.0, &x, &mut dxdt);
+    }
+    assert_eq!(
+        system.program_ready(),
+        None,
+        "traced before the 5 000th evaluation"
+    );
+    system.rhs(0.0, &x, &mut dxdt);
+    assert_eq!(system.program_ready(), Some(false), "not compiled aside");
+    let start = std::time::Instant::now();
+    loop {
+        match system.program_ready() {
+            Some(true) => break,
+            Some(false) => assert!(start.elapsed().as_secs() < 120, "never ready"),
+            None => panic!("the program compiled aside was refused"),
+        }
+        std::thread::sleep(std::time::Duration::from_millis(1));
+        system.rhs(0.0, &x, &mut dxdt);
+    }
+    let (expected, _) = generic(&model, &(s.0.clone(), s.1.clone(), vec![], vec![]));
+    system.rhs(0.0, &x, &mut dxdt);
+    let bits = |v: &[f64]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits(&dxdt[nz..2 * nz]), bits(&expected));
+}

@@ -7,8 +7,8 @@
 //! as soon as its values exist. Inputs and constants are read from memory where
 //! they are used (as Cranelift reads its own constants from a pool), so that models that
 //! differ only in their data (the cases of a sweep) share one machine code: [`Machine::get`]
-//! keeps the code of every program structure it compiled (compiling costs about 6 ms, tracing
-//! 0.4 ms, on the seed arm). The arithmetic is the tape's, operation for operation:
+//! keeps the code of every program structure it compiled (compiling costs about 4 ms, tracing
+//! 0.3 ms, on the seed arm). The arithmetic is the tape's, operation for operation:
 //! add, subtract, multiply, divide, negate, square root and absolute value are single IEEE
 //! instructions (the same bits as Rust's f64 operations, no fused multiply-add); every other
 //! function (sin, cos, tanh, max, clamp, ...) calls the Rust f64 function through a wrapper, so
@@ -19,7 +19,8 @@ use super::record::{Fun, Fun2};
 use super::run::{Code, Ins, Test};
 use crate::dynamics::scalar::Check;
 use cranelift_codegen::ir::{
-    condcodes::FloatCC, types, AbiParam, InstBuilder, MemFlagsData, Value,
+    condcodes::FloatCC, types, AbiParam, InstBuilder, MemFlagsData, StackSlotData, StackSlotKind,
+    Value,
 };
 use cranelift_codegen::settings::{self, Configurable};
 use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
@@ -76,6 +77,40 @@ extern "C" fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
     x.clamp(lo, hi)
 }
 
+/// sin x and cos x into `out[0]` and `out[1]`, in one call for the pairs of the tape.
+///
+/// # Safety
+/// `out` points to two writable f64.
+unsafe extern "C" fn sin_and_cos(x: f64, out: *mut f64) {
+    let (s, c) = sin_cos(x);
+    // SAFETY: the caller passes two f64 of its own stack.
+    unsafe {
+        out.write(s);
+        out.add(1).write(c);
+    }
+}
+
+/// (sin x, cos x) with the bits of `f64::sin` and `f64::cos`: on glibc one call of its
+/// `sincos`, which shares their argument reduction and polynomials (the test
+/// `sincos_has_the_bits_of_sin_and_cos` holds it to that on this machine's libm); elsewhere the
+/// two functions.
+fn sin_cos(x: f64) -> (f64, f64) {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        extern "C" {
+            fn sincos(x: f64, sin: *mut f64, cos: *mut f64);
+        }
+        let (mut s, mut c) = (0.0, 0.0);
+        // SAFETY: glibc's sincos writes one f64 through each pointer.
+        unsafe { sincos(x, &mut s, &mut c) };
+        (s, c)
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        (x.sin(), x.cos())
+    }
+}
+
 impl Machine {
     /// The machine code of an earlier program of the same structure as `code`, if this
     /// process compiled one.
@@ -110,6 +145,10 @@ impl Machine {
     fn compile(code: &Code) -> Option<Machine> {
         let mut flags = settings::builder();
         flags.set("opt_level", "speed").ok()?;
+        // The IR verifier took about a third of the compile time (3.8 instead of 5-8 ms on the
+        // seed arm); the code it would check is held to the interpreter's bits by the tests
+        // and by the check of every program at its traced state.
+        flags.set("enable_verifier", "false").ok()?;
         flags.set("use_colocated_libcalls", "false").ok()?;
         flags.set("is_pic", "false").ok()?;
         let isa = cranelift_native::builder()
@@ -120,6 +159,7 @@ impl Machine {
         builder.symbol("boomdyn_function_1", function_1 as *const u8);
         builder.symbol("boomdyn_function_2", function_2 as *const u8);
         builder.symbol("boomdyn_clamp", clamp as *const u8);
+        builder.symbol("boomdyn_sin_and_cos", sin_and_cos as *const u8);
         let mut module = JITModule::new(builder);
         let pointer = module.target_config().pointer_type();
         let mut context = module.make_context();
@@ -149,14 +189,26 @@ impl Machine {
         let f1 = import("boomdyn_function_1", true, 1)?;
         let f2 = import("boomdyn_function_2", true, 2)?;
         let fc = import("boomdyn_clamp", false, 3)?;
+        let mut pair_signature = module.make_signature();
+        pair_signature.params.push(AbiParam::new(types::F64));
+        pair_signature.params.push(AbiParam::new(pointer));
+        let fp = module
+            .declare_function("boomdyn_sin_and_cos", Linkage::Import, &pair_signature)
+            .ok()?;
 
         let mut function_context = FunctionBuilderContext::new();
         let mut b = FunctionBuilder::new(&mut context.func, &mut function_context);
-        let (r1, r2, rc) = (
+        let (r1, r2, rc, rp) = (
             module.declare_func_in_func(f1, b.func),
             module.declare_func_in_func(f2, b.func),
             module.declare_func_in_func(fc, b.func),
+            module.declare_func_in_func(fp, b.func),
         );
+        // Where sin and cos of one operand are both in the tape, the first of the two calls
+        // computes both: half the calls, each of which spills every live value.
+        let partners = sin_cos_partners(code.instructions());
+        let pair =
+            b.create_sized_stack_slot(StackSlotData::new(StackSlotKind::ExplicitSlot, 16, 3));
         let block = b.create_block();
         b.append_block_params_for_function_params(block);
         b.switch_to_block(block);
@@ -207,6 +259,26 @@ impl Machine {
                     Ins::Fun(Fun::Recip, a) => {
                         let one = b.ins().f64const(1.0);
                         b.ins().fdiv(one, x(a))
+                    }
+                    Ins::Fun(f @ (Fun::Sin | Fun::Cos), a) if partners[k].is_some() => {
+                        match values[first + k] {
+                            // Computed with its partner.
+                            Some(v) => v,
+                            None => {
+                                let address = b.ins().stack_addr(pointer, pair, 0);
+                                b.ins().call(rp, &[x(a), address]);
+                                let sin = b.ins().load(types::F64, memory, address, 0);
+                                let cos = b.ins().load(types::F64, memory, address, 8);
+                                let (this, other) = if f == Fun::Sin {
+                                    (sin, cos)
+                                } else {
+                                    (cos, sin)
+                                };
+                                let partner = partners[k]?;
+                                values[first + partner] = Some(other);
+                                this
+                            }
+                        }
                     }
                     Ins::Fun(f, a) => {
                         let which = b.ins().iconst(types::I32, f as i64);
@@ -294,6 +366,25 @@ impl Machine {
         // `outputs`, all checked above (the code is of this structure, `Machine::get`).
         unsafe { (self.entry)(inputs.as_ptr(), constants.as_ptr(), outputs.as_mut_ptr()) == 0 }
     }
+}
+
+/// For every operation, the other of a pair sin x, cos x of the same operand x (the first sin
+/// and the first cos of each operand).
+fn sin_cos_partners(instructions: &[Ins]) -> Vec<Option<usize>> {
+    let mut partners = vec![None; instructions.len()];
+    let mut first: HashMap<(u32, bool), usize> = HashMap::new();
+    for (k, ins) in instructions.iter().enumerate() {
+        if let Ins::Fun(f @ (Fun::Sin | Fun::Cos), a) = *ins {
+            first.entry((a, f == Fun::Sin)).or_insert(k);
+        }
+    }
+    for (&(a, is_sin), &k) in &first {
+        if let (true, Some(&cos)) = (is_sin, first.get(&(a, false))) {
+            partners[k] = Some(cos);
+            partners[cos] = Some(k);
+        }
+    }
+    partners
 }
 
 /// The operands of an operation (a unary one's twice).
@@ -392,6 +483,90 @@ mod tests {
                         );
                     }
                 }
+            }
+        }
+    }
+
+    /// glibc's sincos gives the bits of f64::sin and f64::cos (which the interpreter and the
+    /// generic code call): on random bit patterns, on the ranges the arm's angles and phases
+    /// take, on large arguments (the long argument reduction) and on the special values.
+    #[test]
+    fn sincos_has_the_bits_of_sin_and_cos() {
+        let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
+        let mut next = move || {
+            state ^= state << 13;
+            state ^= state >> 7;
+            state ^= state << 17;
+            state
+        };
+        let unit = |r: u64| (r >> 11) as f64 / (1u64 << 53) as f64;
+        let specials = [
+            0.0,
+            f64::NAN,
+            f64::INFINITY,
+            f64::MAX,
+            f64::MIN_POSITIVE,
+            1e-310,
+            1e22,
+            std::f64::consts::PI,
+            std::f64::consts::FRAC_PI_2,
+            2.0,
+            1e300,
+        ];
+        let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
+        let mut xs: Vec<f64> = specials.iter().flat_map(|&x| [x, -x]).collect();
+        for i in 0..400_000 {
+            let r = next();
+            xs.push(match i % 4 {
+                0 => f64::from_bits(r),
+                1 => 20.0 * unit(r) - 10.0,
+                2 => 1e6 * unit(r),
+                _ => 7.0 * (unit(r) - 0.5),
+            });
+        }
+        for x in xs {
+            let (s, c) = sin_cos(x);
+            assert!(same(s, x.sin()) && same(c, x.cos()), "at {x:e}");
+        }
+    }
+
+    /// Where a tape takes sin and cos of one operand, the machine code computes both in one
+    /// call, and every value is still the interpreter's: a pair, a pair with its cos first, a
+    /// lone sin and a lone cos, at ordinary and extreme operands.
+    #[test]
+    fn paired_sin_and_cos_are_the_interpreters() {
+        use num_dual::DualNum;
+        let (tape, outputs) = record::record(|| {
+            let (a, b) = (record::input(0, 0.3), record::input(1, 1.1));
+            let ab = a * b;
+            let values = [a.sin(), a.cos(), ab.cos(), b.sin(), ab.sin(), (a + b).cos()];
+            values.map(record::node).to_vec()
+        });
+        let code = Code::compile(&tape, 2, &outputs);
+        let paired = sin_cos_partners(code.instructions())
+            .iter()
+            .flatten()
+            .count();
+        assert_eq!(paired, 4, "two pairs");
+        let machine = Machine::compile(&code).expect("machine code");
+        for (a, b) in [
+            (0.3, 1.1),
+            (-2.5, 0.7),
+            (1e8, 3.0),
+            (1e300, -1e-300),
+            (f64::NAN, 1.0),
+        ] {
+            let mut out = [0.0; 6];
+            machine.run(&code, &[a, b], &mut out);
+            let mut registers = code.registers();
+            registers[..2].copy_from_slice(&[a, b]);
+            code.run(&mut registers);
+            for (k, &o) in code.outputs().iter().enumerate() {
+                let (m, i) = (out[k], registers[o as usize]);
+                assert!(
+                    m.to_bits() == i.to_bits() || (m.is_nan() && i.is_nan()),
+                    "output {k} at ({a}, {b}): {m} against {i}"
+                );
             }
         }
     }

@@ -115,7 +115,7 @@ pub struct Traced {
 }
 
 impl Traced {
-    /// Compile the machine code (about 6 ms on the seed arm) and check the program at the
+    /// Compile the machine code (about 4 ms on the seed arm) and check the program at the
     /// traced state.
     pub fn compile(self, model: &Model) -> Result<Program, Refusal> {
         let machine = jit::Machine::get(&self.code).ok_or(Refusal::NoMachineCode)?;
@@ -157,7 +157,7 @@ impl Program {
     }
 
     /// Trace as `Program::trace` does; the program if this process has compiled the machine
-    /// code of its structure before (then the trace, about 0.4 ms, is all it costs), else the
+    /// code of its structure before (then the trace, about 0.3 ms, is all it costs), else the
     /// trace, to compile ([`Traced::compile`]) when it is worth it.
     pub fn trace_compiled(
         model: &Model,
