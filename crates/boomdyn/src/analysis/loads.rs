@@ -657,6 +657,9 @@ pub struct LoadSampler<'a> {
     ev: Evaluator<'a>,
     sections: Vec<Section>,
     sample: SampleLoads,
+    /// The state and z'' of the sample being evaluated (reused buffers).
+    x: Vec<f64>,
+    zddot: Vec<f64>,
 }
 
 impl<'a> LoadSampler<'a> {
@@ -679,6 +682,8 @@ impl<'a> LoadSampler<'a> {
             ev,
             sections,
             sample: SampleLoads::default(),
+            x: Vec::new(),
+            zddot: Vec::new(),
         }
     }
 
@@ -702,16 +707,21 @@ impl<'a> LoadSampler<'a> {
     fn evaluate(&mut self, results: &Results, i: usize, rest: bool) -> &SampleLoads {
         let model = self.ev.model;
         let nz = model.coordinates();
-        let mut x = results.state(i);
-        let mut zddot = results.zddot(i);
+        let (x, zddot) = (&mut self.x, &mut self.zddot);
+        results.state_into(i, x);
+        results.zddot_into(i, zddot);
         if rest {
             x[nz..].fill(0.0);
             zddot.fill(0.0);
         }
         let (z, zdot) = x.split_at(nz);
-        let forces: Vec<f64> = results.cylinders.iter().map(|c| c.force[i]).collect();
-        self.ev.evaluate(z, zdot, &zddot, &forces);
-        let (chassis_force, chassis_moment) = self.ev.chassis(&forces);
+        let s = &mut self.sample;
+        s.cylinder_forces.clear();
+        s.cylinder_forces
+            .extend(results.cylinders.iter().map(|c| c.force[i]));
+        let forces = &s.cylinder_forces;
+        self.ev.evaluate(z, zdot, zddot, forces);
+        let (chassis_force, chassis_moment) = self.ev.chassis(forces);
         let last = model.boom_count() - 1;
         let b = &model.booms[last];
         let tip = self.ev.grids[last]
@@ -724,7 +734,6 @@ impl<'a> LoadSampler<'a> {
             .map(|(m, q)| m.slope * q)
             .sum::<f64>()
             .atan();
-        let s = &mut self.sample;
         s.time = results.time[i];
         s.sections.clone_from(&self.ev.sections);
         s.joints.clear();
@@ -739,7 +748,6 @@ impl<'a> LoadSampler<'a> {
                     moment: j[2],
                 }),
         );
-        s.cylinder_forces = forces;
         s.chassis_force = chassis_force;
         s.chassis_moment = chassis_moment;
         s.platform_position = self.ev.platform.0;

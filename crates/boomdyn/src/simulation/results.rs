@@ -302,11 +302,17 @@ impl Results {
     /// # Panics
     /// If `i` is not below [`Results::len`].
     pub fn z(&self, i: usize) -> Vec<f64> {
-        let mut z: Vec<f64> = self.booms.iter().map(|b| b.angle[i]).collect();
-        for b in &self.booms {
-            z.extend(b.modes.iter().map(|m| m.coordinate[i]));
-        }
+        let mut z = Vec::new();
+        self.extend_z(i, &mut z);
         z
+    }
+
+    /// Append z of sample `i` to `out` (the order of [`Results::z`]).
+    fn extend_z(&self, i: usize, out: &mut Vec<f64>) {
+        out.extend(self.booms.iter().map(|b| b.angle[i]));
+        for b in &self.booms {
+            out.extend(b.modes.iter().map(|m| m.coordinate[i]));
+        }
     }
 
     /// The state x = [z, z'] of sample `i` (rad, m, rad/s, m/s).
@@ -314,12 +320,19 @@ impl Results {
     /// # Panics
     /// If `i` is not below [`Results::len`].
     pub fn state(&self, i: usize) -> Vec<f64> {
-        let mut x = self.z(i);
+        let mut x = Vec::new();
+        self.state_into(i, &mut x);
+        x
+    }
+
+    /// [`Results::state`] of sample `i` written into `x` (cleared first), reusing its memory.
+    pub(crate) fn state_into(&self, i: usize, x: &mut Vec<f64>) {
+        x.clear();
+        self.extend_z(i, x);
         x.extend(self.booms.iter().map(|b| b.angular_velocity[i]));
         for b in &self.booms {
             x.extend(b.modes.iter().map(|m| m.rate[i]));
         }
-        x
     }
 
     /// The accelerations z'' of sample `i` in the order of [`Results::z`] (rad/s^2, m/s^2).
@@ -327,15 +340,18 @@ impl Results {
     /// # Panics
     /// If `i` is not below [`Results::len`].
     pub fn zddot(&self, i: usize) -> Vec<f64> {
-        let mut a: Vec<f64> = self
-            .booms
-            .iter()
-            .map(|b| b.angular_acceleration[i])
-            .collect();
+        let mut a = Vec::new();
+        self.zddot_into(i, &mut a);
+        a
+    }
+
+    /// [`Results::zddot`] of sample `i` written into `a` (cleared first), reusing its memory.
+    pub(crate) fn zddot_into(&self, i: usize, a: &mut Vec<f64>) {
+        a.clear();
+        a.extend(self.booms.iter().map(|b| b.angular_acceleration[i]));
         for b in &self.booms {
             a.extend(b.modes.iter().map(|m| m.acceleration[i]));
         }
-        a
     }
 
     /// The largest |q_1,1| (m): the first modal coordinate of boom 1; 0 when it has none.
