@@ -177,7 +177,16 @@ fn check(name: &str, args: &[&str], csv: &[&str], json: &[&str]) {
 
 #[test]
 fn every_preset_runs_to_the_recorded_results() {
-    for preset in ["free", "collapse", "hold", "luffing", "unfold", "estop"] {
+    for preset in [
+        "free",
+        "collapse",
+        "hold",
+        "luffing",
+        "unfold",
+        "estop",
+        "articulating",
+        "knuckle",
+    ] {
         check(
             &format!("run-{preset}"),
             &["run", "--preset", preset],
