@@ -20,6 +20,7 @@ use crate::solve::{
 use num_dual::Dual64;
 use std::cell::{Cell, OnceCell, RefCell};
 use std::ops::{ControlFlow, Range};
+use std::panic::AssertUnwindSafe;
 use std::rc::Rc;
 use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
@@ -466,9 +467,8 @@ impl ArmSystem {
 }
 
 /// Compile the machine code of `traced` on a new thread, with a copy of the model (for the
-/// check at the traced state), or on this one if no thread can be started. A panic in
-/// Cranelift ends that thread only: the program then never becomes ready and the run stays on
-/// the generic code.
+/// check at the traced state), or on this one if no thread can be started. A panic while
+/// compiling is caught there and refuses the program: the run stays on the generic code.
 fn compile_aside(traced: Traced, model: &Model) -> Pending {
     let pending: Pending = Arc::new(OnceLock::new());
     let slot = pending.clone();
@@ -481,8 +481,10 @@ fn compile_aside(traced: Traced, model: &Model) -> Pending {
         .spawn(move || {
             let traced = taken.lock().unwrap_or_else(|e| e.into_inner()).take();
             if let Some(traced) = traced {
+                let compiled = std::panic::catch_unwind(AssertUnwindSafe(|| traced.compile(&copy)))
+                    .unwrap_or(Err(Refusal::NoMachineCode));
                 // This thread is the slot's only writer.
-                let _ = slot.set(traced.compile(&copy));
+                let _ = slot.set(compiled);
             }
         });
     if started.is_err() {

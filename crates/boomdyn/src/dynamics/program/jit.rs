@@ -12,7 +12,8 @@
 //! add, subtract, multiply, divide, negate, square root and absolute value are single IEEE
 //! instructions (the same bits as Rust's f64 operations, no fused multiply-add); every other
 //! function (sin, cos, tanh, max, clamp, ...) calls the Rust f64 function through a wrapper, so
-//! that its bits and its NaN rules are Rust's. Every guard is a comparison, the checks of
+//! that its bits and its NaN rules are Rust's, except that sin and cos of one operand are one
+//! call of glibc's `sincos`, tested to give the same bits. Every guard is a comparison, the checks of
 //! [`crate::dynamics::Scalar::holds`] included (`Check::Finite` as |a| != inf, ordered).
 
 use super::record::{Fun, Fun2};
