@@ -214,7 +214,8 @@ fn a_model_of_the_same_structure_reuses_the_machine_code() {
 }
 
 /// A whole simulation (`hold`, 3 s, dop853: some 80 000 evaluations, the program from the
-/// 5 000th on) gives the same samples to the bit with programs on and off.
+/// 5 000th on, or from when its machine code is compiled) gives the same samples to the bit
+/// with programs on and off.
 #[test]
 fn simulations_are_the_same_with_and_without_programs() {
     let mut scenario = preset("hold").unwrap();
@@ -293,6 +294,6 @@ fn a_program_compiled_aside_takes_over_when_ready() {
     }
     let (expected, _) = generic(&model, &(s.0.clone(), s.1.clone(), vec![], vec![]));
     system.rhs(0.0, &x, &mut dxdt);
-    let bits = |v: &[f64]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
-    assert_eq!(bits(&dxdt[nz..2 * nz]), bits(&expected));
+    let bits_of = |v: &[f64]| v.iter().map(|a| a.to_bits()).collect::<Vec<_>>();
+    assert_eq!(bits_of(&dxdt[nz..2 * nz]), bits_of(&expected));
 }

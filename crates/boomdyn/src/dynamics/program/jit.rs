@@ -13,8 +13,9 @@
 //! instructions (the same bits as Rust's f64 operations, no fused multiply-add); every other
 //! function (sin, cos, tanh, max, clamp, ...) calls the Rust f64 function through a wrapper, so
 //! that its bits and its NaN rules are Rust's, except that sin and cos of one operand are one
-//! call of glibc's `sincos`, tested to give the same bits. Every guard is a comparison, the checks of
-//! [`crate::dynamics::Scalar::holds`] included (`Check::Finite` as |a| != inf, ordered).
+//! call of glibc's `sincos`, tested to give the same bits. Every guard is a comparison, the
+//! checks of [`crate::dynamics::Scalar::holds`] included (`Check::Finite` as |a| != inf,
+//! ordered).
 
 use super::record::{Fun, Fun2};
 use super::run::{Code, Ins, Test};
@@ -493,14 +494,8 @@ mod tests {
     /// take, on large arguments (the long argument reduction) and on the special values.
     #[test]
     fn sincos_has_the_bits_of_sin_and_cos() {
-        let mut state: u64 = 0x9E37_79B9_7F4A_7C15;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            state
-        };
-        let unit = |r: u64| (r >> 11) as f64 / (1u64 << 53) as f64;
+        use rand::{Rng, SeedableRng};
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
         let specials = [
             0.0,
             f64::NAN,
@@ -517,12 +512,11 @@ mod tests {
         let same = |a: f64, b: f64| a.to_bits() == b.to_bits() || (a.is_nan() && b.is_nan());
         let mut xs: Vec<f64> = specials.iter().flat_map(|&x| [x, -x]).collect();
         for i in 0..400_000 {
-            let r = next();
             xs.push(match i % 4 {
-                0 => f64::from_bits(r),
-                1 => 20.0 * unit(r) - 10.0,
-                2 => 1e6 * unit(r),
-                _ => 7.0 * (unit(r) - 0.5),
+                0 => f64::from_bits(rng.random::<u64>()),
+                1 => rng.random_range(-10.0..10.0),
+                2 => rng.random_range(0.0..1e6),
+                _ => rng.random_range(-3.5..3.5),
             });
         }
         for x in xs {

@@ -5,9 +5,9 @@
 //! number type of [`record`], at a given state. The tape holds the assembly of M and f, the
 //! cylinder kinematics and forces, the factor and the solves at the model's size, with the
 //! model's data folded in as constants, constant subexpressions computed once, common
-//! subexpressions shared and (here) the dead code removed. What it computes is what the generic code computes, to the
-//! bit: the same f64 operations on the same operands in the same order. Every later change of
-//! the generic equations reaches the program by the next trace.
+//! subexpressions shared and (here) the dead code removed. What it computes is what the
+//! generic code computes, to the bit: the same f64 operations on the same operands in the same
+//! order. Every later change of the generic equations reaches the program by the next trace.
 //!
 //! The outputs are z'' and the length, rate and force of every cylinder (what the drive
 //! states and the valve commands read after the accelerations, and the samples' forces). The
