@@ -40,10 +40,17 @@
 //!
 //! The static loads are the same sums at the first sample with z' = z'' = 0: gravity and the
 //! cylinder forces at t = 0, the held arm when a run starts at rest in equilibrium.
+//!
+//! The evaluation is generic over the number type (`Scalar`): on f64 it is the reference, and the
+//! [`LoadSampler`] traces the same code into a straight-line kernel of the model (inputs
+//! z, z', z'' and the cylinder forces; outputs everything a sample reads) that runs as machine
+//! code with the generic code's bits (`crate::dynamics::program`).
 
 use crate::dynamics::kinematics::Jacobian;
+use crate::dynamics::program::{self, Kernel, Pending, Rec, Refusal, TracedKernel};
+use crate::dynamics::scalar::sum;
 use crate::dynamics::size::Dynamic;
-use crate::dynamics::Workspace;
+use crate::dynamics::{Scalar, Workspace};
 use crate::model::{gauss_legendre, BoomSection, CylinderEnd, ModeValue, Model, TangentPoint};
 use crate::simulation::Results;
 use serde::Serialize;
@@ -168,18 +175,19 @@ struct Segment {
 }
 
 /// The motion of a boom at a sample as the loads of its segments read it.
-struct BoomMotion<'a> {
+struct BoomMotion<'a, T> {
     /// g - B'' in the boom's frame, (e, n) components (m/s^2).
-    relative_gravity: [f64; 2],
-    alpha: f64,
-    w: f64,
-    q: &'a [f64],
-    qd: &'a [f64],
-    qdd: &'a [f64],
+    relative_gravity: [T; 2],
+    alpha: T,
+    w: T,
+    q: &'a [T],
+    qd: &'a [T],
+    qdd: &'a [T],
 }
 
-fn dot(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| x * y).sum()
+/// sum_p a_p b_p with constant a, summed as f64's `Sum` sums.
+fn dot<T: Scalar>(a: &[f64], b: &[T]) -> T {
+    sum(a.iter().zip(b).map(|(&x, &y)| y * x))
 }
 
 impl Segment {
@@ -214,7 +222,7 @@ impl Segment {
     ///   f_e = m (G_e + alpha v + w^2 s + 2 w v'),  f_n = m (G_n - alpha s + w^2 v - v''),
     ///   M = sum (sigma f_n - delta f_e), G = g - B'',
     /// summed through the segment's moments.
-    fn loads(&self, x: f64, v_x: f64, b: &BoomMotion<'_>) -> ([f64; 2], f64) {
+    fn loads<T: Scalar>(&self, x: f64, v_x: T, b: &BoomMotion<'_, T>) -> ([T; 2], T) {
         let n = self.mu.len();
         let (v0, vd0, vdd0) = (
             dot(&self.mu, b.q),
@@ -222,7 +230,7 @@ impl Segment {
             dot(&self.mu, b.qdd),
         );
         let (s1, s1dd) = (dot(&self.nu, b.q), dot(&self.nu, b.qdd));
-        let (mut qcq, mut qcqd) = (0.0, 0.0);
+        let (mut qcq, mut qcqd) = (T::zero(), T::zero());
         for p in 0..n {
             let row = &self.c[p * n..(p + 1) * n];
             qcq += b.q[p] * dot(row, b.q);
@@ -230,15 +238,15 @@ impl Segment {
         }
         let [ge, gn] = b.relative_gravity;
         let (alpha, w2, w) = (b.alpha, b.w * b.w, b.w);
-        let fe = self.m0 * ge + alpha * v0 + w2 * self.m1 + 2.0 * w * vd0;
-        let fn_ = self.m0 * gn - alpha * self.m1 + w2 * v0 - vdd0;
+        let fe = ge * self.m0 + alpha * v0 + w2 * self.m1 + w * 2.0 * vd0;
+        let fn_ = gn * self.m0 - alpha * self.m1 + w2 * v0 - vdd0;
         let sigma_fn = gn * (self.m1 - x * self.m0) - alpha * (self.m2 - x * self.m1)
-            + w2 * (s1 - x * v0)
-            - (s1dd - x * vdd0);
+            + w2 * (s1 - v0 * x)
+            - (s1dd - vdd0 * x);
         let delta_fe = ge * (v0 - v_x * self.m0)
             + alpha * (qcq - v_x * v0)
             + w2 * (s1 - v_x * self.m1)
-            + 2.0 * w * (qcqd - v_x * vd0);
+            + w * 2.0 * (qcqd - v_x * vd0);
         ([fe, fn_], sigma_fn - delta_fe)
     }
 }
@@ -332,49 +340,71 @@ fn grids(model: &Model, count: usize) -> Vec<BoomGrid> {
         .collect()
 }
 
-fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
+fn cross<T: Scalar>(a: [T; 2], b: [T; 2]) -> T {
     a[0] * b[1] - a[1] * b[0]
 }
 
-/// The motion of one boom's frame at a sample.
-#[derive(Debug, Clone, Copy, Default)]
-struct Frame {
-    e: [f64; 2],
-    n: [f64; 2],
-    w: f64,
-    alpha: f64,
-    base: [f64; 2],
-    base_acceleration: [f64; 2],
+/// a x b with a constant a.
+fn cross_f64<T: Scalar>(a: [f64; 2], b: [T; 2]) -> T {
+    b[1] * a[0] - b[0] * a[1]
 }
 
-/// The loads of one state, written into reused buffers.
-struct Evaluator<'a> {
+/// The motion of one boom's frame at a sample.
+#[derive(Debug, Clone, Copy)]
+struct Frame<T> {
+    e: [T; 2],
+    n: [T; 2],
+    w: T,
+    alpha: T,
+    base: [T; 2],
+    base_acceleration: [T; 2],
+}
+
+impl<T: Scalar> Frame<T> {
+    fn zero() -> Frame<T> {
+        let z = T::zero();
+        Frame {
+            e: [z; 2],
+            n: [z; 2],
+            w: z,
+            alpha: z,
+            base: [z; 2],
+            base_acceleration: [z; 2],
+        }
+    }
+}
+
+/// The loads of one state, written into reused buffers: generic over the number type so that
+/// the same code is traced into a [`Kernel`] (see [`LoadSampler`]).
+struct Evaluator<'a, T: Scalar> {
     model: &'a Model,
     grids: Vec<BoomGrid>,
-    ws: Workspace,
-    jacobian: Vec<[f64; 2]>,
-    frames: Vec<Frame>,
+    ws: Workspace<T>,
+    jacobian: Vec<[T; 2]>,
+    frames: Vec<Frame<T>>,
     /// [N, V, M, EI v''] of every section, in the order of [`ArmLoads::sections`].
-    sections: Vec<[f64; 4]>,
+    sections: Vec<[T; 4]>,
     /// (S_x, S_y, M(0)) at the base of every boom.
-    joints: Vec<[f64; 3]>,
-    ends: Vec<[[f64; 2]; 2]>,
-    platform: ([f64; 2], [f64; 2], [f64; 2]),
+    joints: Vec<[T; 3]>,
+    ends: Vec<[[T; 2]; 2]>,
+    platform: ([T; 2], [T; 2], [T; 2]),
     /// The joint springs' moments on the boom behind each joint (N m), 0 without a spring.
-    joint_moments: Vec<f64>,
+    joint_moments: Vec<T>,
+    /// Force and moment about O on the chassis (N, N m).
+    chassis: ([T; 2], T),
 }
 
 /// Position, velocity and acceleration (m, m/s, m/s^2) of the tip of boom `boom` (the base of
 /// the next one, or the platform) from the model's kinematics; frames of `ws` current.
-fn tip_motion(
+fn tip_motion<T: Scalar>(
     model: &Model,
     boom: usize,
-    z: &[f64],
-    zdot: &[f64],
-    zddot: &[f64],
-    ws: &Workspace,
-    jacobian: &mut [[f64; 2]],
-) -> ([f64; 2], [f64; 2], [f64; 2]) {
+    z: &[T],
+    zdot: &[T],
+    zddot: &[T],
+    ws: &Workspace<T>,
+    jacobian: &mut [[T; 2]],
+) -> ([T; 2], [T; 2], [T; 2]) {
     let b = &model.booms[boom];
     let m = model.point_motion(
         Dynamic(model.coordinates()),
@@ -388,27 +418,28 @@ fn tip_motion(
         jacobian,
     );
     let mut a = m.bias_acceleration;
-    for (w, zdd) in jacobian.iter().zip(zddot) {
+    for (w, &zdd) in jacobian.iter().zip(zddot) {
         a[0] += w[0] * zdd;
         a[1] += w[1] * zdd;
     }
     (m.position, m.velocity, a)
 }
 
-impl<'a> Evaluator<'a> {
-    fn new(model: &'a Model, count: usize) -> Evaluator<'a> {
-        let grids = grids(model, count);
+impl<'a, T: Scalar> Evaluator<'a, T> {
+    fn new(model: &'a Model, grids: Vec<BoomGrid>) -> Evaluator<'a, T> {
         let sections = grids.iter().map(|g| g.abscissae.len()).sum();
+        let zero = T::zero();
         Evaluator {
             model,
-            ws: Workspace::new(model),
-            jacobian: vec![[0.0; 2]; model.coordinates()],
-            frames: vec![Frame::default(); model.boom_count()],
-            sections: vec![[0.0; 4]; sections],
-            joints: vec![[0.0; 3]; model.boom_count()],
-            ends: vec![[[0.0; 2]; 2]; model.cylinders.len()],
-            platform: Default::default(),
-            joint_moments: vec![0.0; model.boom_count()],
+            ws: Workspace::for_scalar(model),
+            jacobian: vec![[zero; 2]; model.coordinates()],
+            frames: vec![Frame::zero(); model.boom_count()],
+            sections: vec![[zero; 4]; sections],
+            joints: vec![[zero; 3]; model.boom_count()],
+            ends: vec![[[zero; 2]; 2]; model.cylinders.len()],
+            platform: ([zero; 2], [zero; 2], [zero; 2]),
+            joint_moments: vec![zero; model.boom_count()],
+            chassis: ([zero; 2], zero),
             grids,
         }
     }
@@ -418,48 +449,50 @@ impl<'a> Evaluator<'a> {
         &self,
         k: usize,
         phi: impl Iterator<Item = f64>,
-        z: &[f64],
-        zdot: &[f64],
-        zddot: &[f64],
-    ) -> [f64; 3] {
+        z: &[T],
+        zdot: &[T],
+        zddot: &[T],
+    ) -> [T; 3] {
         let b = &self.model.booms[k];
-        let mut v = [0.0; 3];
+        let mut v = [T::zero(); 3];
         for (p, ph) in phi.enumerate() {
             let i = b.mode_offset + p;
-            v[0] += ph * z[i];
-            v[1] += ph * zdot[i];
-            v[2] += ph * zddot[i];
+            v[0] += z[i] * ph;
+            v[1] += zdot[i] * ph;
+            v[2] += zddot[i] * ph;
         }
         v
     }
 
     /// Position and acceleration of the point at `s` of boom `k` with deflection `v` (see the
     /// module's R and R'').
-    fn point(&self, k: usize, s: f64, v: [f64; 3]) -> ([f64; 2], [f64; 2]) {
+    fn point(&self, k: usize, s: f64, v: [T; 3]) -> ([T; 2], [T; 2]) {
         let f = &self.frames[k];
         let (e, n) = (f.e, f.n);
-        let mut r = [0.0; 2];
-        let mut a = [0.0; 2];
+        let mut r = [T::zero(); 2];
+        let mut a = [T::zero(); 2];
         for i in 0..2 {
-            r[i] = f.base[i] + s * e[i] + v[0] * n[i];
-            a[i] = f.base_acceleration[i] + f.alpha * (s * n[i] - v[0] * e[i])
-                - f.w * f.w * (s * e[i] + v[0] * n[i])
-                - 2.0 * f.w * v[1] * e[i]
+            r[i] = f.base[i] + e[i] * s + v[0] * n[i];
+            a[i] = f.base_acceleration[i] + f.alpha * (n[i] * s - v[0] * e[i])
+                - f.w * f.w * (e[i] * s + v[0] * n[i])
+                - f.w * 2.0 * v[1] * e[i]
                 + v[2] * n[i];
         }
         (r, a)
     }
 
-    /// Evaluate every section at (z, z', z'') with the cylinder forces `forces` (N).
-    fn evaluate(&mut self, z: &[f64], zdot: &[f64], zddot: &[f64], forces: &[f64]) {
+    /// Evaluate every section, the pins and the chassis at (z, z', z'') with the cylinder
+    /// forces `forces` (N).
+    fn evaluate(&mut self, z: &[T], zdot: &[T], zddot: &[T], forces: &[T]) {
         let model = self.model;
         let nb = model.boom_count();
-        self.joint_moments.fill(0.0);
+        let zero = T::zero();
+        self.joint_moments.fill(zero);
         for (joint, _, _, tau) in model.joint_moments(z, zdot) {
             self.joint_moments[joint] = tau;
         }
         model.update_frames(z, zdot, &mut self.ws);
-        let mut base = ([0.0; 2], [0.0; 2]);
+        let mut base = ([zero; 2], [zero; 2]);
         for k in 0..nb {
             let b = &model.booms[k];
             self.frames[k] = Frame {
@@ -480,7 +513,7 @@ impl<'a> Evaluator<'a> {
         for (j, c) in model.cylinders.iter().enumerate() {
             for (i, end) in c.ends.iter().enumerate() {
                 if let CylinderEnd::Ground(p) = *end {
-                    self.ends[j][i] = p;
+                    self.ends[j][i] = p.map(T::from);
                 }
             }
         }
@@ -492,21 +525,23 @@ impl<'a> Evaluator<'a> {
                 self.ends[load.cylinder][end] = self.point(k, grid.abscissae[load.section], v).0;
             }
         }
-        let cylinder_force = |j: usize, ends: &[[[f64; 2]; 2]]| -> [f64; 2] {
+        let cylinder_force = |j: usize, ends: &[[[T; 2]; 2]]| -> [T; 2] {
             let [a, b] = ends[j];
             let d = [b[0] - a[0], b[1] - a[1]];
-            let l = d[0].hypot(d[1]);
+            let l = Scalar::hypot(d[0], d[1]);
             [forces[j] * d[0] / l, forces[j] * d[1] / l]
         };
         let g = [0.0, -model.gravity];
+        let relative_to_gravity = |a: [T; 2]| [T::from(g[0]) - a[0], T::from(g[1]) - a[1]];
         let mut offset = self.sections.len();
         // From the platform inwards: the resultant S and its moment M about `at`.
-        let mut s = [0.0; 2];
-        let mut m = 0.0;
+        let mut s = [zero; 2];
+        let mut m = zero;
         let (mut at, _, a_p) = self.platform;
         let mp = model.arm.platform.mass;
-        s[0] += mp * (g[0] - a_p[0]);
-        s[1] += mp * (g[1] - a_p[1]);
+        let d_p = relative_to_gravity(a_p);
+        s[0] += d_p[0] * mp;
+        s[1] += d_p[1] * mp;
         for k in (0..nb).rev() {
             let grid = &self.grids[k];
             let ns = grid.abscissae.len();
@@ -515,10 +550,7 @@ impl<'a> Evaluator<'a> {
             let ei = b.bending_stiffness;
             let modes = b.mode_offset..b.mode_offset + b.modes;
             let frame = self.frames[k];
-            let relative = [
-                g[0] - frame.base_acceleration[0],
-                g[1] - frame.base_acceleration[1],
-            ];
+            let relative = relative_to_gravity(frame.base_acceleration);
             let motion = BoomMotion {
                 relative_gravity: [
                     frame.e[0] * relative[0] + frame.e[1] * relative[1],
@@ -547,7 +579,7 @@ impl<'a> Evaluator<'a> {
                 for load in grid.loads.iter().filter(|l| l.section == i) {
                     let f = cylinder_force(load.cylinder, &self.ends);
                     let end = self.ends[load.cylinder][usize::from(load.sign > 0.0)];
-                    let f = [load.sign * f[0], load.sign * f[1]];
+                    let f = [f[0] * load.sign, f[1] * load.sign];
                     s[0] += f[0];
                     s[1] += f[1];
                     m += cross([end[0] - r[0], end[1] - r[1]], f);
@@ -557,8 +589,9 @@ impl<'a> Evaluator<'a> {
                     // section's point, and the moment -J psi'' of its rotary inertia.
                     let pm = &model.arm.point_masses[index];
                     let (_, a) = self.point(k, x, v);
-                    s[0] += pm.mass * (g[0] - a[0]);
-                    s[1] += pm.mass * (g[1] - a[1]);
+                    let d = relative_to_gravity(a);
+                    s[0] += d[0] * pm.mass;
+                    s[1] += d[1] * pm.mass;
                     if pm.inertia > 0.0 {
                         let tangent = TangentPoint {
                             boom: k,
@@ -566,33 +599,33 @@ impl<'a> Evaluator<'a> {
                         };
                         let t = model.tangent(&tangent, z, zdot);
                         let q = &zddot[b.mode_offset..b.mode_offset + b.modes];
-                        let bending: f64 =
-                            tangent.slopes.iter().zip(q).map(|(sl, qdd)| sl * qdd).sum();
+                        let bending = dot(&tangent.slopes, q);
                         let psi_ddot = zddot[b.theta_index] + t.weight * bending + t.bias;
-                        m -= pm.inertia * psi_ddot;
+                        m -= psi_ddot * pm.inertia;
                     }
                 }
                 let f = &self.frames[k];
-                let curvature: f64 = grid.at_sections[i]
+                let curvature = sum(grid.at_sections[i]
                     .iter()
                     .enumerate()
-                    .map(|(p, mv)| mv.curvature * z[model.booms[k].mode_offset + p])
-                    .sum();
+                    .map(|(p, mv)| z[model.booms[k].mode_offset + p] * mv.curvature));
                 self.sections[offset + i] = [
                     f.e[0] * s[0] + f.e[1] * s[1],
                     f.n[0] * s[0] + f.n[1] * s[1],
                     m,
-                    ei * curvature,
+                    curvature * ei,
                 ];
             }
             // The joint spring's moment on boom k balances M(0) at a sprung pin.
-            let spring = self.joint_moments.get(k).copied().unwrap_or(0.0);
+            let spring = self.joint_moments.get(k).copied().unwrap_or(zero);
             self.joints[k] = [s[0], s[1], m + spring];
         }
+        self.chassis = self.chassis_loads(forces);
     }
 
-    /// Force and moment about O on the chassis (N, N m) after [`Evaluator::evaluate`].
-    fn chassis(&self, forces: &[f64]) -> ([f64; 2], f64) {
+    /// Force and moment about O on the chassis (N, N m) after the sections and pins of
+    /// [`Evaluator::evaluate`].
+    fn chassis_loads(&self, forces: &[T]) -> ([T; 2], T) {
         let [sx, sy, m0] = self.joints[0];
         let (mut f, mut m) = ([sx, sy], m0);
         for (j, c) in self.model.cylinders.iter().enumerate() {
@@ -600,17 +633,49 @@ impl<'a> Evaluator<'a> {
                 if let CylinderEnd::Ground(p) = *end {
                     let [a, b] = self.ends[j];
                     let d = [b[0] - a[0], b[1] - a[1]];
-                    let l = d[0].hypot(d[1]);
+                    let l = Scalar::hypot(d[0], d[1]);
                     // The cylinder pushes its base end away from the rod end with F.
                     let sign = if i == 0 { -1.0 } else { 1.0 };
-                    let r = [sign * forces[j] * d[0] / l, sign * forces[j] * d[1] / l];
+                    let r = [forces[j] * sign * d[0] / l, forces[j] * sign * d[1] / l];
                     f[0] += r[0];
                     f[1] += r[1];
-                    m += cross(p, r);
+                    m += cross_f64(p, r);
                 }
             }
         }
         (f, m)
+    }
+
+    /// What a sample reads after [`Evaluator::evaluate`], in one list: the sections' [N, V,
+    /// M, EI v''], every pin's (S_x, S_y, M(0)) and position, the platform's position and
+    /// velocity, the chassis force and moment. The outputs of the loads' [`Kernel`].
+    fn outputs(&self) -> Vec<T> {
+        let mut out: Vec<T> = self.sections.iter().flatten().copied().collect();
+        out.extend(self.joints.iter().flatten());
+        out.extend(self.frames.iter().flat_map(|f| f.base));
+        out.extend(self.platform.0.iter().chain(&self.platform.1));
+        out.extend(self.chassis.0.iter().chain([&self.chassis.1]));
+        out
+    }
+}
+
+impl Evaluator<'_, f64> {
+    /// Take the results of an evaluation from `out`, in the order of [`Evaluator::outputs`].
+    fn set_outputs(&mut self, out: &[f64]) {
+        let mut out = out.iter().copied();
+        let mut next = move || out.next().unwrap_or(f64::NAN);
+        for s in &mut self.sections {
+            *s = [next(), next(), next(), next()];
+        }
+        for j in &mut self.joints {
+            *j = [next(), next(), next()];
+        }
+        for f in &mut self.frames {
+            f.base = [next(), next()];
+        }
+        self.platform.0 = [next(), next()];
+        self.platform.1 = [next(), next()];
+        self.chassis = ([next(), next()], next());
     }
 }
 
@@ -653,20 +718,44 @@ pub struct SampleLoads {
 
 /// Evaluates the loads of the samples of a run one at a time, without storing them: the
 /// envelope, the checks and loads.csv each pass over the samples with one sampler.
+///
+/// The evaluation is also traced into a kernel (the loads' straight-line program, with the
+/// model's data folded in) at the first sample with a finite state, and runs as machine code
+/// once that is compiled: at once if this process has compiled a kernel of the same structure
+/// before (the cases of a sweep after the first), else from the first sample after a thread of
+/// its own has compiled it. The kernel gives the generic code's bits, checked at the traced
+/// state before it is used, so only the time a sample takes depends on it; with programs off
+/// (`BOOMDYN_RHS=generic`) every sample runs the generic code.
 pub struct LoadSampler<'a> {
-    ev: Evaluator<'a>,
+    ev: Evaluator<'a, f64>,
     sections: Vec<Section>,
     sample: SampleLoads,
     /// The state and z'' of the sample being evaluated (reused buffers).
     x: Vec<f64>,
     zddot: Vec<f64>,
+    kernel: LoadKernel,
+    /// Samples evaluated by the kernel.
+    #[cfg(test)]
+    kernel_samples: usize,
+}
+
+/// Where the loads' kernel of a sampler stands.
+enum LoadKernel {
+    /// Not traced yet.
+    Untraced,
+    /// Being compiled aside; the inputs it was traced at, for the check.
+    Compiling(Pending<Kernel>, Vec<f64>),
+    /// Running, with its registers.
+    Ready(Kernel, Vec<f64>),
+    /// No kernel: programs are off, or the loads have none ([`Refusal`]).
+    Generic,
 }
 
 impl<'a> LoadSampler<'a> {
     /// A sampler of the runs of `model` with `count` equally spaced sections per boom (ends
     /// included) plus every attachment point.
     pub fn new(model: &'a Model, count: usize) -> LoadSampler<'a> {
-        let ev = Evaluator::new(model, count);
+        let ev = Evaluator::new(model, grids(model, count));
         let sections = ev
             .grids
             .iter()
@@ -678,12 +767,38 @@ impl<'a> LoadSampler<'a> {
                 })
             })
             .collect();
+        let kernel = if program::enabled() {
+            LoadKernel::Untraced
+        } else {
+            LoadKernel::Generic
+        };
         LoadSampler {
             ev,
             sections,
             sample: SampleLoads::default(),
             x: Vec::new(),
             zddot: Vec::new(),
+            kernel,
+            #[cfg(test)]
+            kernel_samples: 0,
+        }
+    }
+
+    /// A sampler that never traces: the generic code at every sample.
+    #[cfg(test)]
+    pub(crate) fn generic(model: &'a Model, count: usize) -> LoadSampler<'a> {
+        LoadSampler {
+            kernel: LoadKernel::Generic,
+            ..LoadSampler::new(model, count)
+        }
+    }
+
+    /// Whether the kernel runs, the number of samples it has evaluated, and its operations.
+    #[cfg(test)]
+    pub(crate) fn kernel_state(&self) -> (bool, usize, usize) {
+        match &self.kernel {
+            LoadKernel::Ready(kernel, _) => (true, self.kernel_samples, kernel.operations()),
+            _ => (false, self.kernel_samples, 0),
         }
     }
 
@@ -704,24 +819,123 @@ impl<'a> LoadSampler<'a> {
         self.evaluate(results, i, true)
     }
 
+    /// The kernel's inputs at a state: z, z', z'' and the cylinder forces, into the first
+    /// slots of `inputs`.
+    fn kernel_inputs(inputs: &mut [f64], x: &[f64], zddot: &[f64], forces: &[f64]) {
+        let (state, rest) = inputs.split_at_mut(x.len());
+        state.copy_from_slice(x);
+        let (accelerations, rest) = rest.split_at_mut(zddot.len());
+        accelerations.copy_from_slice(zddot);
+        rest[..forces.len()].copy_from_slice(forces);
+    }
+
+    /// Trace the loads at the inputs `values` (z, z', z'', forces).
+    fn trace(&self, values: &[f64]) -> Result<Result<Kernel, TracedKernel>, Refusal> {
+        let (model, nz) = (self.ev.model, self.ev.model.coordinates());
+        let grids = self.ev.grids.clone();
+        Kernel::trace(values, move |v| {
+            let mut ev = Evaluator::<Rec>::new(model, grids);
+            let (z, rest) = v.split_at(nz);
+            let (zdot, rest) = rest.split_at(nz);
+            let (zddot, forces) = rest.split_at(nz);
+            ev.evaluate(z, zdot, zddot, forces);
+            Some(ev.outputs())
+        })
+    }
+
+    /// The kernel against the generic code at `values`, bit for bit: its registers if it
+    /// agrees (the generic evaluation is left in the evaluator either way).
+    fn checked(&mut self, kernel: &Kernel, values: &[f64]) -> Option<Vec<f64>> {
+        let nz = self.ev.model.coordinates();
+        let mut registers = kernel.registers();
+        registers[..values.len()].copy_from_slice(values);
+        let ran = kernel.run(&mut registers);
+        let (z, rest) = values.split_at(nz);
+        let (zdot, rest) = rest.split_at(nz);
+        let (zddot, forces) = rest.split_at(nz);
+        self.ev.evaluate(z, zdot, zddot, forces);
+        let generic = self.ev.outputs();
+        let same = ran
+            && kernel.outputs(&registers).len() == generic.len()
+            && (kernel.outputs(&registers).iter())
+                .zip(&generic)
+                .all(|(a, b)| a.to_bits() == b.to_bits());
+        same.then_some(registers)
+    }
+
+    /// Evaluate the loads at the sampler's state and z'' with `forces` through the kernel
+    /// if it runs there; false if the generic code has to.
+    fn through_kernel(&mut self, forces: &[f64]) -> bool {
+        if let LoadKernel::Untraced = self.kernel {
+            if self
+                .x
+                .iter()
+                .chain(&self.zddot)
+                .chain(forces)
+                .all(|v| v.is_finite())
+            {
+                let mut values = vec![0.0; self.x.len() + self.zddot.len() + forces.len()];
+                LoadSampler::kernel_inputs(&mut values, &self.x, &self.zddot, forces);
+                self.kernel = match self.trace(&values) {
+                    Ok(Ok(kernel)) => match self.checked(&kernel, &values) {
+                        Some(registers) => LoadKernel::Ready(kernel, registers),
+                        None => LoadKernel::Generic,
+                    },
+                    Ok(Err(traced)) => {
+                        LoadKernel::Compiling(program::aside(|| traced.compile()), values)
+                    }
+                    Err(_) => LoadKernel::Generic,
+                };
+            }
+        }
+        if let LoadKernel::Compiling(pending, values) = &self.kernel {
+            let Some(compiled) = pending.get().cloned() else {
+                return false;
+            };
+            let values = values.clone();
+            self.kernel = match compiled {
+                Ok(kernel) => match self.checked(&kernel, &values) {
+                    Some(registers) => LoadKernel::Ready(kernel, registers),
+                    None => LoadKernel::Generic,
+                },
+                Err(_) => LoadKernel::Generic,
+            };
+        }
+        let LoadKernel::Ready(kernel, registers) = &mut self.kernel else {
+            return false;
+        };
+        LoadSampler::kernel_inputs(registers, &self.x, &self.zddot, forces);
+        if !kernel.run(registers) {
+            return false;
+        }
+        self.ev.set_outputs(kernel.outputs(registers));
+        #[cfg(test)]
+        {
+            self.kernel_samples += 1;
+        }
+        true
+    }
+
     fn evaluate(&mut self, results: &Results, i: usize, rest: bool) -> &SampleLoads {
         let model = self.ev.model;
         let nz = model.coordinates();
-        let (x, zddot) = (&mut self.x, &mut self.zddot);
-        results.state_into(i, x);
-        results.zddot_into(i, zddot);
+        results.state_into(i, &mut self.x);
+        results.zddot_into(i, &mut self.zddot);
         if rest {
-            x[nz..].fill(0.0);
-            zddot.fill(0.0);
+            self.x[nz..].fill(0.0);
+            self.zddot.fill(0.0);
         }
-        let (z, zdot) = x.split_at(nz);
+        let mut forces = std::mem::take(&mut self.sample.cylinder_forces);
+        forces.clear();
+        forces.extend(results.cylinders.iter().map(|c| c.force[i]));
+        if !self.through_kernel(&forces) {
+            let (z, zdot) = self.x.split_at(nz);
+            self.ev.evaluate(z, zdot, &self.zddot, &forces);
+        }
         let s = &mut self.sample;
-        s.cylinder_forces.clear();
-        s.cylinder_forces
-            .extend(results.cylinders.iter().map(|c| c.force[i]));
-        let forces = &s.cylinder_forces;
-        self.ev.evaluate(z, zdot, zddot, forces);
-        let (chassis_force, chassis_moment) = self.ev.chassis(forces);
+        s.cylinder_forces = forces;
+        let z = &self.x[..nz];
+        let (chassis_force, chassis_moment) = self.ev.chassis;
         let last = model.boom_count() - 1;
         let b = &model.booms[last];
         let tip = self.ev.grids[last]

@@ -404,7 +404,7 @@ impl Model {
 
     /// The relative rotation r (rad) and its rate (rad/s) of every joint with a spring or
     /// damper, and the moment tau (N m) it applies to the outer boom, at (z, z').
-    pub(crate) fn joint_moments(&self, z: &[f64], zdot: &[f64]) -> Vec<(usize, f64, f64, f64)> {
+    pub(crate) fn joint_moments<T: Scalar>(&self, z: &[T], zdot: &[T]) -> Vec<(usize, T, T, T)> {
         self.joints
             .iter()
             .map(|joint| {

@@ -26,6 +26,9 @@ pub trait Scalar: DualNum<Primitive = f64> + Copy + nalgebra::Scalar {
     fn holds(self, other: Self, check: Check) -> bool {
         check.apply(self.re(), other.re())
     }
+    /// sqrt(self^2 + other^2) without undue overflow or underflow, as [`f64::hypot`] on the
+    /// real parts.
+    fn hypot(self, other: Self) -> Self;
 }
 
 /// A test of the equations on a value (with a second value as its bound), for
@@ -64,6 +67,10 @@ impl Scalar for f64 {
     fn is_exact_zero(self) -> bool {
         self == 0.0
     }
+    #[inline]
+    fn hypot(self, other: f64) -> f64 {
+        f64::hypot(self, other)
+    }
 }
 
 impl Scalar for Dual64 {
@@ -92,6 +99,13 @@ impl Scalar for Dual64 {
     #[inline]
     fn is_exact_zero(self) -> bool {
         self.re == 0.0 && self.eps == 0.0
+    }
+    /// d hypot(a, b) = (a da + b db) / hypot(a, b); at a = b = 0, where hypot has no
+    /// derivative, the derivative part is NaN.
+    #[inline]
+    fn hypot(self, other: Dual64) -> Dual64 {
+        let h = self.re.hypot(other.re);
+        Dual64::new(h, (self.re * self.eps + other.re * other.eps) / h)
     }
 }
 
@@ -139,5 +153,30 @@ mod tests {
         assert!(!Dual64::new(0.0, 1.0).is_exact_zero());
         assert!(Dual64::new(0.0, 0.0).is_exact_zero());
         assert!(0.0_f64.is_exact_zero() && (-0.0_f64).is_exact_zero());
+    }
+
+    /// The dual hypot has f64's value and the derivative of sqrt(a^2 + b^2) along (da, db),
+    /// against a central difference of f64::hypot.
+    #[test]
+    fn dual_hypot_is_the_directional_derivative() {
+        for (a, b, da, db) in [
+            (3.0, 4.0, 1.0, 0.0),
+            (-1e-3, 2.5, 0.3, -0.7),
+            (1e200, 1e200, 1.0, 2.0),
+        ] {
+            let h = Dual64::new(a, da).hypot(Dual64::new(b, db));
+            assert_eq!(h.re.to_bits(), f64::hypot(a, b).to_bits());
+            let step = 1e-6 * f64::hypot(a, b);
+            let fd = (f64::hypot(a + step * da, b + step * db)
+                - f64::hypot(a - step * da, b - step * db))
+                / (2.0 * step);
+            // The central difference's truncation error is O(step^2) of a curvature 1/h, its
+            // rounding about 1e-16 h / step = 1e-10 in relative terms.
+            assert!(
+                (h.eps - fd).abs() < 1e-8 * (da.abs() + db.abs()),
+                "{a} {b}: {} {fd}",
+                h.eps
+            );
+        }
     }
 }

@@ -20,9 +20,7 @@ use crate::solve::{
 use num_dual::Dual64;
 use std::cell::{Cell, OnceCell, RefCell};
 use std::ops::{ControlFlow, Range};
-use std::panic::AssertUnwindSafe;
 use std::rc::Rc;
-use std::sync::{Arc, Mutex, OnceLock};
 use std::time::Instant;
 
 mod pose;
@@ -171,7 +169,7 @@ impl<T: Scalar> Scratch<T> {
 const PROGRAM_TRACE_AT: u32 = 5_000;
 
 /// A program being compiled off the solver's thread: set once, when it is ready.
-type Pending = Arc<OnceLock<Result<Program, Refusal>>>;
+type Pending = program::Pending<Program>;
 
 /// The equations of motion with their drives as a first-order system for the solver.
 pub(crate) struct ArmSystem {
@@ -466,34 +464,11 @@ impl ArmSystem {
     }
 }
 
-/// Compile the machine code of `traced` on a new thread, with a copy of the model (for the
-/// check at the traced state), or on this one if no thread can be started. A panic while
-/// compiling is caught there and refuses the program: the run stays on the generic code.
+/// Compile the machine code of `traced` aside ([`program::aside`]), with a copy of the model
+/// for the check at the traced state.
 fn compile_aside(traced: Traced, model: &Model) -> Pending {
-    let pending: Pending = Arc::new(OnceLock::new());
-    let slot = pending.clone();
     let copy = model.clone();
-    // Shared so that the trace comes back if the thread does not start.
-    let trace = Arc::new(Mutex::new(Some(traced)));
-    let taken = trace.clone();
-    let started = std::thread::Builder::new()
-        .name("boomdyn-compile".into())
-        .spawn(move || {
-            let traced = taken.lock().unwrap_or_else(|e| e.into_inner()).take();
-            if let Some(traced) = traced {
-                let compiled = std::panic::catch_unwind(AssertUnwindSafe(|| traced.compile(&copy)))
-                    .unwrap_or(Err(Refusal::NoMachineCode));
-                // This thread is the slot's only writer.
-                let _ = slot.set(compiled);
-            }
-        });
-    if started.is_err() {
-        // The thread never ran, so the trace is still there and the slot empty.
-        if let Some(traced) = trace.lock().unwrap_or_else(|e| e.into_inner()).take() {
-            let _ = pending.set(traced.compile(model));
-        }
-    }
-    pending
+    program::aside(move || traced.compile(&copy))
 }
 
 impl OdeSystem for ArmSystem {

@@ -502,3 +502,68 @@ fn pins_balance_with_point_masses_rotary_inertia_and_joint_springs() {
     // Rounding of sums of ~1e5 N m terms: 1e-9 of the peak.
     assert!(pin < 1e-9 * peak, "pin residual {pin} N m of {peak} N m");
 }
+
+/// Every number of a sample's loads, as bits.
+fn sample_bits(s: &crate::analysis::loads::SampleLoads) -> Vec<u64> {
+    let mut v: Vec<f64> = vec![s.time];
+    v.extend(s.sections.iter().flatten());
+    for j in &s.joints {
+        v.extend(j.position.iter().chain(&j.force).chain([&j.moment]));
+    }
+    v.extend(&s.cylinder_forces);
+    v.extend(s.chassis_force.iter().chain([&s.chassis_moment]));
+    v.extend(s.platform_position.iter().chain(&s.platform_velocity));
+    v.extend([s.tip_elastic_slope, s.tip_tangent_angle]);
+    v.into_iter().map(f64::to_bits).collect()
+}
+
+/// The loads' kernel (the traced program of the loads evaluation) gives the generic code's
+/// bits at every sample and at rest, on every preset: the paper, full and rigid formulations,
+/// passive, stroke and hydraulic drives, and on `knuckle` a point mass with rotary inertia and a
+/// damped joint. It runs at every sample once compiled (no guard hands one back).
+#[test]
+fn the_loads_kernel_gives_the_generic_bits_at_every_sample_of_every_preset() {
+    use crate::analysis::loads::LoadSampler;
+    use crate::study::presets::PRESETS;
+    use crate::study::run::{quiet, run};
+    for (name, _) in PRESETS {
+        let mut scenario = crate::study::preset(name).unwrap();
+        scenario.time.t_end = scenario.time.t_end.min(1.5);
+        let outcome = run(&scenario, name, &mut quiet).unwrap();
+        let (model, results) = (&outcome.model, &outcome.run.results);
+        let mut generic = LoadSampler::generic(model, DEFAULT_SECTIONS);
+        let mut traced = LoadSampler::new(model, DEFAULT_SECTIONS);
+        // The first sample traces and starts the compile aside (or finds the machine code of
+        // an earlier test); wait for it, up to 60 s.
+        let mut waited = 0;
+        while !traced.kernel_state().0 && waited < 6000 {
+            traced.sample(results, 0);
+            std::thread::sleep(std::time::Duration::from_millis(10));
+            waited += 1;
+        }
+        let (ready, before, operations) = traced.kernel_state();
+        assert!(ready, "{name}: the loads have no kernel");
+        assert!(operations > 500, "{name}: {operations} operations");
+        for i in 0..results.len() {
+            assert_eq!(
+                sample_bits(traced.sample(results, i)),
+                sample_bits(generic.sample(results, i)),
+                "{name}, sample {i}"
+            );
+        }
+        for i in [0, results.len() / 2, results.len() - 1] {
+            assert_eq!(
+                sample_bits(traced.at_rest(results, i)),
+                sample_bits(generic.at_rest(results, i)),
+                "{name}, at rest {i}"
+            );
+        }
+        let (_, after, _) = traced.kernel_state();
+        assert_eq!(
+            after - before,
+            results.len() + 3,
+            "{name}: samples the kernel ran"
+        );
+        eprintln!("{name}: {operations} operations, {} samples", results.len());
+    }
+}

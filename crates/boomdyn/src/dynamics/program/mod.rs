@@ -20,6 +20,10 @@
 //!
 //! The program runs as machine code from Cranelift ([`jit`]); the compiled tape's interpreter
 //! ([`run`]) is the reference it is tested against.
+//!
+//! The same machinery serves any other function of the state that is generic over
+//! [`crate::dynamics::Scalar`]: a [`Kernel`] is the traced, compiled program of such a function
+//! from numbered inputs to outputs (the internal loads of `analysis::loads` are one).
 
 mod jit;
 mod record;
@@ -27,9 +31,10 @@ mod run;
 
 use super::{CylinderState, DriveInputs, Workspace};
 use crate::model::Model;
-use record::Rec;
+pub(crate) use record::Rec;
+use std::panic::AssertUnwindSafe;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// Why a model has no program: it runs the generic code.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -85,13 +90,136 @@ pub fn set_enabled(on: bool) {
     ENABLED.store(on, Ordering::Relaxed);
 }
 
+/// Where a compile started by [`aside`] leaves its outcome.
+pub(crate) type Pending<R> = Arc<OnceLock<Result<R, Refusal>>>;
+
+/// Run `compile` (a machine code compile and its check) on a thread of its own, so that the
+/// caller goes on with the generic code until the outcome is in the slot; on this thread if no
+/// thread can be started. A panic while compiling is caught there and refuses the program.
+pub(crate) fn aside<R: Send + Sync + 'static>(
+    compile: impl FnOnce() -> Result<R, Refusal> + Send + 'static,
+) -> Pending<R> {
+    let pending: Pending<R> = Arc::new(OnceLock::new());
+    let slot = pending.clone();
+    // Shared so that the job comes back if the thread does not start.
+    let job = Arc::new(Mutex::new(Some(compile)));
+    let taken = job.clone();
+    let started = std::thread::Builder::new()
+        .name("boomdyn-compile".into())
+        .spawn(move || {
+            let compile = taken.lock().unwrap_or_else(|e| e.into_inner()).take();
+            if let Some(compile) = compile {
+                let outcome = std::panic::catch_unwind(AssertUnwindSafe(compile))
+                    .unwrap_or(Err(Refusal::NoMachineCode));
+                // This thread is the slot's only writer.
+                let _ = slot.set(outcome);
+            }
+        });
+    if started.is_err() {
+        // The thread never ran, so the job is still there and the slot empty.
+        if let Some(compile) = job.lock().unwrap_or_else(|e| e.into_inner()).take() {
+            let _ = pending.set(compile());
+        }
+    }
+    pending
+}
+
 /// The straight-line program of [`Model::accelerations`] for one model.
 #[derive(Debug, Clone)]
 pub struct Program {
     coordinates: usize,
     cylinders: usize,
+    kernel: Kernel,
+}
+
+/// The traced and compiled program of a function generic over [`crate::dynamics::Scalar`]:
+/// its input slots in, its outputs out, as the generic code computes them to the bit wherever
+/// its guards hold.
+#[derive(Debug, Clone)]
+pub(crate) struct Kernel {
     code: Arc<run::Code>,
     machine: Arc<jit::Machine>,
+}
+
+/// A traced [`Kernel`] whose machine code is not compiled yet.
+#[derive(Debug)]
+pub(crate) struct TracedKernel {
+    code: run::Code,
+}
+
+impl TracedKernel {
+    /// Compile the machine code (or take that of an earlier kernel of the same structure).
+    pub(crate) fn compile(self) -> Result<Kernel, Refusal> {
+        let machine = jit::Machine::get(&self.code).ok_or(Refusal::NoMachineCode)?;
+        Ok(Kernel {
+            code: Arc::new(self.code),
+            machine,
+        })
+    }
+}
+
+impl Kernel {
+    /// Trace `f` on the inputs `values` (slot i holding `values[i]` at the trace); `f` returns
+    /// its outputs, or None where it fails. The kernel if this process has compiled machine
+    /// code of its structure before, else the trace to compile ([`TracedKernel::compile`]).
+    pub(crate) fn trace(
+        values: &[f64],
+        f: impl FnOnce(&[Rec]) -> Option<Vec<Rec>>,
+    ) -> Result<Result<Kernel, TracedKernel>, Refusal> {
+        let (tape, outputs) = record::record(|| {
+            let inputs: Vec<Rec> = (values.iter().enumerate())
+                .map(|(i, &v)| record::input(i as u32, v))
+                .collect();
+            f(&inputs).map(|out| out.into_iter().map(record::node).collect::<Vec<u32>>())
+        });
+        if let Some(reason) = tape.taint {
+            return Err(Refusal::Untraceable(reason));
+        }
+        let outputs = outputs.ok_or(Refusal::TraceFailed)?;
+        Kernel::from_tape(&tape, values.len(), &outputs)
+    }
+
+    fn from_tape(
+        tape: &record::Tape,
+        inputs: usize,
+        outputs: &[u32],
+    ) -> Result<Result<Kernel, TracedKernel>, Refusal> {
+        let code = run::Code::compile(tape, inputs, outputs);
+        if code.instructions().len() > MAX_OPERATIONS {
+            return Err(Refusal::TooLarge);
+        }
+        Ok(match jit::Machine::cached(&code) {
+            Some(machine) => Ok(Kernel {
+                code: Arc::new(code),
+                machine,
+            }),
+            None => Err(TracedKernel { code }),
+        })
+    }
+
+    /// Scratch for [`Kernel::run`]: the input slots, then the outputs.
+    pub(crate) fn registers(&self) -> Vec<f64> {
+        vec![0.0; self.code.inputs() + self.code.outputs().len()]
+    }
+
+    /// Number of operations of the compiled tape.
+    #[cfg(test)]
+    pub(crate) fn operations(&self) -> usize {
+        self.code.instructions().len()
+    }
+
+    /// Run with the inputs in the first [`Kernel::inputs`] entries of `registers` (from
+    /// [`Kernel::registers`]), the outputs after them; false if a guard differs from the trace
+    /// (then the outputs are not defined).
+    pub(crate) fn run(&self, registers: &mut [f64]) -> bool {
+        let (slots, outputs) = registers.split_at_mut(self.code.inputs());
+        self.machine.run(&self.code, slots, outputs)
+    }
+
+    /// The outputs after a [`Kernel::run`] that returned true.
+    pub(crate) fn outputs<'r>(&self, registers: &'r [f64]) -> &'r [f64] {
+        &registers[self.code.inputs()..]
+    }
 }
 
 /// Input slots: z, z', (p_A, p_B) of every cylinder, (y_ref, y_ref', y_ref'') of every
@@ -106,7 +234,7 @@ fn slots(nz: usize, nc: usize) -> (usize, usize, usize) {
 pub struct Traced {
     coordinates: usize,
     cylinders: usize,
-    code: run::Code,
+    kernel: TracedKernel,
     z: Vec<f64>,
     zdot: Vec<f64>,
     chamber_pressures: Vec<[f64; 2]>,
@@ -118,23 +246,38 @@ impl Traced {
     /// Compile the machine code (about 4 ms on the seed arm) and check the program at the
     /// traced state.
     pub fn compile(self, model: &Model) -> Result<Program, Refusal> {
-        let machine = jit::Machine::get(&self.code).ok_or(Refusal::NoMachineCode)?;
-        self.program(model, machine)
+        let kernel = self.kernel.compile()?;
+        Traced::program(
+            self.coordinates,
+            self.cylinders,
+            kernel,
+            model,
+            &self.z,
+            &self.zdot,
+            DriveInputs {
+                chamber_pressures: &self.chamber_pressures,
+                stroke_references: &self.stroke_references,
+                force_offsets: &self.force_offsets,
+            },
+        )
     }
 
-    fn program(self, model: &Model, machine: Arc<jit::Machine>) -> Result<Program, Refusal> {
+    /// The program of `kernel`, checked at the traced state.
+    fn program(
+        coordinates: usize,
+        cylinders: usize,
+        kernel: Kernel,
+        model: &Model,
+        z: &[f64],
+        zdot: &[f64],
+        inputs: DriveInputs<'_, f64>,
+    ) -> Result<Program, Refusal> {
         let program = Program {
-            coordinates: self.coordinates,
-            cylinders: self.cylinders,
-            code: Arc::new(self.code),
-            machine,
+            coordinates,
+            cylinders,
+            kernel,
         };
-        let inputs = DriveInputs {
-            chamber_pressures: &self.chamber_pressures,
-            stroke_references: &self.stroke_references,
-            force_offsets: &self.force_offsets,
-        };
-        program.check(model, &self.z, &self.zdot, inputs)?;
+        program.check(model, z, zdot, inputs)?;
         Ok(program)
     }
 }
@@ -218,24 +361,18 @@ impl Program {
             return Err(Refusal::Untraceable(reason));
         }
         let outputs = outputs.ok_or(Refusal::TraceFailed)?;
-        let code = run::Code::compile(&tape, slots(nz, nc).2, &outputs);
-        if code.instructions().len() > MAX_OPERATIONS {
-            return Err(Refusal::TooLarge);
-        }
-        let machine = jit::Machine::cached(&code);
-        let traced = Traced {
-            coordinates: nz,
-            cylinders: nc,
-            code,
-            z: z.to_vec(),
-            zdot: zdot.to_vec(),
-            chamber_pressures: inputs.chamber_pressures.to_vec(),
-            stroke_references: inputs.stroke_references.to_vec(),
-            force_offsets: inputs.force_offsets.to_vec(),
-        };
-        match machine {
-            Some(machine) => traced.program(model, machine).map(Ok),
-            None => Ok(Err(traced)),
+        match Kernel::from_tape(&tape, slots(nz, nc).2, &outputs)? {
+            Ok(kernel) => Traced::program(nz, nc, kernel, model, z, zdot, inputs).map(Ok),
+            Err(kernel) => Ok(Err(Traced {
+                coordinates: nz,
+                cylinders: nc,
+                kernel,
+                z: z.to_vec(),
+                zdot: zdot.to_vec(),
+                chamber_pressures: inputs.chamber_pressures.to_vec(),
+                stroke_references: inputs.stroke_references.to_vec(),
+                force_offsets: inputs.force_offsets.to_vec(),
+            })),
         }
     }
 
@@ -275,7 +412,7 @@ impl Program {
 
     /// Scratch for [`Program::accelerations`]: the input slots, then the machine's outputs.
     pub fn registers(&self) -> Vec<f64> {
-        vec![0.0; self.code.inputs() + self.code.outputs().len()]
+        self.kernel.registers()
     }
 
     /// z'' into `out` and the length, rate and force of every cylinder into `cylinders`, as
@@ -305,10 +442,10 @@ impl Program {
         for (c, r) in inputs.stroke_references.iter().take(nc).enumerate() {
             registers[stroke_slot + 3 * c..][..3].copy_from_slice(r);
         }
-        let (slots, outputs) = registers.split_at_mut(self.code.inputs());
-        if !self.machine.run(&self.code, slots, outputs) {
+        if !self.kernel.run(registers) {
             return false;
         }
+        let outputs = self.kernel.outputs(registers);
         out[..nz].copy_from_slice(&outputs[..nz]);
         for (s, o) in cylinders
             .iter_mut()
@@ -338,7 +475,7 @@ mod tests {
             let zd: Vec<f64> = (0..nz).map(|i| 0.01 * (i as f64 + 1.0)).collect();
             let p = Program::trace(&model, &z, &zd, DriveInputs::passive()).unwrap();
             assert!(
-                p.code.operations() > 100 && p.code.guards() > 0,
+                p.kernel.code.operations() > 100 && p.kernel.code.guards() > 0,
                 "{formulation:?}"
             );
             z[2] = -2e-3;
@@ -353,11 +490,11 @@ mod tests {
                 &mut out,
                 &mut cylinders
             ));
-            let mut interpreted = p.code.registers();
+            let mut interpreted = p.kernel.code.registers();
             interpreted[..nz].copy_from_slice(&z);
             interpreted[nz..2 * nz].copy_from_slice(&zd);
-            assert!(p.code.run(&mut interpreted));
-            for (k, &o) in p.code.outputs()[..nz].iter().enumerate() {
+            assert!(p.kernel.code.run(&mut interpreted));
+            for (k, &o) in p.kernel.code.outputs()[..nz].iter().enumerate() {
                 assert_eq!(
                     interpreted[o as usize].to_bits(),
                     out[k].to_bits(),

@@ -132,17 +132,19 @@ pub(super) enum Fun2 {
     Powf,
     Log,
     Rem,
+    Hypot,
 }
 
 impl Fun2 {
     /// Every function, in the order of the variants (a function's code is its index).
-    pub(super) const ALL: [Fun2; 6] = [
+    pub(super) const ALL: [Fun2; 7] = [
         Fun2::Max,
         Fun2::Min,
         Fun2::Atan2,
         Fun2::Powf,
         Fun2::Log,
         Fun2::Rem,
+        Fun2::Hypot,
     ];
 
     /// The f64 function itself.
@@ -155,6 +157,7 @@ impl Fun2 {
             Fun2::Powf => x.powf(y),
             Fun2::Log => x.log(y),
             Fun2::Rem => x % y,
+            Fun2::Hypot => x.hypot(y),
         }
     }
 }
@@ -721,5 +724,8 @@ impl crate::dynamics::Scalar for Rec {
     }
     fn holds(self, other: Rec, check: Check) -> bool {
         self.guard(other, Test::Holds(check))
+    }
+    fn hypot(self, other: Rec) -> Rec {
+        self.binary_fun(other, Fun2::Hypot)
     }
 }

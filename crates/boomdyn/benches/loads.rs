@@ -1,0 +1,35 @@
+//! The internal loads of one output sample (every section of every boom, the pins and the
+//! chassis), as the design checks of every run and every sweep case evaluate them.
+//!
+//! `cargo bench -p boomdyn --bench loads`
+
+use boomdyn::analysis::loads::{LoadSampler, DEFAULT_SECTIONS};
+use boomdyn::study::preset;
+use boomdyn::study::run::{quiet, run};
+use criterion::{criterion_group, criterion_main, Criterion};
+use std::hint::black_box;
+
+/// One sample of `hold` (0.5 ms samples over 1 s, cycled through): the loads a sweep case
+/// evaluates 10 000 times.
+fn sample(c: &mut Criterion) {
+    let mut group = c.benchmark_group("loads");
+    for name in ["hold", "knuckle"] {
+        let mut scenario = preset(name).unwrap();
+        scenario.time.t_end = 1.0;
+        scenario.time.dt_out = 5e-4;
+        let outcome = run(&scenario, name, &mut quiet).unwrap();
+        let results = &outcome.run.results;
+        let mut sampler = LoadSampler::new(&outcome.model, DEFAULT_SECTIONS);
+        let mut i = 0;
+        group.bench_function(format!("{name}_sample"), |b| {
+            b.iter(|| {
+                i = (i + 1) % results.len();
+                black_box(sampler.sample(results, black_box(i)).chassis_moment)
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, sample);
+criterion_main!(benches);
