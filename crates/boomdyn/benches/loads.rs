@@ -1,9 +1,11 @@
 //! The internal loads of one output sample (every section of every boom, the pins and the
-//! chassis), as the design checks of every run and every sweep case evaluate them.
+//! chassis), as the design checks of every run and every sweep case evaluate them: the generic
+//! code and the traced kernel side by side.
 //!
-//! `cargo bench -p boomdyn --bench loads`
+//! `cargo bench -p boomdyn --features internals --bench loads`
 
 use boomdyn::analysis::loads::{LoadSampler, DEFAULT_SECTIONS};
+use boomdyn::internals::set_programs;
 use boomdyn::study::preset;
 use boomdyn::study::run::{quiet, run};
 use criterion::{criterion_group, criterion_main, Criterion};
@@ -19,14 +21,21 @@ fn sample(c: &mut Criterion) {
         scenario.time.dt_out = 5e-4;
         let outcome = run(&scenario, name, &mut quiet).unwrap();
         let results = &outcome.run.results;
-        let mut sampler = LoadSampler::new(&outcome.model, DEFAULT_SECTIONS);
-        let mut i = 0;
-        group.bench_function(format!("{name}_sample"), |b| {
-            b.iter(|| {
-                i = (i + 1) % results.len();
-                black_box(sampler.sample(results, black_box(i)).chassis_moment)
-            })
-        });
+        for kernel in [false, true] {
+            set_programs(kernel);
+            let mut sampler = LoadSampler::new(&outcome.model, DEFAULT_SECTIONS);
+            set_programs(true);
+            // The kernel compiles aside from the first sample on; criterion's warm-up (3 s)
+            // is far longer.
+            let mut i = 0;
+            let id = format!("{name}_{}", if kernel { "kernel" } else { "generic" });
+            group.bench_function(id, |b| {
+                b.iter(|| {
+                    i = (i + 1) % results.len();
+                    black_box(sampler.sample(results, black_box(i)).chassis_moment)
+                })
+            });
+        }
     }
     group.finish();
 }

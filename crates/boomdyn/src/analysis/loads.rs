@@ -661,8 +661,7 @@ impl<'a, T: Scalar> Evaluator<'a, T> {
 
 impl Evaluator<'_, f64> {
     /// Take the results of an evaluation from `out`, in the order of [`Evaluator::outputs`].
-    fn set_outputs(&mut self, out: &[f64]) {
-        let mut out = out.iter().copied();
+    fn set_outputs(&mut self, mut out: impl Iterator<Item = f64>) {
         let mut next = move || out.next().unwrap_or(f64::NAN);
         for s in &mut self.sections {
             *s = [next(), next(), next(), next()];
@@ -730,10 +729,17 @@ pub struct LoadSampler<'a> {
     ev: Evaluator<'a, f64>,
     sections: Vec<Section>,
     sample: SampleLoads,
-    /// The state and z'' of the sample being evaluated (reused buffers).
+    /// The state and z'' of a sample (reused buffers).
     x: Vec<f64>,
     zddot: Vec<f64>,
+    /// The kernel's inputs of the sample being evaluated: z, z', z'', the cylinder forces.
+    values: Vec<f64>,
     kernel: LoadKernel,
+    /// The next sample's inputs and the loads the kernel's second lane computed for them,
+    /// while `ahead` (taken if that sample is asked for next, with these inputs).
+    ahead_inputs: Vec<f64>,
+    ahead_outputs: Vec<f64>,
+    ahead: bool,
     /// Samples evaluated by the kernel.
     #[cfg(test)]
     kernel_samples: usize,
@@ -778,7 +784,11 @@ impl<'a> LoadSampler<'a> {
             sample: SampleLoads::default(),
             x: Vec::new(),
             zddot: Vec::new(),
+            values: Vec::new(),
             kernel,
+            ahead_inputs: Vec::new(),
+            ahead_outputs: Vec::new(),
+            ahead: false,
             #[cfg(test)]
             kernel_samples: 0,
         }
@@ -819,21 +829,36 @@ impl<'a> LoadSampler<'a> {
         self.evaluate(results, i, true)
     }
 
-    /// The kernel's inputs at a state: z, z', z'' and the cylinder forces, into the first
-    /// slots of `inputs`.
-    fn kernel_inputs(inputs: &mut [f64], x: &[f64], zddot: &[f64], forces: &[f64]) {
-        let (state, rest) = inputs.split_at_mut(x.len());
-        state.copy_from_slice(x);
-        let (accelerations, rest) = rest.split_at_mut(zddot.len());
-        accelerations.copy_from_slice(zddot);
-        rest[..forces.len()].copy_from_slice(forces);
+    /// z, z', z'' and the cylinder forces of sample `i` of `results` (z' = z'' = 0 at
+    /// rest) into `values`: the kernel's inputs, in its slots.
+    fn inputs_of(&mut self, results: &Results, i: usize, rest: bool, values: &mut Vec<f64>) {
+        let nz = self.ev.model.coordinates();
+        results.state_into(i, &mut self.x);
+        results.zddot_into(i, &mut self.zddot);
+        if rest {
+            self.x[nz..].fill(0.0);
+            self.zddot.fill(0.0);
+        }
+        values.clear();
+        values.extend_from_slice(&self.x);
+        values.extend_from_slice(&self.zddot);
+        values.extend(results.cylinders.iter().map(|c| c.force[i]));
     }
 
-    /// Trace the loads at the inputs `values` (z, z', z'', forces).
+    /// The generic evaluation at the kernel inputs `values`.
+    fn evaluate_generic(&mut self, values: &[f64]) {
+        let nz = self.ev.model.coordinates();
+        let (z, rest) = values.split_at(nz);
+        let (zdot, rest) = rest.split_at(nz);
+        let (zddot, forces) = rest.split_at(nz);
+        self.ev.evaluate(z, zdot, zddot, forces);
+    }
+
+    /// Trace the loads at the inputs `values` for two lanes.
     fn trace(&self, values: &[f64]) -> Result<Result<Kernel, TracedKernel>, Refusal> {
         let (model, nz) = (self.ev.model, self.ev.model.coordinates());
         let grids = self.ev.grids.clone();
-        Kernel::trace(values, move |v| {
+        Kernel::trace(values, 2, move |v: &[Rec]| {
             let mut ev = Evaluator::<Rec>::new(model, grids);
             let (z, rest) = v.split_at(nz);
             let (zdot, rest) = rest.split_at(nz);
@@ -843,98 +868,121 @@ impl<'a> LoadSampler<'a> {
         })
     }
 
-    /// The kernel against the generic code at `values`, bit for bit: its registers if it
-    /// agrees (the generic evaluation is left in the evaluator either way).
+    /// The kernel against the generic code at `values` in every lane, bit for bit: its
+    /// registers if it agrees (the generic evaluation is left in the evaluator either way).
     fn checked(&mut self, kernel: &Kernel, values: &[f64]) -> Option<Vec<f64>> {
-        let nz = self.ev.model.coordinates();
+        let lanes = kernel.lanes();
         let mut registers = kernel.registers();
-        registers[..values.len()].copy_from_slice(values);
+        for (k, &v) in values.iter().enumerate() {
+            registers[lanes * k..][..lanes].fill(v);
+        }
         let ran = kernel.run(&mut registers);
-        let (z, rest) = values.split_at(nz);
-        let (zdot, rest) = rest.split_at(nz);
-        let (zddot, forces) = rest.split_at(nz);
-        self.ev.evaluate(z, zdot, zddot, forces);
+        self.evaluate_generic(values);
         let generic = self.ev.outputs();
+        let out = kernel.outputs(&registers);
         let same = ran
-            && kernel.outputs(&registers).len() == generic.len()
-            && (kernel.outputs(&registers).iter())
-                .zip(&generic)
-                .all(|(a, b)| a.to_bits() == b.to_bits());
+            && out.len() == lanes * generic.len()
+            && (0..lanes).all(|lane| {
+                (out.iter().skip(lane).step_by(lanes))
+                    .zip(&generic)
+                    .all(|(a, b)| a.to_bits() == b.to_bits())
+            });
         same.then_some(registers)
     }
 
-    /// Evaluate the loads at the sampler's state and z'' with `forces` through the kernel
-    /// if it runs there; false if the generic code has to.
-    fn through_kernel(&mut self, forces: &[f64]) -> bool {
+    /// Evaluate the loads of sample `i` (inputs `values`) through the kernel if it runs
+    /// there, its second lane on the next sample; false if the generic code has to.
+    fn through_kernel(&mut self, results: &Results, i: usize, rest: bool, values: &[f64]) -> bool {
         if let LoadKernel::Untraced = self.kernel {
-            if self
-                .x
-                .iter()
-                .chain(&self.zddot)
-                .chain(forces)
-                .all(|v| v.is_finite())
-            {
-                let mut values = vec![0.0; self.x.len() + self.zddot.len() + forces.len()];
-                LoadSampler::kernel_inputs(&mut values, &self.x, &self.zddot, forces);
-                self.kernel = match self.trace(&values) {
-                    Ok(Ok(kernel)) => match self.checked(&kernel, &values) {
+            if values.iter().all(|v| v.is_finite()) {
+                self.kernel = match self.trace(values) {
+                    Ok(Ok(kernel)) => match self.checked(&kernel, values) {
                         Some(registers) => LoadKernel::Ready(kernel, registers),
                         None => LoadKernel::Generic,
                     },
                     Ok(Err(traced)) => {
-                        LoadKernel::Compiling(program::aside(|| traced.compile()), values)
+                        LoadKernel::Compiling(program::aside(|| traced.compile()), values.to_vec())
                     }
                     Err(_) => LoadKernel::Generic,
                 };
             }
         }
-        if let LoadKernel::Compiling(pending, values) = &self.kernel {
+        if let LoadKernel::Compiling(pending, traced_at) = &self.kernel {
             let Some(compiled) = pending.get().cloned() else {
                 return false;
             };
-            let values = values.clone();
+            let traced_at = traced_at.clone();
             self.kernel = match compiled {
-                Ok(kernel) => match self.checked(&kernel, &values) {
+                Ok(kernel) => match self.checked(&kernel, &traced_at) {
                     Some(registers) => LoadKernel::Ready(kernel, registers),
                     None => LoadKernel::Generic,
                 },
                 Err(_) => LoadKernel::Generic,
             };
         }
+        if !matches!(self.kernel, LoadKernel::Ready(..)) {
+            return false;
+        }
+        // The second lane of the last run computed this sample already.
+        let same = |a: &[f64], b: &[f64]| {
+            a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+        };
+        if std::mem::take(&mut self.ahead) && same(&self.ahead_inputs, values) {
+            self.ev.set_outputs(self.ahead_outputs.iter().copied());
+            self.count_kernel_sample();
+            return true;
+        }
+        // The next sample in the second lane: the one a pass over the samples asks for next.
+        let next = i + 1 < results.len();
+        if next {
+            let mut ahead = std::mem::take(&mut self.ahead_inputs);
+            self.inputs_of(results, i + 1, rest, &mut ahead);
+            self.ahead_inputs = ahead;
+        }
         let LoadKernel::Ready(kernel, registers) = &mut self.kernel else {
             return false;
         };
-        LoadSampler::kernel_inputs(registers, &self.x, &self.zddot, forces);
+        let lanes = kernel.lanes();
+        for (k, &v) in values.iter().enumerate() {
+            registers[lanes * k] = v;
+            if lanes == 2 {
+                registers[lanes * k + 1] = if next { self.ahead_inputs[k] } else { v };
+            }
+        }
         if !kernel.run(registers) {
             return false;
         }
-        self.ev.set_outputs(kernel.outputs(registers));
+        let out = kernel.outputs(registers);
+        self.ev.set_outputs(out.iter().step_by(lanes).copied());
+        if next && lanes == 2 {
+            self.ahead_outputs.clear();
+            self.ahead_outputs.extend(out.iter().skip(1).step_by(2));
+            self.ahead = true;
+        }
+        self.count_kernel_sample();
+        true
+    }
+
+    #[inline]
+    fn count_kernel_sample(&mut self) {
         #[cfg(test)]
         {
             self.kernel_samples += 1;
         }
-        true
     }
 
     fn evaluate(&mut self, results: &Results, i: usize, rest: bool) -> &SampleLoads {
         let model = self.ev.model;
         let nz = model.coordinates();
-        results.state_into(i, &mut self.x);
-        results.zddot_into(i, &mut self.zddot);
-        if rest {
-            self.x[nz..].fill(0.0);
-            self.zddot.fill(0.0);
-        }
-        let mut forces = std::mem::take(&mut self.sample.cylinder_forces);
-        forces.clear();
-        forces.extend(results.cylinders.iter().map(|c| c.force[i]));
-        if !self.through_kernel(&forces) {
-            let (z, zdot) = self.x.split_at(nz);
-            self.ev.evaluate(z, zdot, &self.zddot, &forces);
+        let mut values = std::mem::take(&mut self.values);
+        self.inputs_of(results, i, rest, &mut values);
+        if !self.through_kernel(results, i, rest, &values) {
+            self.evaluate_generic(&values);
         }
         let s = &mut self.sample;
-        s.cylinder_forces = forces;
-        let z = &self.x[..nz];
+        s.cylinder_forces.clear();
+        s.cylinder_forces.extend_from_slice(&values[3 * nz..]);
+        let z = &values[..nz];
         let (chassis_force, chassis_moment) = self.ev.chassis;
         let last = model.boom_count() - 1;
         let b = &model.booms[last];
@@ -968,6 +1016,7 @@ impl<'a> LoadSampler<'a> {
         s.platform_velocity = self.ev.platform.1;
         s.tip_elastic_slope = slope;
         s.tip_tangent_angle = z[b.theta_index] + slope;
+        self.values = values;
         &self.sample
     }
 }

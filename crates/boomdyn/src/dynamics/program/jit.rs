@@ -16,6 +16,11 @@
 //! call of glibc's `sincos`, tested to give the same bits. Every guard is a comparison, the
 //! checks of [`crate::dynamics::Scalar::holds`] included (`Check::Finite` as |a| != inf,
 //! ordered).
+//!
+//! The same tape also compiles for two states at once, in the two lanes of SSE2 vectors
+//! (`lanes = 2`): the packed instructions are IEEE in each lane, functions are called lane by
+//! lane, and a guard passes only if it passes in both, so each lane has the one-lane code's
+//! bits. The internal loads, whose samples are independent, evaluate two samples per call.
 
 use super::record::{Fun, Fun2};
 use super::run::{Code, Ins, Test};
@@ -45,6 +50,8 @@ const CACHED: usize = 64;
 pub(super) struct Machine {
     module: Option<JITModule>,
     entry: Entry,
+    /// States evaluated together, one per SIMD lane (1 or 2).
+    lanes: usize,
 }
 
 impl std::fmt::Debug for Machine {
@@ -116,23 +123,29 @@ fn sin_cos(x: f64) -> (f64, f64) {
 impl Machine {
     /// The machine code of an earlier program of the same structure as `code`, if this
     /// process compiled one.
-    pub fn cached(code: &Code) -> Option<Arc<Machine>> {
+    pub fn cached(code: &Code, lanes: usize) -> Option<Arc<Machine>> {
         // A poisoned lock only means that another thread panicked while holding it; the map
         // is consistent after every statement, so it is used as it is.
         let mut map = MACHINES.lock().unwrap_or_else(|e| e.into_inner());
         map.get_or_insert_with(HashMap::new)
-            .get(&code.structure())
+            .get(&Machine::key(code, lanes))
             .cloned()
     }
 
-    /// Machine code for `code`: compiled, or the code of an earlier program of the same
-    /// structure.
-    pub fn get(code: &Code) -> Option<Arc<Machine>> {
-        if let Some(m) = Machine::cached(code) {
+    fn key(code: &Code, lanes: usize) -> Vec<u64> {
+        let mut key = code.structure();
+        key.push(lanes as u64);
+        key
+    }
+
+    /// Machine code for `code` evaluating `lanes` states at once (1, or 2 in the lanes of
+    /// SSE2 vectors): compiled, or the code of an earlier program of the same structure.
+    pub fn get(code: &Code, lanes: usize) -> Option<Arc<Machine>> {
+        if let Some(m) = Machine::cached(code, lanes) {
             return Some(m);
         }
-        let key = code.structure();
-        let machine = Arc::new(Machine::compile(code)?);
+        let key = Machine::key(code, lanes);
+        let machine = Arc::new(Machine::compile(code, lanes)?);
         let mut map = MACHINES.lock().unwrap_or_else(|e| e.into_inner());
         let map = map.get_or_insert_with(HashMap::new);
         if map.len() >= CACHED {
@@ -142,9 +155,18 @@ impl Machine {
         Some(machine)
     }
 
-    /// Machine code for `code`; None where Cranelift has no back end for this machine or
-    /// fails.
-    fn compile(code: &Code) -> Option<Machine> {
+    /// Machine code for `code` on `lanes` states (1 or 2); None where Cranelift has no back
+    /// end for this machine or fails.
+    ///
+    /// With two lanes every value is an F64X2 vector: inputs and outputs are interleaved
+    /// (slot k of lane l at 2 k + l), a constant is loaded once and splat, the basic operations
+    /// are the packed SSE2 instructions (IEEE in every lane, so each lane has the bits of the
+    /// one-lane code), every called function is called once per lane, and a guard holds only
+    /// if it holds in both lanes.
+    fn compile(code: &Code, lanes: usize) -> Option<Machine> {
+        if !(1..=2).contains(&lanes) {
+            return None;
+        }
         let mut flags = settings::builder();
         flags.set("opt_level", "speed").ok()?;
         // The IR verifier took about a third of the compile time (3.8 instead of 5-8 ms on the
@@ -217,8 +239,35 @@ impl Machine {
         b.seal_block(block);
         let parameters = b.block_params(block);
         let (inputs, constants, outputs) = (parameters[0], parameters[1], parameters[2]);
-        let memory = MemFlagsData::trusted();
+        // Not `trusted()`, which also claims alignment to the access size: the buffers are
+        // f64 slices, 8-byte aligned, and a 16-byte vector access must not assume more.
+        let memory = MemFlagsData::new().with_notrap();
         let offset = |k: usize| i32::try_from(8 * k).ok();
+        let ty = if lanes == 2 { types::F64X2 } else { types::F64 };
+        // A scalar as a value of `ty`.
+        let widen = |b: &mut FunctionBuilder, v: Value| {
+            if lanes == 2 {
+                b.ins().splat(types::F64X2, v)
+            } else {
+                v
+            }
+        };
+        // The lanes of a value, and a value from its lanes.
+        let split = |b: &mut FunctionBuilder, v: Value| -> Vec<Value> {
+            if lanes == 2 {
+                vec![b.ins().extractlane(v, 0), b.ins().extractlane(v, 1)]
+            } else {
+                vec![v]
+            }
+        };
+        let join = |b: &mut FunctionBuilder, parts: &[Value]| -> Value {
+            if lanes == 2 {
+                let v = b.ins().scalar_to_vector(types::F64X2, parts[0]);
+                b.ins().insertlane(v, parts[1], 1)
+            } else {
+                parts[0]
+            }
+        };
 
         // Results are SSA values; an input or a constant is loaded from memory where it is
         // used, so that only computed values take registers (Cranelift 0.135 does not fold the
@@ -230,11 +279,12 @@ impl Machine {
             match values[i] {
                 Some(v) => Some(v),
                 None if i < code.inputs() => {
-                    Some(b.ins().load(types::F64, memory, inputs, offset(i)?))
+                    Some(b.ins().load(ty, memory, inputs, offset(lanes * i)?))
                 }
                 None => {
                     let k = i - code.inputs();
-                    Some(b.ins().load(types::F64, memory, constants, offset(k)?))
+                    let c = b.ins().load(types::F64, memory, constants, offset(k)?);
+                    Some(widen(b, c))
                 }
             }
         };
@@ -260,6 +310,7 @@ impl Machine {
                     // f64::recip is 1 / x.
                     Ins::Fun(Fun::Recip, a) => {
                         let one = b.ins().f64const(1.0);
+                        let one = widen(&mut b, one);
                         b.ins().fdiv(one, x(a))
                     }
                     Ins::Fun(f @ (Fun::Sin | Fun::Cos), a) if partners[k].is_some() => {
@@ -267,10 +318,14 @@ impl Machine {
                             // Computed with its partner.
                             Some(v) => v,
                             None => {
-                                let address = b.ins().stack_addr(pointer, pair, 0);
-                                b.ins().call(rp, &[x(a), address]);
-                                let sin = b.ins().load(types::F64, memory, address, 0);
-                                let cos = b.ins().load(types::F64, memory, address, 8);
+                                let (mut sin, mut cos) = (Vec::new(), Vec::new());
+                                for lane in split(&mut b, x(a)) {
+                                    let address = b.ins().stack_addr(pointer, pair, 0);
+                                    b.ins().call(rp, &[lane, address]);
+                                    sin.push(b.ins().load(types::F64, memory, address, 0));
+                                    cos.push(b.ins().load(types::F64, memory, address, 8));
+                                }
+                                let (sin, cos) = (join(&mut b, &sin), join(&mut b, &cos));
                                 let (this, other) = if f == Fun::Sin {
                                     (sin, cos)
                                 } else {
@@ -283,19 +338,32 @@ impl Machine {
                         }
                     }
                     Ins::Fun(f, a) => {
-                        let which = b.ins().iconst(types::I32, f as i64);
-                        let call = b.ins().call(r1, &[which, x(a)]);
-                        b.inst_results(call)[0]
+                        let mut parts = Vec::new();
+                        for lane in split(&mut b, x(a)) {
+                            let which = b.ins().iconst(types::I32, f as i64);
+                            let call = b.ins().call(r1, &[which, lane]);
+                            parts.push(b.inst_results(call)[0]);
+                        }
+                        join(&mut b, &parts)
                     }
                     Ins::Fun2(f, a, c) => {
-                        let which = b.ins().iconst(types::I32, f as i64);
-                        let call = b.ins().call(r2, &[which, x(a), x(c)]);
-                        b.inst_results(call)[0]
+                        let (la, lc) = (split(&mut b, x(a)), split(&mut b, x(c)));
+                        let mut parts = Vec::new();
+                        for (la, lc) in la.into_iter().zip(lc) {
+                            let which = b.ins().iconst(types::I32, f as i64);
+                            let call = b.ins().call(r2, &[which, la, lc]);
+                            parts.push(b.inst_results(call)[0]);
+                        }
+                        join(&mut b, &parts)
                     }
                     Ins::Clamp(a, lo, hi) => {
-                        let (lo, hi) = (b.ins().f64const(lo), b.ins().f64const(hi));
-                        let call = b.ins().call(rc, &[x(a), lo, hi]);
-                        b.inst_results(call)[0]
+                        let mut parts = Vec::new();
+                        for lane in split(&mut b, x(a)) {
+                            let (lo, hi) = (b.ins().f64const(lo), b.ins().f64const(hi));
+                            let call = b.ins().call(rc, &[lane, lo, hi]);
+                            parts.push(b.inst_results(call)[0]);
+                        }
+                        join(&mut b, &parts)
                     }
                 };
                 values[first + k] = Some(v);
@@ -304,33 +372,51 @@ impl Machine {
                 match *event {
                     Event::Store(slot, register) => {
                         let v = read(&mut b, &values, register)?;
-                        b.ins().store(memory, v, outputs, offset(slot)?);
+                        b.ins().store(memory, v, outputs, offset(lanes * slot)?);
                     }
                     Event::Guard(g) => {
                         let g = code.guard_list()[g];
                         let (a, c) = (read(&mut b, &values, g.a)?, read(&mut b, &values, g.b)?);
-                        let mut compare = |condition, x, y| b.ins().fcmp(condition, x, y);
+                        // x64 has no packed "ordered and not equal": "ordered" and "unordered
+                        // or not equal" together.
+                        let compare =
+                            |b: &mut FunctionBuilder, condition, x, y| match (lanes, condition) {
+                                (2, FloatCC::OrderedNotEqual) => {
+                                    let ordered = b.ins().fcmp(FloatCC::Ordered, x, y);
+                                    let unequal = b.ins().fcmp(FloatCC::NotEqual, x, y);
+                                    b.ins().band(ordered, unequal)
+                                }
+                                _ => b.ins().fcmp(condition, x, y),
+                            };
                         let outcome = match g.test {
-                            Test::Eq => compare(FloatCC::Equal, a, c),
-                            Test::Lt => compare(FloatCC::LessThan, a, c),
-                            Test::Le => compare(FloatCC::LessThanOrEqual, a, c),
-                            Test::Gt => compare(FloatCC::GreaterThan, a, c),
-                            Test::Ge => compare(FloatCC::GreaterThanOrEqual, a, c),
+                            Test::Eq => compare(&mut b, FloatCC::Equal, a, c),
+                            Test::Lt => compare(&mut b, FloatCC::LessThan, a, c),
+                            Test::Le => compare(&mut b, FloatCC::LessThanOrEqual, a, c),
+                            Test::Gt => compare(&mut b, FloatCC::GreaterThan, a, c),
+                            Test::Ge => compare(&mut b, FloatCC::GreaterThanOrEqual, a, c),
                             // Finite: |a| is ordered and not infinity.
                             Test::Holds(Check::Finite) => {
-                                let (magnitude, infinity) =
-                                    (b.ins().fabs(a), b.ins().f64const(f64::INFINITY));
-                                b.ins().fcmp(FloatCC::OrderedNotEqual, magnitude, infinity)
+                                let magnitude = b.ins().fabs(a);
+                                let infinity = b.ins().f64const(f64::INFINITY);
+                                let infinity = widen(&mut b, infinity);
+                                compare(&mut b, FloatCC::OrderedNotEqual, magnitude, infinity)
                             }
                             // Finite and not (a <= b): a > b or b is NaN.
                             Test::Holds(Check::FiniteAbove) => {
-                                let (magnitude, infinity) =
-                                    (b.ins().fabs(a), b.ins().f64const(f64::INFINITY));
+                                let magnitude = b.ins().fabs(a);
+                                let infinity = b.ins().f64const(f64::INFINITY);
+                                let infinity = widen(&mut b, infinity);
                                 let finite =
-                                    b.ins().fcmp(FloatCC::OrderedNotEqual, magnitude, infinity);
-                                let above = b.ins().fcmp(FloatCC::UnorderedOrGreaterThan, a, c);
+                                    compare(&mut b, FloatCC::OrderedNotEqual, magnitude, infinity);
+                                let above = compare(&mut b, FloatCC::UnorderedOrGreaterThan, a, c);
                                 b.ins().band(finite, above)
                             }
+                        };
+                        // Two lanes: the lane masks reduced to "in both lanes as at the trace".
+                        let outcome = match (lanes, g.expected) {
+                            (1, _) => outcome,
+                            (_, true) => b.ins().vall_true(outcome),
+                            (_, false) => b.ins().vany_true(outcome),
                         };
                         let differs = b.ins().bxor_imm_u(outcome, i64::from(g.expected));
                         mismatch = b.ins().bor(mismatch, differs);
@@ -353,6 +439,7 @@ impl Machine {
         Some(Machine {
             module: Some(module),
             entry,
+            lanes,
         })
     }
 
@@ -360,11 +447,12 @@ impl Machine {
     /// from the trace.
     pub fn run(&self, code: &Code, inputs: &[f64], outputs: &mut [f64]) -> bool {
         let constants = code.constants();
-        if inputs.len() < code.inputs() || outputs.len() < code.outputs().len() {
+        let lanes = self.lanes;
+        if inputs.len() < lanes * code.inputs() || outputs.len() < lanes * code.outputs().len() {
             return false;
         }
-        // SAFETY: the function reads `code.inputs()` values from `inputs` and
-        // `constants.len()` from `constants`, and writes `code.outputs().len()` into
+        // SAFETY: the function reads `lanes * code.inputs()` values from `inputs` and
+        // `constants.len()` from `constants`, and writes `lanes * code.outputs().len()` into
         // `outputs`, all checked above (the code is of this structure, `Machine::get`).
         unsafe { (self.entry)(inputs.as_ptr(), constants.as_ptr(), outputs.as_mut_ptr()) == 0 }
     }
@@ -435,7 +523,7 @@ mod tests {
 
     /// Every guard's machine code decides as its test does on the f64 values, NaNs, infinities
     /// and signed zeros included: the program hands a state back exactly when a test differs
-    /// from the trace.
+    /// from the trace; with two lanes, when it differs in either lane.
     #[test]
     fn guards_decide_as_their_tests() {
         let specials = [
@@ -473,7 +561,8 @@ mod tests {
                 });
                 let (expected, outputs) = outputs;
                 let code = Code::compile(&tape, 2, &outputs);
-                let machine = Machine::compile(&code).expect("machine code");
+                let machine = Machine::compile(&code, 1).expect("machine code");
+                let pair = Machine::compile(&code, 2).expect("two-lane machine code");
                 for a in specials {
                     for b in specials {
                         let mut out = [0.0];
@@ -483,6 +572,17 @@ mod tests {
                             test.apply(a, b) == expected,
                             "{test:?} traced at ({x}, {y}), run at ({a}, {b})"
                         );
+                        // Lane 1 at (a, b), lane 2 at the trace or at (b, a).
+                        for (c, d) in [(x, y), (b, a)] {
+                            let mut out = [0.0; 2];
+                            let same = pair.run(&code, &[a, c, b, d], &mut out);
+                            let holds =
+                                test.apply(a, b) == expected && test.apply(c, d) == expected;
+                            assert_eq!(
+                                same, holds,
+                                "{test:?} in two lanes at ({a}, {b}), ({c}, {d})"
+                            );
+                        }
                     }
                 }
             }
@@ -543,25 +643,47 @@ mod tests {
             .flatten()
             .count();
         assert_eq!(paired, 4, "two pairs");
-        let machine = Machine::compile(&code).expect("machine code");
-        for (a, b) in [
+        let machine = Machine::compile(&code, 1).expect("machine code");
+        let pair = Machine::compile(&code, 2).expect("two-lane machine code");
+        let operands = [
             (0.3, 1.1),
             (-2.5, 0.7),
             (1e8, 3.0),
             (1e300, -1e-300),
             (f64::NAN, 1.0),
-        ] {
-            let mut out = [0.0; 6];
-            machine.run(&code, &[a, b], &mut out);
+        ];
+        let interpreted = |a: f64, b: f64| -> Vec<f64> {
             let mut registers = code.registers();
             registers[..2].copy_from_slice(&[a, b]);
             code.run(&mut registers);
-            for (k, &o) in code.outputs().iter().enumerate() {
-                let (m, i) = (out[k], registers[o as usize]);
+            code.outputs()
+                .iter()
+                .map(|&o| registers[o as usize])
+                .collect()
+        };
+        let same = |m: f64, i: f64| m.to_bits() == i.to_bits() || (m.is_nan() && i.is_nan());
+        for (n, &(a, b)) in operands.iter().enumerate() {
+            let mut out = [0.0; 6];
+            machine.run(&code, &[a, b], &mut out);
+            for (k, i) in interpreted(a, b).into_iter().enumerate() {
                 assert!(
-                    m.to_bits() == i.to_bits() || (m.is_nan() && i.is_nan()),
-                    "output {k} at ({a}, {b}): {m} against {i}"
+                    same(out[k], i),
+                    "output {k} at ({a}, {b}): {} against {i}",
+                    out[k]
                 );
+            }
+            // Two lanes: this pair of operands beside the next one.
+            let (c, d) = operands[(n + 1) % operands.len()];
+            let mut out = [0.0; 12];
+            pair.run(&code, &[a, c, b, d], &mut out);
+            for (lane, (x, y)) in [(a, b), (c, d)].into_iter().enumerate() {
+                for (k, i) in interpreted(x, y).into_iter().enumerate() {
+                    let m = out[2 * k + lane];
+                    assert!(
+                        same(m, i),
+                        "two lanes, lane {lane}, output {k} at ({x}, {y}): {m} against {i}"
+                    );
+                }
             }
         }
     }

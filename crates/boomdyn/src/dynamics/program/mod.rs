@@ -134,36 +134,42 @@ pub struct Program {
 
 /// The traced and compiled program of a function generic over [`crate::dynamics::Scalar`]:
 /// its input slots in, its outputs out, as the generic code computes them to the bit wherever
-/// its guards hold.
+/// its guards hold; on one state, or on two at once in the lanes of SSE2 vectors, each lane
+/// with the bits of the one-state code.
 #[derive(Debug, Clone)]
 pub(crate) struct Kernel {
     code: Arc<run::Code>,
     machine: Arc<jit::Machine>,
+    lanes: usize,
 }
 
 /// A traced [`Kernel`] whose machine code is not compiled yet.
 #[derive(Debug)]
 pub(crate) struct TracedKernel {
     code: run::Code,
+    lanes: usize,
 }
 
 impl TracedKernel {
     /// Compile the machine code (or take that of an earlier kernel of the same structure).
     pub(crate) fn compile(self) -> Result<Kernel, Refusal> {
-        let machine = jit::Machine::get(&self.code).ok_or(Refusal::NoMachineCode)?;
+        let machine = jit::Machine::get(&self.code, self.lanes).ok_or(Refusal::NoMachineCode)?;
         Ok(Kernel {
             code: Arc::new(self.code),
             machine,
+            lanes: self.lanes,
         })
     }
 }
 
 impl Kernel {
-    /// Trace `f` on the inputs `values` (slot i holding `values[i]` at the trace); `f` returns
-    /// its outputs, or None where it fails. The kernel if this process has compiled machine
-    /// code of its structure before, else the trace to compile ([`TracedKernel::compile`]).
+    /// Trace `f` on the inputs `values` (slot k holding `values[k]` at the trace) for machine
+    /// code on `lanes` states at once (1 or 2); `f` returns its outputs, or None where it
+    /// fails. The kernel if this process has compiled machine code of its structure before,
+    /// else the trace to compile ([`TracedKernel::compile`]).
     pub(crate) fn trace(
         values: &[f64],
+        lanes: usize,
         f: impl FnOnce(&[Rec]) -> Option<Vec<Rec>>,
     ) -> Result<Result<Kernel, TracedKernel>, Refusal> {
         let (tape, outputs) = record::record(|| {
@@ -176,30 +182,38 @@ impl Kernel {
             return Err(Refusal::Untraceable(reason));
         }
         let outputs = outputs.ok_or(Refusal::TraceFailed)?;
-        Kernel::from_tape(&tape, values.len(), &outputs)
+        Kernel::from_tape(&tape, values.len(), &outputs, lanes)
     }
 
     fn from_tape(
         tape: &record::Tape,
         inputs: usize,
         outputs: &[u32],
+        lanes: usize,
     ) -> Result<Result<Kernel, TracedKernel>, Refusal> {
         let code = run::Code::compile(tape, inputs, outputs);
         if code.instructions().len() > MAX_OPERATIONS {
             return Err(Refusal::TooLarge);
         }
-        Ok(match jit::Machine::cached(&code) {
+        Ok(match jit::Machine::cached(&code, lanes) {
             Some(machine) => Ok(Kernel {
                 code: Arc::new(code),
                 machine,
+                lanes,
             }),
-            None => Err(TracedKernel { code }),
+            None => Err(TracedKernel { code, lanes }),
         })
     }
 
-    /// Scratch for [`Kernel::run`]: the input slots, then the outputs.
+    /// States evaluated by one [`Kernel::run`].
+    pub(crate) fn lanes(&self) -> usize {
+        self.lanes
+    }
+
+    /// Scratch for [`Kernel::run`]: the input slots, then the outputs, each slot once per lane
+    /// (slot k of lane l at `lanes * k + l`).
     pub(crate) fn registers(&self) -> Vec<f64> {
-        vec![0.0; self.code.inputs() + self.code.outputs().len()]
+        vec![0.0; self.lanes * (self.code.inputs() + self.code.outputs().len())]
     }
 
     /// Number of operations of the compiled tape.
@@ -208,17 +222,17 @@ impl Kernel {
         self.code.instructions().len()
     }
 
-    /// Run with the inputs in the first [`Kernel::inputs`] entries of `registers` (from
-    /// [`Kernel::registers`]), the outputs after them; false if a guard differs from the trace
-    /// (then the outputs are not defined).
+    /// Run with the inputs in the input slots of `registers` (from [`Kernel::registers`]), the
+    /// outputs after them; false if a guard differs from the trace in any lane (then the
+    /// outputs are not defined).
     pub(crate) fn run(&self, registers: &mut [f64]) -> bool {
-        let (slots, outputs) = registers.split_at_mut(self.code.inputs());
+        let (slots, outputs) = registers.split_at_mut(self.lanes * self.code.inputs());
         self.machine.run(&self.code, slots, outputs)
     }
 
-    /// The outputs after a [`Kernel::run`] that returned true.
+    /// The outputs after a [`Kernel::run`] that returned true (interleaved by lane).
     pub(crate) fn outputs<'r>(&self, registers: &'r [f64]) -> &'r [f64] {
-        &registers[self.code.inputs()..]
+        &registers[self.lanes * self.code.inputs()..]
     }
 }
 
@@ -361,7 +375,7 @@ impl Program {
             return Err(Refusal::Untraceable(reason));
         }
         let outputs = outputs.ok_or(Refusal::TraceFailed)?;
-        match Kernel::from_tape(&tape, slots(nz, nc).2, &outputs)? {
+        match Kernel::from_tape(&tape, slots(nz, nc).2, &outputs, 1)? {
             Ok(kernel) => Traced::program(nz, nc, kernel, model, z, zdot, inputs).map(Ok),
             Err(kernel) => Ok(Err(Traced {
                 coordinates: nz,
@@ -464,7 +478,8 @@ mod tests {
     use crate::model::{Arm, Formulation};
 
     /// The machine code and the interpreter of the compiled tape give the same bits (the
-    /// interpreter reads the tape as it is; the machine code is Cranelift's translation of it).
+    /// interpreter reads the tape as it is; the machine code is Cranelift's translation of it),
+    /// in one lane and in each of two.
     #[test]
     fn machine_code_and_interpreter_agree() {
         for formulation in [Formulation::Paper, Formulation::Full] {
@@ -501,6 +516,51 @@ mod tests {
                     "{formulation:?} {k}"
                 );
             }
+            // The two-lane machine code: this state beside the traced one, each lane the
+            // interpreter's.
+            let pair = jit::Machine::get(&p.kernel.code, 2).expect("two-lane machine code");
+            let code = &p.kernel.code;
+            let mut traced_z = z.clone();
+            traced_z[2] = 1e-3 * 3.0;
+            let lanes = [(z.clone(), zd.clone()), (traced_z, zd.clone())];
+            let (inputs, outputs) = (code.inputs(), code.outputs().len());
+            let mut slots = vec![0.0; 2 * inputs];
+            let mut reference = Vec::new();
+            for (lane, (z, zd)) in lanes.iter().enumerate() {
+                let mut r = code.registers();
+                r[..nz].copy_from_slice(z);
+                r[nz..2 * nz].copy_from_slice(zd);
+                for k in 0..inputs {
+                    slots[2 * k + lane] = r[k];
+                }
+                assert!(code.run(&mut r));
+                reference.push(
+                    code.outputs()
+                        .iter()
+                        .map(|&o| r[o as usize])
+                        .collect::<Vec<_>>(),
+                );
+            }
+            let mut out2 = vec![0.0; 2 * outputs];
+            assert!(
+                pair.run(code, &slots, &mut out2),
+                "{formulation:?}: two lanes"
+            );
+            for (lane, r) in reference.iter().enumerate() {
+                for (k, v) in r.iter().enumerate() {
+                    assert_eq!(
+                        out2[2 * k + lane].to_bits(),
+                        v.to_bits(),
+                        "{formulation:?} lane {lane} output {k}"
+                    );
+                }
+            }
+            // A guard that fails in one lane (z'' of a NaN state) fails the run.
+            slots[1] = f64::NAN;
+            assert!(
+                !pair.run(code, &slots, &mut out2),
+                "{formulation:?}: a NaN lane"
+            );
         }
     }
 }
