@@ -34,14 +34,19 @@ use cranelift_frontend::{FunctionBuilder, FunctionBuilderContext};
 use cranelift_jit::{JITBuilder, JITModule};
 use cranelift_module::{default_libcall_names, Linkage, Module};
 use std::collections::HashMap;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// The signature of the generated function.
 type Entry = unsafe extern "C" fn(*const f64, *const f64, *mut f64) -> u32;
 
-/// Machine code by program structure ([`Code::structure`]); cleared when it holds
-/// [`CACHED`] programs.
-static MACHINES: Mutex<Option<HashMap<Vec<u64>, Arc<Machine>>>> = Mutex::new(None);
+/// Machine code by program structure ([`Code::structure`]) and lanes, set once its compile
+/// is done (None if it failed); cleared when it holds [`CACHED`] programs. A structure that
+/// another thread is compiling has its cell already, so that [`Machine::get`] waits for that
+/// compile instead of repeating it (the cases of a sweep start on every core at once).
+static MACHINES: Mutex<Option<HashMap<Vec<u64>, Compiled>>> = Mutex::new(None);
+
+/// The outcome of one structure's compile, shared by every thread that asks for it.
+type Compiled = Arc<OnceLock<Option<Arc<Machine>>>>;
 
 /// Number of program structures whose code is kept.
 const CACHED: usize = 64;
@@ -129,7 +134,7 @@ impl Machine {
         let mut map = MACHINES.lock().unwrap_or_else(|e| e.into_inner());
         map.get_or_insert_with(HashMap::new)
             .get(&Machine::key(code, lanes))
-            .cloned()
+            .and_then(|cell| cell.get().cloned().flatten())
     }
 
     fn key(code: &Code, lanes: usize) -> Vec<u64> {
@@ -139,20 +144,22 @@ impl Machine {
     }
 
     /// Machine code for `code` evaluating `lanes` states at once (1, or 2 in the lanes of
-    /// SSE2 vectors): compiled, or the code of an earlier program of the same structure.
+    /// SSE2 vectors): compiled, or the code of an earlier program of the same structure, or
+    /// (waiting for it) that of a compile of the same structure under way on another thread.
     pub fn get(code: &Code, lanes: usize) -> Option<Arc<Machine>> {
-        if let Some(m) = Machine::cached(code, lanes) {
-            return Some(m);
-        }
-        let key = Machine::key(code, lanes);
-        let machine = Arc::new(Machine::compile(code, lanes)?);
-        let mut map = MACHINES.lock().unwrap_or_else(|e| e.into_inner());
-        let map = map.get_or_insert_with(HashMap::new);
-        if map.len() >= CACHED {
-            map.clear();
-        }
-        map.insert(key, machine.clone());
-        Some(machine)
+        let cell = {
+            let mut map = MACHINES.lock().unwrap_or_else(|e| e.into_inner());
+            let map = map.get_or_insert_with(HashMap::new);
+            let key = Machine::key(code, lanes);
+            if !map.contains_key(&key) && map.len() >= CACHED {
+                map.clear();
+            }
+            map.entry(key).or_default().clone()
+        };
+        // The lock is not held while compiling: other structures compile meanwhile, and a
+        // thread asking for this one blocks here until the first compile is done.
+        cell.get_or_init(|| Machine::compile(code, lanes).map(Arc::new))
+            .clone()
     }
 
     /// Machine code for `code` on `lanes` states (1 or 2); None where Cranelift has no back
@@ -623,6 +630,36 @@ mod tests {
             let (s, c) = sin_cos(x);
             assert!(same(s, x.sin()) && same(c, x.cos()), "at {x:e}");
         }
+    }
+
+    /// Two threads asking at once for the machine code of a structure nobody has compiled get
+    /// one compile's code: the second waits for the first instead of compiling again.
+    #[test]
+    fn a_compile_under_way_is_shared() {
+        use num_dual::DualNum;
+        let (tape, outputs) = record::record(|| {
+            let a = record::input(0, 0.25);
+            // A structure no other test compiles: 40 chained tanh.
+            let mut x = a;
+            for _ in 0..40 {
+                x = (x * a).tanh();
+            }
+            vec![record::node(x)]
+        });
+        let code = Arc::new(Code::compile(&tape, 1, &outputs));
+        let start = Arc::new(std::sync::Barrier::new(2));
+        let threads: Vec<_> = (0..2)
+            .map(|_| {
+                let (code, start) = (code.clone(), start.clone());
+                std::thread::spawn(move || {
+                    start.wait();
+                    Machine::get(&code, 1).expect("machine code")
+                })
+            })
+            .collect();
+        let machines: Vec<Arc<Machine>> = threads.into_iter().map(|t| t.join().unwrap()).collect();
+        assert!(Arc::ptr_eq(&machines[0], &machines[1]));
+        assert!(Machine::cached(&code, 1).is_some_and(|m| Arc::ptr_eq(&m, &machines[0])));
     }
 
     /// Where a tape takes sin and cos of one operand, the machine code computes both in one
