@@ -265,6 +265,9 @@ struct Work {
     /// Dense-output polynomial coefficients rcont1..rcont8 of the last accepted step.
     rcont: Vec<Vec<f64>>,
     sample: Vec<f64>,
+    /// sum_s b_s k_s and sum_s e_s k_s of the step attempt (scratch).
+    b: Vec<f64>,
+    e: Vec<f64>,
     evaluations: usize,
     failed_at: Option<f64>,
 }
@@ -307,9 +310,19 @@ impl Work {
             self.rcont[1][i] = ydiff;
             self.rcont[2][i] = bspl;
             self.rcont[3][i] = ydiff - h * self.k[12][i] - bspl;
-            for (r, d) in D.iter().enumerate() {
-                let s: f64 = (0..16).map(|j| d[j] * self.k[j][i]).sum();
-                self.rcont[4 + r][i] = h * s;
+        }
+        // rcont_{5+r} = h sum_j d_rj k_j, each entry summed over j in order from -0 (as f64's
+        // `Sum` does), stage by stage over the entries so that the loops vectorize.
+        for (r, d) in D.iter().enumerate() {
+            let sum = &mut self.rcont[4 + r];
+            sum.fill(-0.0);
+            for (&d, k) in d.iter().zip(&self.k) {
+                for (s, &k) in sum.iter_mut().zip(k) {
+                    *s += d * k;
+                }
+            }
+            for s in sum.iter_mut() {
+                *s *= h;
             }
         }
     }
@@ -395,6 +408,8 @@ impl Integrator for Dop853Integrator {
             stage: vec![0.0; n],
             rcont: vec![vec![0.0; n]; 8],
             sample: vec![0.0; n],
+            b: vec![0.0; n],
+            e: vec![0.0; n],
             evaluations: 0,
             failed_at: None,
         };
@@ -464,15 +479,21 @@ impl Integrator for Dop853Integrator {
                 w.combine(row, h);
                 w.eval(system, t + C[row] * h, row, false);
             }
+            // b_i = sum_s B_s k_s,i and e_i = sum_s E_s k_s,i, each summed over s in order
+            // from 0, stage by stage over the entries so that the loops vectorize.
+            w.b.fill(0.0);
+            w.e.fill(0.0);
+            for s in 0..12 {
+                let (bs, es) = (B[s], E[s]);
+                for ((b, e), &k) in w.b.iter_mut().zip(w.e.iter_mut()).zip(&w.k[s]) {
+                    *b += bs * k;
+                    *e += es * k;
+                }
+            }
             let mut err = 0.0;
             let mut err3 = 0.0;
             for i in 0..n {
-                let mut b = 0.0;
-                let mut e = 0.0;
-                for s in 0..12 {
-                    b += B[s] * w.k[s][i];
-                    e += E[s] * w.k[s][i];
-                }
+                let (b, e) = (w.b[i], w.e[i]);
                 w.y1[i] = w.y[i] + h * b;
                 let bhh = b - BHH[0] * w.k[0][i] - BHH[1] * w.k[8][i] - BHH[2] * w.k[11][i];
                 let sk = settings.atol + settings.rtol * w.y[i].abs().max(w.y1[i].abs());
