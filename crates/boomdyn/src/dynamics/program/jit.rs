@@ -246,9 +246,13 @@ impl Machine {
         b.seal_block(block);
         let parameters = b.block_params(block);
         let (inputs, constants, outputs) = (parameters[0], parameters[1], parameters[2]);
-        // Not `trusted()`, which also claims alignment to the access size: the buffers are
-        // f64 slices, 8-byte aligned, and a 16-byte vector access must not assume more.
-        let memory = MemFlagsData::new().with_notrap();
+        // Two lanes: not `trusted()`, which also claims alignment to the access size; the
+        // buffers are f64 slices, 8-byte aligned, and a 16-byte access must not assume more.
+        let memory = if lanes == 1 {
+            MemFlagsData::trusted()
+        } else {
+            MemFlagsData::new().with_notrap()
+        };
         let offset = |k: usize| i32::try_from(8 * k).ok();
         let ty = if lanes == 2 { types::F64X2 } else { types::F64 };
         // A scalar as a value of `ty`.
