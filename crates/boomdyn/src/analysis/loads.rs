@@ -646,6 +646,16 @@ impl<'a, T: Scalar> Evaluator<'a, T> {
         (f, m)
     }
 
+    /// [`Evaluator::evaluate`] at the kernel's inputs: z, z', z'' and the cylinder forces in
+    /// one slice.
+    fn evaluate_inputs(&mut self, inputs: &[T]) {
+        let nz = self.model.coordinates();
+        let (z, rest) = inputs.split_at(nz);
+        let (zdot, rest) = rest.split_at(nz);
+        let (zddot, forces) = rest.split_at(nz);
+        self.evaluate(z, zdot, zddot, forces);
+    }
+
     /// What a sample reads after [`Evaluator::evaluate`], in one list: the sections' [N, V,
     /// M, EI v''], every pin's (S_x, S_y, M(0)) and position, the platform's position and
     /// velocity, the chassis force and moment. The outputs of the loads' [`Kernel`].
@@ -845,27 +855,24 @@ impl<'a> LoadSampler<'a> {
         values.extend(results.cylinders.iter().map(|c| c.force[i]));
     }
 
-    /// The generic evaluation at the kernel inputs `values`.
-    fn evaluate_generic(&mut self, values: &[f64]) {
-        let nz = self.ev.model.coordinates();
-        let (z, rest) = values.split_at(nz);
-        let (zdot, rest) = rest.split_at(nz);
-        let (zddot, forces) = rest.split_at(nz);
-        self.ev.evaluate(z, zdot, zddot, forces);
-    }
-
     /// Trace the loads at the inputs `values` for two lanes.
     fn trace(&self, values: &[f64]) -> Result<Result<Kernel, TracedKernel>, Refusal> {
-        let (model, nz) = (self.ev.model, self.ev.model.coordinates());
+        let model = self.ev.model;
         let grids = self.ev.grids.clone();
         Kernel::trace(values, 2, move |v: &[Rec]| {
             let mut ev = Evaluator::<Rec>::new(model, grids);
-            let (z, rest) = v.split_at(nz);
-            let (zdot, rest) = rest.split_at(nz);
-            let (zddot, forces) = rest.split_at(nz);
-            ev.evaluate(z, zdot, zddot, forces);
+            ev.evaluate_inputs(v);
             Some(ev.outputs())
         })
+    }
+
+    /// The kernel's state once it is compiled: running if it agrees with the generic code at
+    /// `values`, else none.
+    fn checked_state(&mut self, kernel: Kernel, values: &[f64]) -> LoadKernel {
+        match self.checked(&kernel, values) {
+            Some(registers) => LoadKernel::Ready(kernel, registers),
+            None => LoadKernel::Generic,
+        }
     }
 
     /// The kernel against the generic code at `values` in every lane, bit for bit: its
@@ -877,7 +884,7 @@ impl<'a> LoadSampler<'a> {
             registers[lanes * k..][..lanes].fill(v);
         }
         let ran = kernel.run(&mut registers);
-        self.evaluate_generic(values);
+        self.ev.evaluate_inputs(values);
         let generic = self.ev.outputs();
         let out = kernel.outputs(&registers);
         let same = ran
@@ -896,10 +903,7 @@ impl<'a> LoadSampler<'a> {
         if let LoadKernel::Untraced = self.kernel {
             if values.iter().all(|v| v.is_finite()) {
                 self.kernel = match self.trace(values) {
-                    Ok(Ok(kernel)) => match self.checked(&kernel, values) {
-                        Some(registers) => LoadKernel::Ready(kernel, registers),
-                        None => LoadKernel::Generic,
-                    },
+                    Ok(Ok(kernel)) => self.checked_state(kernel, values),
                     Ok(Err(traced)) => {
                         LoadKernel::Compiling(program::aside(|| traced.compile()), values.to_vec())
                     }
@@ -913,10 +917,7 @@ impl<'a> LoadSampler<'a> {
             };
             let traced_at = traced_at.clone();
             self.kernel = match compiled {
-                Ok(kernel) => match self.checked(&kernel, &traced_at) {
-                    Some(registers) => LoadKernel::Ready(kernel, registers),
-                    None => LoadKernel::Generic,
-                },
+                Ok(kernel) => self.checked_state(kernel, &traced_at),
                 Err(_) => LoadKernel::Generic,
             };
         }
@@ -977,7 +978,7 @@ impl<'a> LoadSampler<'a> {
         let mut values = std::mem::take(&mut self.values);
         self.inputs_of(results, i, rest, &mut values);
         if !self.through_kernel(results, i, rest, &values) {
-            self.evaluate_generic(&values);
+            self.ev.evaluate_inputs(&values);
         }
         let s = &mut self.sample;
         s.cylinder_forces.clear();
