@@ -257,7 +257,41 @@ pub fn write_loads(
     results: &Results,
     stability: Option<&StabilitySpec>,
 ) -> Result<(), OutputError> {
-    let mut sampler = LoadSampler::new(model, DEFAULT_SECTIONS);
+    let workers = std::thread::available_parallelism().map_or(1, |n| n.get());
+    write_atomically_with(path, |out| {
+        write_loads_to(
+            out,
+            model,
+            results,
+            stability,
+            workers.min(LOADS_WORKERS),
+            LOADS_CHUNK_ROWS,
+        )
+    })
+}
+
+/// Rows of loads.csv evaluated and formatted as one piece of work.
+const LOADS_CHUNK_ROWS: usize = 512;
+
+/// At most this many threads evaluate and format loads.csv.
+const LOADS_WORKERS: usize = 4;
+
+/// loads.csv into `out`: the header, then the rows in chunks of `chunk_rows` samples, each
+/// evaluated and formatted by one of `workers` threads (chunk c by thread c mod `workers`, each
+/// with a sampler of its own) and written in order as it comes. Every row's bytes depend on
+/// its sample alone (the loads have the same bits through the kernel or the generic code), so
+/// the file is the same for any number of workers. Formatting the numbers is most of the work
+/// of this file (71 MB for `hold` over 10 s at its 0.5 ms samples), which one core did alone
+/// before. At most two chunks per worker wait for the writer.
+fn write_loads_to(
+    out: &mut dyn Write,
+    model: &Model,
+    results: &Results,
+    stability: Option<&StabilitySpec>,
+    workers: usize,
+    chunk_rows: usize,
+) -> io::Result<()> {
+    let sampler = LoadSampler::new(model, DEFAULT_SECTIONS);
     let mut names = vec!["t [s]".to_string()];
     for s in sampler.sections() {
         let at = format!("b{}@{:.4}m", s.boom, s.abscissa);
@@ -276,11 +310,17 @@ pub fn write_loads(
     for x in stability.iter().flat_map(|s| s.tipping_lines) {
         names.push(format!("tipping@{x:.4}m:restoring [N*m]"));
     }
-    write_atomically_with(path, |out| {
-        let mut w = csv::WriterBuilder::new().from_writer(out);
-        w.write_record(&names)?;
-        let mut row: Vec<f64> = Vec::with_capacity(names.len());
-        for i in 0..results.len() {
+    let mut header = csv::WriterBuilder::new().from_writer(Vec::new());
+    header.write_record(&names)?;
+    out.write_all(&header.into_inner().map_err(|e| e.into_error())?)?;
+    let chunk_rows = chunk_rows.max(1);
+    let chunks = results.len().div_ceil(chunk_rows);
+    let columns = names.len();
+    let format = |sampler: &mut LoadSampler, chunk: usize| -> io::Result<Vec<u8>> {
+        let rows = chunk * chunk_rows..results.len().min((chunk + 1) * chunk_rows);
+        let mut w = csv::WriterBuilder::new().from_writer(Vec::new());
+        let mut row: Vec<f64> = Vec::with_capacity(columns);
+        for i in rows {
             let s = sampler.sample(results, i);
             row.clear();
             row.push(s.time);
@@ -295,7 +335,40 @@ pub fn write_loads(
             }
             write_row(&mut w, &row)?;
         }
-        w.flush()
+        w.into_inner().map_err(|e| e.into_error())
+    };
+    if workers <= 1 || chunks <= 1 {
+        let mut sampler = sampler;
+        for chunk in 0..chunks {
+            out.write_all(&format(&mut sampler, chunk)?)?;
+        }
+        return Ok(());
+    }
+    drop(sampler);
+    std::thread::scope(|scope| {
+        let format = &format;
+        let pieces: Vec<_> = (0..workers)
+            .map(|worker| {
+                let (send, receive) = std::sync::mpsc::sync_channel(2);
+                scope.spawn(move || {
+                    let mut sampler = LoadSampler::new(model, DEFAULT_SECTIONS);
+                    for chunk in (worker..chunks).step_by(workers) {
+                        // A writer that stopped (an error) takes no more.
+                        if send.send(format(&mut sampler, chunk)).is_err() {
+                            break;
+                        }
+                    }
+                });
+                receive
+            })
+            .collect();
+        for chunk in 0..chunks {
+            let piece = pieces[chunk % workers]
+                .recv()
+                .map_err(|_| io::Error::other("a thread formatting loads.csv stopped"))??;
+            out.write_all(&piece)?;
+        }
+        Ok(())
     })
 }
 
@@ -524,6 +597,71 @@ pub fn write_paper_figures(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// loads.csv has the same bytes whether one thread writes it or several, with chunks that
+    /// split the samples unevenly (one row, seven rows, more rows than samples); every row is
+    /// its own sample's (the time and the loads of an independent sampler at that sample), with
+    /// a value for every column of the header.
+    #[test]
+    fn loads_csv_is_the_same_for_any_number_of_threads_and_chunks() {
+        // With a chassis, as a scenario file gives it: two tipping columns more.
+        let mut text = Scenario::preset("knuckle").unwrap().to_toml().unwrap();
+        text.push_str(
+            "[stability]\nchassis_mass = 8000.0\nchassis_centre_of_gravity = [-0.5, -1.0]\n\
+             tipping_lines = [-2.5, 2.5]\nground_level = -2.0\nwind_speed = 12.5\n\
+             air_density = 1.25\nplatform_drag_area = 1.0\nboom_drag_width = 0.3\n\
+             manual_force = 200.0\nmanual_force_height = 1.1\n",
+        );
+        let mut scenario = Scenario::from_toml_str(&text).unwrap();
+        scenario.time.t_end = 0.03;
+        scenario.time.dt_out = 5e-4;
+        let stability = scenario.stability.unwrap();
+        let outcome =
+            crate::study::run::run(&scenario, "knuckle", &mut crate::study::run::quiet).unwrap();
+        let results = &outcome.run.results;
+        assert_eq!(results.len(), 61);
+        let write = |workers: usize, chunk_rows: usize| {
+            let mut out = Vec::new();
+            write_loads_to(
+                &mut out,
+                &outcome.model,
+                results,
+                Some(&stability),
+                workers,
+                chunk_rows,
+            )
+            .unwrap();
+            String::from_utf8(out).unwrap()
+        };
+        let alone = write(1, usize::MAX);
+        for (workers, chunk_rows) in [(2, 7), (3, 1), (4, 512), (2, 61), (2, 60)] {
+            assert!(
+                write(workers, chunk_rows) == alone,
+                "{workers} threads, chunks of {chunk_rows}"
+            );
+        }
+        let mut lines = alone.lines();
+        let header = lines.next().unwrap();
+        assert!(
+            header.ends_with(",tipping@2.5000m:restoring [N*m]"),
+            "{header}"
+        );
+        let columns = header.split(',').count();
+        let mut sampler = LoadSampler::new(&outcome.model, DEFAULT_SECTIONS);
+        let mut rows = 0;
+        for (i, line) in lines.enumerate() {
+            let values: Vec<f64> = line.split(',').map(|v| v.parse().unwrap()).collect();
+            assert_eq!(values.len(), columns, "row {i}");
+            let s = sampler.sample(results, i);
+            assert_eq!(values[0].to_bits(), s.time.to_bits(), "row {i}");
+            let sections: Vec<f64> = s.sections.iter().flatten().copied().collect();
+            for (k, v) in sections.iter().enumerate() {
+                assert_eq!(values[1 + k].to_bits(), v.to_bits(), "row {i}, column {k}");
+            }
+            rows += 1;
+        }
+        assert_eq!(rows, results.len());
+    }
 
     fn scratch(name: &str) -> PathBuf {
         let dir =
