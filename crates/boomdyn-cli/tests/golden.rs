@@ -1,6 +1,8 @@
 //! Every preset's outputs stay the same through refactoring: `run` on each preset and `compare`
 //! on the default case, checked against the values recorded in `tests/golden/` (recorded with
-//! 3caf6e8, before the setup pipeline was redesigned).
+//! 3caf6e8, before the setup pipeline was redesigned; `run` of free, collapse, estop,
+//! articulating and knuckle re-recorded when the inertia invariants C became symmetric to the
+//! bit, which moved them by at most 6 % of each run's own integration error).
 //!
 //! Every number is compared bit for bit as parsed: each CSV column by the SHA-256 of the bit
 //! patterns of its parsed values (with its first, last and largest magnitude recorded to show

@@ -15,7 +15,8 @@ use nalgebra::DMatrix;
 /// Constant tables of one compiled model.
 #[derive(Debug, Clone)]
 pub struct Invariants {
-    /// C_ab = sum m s_a s_b (kg m^2, kg m, kg).
+    /// C_ab = sum m s_a s_b (kg m^2, kg m, kg); symmetric to the bit (each pair a <= b summed
+    /// once and mirrored).
     pub coupling: DMatrix<f64>,
     /// mu_a = sum m s_a (kg m, kg).
     pub moments: Vec<f64>,
@@ -63,9 +64,19 @@ impl Invariants {
                     continue;
                 }
                 moments[a] += point.mass * s[a];
-                for b in 0..coordinates {
+                for b in a..coordinates {
                     coupling[(a, b)] += point.mass * s[a] * s[b];
                 }
+            }
+        }
+        // C_ba = C_ab to the bit: summed for b >= a only. Summed on their own, m s_a s_b and
+        // m s_b s_a round differently, so that some pairs came out equal and others an ulp
+        // apart depending on the masses; the programs of the cases of a sweep then differed in
+        // how many distinct constants they hold, and cases that differ only in their data
+        // could not share machine code ([`crate::dynamics::program`]).
+        for a in 0..coordinates {
+            for b in 0..a {
+                coupling[(a, b)] = coupling[(b, a)];
             }
         }
         Invariants {

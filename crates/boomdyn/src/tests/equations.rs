@@ -319,9 +319,19 @@ fn paper_gravity_loads_only_the_angles_and_full_loads_the_modes_too() {
 
 /// The fast assembly from inertia invariants equals the reference sum over mass points, for
 /// every formulation, two and three booms, and several mode counts: both compute the same
-/// quadrature sums, so they agree to rounding (1e-12 of the largest entry).
+/// quadrature sums, so they agree to rounding (1e-12 of the largest entry). The invariants C
+/// are symmetric to the bit, with every platform mass.
 #[test]
 fn invariant_assembly_equals_the_sum_over_mass_points() {
+    for mass in [80.0, 113.3, 150.0, 217.7, 299.9] {
+        let mut arm = Arm::seed(2, [2e4, 1.5e4]);
+        arm.platform.mass = mass;
+        let c = Model::compile(&arm, Formulation::Paper).unwrap().invariants.coupling;
+        assert!(
+            (0..c.nrows()).all(|a| (0..a).all(|b| c[(a, b)].to_bits() == c[(b, a)].to_bits())),
+            "platform {mass} kg"
+        );
+    }
     let mut arms = vec![three_boom_arm()];
     for modes in [0, 1, 2, 5] {
         arms.push(Arm::seed(modes, [2e4, 1.5e4]));
