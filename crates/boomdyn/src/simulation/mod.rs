@@ -15,7 +15,8 @@ use crate::dynamics::program::{self, Program, Refusal, Traced};
 use crate::dynamics::{DriveInputBuffers, DynamicsError, Scalar, Workspace};
 use crate::model::{Drive, Model};
 use crate::solve::{
-    integrator, OdeSystem, OutputGrid, SolveError, SolverSettings, SolverStatistics,
+    dop853_pair, integrator, Method, OdeSystem, OutputGrid, PairedRhs, SolveError, SolverSettings,
+    SolverStatistics,
 };
 use num_dual::Dual64;
 use std::cell::{Cell, OnceCell, RefCell};
@@ -464,6 +465,116 @@ impl ArmSystem {
     }
 }
 
+/// Two systems evaluated side by side ([`simulate_driven_pair`]): where both have their
+/// programs and the two share one structure, one call of the pair's two-lane machine code
+/// (`program::Pair`, compiled aside the first time) evaluates both states; every other
+/// evaluation (before the programs, when a guard differs in either lane, non-finite states) is
+/// each system's own. Each lane gives its own program's bits, which are the generic code's, so
+/// each system's evaluations are what they are alone.
+struct ArmPair<'s> {
+    systems: [&'s ArmSystem; 2],
+    state: RefCell<PairState>,
+}
+
+/// Where the pair's machine code stands.
+enum PairState {
+    /// Not both programs yet.
+    Waiting,
+    /// Being compiled aside.
+    Compiling(program::Pending<()>),
+    Ready(program::Pair),
+    /// The programs differ in structure, or the pair has no machine code: every evaluation
+    /// apart.
+    Apart,
+}
+
+impl<'s> ArmPair<'s> {
+    fn new(systems: [&'s ArmSystem; 2]) -> ArmPair<'s> {
+        ArmPair {
+            systems,
+            state: RefCell::new(PairState::Waiting),
+        }
+    }
+
+    /// Both evaluations in one call of the pair's machine code, if it can: false leaves
+    /// `dxdt` undefined.
+    fn together(&self, t: [f64; 2], x: [&[f64]; 2], dxdt: [&mut [f64]; 2]) -> bool {
+        if x.iter().any(|x| x.iter().any(|v| !v.is_finite())) {
+            return false;
+        }
+        let [a, b] = self.systems;
+        let (Some(Some(pa)), Some(Some(pb))) = (a.program.get(), b.program.get()) else {
+            return false;
+        };
+        let mut state = self.state.borrow_mut();
+        let next = match &*state {
+            PairState::Waiting if !pa.pairs_with(pb) => Some(PairState::Apart),
+            PairState::Waiting => Some(match program::Pair::new(pa, pb) {
+                Some(pair) => PairState::Ready(pair),
+                None => PairState::Compiling(program::Pair::compile(pa)),
+            }),
+            PairState::Compiling(pending) => match pending.get() {
+                Some(Ok(())) => {
+                    Some(program::Pair::new(pa, pb).map_or(PairState::Apart, PairState::Ready))
+                }
+                Some(Err(_)) => Some(PairState::Apart),
+                None => None,
+            },
+            PairState::Ready(_) | PairState::Apart => None,
+        };
+        if let Some(next) = next {
+            *state = next;
+        }
+        let PairState::Ready(pair) = &mut *state else {
+            return false;
+        };
+        let nz = a.layout.coordinates();
+        let (mut sa, mut sb) = (a.scratch.borrow_mut(), b.scratch.borrow_mut());
+        let (sa, sb) = (&mut *sa, &mut *sb);
+        a.drive_inputs(t[0], x[0], &mut sa.inputs);
+        b.drive_inputs(t[1], x[1], &mut sb.inputs);
+        let [da, db] = dxdt;
+        let states = [
+            (&x[0][..2 * nz], sa.inputs.inputs()),
+            (&x[1][..2 * nz], sb.inputs.inputs()),
+        ];
+        if !pair.accelerations(
+            states,
+            [&mut da[nz..2 * nz], &mut db[nz..2 * nz]],
+            [&mut sa.workspace.cylinders, &mut sb.workspace.cylinders],
+        ) {
+            return false;
+        }
+        a.drive_rates(t[0], x[0], &sa.workspace.cylinders, da);
+        b.drive_rates(t[1], x[1], &sb.workspace.cylinders, db);
+        a.failure.set(None);
+        b.failure.set(None);
+        #[cfg(test)]
+        PAIRED_EVALUATIONS.with(|n| n.set(n.get() + 1));
+        true
+    }
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Evaluations of two states in one call of a pair's machine code on this thread (tests).
+    pub(crate) static PAIRED_EVALUATIONS: Cell<usize> = const { Cell::new(0) };
+}
+
+impl PairedRhs for ArmPair<'_> {
+    fn rhs_pair(&self, t: [f64; 2], x: [&[f64]; 2], dxdt: [&mut [f64]; 2]) {
+        let [da, db] = dxdt;
+        if !self.together(t, x, [&mut *da, &mut *db]) {
+            self.systems[0].rhs(t[0], x[0], da);
+            self.systems[1].rhs(t[1], x[1], db);
+        }
+    }
+
+    fn rhs(&self, l: usize, t: f64, x: &[f64], dxdt: &mut [f64]) {
+        self.systems[l].rhs(t, x, dxdt);
+    }
+}
+
 /// Compile the machine code of `traced` aside ([`program::aside`]), with a copy of the model
 /// for the check at the traced state.
 fn compile_aside(traced: Traced, model: &Model) -> Pending {
@@ -661,6 +772,74 @@ pub(crate) fn simulate(
     simulate_driven(model, actuation, x0, grid, settings, progress)
 }
 
+/// One run of [`simulate_driven_pair`]: the model, its actuation, x(0), the grid and the
+/// solver settings.
+pub(crate) type RunSetUp<'a> = (
+    &'a Model,
+    Actuation,
+    &'a [f64],
+    OutputGrid,
+    &'a SolverSettings,
+);
+
+/// The two runs of [`simulate_driven`] `runs`, in lock step where both integrate with DOP853
+/// without a wall-time limit (`solve::dop853_pair`: each evaluation of one beside the next of
+/// the other, in the two lanes of one program once both have theirs, [`ArmPair`]), else one
+/// after the other. Each result is exactly the one the run gives alone, whatever it is paired
+/// with; in lock step, each run's wall time is that of the pair.
+pub(crate) fn simulate_driven_pair(
+    runs: [RunSetUp<'_>; 2],
+) -> [Result<RunResult, SimulationError>; 2] {
+    let apart = |runs: [RunSetUp<'_>; 2]| {
+        runs.map(|(model, actuation, x0, grid, settings)| {
+            simulate_driven(model, actuation, x0, grid, settings, &mut unobserved)
+        })
+    };
+    let system = |(model, actuation, x0, ..): &RunSetUp<'_>| {
+        let system = Rc::new(ArmSystem::driven((*model).clone(), actuation.clone())?);
+        system.layout().check(x0)?;
+        Ok::<_, SimulationError>(system)
+    };
+    let (Ok(sa), Ok(sb)) = (system(&runs[0]), system(&runs[1])) else {
+        return apart(runs);
+    };
+    // A wall-time limit would count the other run's evaluations too: such runs go alone.
+    let (settings_a, settings_b) = (sa.resolved(runs[0].4), sb.resolved(runs[1].4));
+    let pairable = |s: &SolverSettings| s.method == Method::Dop853 && s.max_wall_time.is_none();
+    if !pairable(&settings_a) || !pairable(&settings_b) {
+        return apart(runs);
+    }
+    let [(model_a, _, x0_a, grid_a, _), (model_b, _, x0_b, grid_b, _)] = runs;
+    let mut results_a = Results::for_model(model_a, grid_a.len().min(1 << 20));
+    let mut results_b = Results::for_model(model_b, grid_b.len().min(1 << 20));
+    let (mut sampler_a, mut sampler_b) = (Sampler::new(sa.clone()), Sampler::new(sb.clone()));
+    let pair = ArmPair::new([&sa, &sb]);
+    let start = Instant::now();
+    let [outcome_a, outcome_b] = dop853_pair(
+        [&*sa, &*sb],
+        &pair,
+        [x0_a, x0_b],
+        [grid_a, grid_b],
+        [&settings_a, &settings_b],
+        [
+            &mut |t, x| {
+                results_a.push(sampler_a.sample(t, x));
+                ControlFlow::Continue(())
+            },
+            &mut |t, x| {
+                results_b.push(sampler_b.sample(t, x));
+                ControlFlow::Continue(())
+            },
+        ],
+    );
+    let wall_time = start.elapsed().as_secs_f64();
+    let method = integrator(Method::Dop853).name();
+    [
+        Ok(RunResult::new(outcome_a, results_a, wall_time, method)),
+        Ok(RunResult::new(outcome_b, results_b, wall_time, method)),
+    ]
+}
+
 /// Integrate `model` driven by `actuation` from x(0) = `x0` = [z(0), z'(0), w(0)] over `grid`.
 ///
 /// `progress(t)` is called with each sample time; `ControlFlow::Break` stops the run there
@@ -688,15 +867,27 @@ pub(crate) fn simulate_driven(
         progress(t)
     });
     let wall_time = start.elapsed().as_secs_f64();
-    let (statistics, failure) = match outcome {
-        Ok(s) => (s, None),
-        Err(f) => (f.statistics, Some(f.error)),
-    };
-    Ok(RunResult {
-        results,
-        statistics,
-        wall_time,
-        method: method.name(),
-        failure,
-    })
+    Ok(RunResult::new(outcome, results, wall_time, method.name()))
+}
+
+impl RunResult {
+    /// The result of an integration that ended with `outcome`, with its samples `results`.
+    fn new(
+        outcome: Result<SolverStatistics, crate::solve::SolveFailure>,
+        results: Results,
+        wall_time: f64,
+        method: &'static str,
+    ) -> RunResult {
+        let (statistics, failure) = match outcome {
+            Ok(s) => (s, None),
+            Err(f) => (f.statistics, Some(f.error)),
+        };
+        RunResult {
+            results,
+            statistics,
+            wall_time,
+            method,
+            failure,
+        }
+    }
 }

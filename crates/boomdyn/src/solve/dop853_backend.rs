@@ -21,6 +21,7 @@
 // line by line; the compiler rounds them to the nearest f64.
 #![allow(clippy::excessive_precision)]
 
+use super::lockstep::{alone, in_pair, Alone, Evaluate, Lane, PairedRhs};
 use super::{
     Integrator, Observer, OdeSystem, OutputGrid, SolveError, SolveFailure, SolverSettings,
     SolverStatistics, WallClock,
@@ -273,9 +274,9 @@ struct Work {
 }
 
 impl Work {
-    fn eval(&mut self, system: &dyn OdeSystem, t: f64, stage: usize, from_y1: bool) {
+    async fn eval(&mut self, ev: &impl Evaluate, t: f64, stage: usize, from_y1: bool) {
         let x = if from_y1 { &self.y1 } else { &self.stage };
-        system.rhs(t, x, &mut self.k[stage]);
+        ev.rhs(t, x, &mut self.k[stage]).await;
         self.evaluations += 1;
         if self.failed_at.is_none() && self.k[stage].iter().any(|v| !v.is_finite()) {
             self.failed_at = Some(t);
@@ -297,11 +298,11 @@ impl Work {
     }
 
     /// Hairer's dense output of the accepted step (t, t + h): three more evaluations.
-    fn dense(&mut self, system: &dyn OdeSystem, t: f64, h: f64) {
+    async fn dense(&mut self, ev: &impl Evaluate, t: f64, h: f64) {
         let n = self.y.len();
         for row in [13, 14, 15] {
             self.combine(row, h);
-            self.eval(system, t + C[row] * h, row, false);
+            self.eval(ev, t + C[row] * h, row, false).await;
         }
         for i in 0..n {
             let ydiff = self.y1[i] - self.y[i];
@@ -348,8 +349,8 @@ impl Work {
 }
 
 /// Hairer's initial step for an 8th-order method (HINIT of dop853.f); two evaluations.
-fn initial_step(
-    system: &dyn OdeSystem,
+async fn initial_step(
+    ev: &impl Evaluate,
     w: &mut Work,
     settings: &SolverSettings,
     t_end: f64,
@@ -370,7 +371,7 @@ fn initial_step(
     for i in 0..n {
         w.stage[i] = w.y[i] + h * w.k[0][i];
     }
-    w.eval(system, h, 1, false);
+    w.eval(ev, h, 1, false).await;
     let der2 = ((0..n)
         .map(|i| ((w.k[1][i] - w.k[0][i]) / sk(i, &w.y)).powi(2))
         .sum::<f64>()
@@ -399,187 +400,221 @@ impl Integrator for Dop853Integrator {
         settings: &SolverSettings,
         observer: Observer<'_>,
     ) -> Result<SolverStatistics, SolveFailure> {
-        let n = x0.len();
         let system = &*system;
-        let mut w = Work {
-            k: vec![vec![0.0; n]; 16],
-            y: x0.to_vec(),
-            y1: vec![0.0; n],
-            stage: vec![0.0; n],
-            rcont: vec![vec![0.0; n]; 8],
-            sample: vec![0.0; n],
-            b: vec![0.0; n],
-            e: vec![0.0; n],
-            evaluations: 0,
-            failed_at: None,
-        };
-        let mut stats = SolverStatistics::default();
-        let samples = grid.len();
-        let t_end = grid.t_end;
-        let mut next_sample = 1;
-        let fail = |error: SolveError, w: &Work, stats: &SolverStatistics| SolveFailure {
-            error,
-            statistics: SolverStatistics {
-                rhs_evaluations: w.evaluations,
-                ..*stats
-            },
-        };
-        if observer(0.0, x0).is_break() {
-            return Err(fail(SolveError::Interrupted { t: 0.0 }, &w, &stats));
-        }
-        let equations_failed = |t: f64| {
-            system
-                .failure()
-                .map(|source| SolveError::System { t, source })
-                .unwrap_or(SolveError::NonFinite { t })
-        };
-        w.y1.copy_from_slice(&w.y);
-        w.eval(system, 0.0, 0, true);
-        if let Some(t) = w.failed_at {
-            return Err(fail(equations_failed(t), &w, &stats));
-        }
-        let mut h = initial_step(system, &mut w, settings, t_end);
-        let expo = 1.0 / 8.0 - BETA * 0.2;
-        let mut err_old: f64 = 1e-4;
-        let mut rejected_last = false;
-        let (mut stiff_steps, mut calm_steps) = (0usize, 0usize);
-        let mut t = 0.0;
-        let mut attempts = 0;
-        let clock = WallClock::start(settings);
-        while next_sample < samples {
-            attempts += 1;
-            // The clock is read every 64 attempts (about 800 evaluations): free beside them.
-            if attempts % 64 == 0 {
-                if let Err(error) = clock.check(t) {
-                    return Err(fail(error, &w, &stats));
-                }
-            }
-            if attempts > settings.max_steps {
-                return Err(fail(
-                    SolveError::TooManySteps {
-                        t,
-                        steps: settings.max_steps,
-                    },
-                    &w,
-                    &stats,
-                ));
-            }
-            if 0.1 * h.abs() <= f64::EPSILON * t.abs().max(t_end) || !h.is_finite() {
-                let error = match w.failed_at {
-                    Some(tf) => equations_failed(tf),
-                    None => SolveError::StepSizeTooSmall { t },
-                };
+        alone(run(&Alone(system), system, x0, grid, settings, observer))
+    }
+}
+
+/// Two DOP853 integrations in lock step ([`super::lockstep`]), each of its system from its
+/// x(0) over its grid with its settings and observer, their evaluations through `pair`: each
+/// gives what [`Dop853Integrator`] gives it alone.
+pub(crate) fn integrate_pair(
+    systems: [&dyn OdeSystem; 2],
+    pair: &dyn PairedRhs,
+    x0: [&[f64]; 2],
+    grids: [OutputGrid; 2],
+    settings: [&SolverSettings; 2],
+    observers: [Observer<'_>; 2],
+) -> [Result<SolverStatistics, SolveFailure>; 2] {
+    let lanes = [Lane::default(), Lane::default()];
+    let [first, second] = observers;
+    let (a, b) = in_pair(
+        run(&&lanes[0], systems[0], x0[0], grids[0], settings[0], first),
+        run(&&lanes[1], systems[1], x0[1], grids[1], settings[1], second),
+        [&lanes[0], &lanes[1]],
+        pair,
+    );
+    [a, b]
+}
+
+/// The integration of `system` from x(0) = `x0` over `grid`, its evaluations through `ev`.
+async fn run(
+    ev: &impl Evaluate,
+    system: &dyn OdeSystem,
+    x0: &[f64],
+    grid: OutputGrid,
+    settings: &SolverSettings,
+    observer: Observer<'_>,
+) -> Result<SolverStatistics, SolveFailure> {
+    let n = x0.len();
+    let mut w = Work {
+        k: vec![vec![0.0; n]; 16],
+        y: x0.to_vec(),
+        y1: vec![0.0; n],
+        stage: vec![0.0; n],
+        rcont: vec![vec![0.0; n]; 8],
+        sample: vec![0.0; n],
+        b: vec![0.0; n],
+        e: vec![0.0; n],
+        evaluations: 0,
+        failed_at: None,
+    };
+    let mut stats = SolverStatistics::default();
+    let samples = grid.len();
+    let t_end = grid.t_end;
+    let mut next_sample = 1;
+    let fail = |error: SolveError, w: &Work, stats: &SolverStatistics| SolveFailure {
+        error,
+        statistics: SolverStatistics {
+            rhs_evaluations: w.evaluations,
+            ..*stats
+        },
+    };
+    if observer(0.0, x0).is_break() {
+        return Err(fail(SolveError::Interrupted { t: 0.0 }, &w, &stats));
+    }
+    let equations_failed = |t: f64| {
+        system
+            .failure()
+            .map(|source| SolveError::System { t, source })
+            .unwrap_or(SolveError::NonFinite { t })
+    };
+    w.y1.copy_from_slice(&w.y);
+    w.eval(ev, 0.0, 0, true).await;
+    if let Some(t) = w.failed_at {
+        return Err(fail(equations_failed(t), &w, &stats));
+    }
+    let mut h = initial_step(ev, &mut w, settings, t_end).await;
+    let expo = 1.0 / 8.0 - BETA * 0.2;
+    let mut err_old: f64 = 1e-4;
+    let mut rejected_last = false;
+    let (mut stiff_steps, mut calm_steps) = (0usize, 0usize);
+    let mut t = 0.0;
+    let mut attempts = 0;
+    let clock = WallClock::start(settings);
+    while next_sample < samples {
+        attempts += 1;
+        // The clock is read every 64 attempts (about 800 evaluations): free beside them.
+        if attempts % 64 == 0 {
+            if let Err(error) = clock.check(t) {
                 return Err(fail(error, &w, &stats));
             }
-            let last = t + 1.01 * h >= t_end;
-            if last {
-                h = t_end - t;
-            }
-            for row in 1..12 {
-                w.combine(row, h);
-                w.eval(system, t + C[row] * h, row, false);
-            }
-            // b_i = sum_s B_s k_s,i and e_i = sum_s E_s k_s,i, each summed over s in order
-            // from 0, stage by stage over the entries so that the loops vectorize.
-            w.b.fill(0.0);
-            w.e.fill(0.0);
-            for s in 0..12 {
-                let (bs, es) = (B[s], E[s]);
-                for ((b, e), &k) in w.b.iter_mut().zip(w.e.iter_mut()).zip(&w.k[s]) {
-                    *b += bs * k;
-                    *e += es * k;
-                }
-            }
-            let mut err = 0.0;
-            let mut err3 = 0.0;
-            for i in 0..n {
-                let (b, e) = (w.b[i], w.e[i]);
-                w.y1[i] = w.y[i] + h * b;
-                let bhh = b - BHH[0] * w.k[0][i] - BHH[1] * w.k[8][i] - BHH[2] * w.k[11][i];
-                let sk = settings.atol + settings.rtol * w.y[i].abs().max(w.y1[i].abs());
-                err += (e / sk) * (e / sk);
-                err3 += (bhh / sk) * (bhh / sk);
-            }
-            let mut deno = err + 0.01 * err3;
-            if deno <= 0.0 {
-                deno = 1.0;
-            }
-            let err = h.abs() * err * (1.0 / (deno * n as f64)).sqrt();
-            let fac11 = err.powf(expo);
-            if err <= 1.0 && err.is_finite() {
-                let fac = (fac11 / err_old.powf(BETA) / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
-                let mut h_new = (h / fac).min(t_end);
-                err_old = err.max(1e-4);
-                stats.steps += 1;
-                // Failures seen in rejected trial steps did not stop this one; a failure from
-                // here on does: no sample of this step would be valid.
-                w.failed_at = None;
-                w.eval(system, t + h, 12, true);
-                if w.failed_at.is_some() {
-                    return Err(fail(equations_failed(t + h), &w, &stats));
-                }
-                if rejected_last {
-                    h_new = h_new.min(h);
-                }
-                rejected_last = false;
-                // Hairer's stiffness test: h |lambda| estimated from the last stage and the new
-                // point; beyond 6.1 (the stability boundary) 15 times in a row (a run of 6
-                // steps within it resets the count), the step is held by stability.
-                let (mut num, mut den) = (0.0, 0.0);
-                for i in 0..n {
-                    num += (w.k[12][i] - w.k[11][i]).powi(2);
-                    den += (w.y1[i] - w.stage[i]).powi(2);
-                }
-                if den > 0.0 && h.abs() * (num / den).sqrt() > 6.1 {
-                    (stiff_steps, calm_steps) = (stiff_steps + 1, 0);
-                    if stiff_steps == 15 && stats.stiff_at.is_none() {
-                        stats.stiff_at = Some(t + h);
-                    }
-                } else {
-                    calm_steps += 1;
-                    if calm_steps == 6 {
-                        stiff_steps = 0;
-                    }
-                }
-                let t_new = if last { t_end } else { t + h };
-                if grid.time(next_sample) <= t_new {
-                    w.dense(system, t, h);
-                    if let Some(tf) = w.failed_at {
-                        return Err(fail(equations_failed(tf), &w, &stats));
-                    }
-                    while next_sample < samples && grid.time(next_sample) <= t_new {
-                        let ts = grid.time(next_sample);
-                        let flow = if next_sample + 1 == samples && last {
-                            observer(t_end, &w.y1)
-                        } else {
-                            w.interpolate((ts - t) / h);
-                            observer(ts, &w.sample)
-                        };
-                        next_sample += 1;
-                        if flow.is_break() {
-                            return Err(fail(SolveError::Interrupted { t: ts }, &w, &stats));
-                        }
-                    }
-                }
-                w.y.copy_from_slice(&w.y1);
-                let (first, rest) = w.k.split_at_mut(12);
-                first[0].copy_from_slice(&rest[0]);
-                t = t_new;
-                h = h_new;
-            } else {
-                let fac = if err.is_finite() {
-                    (fac11 / SAFETY).min(1.0 / FAC_MIN)
-                } else {
-                    1.0 / FAC_MIN
-                };
-                if stats.steps > 0 {
-                    stats.rejected_steps += 1;
-                }
-                rejected_last = true;
-                h /= fac;
+        }
+        if attempts > settings.max_steps {
+            return Err(fail(
+                SolveError::TooManySteps {
+                    t,
+                    steps: settings.max_steps,
+                },
+                &w,
+                &stats,
+            ));
+        }
+        if 0.1 * h.abs() <= f64::EPSILON * t.abs().max(t_end) || !h.is_finite() {
+            let error = match w.failed_at {
+                Some(tf) => equations_failed(tf),
+                None => SolveError::StepSizeTooSmall { t },
+            };
+            return Err(fail(error, &w, &stats));
+        }
+        let last = t + 1.01 * h >= t_end;
+        if last {
+            h = t_end - t;
+        }
+        for row in 1..12 {
+            w.combine(row, h);
+            w.eval(ev, t + C[row] * h, row, false).await;
+        }
+        // b_i = sum_s B_s k_s,i and e_i = sum_s E_s k_s,i, each summed over s in order
+        // from 0, stage by stage over the entries so that the loops vectorize.
+        w.b.fill(0.0);
+        w.e.fill(0.0);
+        for s in 0..12 {
+            let (bs, es) = (B[s], E[s]);
+            for ((b, e), &k) in w.b.iter_mut().zip(w.e.iter_mut()).zip(&w.k[s]) {
+                *b += bs * k;
+                *e += es * k;
             }
         }
-        stats.rhs_evaluations = w.evaluations;
-        Ok(stats)
+        let mut err = 0.0;
+        let mut err3 = 0.0;
+        for i in 0..n {
+            let (b, e) = (w.b[i], w.e[i]);
+            w.y1[i] = w.y[i] + h * b;
+            let bhh = b - BHH[0] * w.k[0][i] - BHH[1] * w.k[8][i] - BHH[2] * w.k[11][i];
+            let sk = settings.atol + settings.rtol * w.y[i].abs().max(w.y1[i].abs());
+            err += (e / sk) * (e / sk);
+            err3 += (bhh / sk) * (bhh / sk);
+        }
+        let mut deno = err + 0.01 * err3;
+        if deno <= 0.0 {
+            deno = 1.0;
+        }
+        let err = h.abs() * err * (1.0 / (deno * n as f64)).sqrt();
+        let fac11 = err.powf(expo);
+        if err <= 1.0 && err.is_finite() {
+            let fac = (fac11 / err_old.powf(BETA) / SAFETY).clamp(1.0 / FAC_MAX, 1.0 / FAC_MIN);
+            let mut h_new = (h / fac).min(t_end);
+            err_old = err.max(1e-4);
+            stats.steps += 1;
+            // Failures seen in rejected trial steps did not stop this one; a failure from
+            // here on does: no sample of this step would be valid.
+            w.failed_at = None;
+            w.eval(ev, t + h, 12, true).await;
+            if w.failed_at.is_some() {
+                return Err(fail(equations_failed(t + h), &w, &stats));
+            }
+            if rejected_last {
+                h_new = h_new.min(h);
+            }
+            rejected_last = false;
+            // Hairer's stiffness test: h |lambda| estimated from the last stage and the new
+            // point; beyond 6.1 (the stability boundary) 15 times in a row (a run of 6
+            // steps within it resets the count), the step is held by stability.
+            let (mut num, mut den) = (0.0, 0.0);
+            for i in 0..n {
+                num += (w.k[12][i] - w.k[11][i]).powi(2);
+                den += (w.y1[i] - w.stage[i]).powi(2);
+            }
+            if den > 0.0 && h.abs() * (num / den).sqrt() > 6.1 {
+                (stiff_steps, calm_steps) = (stiff_steps + 1, 0);
+                if stiff_steps == 15 && stats.stiff_at.is_none() {
+                    stats.stiff_at = Some(t + h);
+                }
+            } else {
+                calm_steps += 1;
+                if calm_steps == 6 {
+                    stiff_steps = 0;
+                }
+            }
+            let t_new = if last { t_end } else { t + h };
+            if grid.time(next_sample) <= t_new {
+                w.dense(ev, t, h).await;
+                if let Some(tf) = w.failed_at {
+                    return Err(fail(equations_failed(tf), &w, &stats));
+                }
+                while next_sample < samples && grid.time(next_sample) <= t_new {
+                    let ts = grid.time(next_sample);
+                    let flow = if next_sample + 1 == samples && last {
+                        observer(t_end, &w.y1)
+                    } else {
+                        w.interpolate((ts - t) / h);
+                        observer(ts, &w.sample)
+                    };
+                    next_sample += 1;
+                    if flow.is_break() {
+                        return Err(fail(SolveError::Interrupted { t: ts }, &w, &stats));
+                    }
+                }
+            }
+            w.y.copy_from_slice(&w.y1);
+            let (first, rest) = w.k.split_at_mut(12);
+            first[0].copy_from_slice(&rest[0]);
+            t = t_new;
+            h = h_new;
+        } else {
+            let fac = if err.is_finite() {
+                (fac11 / SAFETY).min(1.0 / FAC_MIN)
+            } else {
+                1.0 / FAC_MIN
+            };
+            if stats.steps > 0 {
+                stats.rejected_steps += 1;
+            }
+            rejected_last = true;
+            h /= fac;
+        }
     }
+    stats.rhs_evaluations = w.evaluations;
+    Ok(stats)
 }

@@ -9,10 +9,12 @@
 mod diffsol_backend;
 mod dop853_backend;
 mod esdirk547;
+mod lockstep;
 mod stepper;
 
 pub(crate) use diffsol_backend::DiffsolIntegrator;
-pub(crate) use dop853_backend::Dop853Integrator;
+pub(crate) use dop853_backend::{integrate_pair as dop853_pair, Dop853Integrator};
+pub(crate) use lockstep::PairedRhs;
 pub(crate) use stepper::{stepper, Stepper};
 
 use crate::dynamics::DynamicsError;

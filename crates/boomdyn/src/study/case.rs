@@ -282,6 +282,21 @@ impl Case {
             progress,
         )?)
     }
+
+    /// [`Case::simulate`] of two cases at once, in lock step where both integrate with DOP853
+    /// (`simulation::simulate_driven_pair`): each result is the one it has alone.
+    pub(crate) fn simulate_pair(
+        cases: [&Case; 2],
+        grids: [crate::solve::OutputGrid; 2],
+        settings: [&crate::solve::SolverSettings; 2],
+    ) -> [Result<crate::simulation::RunResult, CaseError>; 2] {
+        let [a, b] = cases;
+        crate::simulation::simulate_driven_pair([
+            (&a.model, a.actuation.clone(), &a.x0, grids[0], settings[0]),
+            (&b.model, b.actuation.clone(), &b.x0, grids[1], settings[1]),
+        ])
+        .map(|r| r.map_err(CaseError::from))
+    }
 }
 
 /// The rest state of every hydraulic cylinder of `arm` (None for other drives) at the cylinder

@@ -169,6 +169,33 @@ impl SetUp {
 
     /// Integrate both runs and measure the one against the other.
     pub fn run(self, progress: Progress<'_>) -> Result<RunOutcome, ScenarioError> {
+        let (grid, solver) = (self.prepared.grid, &self.prepared.solver);
+        let run = self
+            .case
+            .simulate(grid, solver, &mut |t| progress(Stage::Run, t))
+            .map_err(setup(&self.origin))?;
+        self.finish(run, progress)
+    }
+
+    /// [`SetUp::run`] of two set-ups (two cases of a sweep), their flexible runs at once
+    /// ([`Case::simulate_pair`]): each outcome is the one it has alone.
+    pub(crate) fn run_pair(pair: [SetUp; 2]) -> [Result<RunOutcome, ScenarioError>; 2] {
+        let [a, b] = pair;
+        let [run_a, run_b] = Case::simulate_pair(
+            [&a.case, &b.case],
+            [a.prepared.grid, b.prepared.grid],
+            [&a.prepared.solver, &b.prepared.solver],
+        );
+        let finish = |set_up: SetUp, run: Result<RunResult, CaseError>| match run {
+            Ok(run) => set_up.finish(run, &mut quiet),
+            Err(e) => Err(setup(&set_up.origin)(e)),
+        };
+        [finish(a, run_a), finish(b, run_b)]
+    }
+
+    /// The rest of a run after the flexible run `run`: the rigid twin, the metrics, the loads
+    /// and the design checks.
+    fn finish(self, run: RunResult, progress: Progress<'_>) -> Result<RunOutcome, ScenarioError> {
         let SetUp {
             scenario,
             origin,
@@ -177,9 +204,6 @@ impl SetUp {
             twin,
         } = self;
         let (grid, solver) = (prepared.grid, &prepared.solver);
-        let run = case
-            .simulate(grid, solver, &mut |t| progress(Stage::Run, t))
-            .map_err(setup(&origin))?;
         let ideal = twin
             .simulate(grid, solver, &mut |t| progress(Stage::Ideal, t))
             .map_err(setup(&origin))?;

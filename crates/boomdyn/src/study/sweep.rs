@@ -10,7 +10,7 @@
 //! stopped; the final table is written completely or not at all.
 
 use super::presets::preset;
-use super::run::run;
+use super::run::{run, RunOutcome, SetUp};
 use super::scenario::{Scenario, ScenarioError};
 use crate::analysis::checks::CheckName;
 use crate::analysis::compare;
@@ -570,7 +570,8 @@ case_metrics! {
     rhs_evaluations: usize,
     /// Exact Jacobian-vector products of the flexible run (count).
     jacobian_products: usize,
-    /// Wall time of the flexible run's integration (s).
+    /// Wall time of the flexible run's integration (s); for two cases run in lock step
+    /// ([`run_case_pair`]), that of the pair, the same for both.
     wall_time_s: f64,
     /// Largest |M| along any boom by force summation (N m).
     max_moment_n_m: f64,
@@ -604,6 +605,35 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
             &format!("case {}", index + 1),
             &mut super::run::quiet,
         )?;
+        case_metrics(&outcome)
+    };
+    case_result(study, index, attempt)
+}
+
+/// Run two cases at once ([`SetUp::run_pair`]: their flexible runs in lock step, in the two
+/// lanes of one program): each result is the one [`run_case`] gives it. A case that cannot be
+/// set up, or a panic, sends both to [`run_case`] one after the other.
+pub fn run_case_pair(study: &Study, indices: [usize; 2]) -> [CaseResult; 2] {
+    let attempt = || -> Option<[Result<CaseMetrics, CaseFailure>; 2]> {
+        let set_up = |i: usize| {
+            let scenario = study.scenario(i).ok()?;
+            SetUp::new(&scenario, &format!("case {}", i + 1)).ok()
+        };
+        let (a, b) = (set_up(indices[0])?, set_up(indices[1])?);
+        Some(SetUp::run_pair([a, b]).map(|outcome| case_metrics(&outcome?)))
+    };
+    match std::panic::catch_unwind(std::panic::AssertUnwindSafe(attempt)) {
+        Ok(Some([a, b])) => [
+            case_result(study, indices[0], || a),
+            case_result(study, indices[1], || b),
+        ],
+        _ => indices.map(|i| run_case(study, i)),
+    }
+}
+
+/// The sweep's columns of a case's outcome (or the failure of its flexible or rigid run).
+fn case_metrics(outcome: &RunOutcome) -> Result<CaseMetrics, CaseFailure> {
+    {
         let (f, r) = (&outcome.run, &outcome.ideal);
         if let Some(e) = &f.failure {
             return Err(CaseFailure::Solver(e.clone()));
@@ -649,8 +679,16 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
             jacobian_products: f.statistics.jacobian_products,
             wall_time_s: f.wall_time,
         })
-    };
-    // A panic is one case's failure, recorded like any other, never the study's end.
+    }
+}
+
+/// The result of case `index` from `attempt`; a panic is that case's failure, recorded like
+/// any other, never the study's end.
+fn case_result(
+    study: &Study,
+    index: usize,
+    attempt: impl FnOnce() -> Result<CaseMetrics, CaseFailure>,
+) -> CaseResult {
     let outcome =
         std::panic::catch_unwind(std::panic::AssertUnwindSafe(attempt)).unwrap_or_else(|panic| {
             let message = panic
@@ -674,9 +712,13 @@ pub fn run_cases<E: Send>(
     indices: &[usize],
     finished: &(dyn Fn(CaseResult) -> Result<(), E> + Sync),
 ) -> Result<(), E> {
-    indices
-        .par_iter()
-        .try_for_each(|&i| finished(run_case(study, i)))
+    // Two cases at a time on each core, in lock step ([`run_case_pair`]).
+    indices.par_chunks(2).try_for_each(|pair| match *pair {
+        [a, b] => run_case_pair(study, [a, b])
+            .into_iter()
+            .try_for_each(finished),
+        _ => pair.iter().try_for_each(|&i| finished(run_case(study, i))),
+    })
 }
 
 #[cfg(test)]

@@ -326,7 +326,10 @@ fn invariant_assembly_equals_the_sum_over_mass_points() {
     for mass in [80.0, 113.3, 150.0, 217.7, 299.9] {
         let mut arm = Arm::seed(2, [2e4, 1.5e4]);
         arm.platform.mass = mass;
-        let c = Model::compile(&arm, Formulation::Paper).unwrap().invariants.coupling;
+        let c = Model::compile(&arm, Formulation::Paper)
+            .unwrap()
+            .invariants
+            .coupling;
         assert!(
             (0..c.nrows()).all(|a| (0..a).all(|b| c[(a, b)].to_bits() == c[(b, a)].to_bits())),
             "platform {mass} kg"

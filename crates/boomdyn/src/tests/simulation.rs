@@ -332,3 +332,67 @@ fn rigid_arm_pose_is_straight_chords_and_the_deflection_is_the_mode_along_the_no
     }
     assert_eq!(flexible.points().len(), 2 * 9 + 2 * 2 + 1);
 }
+
+/// Two runs of `hold` in lock step, the arms differing in their data (platform 80 and 290 kg,
+/// other poses, one run longer), give each run's own results to the bit: every channel of
+/// every sample, the statistics. Both programs share one structure, so most evaluations of the
+/// shorter run go through the pair's two-lane machine code with constants per lane.
+#[test]
+fn two_runs_in_lock_step_give_each_its_own_results() {
+    use crate::simulation::{simulate_driven, simulate_driven_pair, PAIRED_EVALUATIONS};
+    let set_up = |mass: f64, theta: f64, t_end: f64| {
+        let mut scenario = preset("hold").unwrap();
+        scenario.platform.mass = mass;
+        scenario.initial.theta[0] = theta;
+        scenario.time.t_end = t_end;
+        let p = scenario.prepare("test").unwrap();
+        let case = p
+            .case(p.formulation, crate::study::case::Drives::AsGiven)
+            .unwrap();
+        (p, case)
+    };
+    let runs = [set_up(80.0, 2.0, 1.5), set_up(290.0, 2.15, 2.0)];
+    let alone: Vec<RunResult> = runs
+        .iter()
+        .map(|(p, c)| {
+            simulate_driven(
+                &c.model,
+                c.actuation.clone(),
+                &c.x0,
+                p.grid,
+                &p.solver,
+                &mut crate::simulation::unobserved,
+            )
+            .unwrap()
+        })
+        .collect();
+    let before = PAIRED_EVALUATIONS.with(|n| n.get());
+    let [(pa, ca), (pb, cb)] = &runs;
+    let together = simulate_driven_pair([
+        (&ca.model, ca.actuation.clone(), &ca.x0, pa.grid, &pa.solver),
+        (&cb.model, cb.actuation.clone(), &cb.x0, pb.grid, &pb.solver),
+    ])
+    .map(|r| r.unwrap());
+    let paired = PAIRED_EVALUATIONS.with(|n| n.get()) - before;
+    for (l, (a, t)) in alone.iter().zip(&together).enumerate() {
+        assert_eq!(a.statistics, t.statistics, "run {l}");
+        assert_eq!(a.failure, t.failure, "run {l}");
+        assert_eq!(a.results.len(), t.results.len(), "run {l}");
+        for (x, y) in a.results.columns().iter().zip(t.results.columns()) {
+            assert!(
+                x.values.len() == y.values.len()
+                    && x.values
+                        .iter()
+                        .zip(y.values)
+                        .all(|(x, y)| x.to_bits() == y.to_bits()),
+                "run {l}: {}",
+                x.name
+            );
+        }
+    }
+    let shorter = alone[0].statistics.rhs_evaluations;
+    assert!(
+        paired > shorter / 2,
+        "{paired} of {shorter} evaluations in pairs"
+    );
+}

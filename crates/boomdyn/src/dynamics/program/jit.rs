@@ -21,6 +21,9 @@
 //! (`lanes = 2`): the packed instructions are IEEE in each lane, functions are called lane by
 //! lane, and a guard passes only if it passes in both, so each lane has the one-lane code's
 //! bits. The internal loads, whose samples are independent, evaluate two samples per call.
+//! Two-lane code can also read constants per lane (`own_constants`, interleaved like the
+//! inputs): then two programs of one structure with different constants (two sweep cases) run
+//! in one call ([`Machine::run_paired`]).
 
 use super::record::{Fun, Fun2};
 use super::run::{Code, Ins, Test};
@@ -57,6 +60,9 @@ pub(super) struct Machine {
     entry: Entry,
     /// States evaluated together, one per SIMD lane (1 or 2).
     lanes: usize,
+    /// Whether each lane reads constants of its own (two programs of one structure beside each
+    /// other: [`Machine::run_paired`]) instead of one set for both.
+    own_constants: bool,
 }
 
 impl std::fmt::Debug for Machine {
@@ -129,17 +135,22 @@ impl Machine {
     /// The machine code of an earlier program of the same structure as `code`, if this
     /// process compiled one.
     pub fn cached(code: &Code, lanes: usize) -> Option<Arc<Machine>> {
+        Machine::cached_with(code, lanes, false)
+    }
+
+    /// [`Machine::cached`], with constants per lane if `own_constants`.
+    pub fn cached_with(code: &Code, lanes: usize, own_constants: bool) -> Option<Arc<Machine>> {
         // A poisoned lock only means that another thread panicked while holding it; the map
         // is consistent after every statement, so it is used as it is.
         let mut map = MACHINES.lock().unwrap_or_else(|e| e.into_inner());
         map.get_or_insert_with(HashMap::new)
-            .get(&Machine::key(code, lanes))
+            .get(&Machine::key(code, lanes, own_constants))
             .and_then(|cell| cell.get().cloned().flatten())
     }
 
-    fn key(code: &Code, lanes: usize) -> Vec<u64> {
+    fn key(code: &Code, lanes: usize, own_constants: bool) -> Vec<u64> {
         let mut key = code.structure();
-        key.push(lanes as u64);
+        key.extend([lanes as u64, u64::from(own_constants)]);
         key
     }
 
@@ -147,10 +158,15 @@ impl Machine {
     /// SSE2 vectors): compiled, or the code of an earlier program of the same structure, or
     /// (waiting for it) that of a compile of the same structure under way on another thread.
     pub fn get(code: &Code, lanes: usize) -> Option<Arc<Machine>> {
+        Machine::get_with(code, lanes, false)
+    }
+
+    /// [`Machine::get`], with constants per lane if `own_constants` (two lanes only).
+    pub fn get_with(code: &Code, lanes: usize, own_constants: bool) -> Option<Arc<Machine>> {
         let cell = {
             let mut map = MACHINES.lock().unwrap_or_else(|e| e.into_inner());
             let map = map.get_or_insert_with(HashMap::new);
-            let key = Machine::key(code, lanes);
+            let key = Machine::key(code, lanes, own_constants);
             if !map.contains_key(&key) && map.len() >= CACHED {
                 map.clear();
             }
@@ -158,7 +174,7 @@ impl Machine {
         };
         // The lock is not held while compiling: other structures compile meanwhile, and a
         // thread asking for this one blocks here until the first compile is done.
-        cell.get_or_init(|| Machine::compile(code, lanes).map(Arc::new))
+        cell.get_or_init(|| Machine::compile(code, lanes, own_constants).map(Arc::new))
             .clone()
     }
 
@@ -169,9 +185,10 @@ impl Machine {
     /// (slot k of lane l at 2 k + l), a constant is loaded once and splat, the basic operations
     /// are the packed SSE2 instructions (IEEE in every lane, so each lane has the bits of the
     /// one-lane code), every called function is called once per lane, and a guard holds only
-    /// if it holds in both lanes.
-    fn compile(code: &Code, lanes: usize) -> Option<Machine> {
-        if !(1..=2).contains(&lanes) {
+    /// if it holds in both lanes. With `own_constants` each lane reads its own constants,
+    /// interleaved like the inputs (constant k of lane l at 2 k + l).
+    fn compile(code: &Code, lanes: usize, own_constants: bool) -> Option<Machine> {
+        if !(1..=2).contains(&lanes) || (own_constants && lanes != 2) {
             return None;
         }
         let mut flags = settings::builder();
@@ -291,6 +308,10 @@ impl Machine {
                 Some(v) => Some(v),
                 None if i < code.inputs() => {
                     Some(b.ins().load(ty, memory, inputs, offset(lanes * i)?))
+                }
+                None if own_constants => {
+                    let k = i - code.inputs();
+                    Some(b.ins().load(ty, memory, constants, offset(lanes * k)?))
                 }
                 None => {
                     let k = i - code.inputs();
@@ -451,6 +472,7 @@ impl Machine {
             module: Some(module),
             entry,
             lanes,
+            own_constants,
         })
     }
 
@@ -459,12 +481,37 @@ impl Machine {
     pub fn run(&self, code: &Code, inputs: &[f64], outputs: &mut [f64]) -> bool {
         let constants = code.constants();
         let lanes = self.lanes;
-        if inputs.len() < lanes * code.inputs() || outputs.len() < lanes * code.outputs().len() {
+        if self.own_constants
+            || inputs.len() < lanes * code.inputs()
+            || outputs.len() < lanes * code.outputs().len()
+        {
             return false;
         }
         // SAFETY: the function reads `lanes * code.inputs()` values from `inputs` and
         // `constants.len()` from `constants`, and writes `lanes * code.outputs().len()` into
         // `outputs`, all checked above (the code is of this structure, `Machine::get`).
+        unsafe { (self.entry)(inputs.as_ptr(), constants.as_ptr(), outputs.as_mut_ptr()) == 0 }
+    }
+
+    /// Run machine code with constants per lane ([`Machine::get_with`]) on two programs of
+    /// `code`'s structure: `constants` holds both programs' constants interleaved (constant k
+    /// of lane l at 2 k + l), `inputs` and `outputs` the slots as in [`Machine::run`]. False if
+    /// a guard differs from the trace in either lane, or if the buffers are too short.
+    pub fn run_paired(
+        &self,
+        code: &Code,
+        constants: &[f64],
+        inputs: &[f64],
+        outputs: &mut [f64],
+    ) -> bool {
+        if !self.own_constants
+            || constants.len() < 2 * code.constants().len()
+            || inputs.len() < 2 * code.inputs()
+            || outputs.len() < 2 * code.outputs().len()
+        {
+            return false;
+        }
+        // SAFETY: as in `run`, with two constants per constant slot, checked above.
         unsafe { (self.entry)(inputs.as_ptr(), constants.as_ptr(), outputs.as_mut_ptr()) == 0 }
     }
 }
@@ -572,8 +619,8 @@ mod tests {
                 });
                 let (expected, outputs) = outputs;
                 let code = Code::compile(&tape, 2, &outputs);
-                let machine = Machine::compile(&code, 1).expect("machine code");
-                let pair = Machine::compile(&code, 2).expect("two-lane machine code");
+                let machine = Machine::compile(&code, 1, false).expect("machine code");
+                let pair = Machine::compile(&code, 2, false).expect("two-lane machine code");
                 for a in specials {
                     for b in specials {
                         let mut out = [0.0];
@@ -684,8 +731,8 @@ mod tests {
             .flatten()
             .count();
         assert_eq!(paired, 4, "two pairs");
-        let machine = Machine::compile(&code, 1).expect("machine code");
-        let pair = Machine::compile(&code, 2).expect("two-lane machine code");
+        let machine = Machine::compile(&code, 1, false).expect("machine code");
+        let pair = Machine::compile(&code, 2, false).expect("two-lane machine code");
         let operands = [
             (0.3, 1.1),
             (-2.5, 0.7),

@@ -24,11 +24,16 @@
 //! The same machinery serves any other function of the state that is generic over
 //! [`crate::dynamics::Scalar`]: a [`Kernel`] is the traced, compiled program of such a function
 //! from numbered inputs to outputs (the internal loads of `analysis::loads` are one).
+//!
+//! Two programs of one structure, from models that differ only in their data (two cases of a
+//! sweep), run as a [`Pair`]: one call of two-lane machine code whose lanes read constants of
+//! their own evaluates a state of each, each lane with its own program's bits.
 
 mod jit;
 mod record;
 mod run;
 
+use super::size::{with_size, Size};
 use super::{CylinderState, DriveInputs, Workspace};
 use crate::model::Model;
 pub(crate) use record::Rec;
@@ -472,6 +477,142 @@ impl Program {
     }
 }
 
+/// Two programs of one structure (two sweep cases of one arm that differ in their data) run
+/// side by side: one call of two-lane machine code whose lanes read constants of their own
+/// evaluates both states, each lane with its program's bits, so that both give what each gives
+/// alone. Made by [`Pair::new`] once the machine code is compiled ([`Pair::compile`]).
+#[derive(Debug)]
+pub(crate) struct Pair {
+    code: Arc<run::Code>,
+    machine: Arc<jit::Machine>,
+    coordinates: usize,
+    cylinders: usize,
+    /// Both programs' constants, interleaved by lane.
+    constants: Vec<f64>,
+    /// The input slots, then the outputs, interleaved by lane.
+    registers: Vec<f64>,
+}
+
+impl Program {
+    /// Whether `other` runs the same machine code as this program with other constants (then
+    /// the two can run as a [`Pair`]).
+    pub(crate) fn pairs_with(&self, other: &Program) -> bool {
+        self.coordinates == other.coordinates
+            && self.cylinders == other.cylinders
+            && self.kernel.lanes == 1
+            && other.kernel.lanes == 1
+            && (Arc::ptr_eq(&self.kernel.machine, &other.kernel.machine)
+                || self.kernel.code.structure() == other.kernel.code.structure())
+    }
+}
+
+impl Pair {
+    /// The pair of `a` and `b` ([`Program::pairs_with`]) if this process has compiled its
+    /// machine code ([`Pair::compile`]).
+    pub(crate) fn new(a: &Program, b: &Program) -> Option<Pair> {
+        let code = &a.kernel.code;
+        let machine = jit::Machine::cached_with(code, 2, true)?;
+        let (ca, cb) = (code.constants(), b.kernel.code.constants());
+        if ca.len() != cb.len() {
+            return None;
+        }
+        let constants = ca.iter().zip(cb).flat_map(|(&x, &y)| [x, y]).collect();
+        Some(Pair {
+            code: code.clone(),
+            machine,
+            coordinates: a.coordinates,
+            cylinders: a.cylinders,
+            constants,
+            registers: vec![0.0; 2 * (code.inputs() + code.outputs().len())],
+        })
+    }
+
+    /// Compile the two-lane machine code with constants per lane of `program`'s structure on a
+    /// thread of its own ([`aside`]); [`Pair::new`] finds it when it is done.
+    pub(crate) fn compile(program: &Program) -> Pending<()> {
+        let code = program.kernel.code.clone();
+        aside(move || {
+            jit::Machine::get_with(&code, 2, true)
+                .map(|_| ())
+                .ok_or(Refusal::NoMachineCode)
+        })
+    }
+
+    /// [`Program::accelerations`] of both states at once, lane l from `states[l]` (z and z'
+    /// one after the other, and the drive inputs of its system) into `out[l]` (z'') and
+    /// `cylinders[l]`. False if a guard differs from its program's trace in either lane (or an
+    /// input holds a force offset): then nothing is defined, and each state is its own
+    /// program's or the generic code's.
+    pub(crate) fn accelerations(
+        &mut self,
+        states: [(&[f64], DriveInputs<'_, f64>); 2],
+        out: [&mut [f64]; 2],
+        cylinders: [&mut [CylinderState]; 2],
+    ) -> bool {
+        if states
+            .iter()
+            .any(|(_, inputs)| inputs.force_offsets.iter().any(|&f| f != 0.0))
+        {
+            return false;
+        }
+        // At the model's fixed size the interleaving is a few moves.
+        with_size!(self.coordinates, size => self.accelerations_sized(size, states, out, cylinders))
+    }
+
+    fn accelerations_sized<S: Size>(
+        &mut self,
+        size: S,
+        states: [(&[f64], DriveInputs<'_, f64>); 2],
+        out: [&mut [f64]; 2],
+        cylinders: [&mut [CylinderState]; 2],
+    ) -> bool {
+        let (nz, nc) = (size.get(), self.cylinders);
+        let (pressure_slot, stroke_slot, _) = slots(nz, nc);
+        let inputs = self.code.inputs();
+        let (slots, outputs) = self.registers.split_at_mut(2 * inputs);
+        let [(xa, da), (xb, db)] = states;
+        // z and z' are the first 2 nz slots.
+        for (slot, (&a, &b)) in slots[..4 * nz]
+            .chunks_exact_mut(2)
+            .zip(xa[..2 * nz].iter().zip(&xb[..2 * nz]))
+        {
+            slot[0] = a;
+            slot[1] = b;
+        }
+        for (lane, drive) in [da, db].iter().enumerate() {
+            for (c, p) in drive.chamber_pressures.iter().take(nc).enumerate() {
+                slots[2 * (pressure_slot + 2 * c) + lane] = p[0];
+                slots[2 * (pressure_slot + 2 * c + 1) + lane] = p[1];
+            }
+            for (c, r) in drive.stroke_references.iter().take(nc).enumerate() {
+                for (i, &v) in r.iter().enumerate() {
+                    slots[2 * (stroke_slot + 3 * c + i) + lane] = v;
+                }
+            }
+        }
+        if !self
+            .machine
+            .run_paired(&self.code, &self.constants, slots, outputs)
+        {
+            return false;
+        }
+        let [oa, ob] = out;
+        for (o, (a, b)) in outputs[..2 * nz]
+            .chunks_exact(2)
+            .zip(oa[..nz].iter_mut().zip(&mut ob[..nz]))
+        {
+            (*a, *b) = (o[0], o[1]);
+        }
+        for (lane, cylinders) in cylinders.into_iter().enumerate() {
+            for (c, s) in cylinders.iter_mut().take(nc).enumerate() {
+                let k = 2 * (nz + 3 * c) + lane;
+                (s.length, s.rate, s.force) = (outputs[k], outputs[k + 2], outputs[k + 4]);
+            }
+        }
+        true
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -561,6 +702,95 @@ mod tests {
                 !pair.run(code, &slots, &mut out2),
                 "{formulation:?}: a NaN lane"
             );
+        }
+    }
+
+    /// Two programs of one structure whose models differ in their data (platform masses) run
+    /// as a pair: each lane gives its own program's bits at states of its own, z'' and the
+    /// cylinder outputs, with both constants sets in one call; a NaN in one lane fails the
+    /// call, and a program of another structure does not pair.
+    #[test]
+    fn a_pair_gives_each_program_its_own_bits() {
+        let model = |mass: f64, formulation: Formulation| {
+            let mut arm = Arm::seed(2, [2e4, 1e4]);
+            arm.platform.mass = mass;
+            Model::compile(&arm, formulation).unwrap()
+        };
+        let (a, b) = (
+            model(95.0, Formulation::Paper),
+            model(260.0, Formulation::Paper),
+        );
+        let nz = a.coordinates();
+        let state = |k: f64| {
+            let mut z: Vec<f64> = (0..nz).map(|i| 1e-3 * (i as f64 + k)).collect();
+            z[..2].copy_from_slice(&[2.0 + 0.05 * k, 0.5 - 0.03 * k]);
+            let zd: Vec<f64> = (0..nz).map(|i| 0.01 * (i as f64 - k)).collect();
+            (z, zd)
+        };
+        let trace = |m: &Model, k: f64| {
+            let (z, zd) = state(k);
+            Program::trace(m, &z, &zd, DriveInputs::passive()).unwrap()
+        };
+        let (pa, pb) = (trace(&a, 1.0), trace(&b, 2.0));
+        assert!(pa.pairs_with(&pb));
+        assert!(!pa.pairs_with(&trace(&model(95.0, Formulation::Full), 1.0)));
+        jit::Machine::get_with(&pa.kernel.code, 2, true).expect("paired machine code");
+        let mut pair = Pair::new(&pa, &pb).expect("the pair");
+        let mut cylinders = [Workspace::new(&a).cylinders, Workspace::new(&b).cylinders];
+        for k in [0.5, 3.0, -2.0] {
+            let ((za, zda), (zb, zdb)) = (state(k), state(2.0 * k + 1.0));
+            let xa: Vec<f64> = za.iter().chain(&zda).copied().collect();
+            let xb: Vec<f64> = zb.iter().chain(&zdb).copied().collect();
+            let (mut oa, mut ob) = (vec![0.0; nz], vec![0.0; nz]);
+            let [ca, cb] = &mut cylinders;
+            assert!(pair.accelerations(
+                [(&xa, DriveInputs::passive()), (&xb, DriveInputs::passive())],
+                [&mut oa, &mut ob],
+                [ca, cb],
+            ));
+            for (p, (z, zd), out, cyl) in
+                [(&pa, (&za, &zda), &oa, &*ca), (&pb, (&zb, &zdb), &ob, &*cb)]
+            {
+                let mut registers = p.registers();
+                let mut alone = vec![0.0; nz];
+                let mut own = cyl.to_vec();
+                assert!(p.accelerations(
+                    z,
+                    zd,
+                    DriveInputs::passive(),
+                    &mut registers,
+                    &mut alone,
+                    &mut own
+                ));
+                assert!(
+                    alone
+                        .iter()
+                        .zip(out)
+                        .all(|(x, y)| x.to_bits() == y.to_bits()),
+                    "z'' at {k}"
+                );
+                for (x, y) in own.iter().zip(cyl) {
+                    assert_eq!(
+                        [x.length, x.rate, x.force].map(f64::to_bits),
+                        [y.length, y.rate, y.force].map(f64::to_bits),
+                        "cylinders at {k}"
+                    );
+                }
+            }
+            // The lanes' constants are their own: the two models' z'' differ.
+            assert_ne!(oa, ob);
+            let mut bad = xb.clone();
+            bad[1] = f64::NAN;
+            let (mut oa2, mut ob2) = (vec![0.0; nz], vec![0.0; nz]);
+            let [ca, cb] = &mut cylinders;
+            assert!(!pair.accelerations(
+                [
+                    (&xa, DriveInputs::passive()),
+                    (&bad, DriveInputs::passive())
+                ],
+                [&mut oa2, &mut ob2],
+                [ca, cb],
+            ));
         }
     }
 }
