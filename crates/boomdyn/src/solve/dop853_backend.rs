@@ -256,6 +256,17 @@ const D: [[f64; 16]; 4] = [
     ],
 ];
 
+/// Evaluate a stage into `w.k` ([`Work::eval_now`], else [`Work::eval_waiting`]): written
+/// out at every call site, so that a run alone builds no future for its evaluations.
+macro_rules! eval {
+    ($w:expr, $ev:expr, $t:expr, $stage:expr, $from_y1:expr) => {{
+        let (t, stage, from_y1) = ($t, $stage, $from_y1);
+        if !$w.eval_now($ev, t, stage, from_y1) {
+            $w.eval_waiting($ev, t, stage, from_y1).await;
+        }
+    }};
+}
+
 /// Buffers of one integration, allocated once.
 struct Work {
     /// Stage derivatives k_1..k_16 (k_13 = f(t + h, y1)).
@@ -274,9 +285,25 @@ struct Work {
 }
 
 impl Work {
-    async fn eval(&mut self, ev: &impl Evaluate, t: f64, stage: usize, from_y1: bool) {
+    /// Evaluate stage `stage` at t (from y1, or from the stage's state) where `ev` answers at
+    /// once ([`Evaluate::now`]); false if it does not (then [`Work::eval_waiting`]).
+    fn eval_now(&mut self, ev: &impl Evaluate, t: f64, stage: usize, from_y1: bool) -> bool {
+        let x = if from_y1 { &self.y1 } else { &self.stage };
+        if !ev.now(t, x, &mut self.k[stage]) {
+            return false;
+        }
+        self.evaluated(t, stage);
+        true
+    }
+
+    /// [`Work::eval_now`] through the evaluator's [`Evaluate::rhs`], waiting for it.
+    async fn eval_waiting(&mut self, ev: &impl Evaluate, t: f64, stage: usize, from_y1: bool) {
         let x = if from_y1 { &self.y1 } else { &self.stage };
         ev.rhs(t, x, &mut self.k[stage]).await;
+        self.evaluated(t, stage);
+    }
+
+    fn evaluated(&mut self, t: f64, stage: usize) {
         self.evaluations += 1;
         if self.failed_at.is_none() && self.k[stage].iter().any(|v| !v.is_finite()) {
             self.failed_at = Some(t);
@@ -302,7 +329,7 @@ impl Work {
         let n = self.y.len();
         for row in [13, 14, 15] {
             self.combine(row, h);
-            self.eval(ev, t + C[row] * h, row, false).await;
+            eval!(self, ev, t + C[row] * h, row, false);
         }
         for i in 0..n {
             let ydiff = self.y1[i] - self.y[i];
@@ -371,7 +398,7 @@ async fn initial_step(
     for i in 0..n {
         w.stage[i] = w.y[i] + h * w.k[0][i];
     }
-    w.eval(ev, h, 1, false).await;
+    eval!(w, ev, h, 1, false);
     let der2 = ((0..n)
         .map(|i| ((w.k[1][i] - w.k[0][i]) / sk(i, &w.y)).powi(2))
         .sum::<f64>()
@@ -470,7 +497,7 @@ async fn run(
             .unwrap_or(SolveError::NonFinite { t })
     };
     w.y1.copy_from_slice(&w.y);
-    w.eval(ev, 0.0, 0, true).await;
+    eval!(w, ev, 0.0, 0, true);
     if let Some(t) = w.failed_at {
         return Err(fail(equations_failed(t), &w, &stats));
     }
@@ -513,7 +540,7 @@ async fn run(
         }
         for row in 1..12 {
             w.combine(row, h);
-            w.eval(ev, t + C[row] * h, row, false).await;
+            eval!(w, ev, t + C[row] * h, row, false);
         }
         // b_i = sum_s B_s k_s,i and e_i = sum_s E_s k_s,i, each summed over s in order
         // from 0, stage by stage over the entries so that the loops vectorize.
@@ -550,7 +577,7 @@ async fn run(
             // Failures seen in rejected trial steps did not stop this one; a failure from
             // here on does: no sample of this step would be valid.
             w.failed_at = None;
-            w.eval(ev, t + h, 12, true).await;
+            eval!(w, ev, t + h, 12, true);
             if w.failed_at.is_some() {
                 return Err(fail(equations_failed(t + h), &w, &stats));
             }

@@ -16,9 +16,14 @@ use std::future::Future;
 use std::pin::{pin, Pin};
 use std::task::{Context, Poll, Waker};
 
-/// Where a run sends its evaluations of x' = g(t, x).
+/// Where a run sends its evaluations of x' = g(t, x): a run calls [`Evaluate::now`], and
+/// awaits [`Evaluate::rhs`] where that could not evaluate.
 pub(crate) trait Evaluate {
-    /// `dxdt` = g(t, x).
+    /// `dxdt` = g(t, x) at once, if this evaluator answers without waiting (a run alone); false
+    /// if not. (The run alone then never builds the future of `rhs`: measured, its frame cost
+    /// 2-3 % of a DOP853 run of `hold`.)
+    fn now(&self, t: f64, x: &[f64], dxdt: &mut [f64]) -> bool;
+    /// `dxdt` = g(t, x), when the evaluator has it.
     async fn rhs(&self, t: f64, x: &[f64], dxdt: &mut [f64]);
 }
 
@@ -26,6 +31,11 @@ pub(crate) trait Evaluate {
 pub(crate) struct Alone<'a>(pub &'a dyn OdeSystem);
 
 impl Evaluate for Alone<'_> {
+    fn now(&self, t: f64, x: &[f64], dxdt: &mut [f64]) -> bool {
+        self.0.rhs(t, x, dxdt);
+        true
+    }
+
     async fn rhs(&self, t: f64, x: &[f64], dxdt: &mut [f64]) {
         self.0.rhs(t, x, dxdt);
     }
@@ -52,12 +62,15 @@ pub(crate) struct Lane {
 #[derive(Debug, Clone, Copy)]
 struct Request {
     t: f64,
-    x: *const f64,
-    dxdt: *mut f64,
-    len: usize,
+    x: (*const f64, usize),
+    dxdt: (*mut f64, usize),
 }
 
 impl Lane {
+    fn peek(&self) -> Option<Request> {
+        self.request.get()
+    }
+
     /// Take the evaluation this lane waits for and compute it with `f(t, x, dxdt)`; false if
     /// it waits for none.
     fn answer(&self, f: impl FnOnce(f64, &[f64], &mut [f64])) -> bool {
@@ -70,8 +83,8 @@ impl Lane {
         // x and dxdt are different buffers of the run.
         let (x, dxdt) = unsafe {
             (
-                std::slice::from_raw_parts(r.x, r.len),
-                std::slice::from_raw_parts_mut(r.dxdt, r.len),
+                std::slice::from_raw_parts(r.x.0, r.x.1),
+                std::slice::from_raw_parts_mut(r.dxdt.0, r.dxdt.1),
             )
         };
         f(r.t, x, dxdt);
@@ -80,15 +93,17 @@ impl Lane {
 }
 
 impl Evaluate for &Lane {
+    fn now(&self, _: f64, _: &[f64], _: &mut [f64]) -> bool {
+        false
+    }
+
     /// Waits once, with x and dx/dt where they are: [`in_pair`] computes dx/dt in place (no
     /// copies) before it polls the run again.
     async fn rhs(&self, t: f64, x: &[f64], dxdt: &mut [f64]) {
-        assert_eq!(x.len(), dxdt.len(), "x and dx/dt of one system");
         self.request.set(Some(Request {
             t,
-            x: x.as_ptr(),
-            dxdt: dxdt.as_mut_ptr(),
-            len: x.len(),
+            x: (x.as_ptr(), x.len()),
+            dxdt: (dxdt.as_mut_ptr(), dxdt.len()),
         }));
         Wait(false).await;
     }
@@ -125,12 +140,6 @@ fn answer_both(lanes: [&Lane; 2], pair: &dyn PairedRhs) -> bool {
     lanes[0].answer(|t0, x0, d0| {
         lanes[1].answer(|t1, x1, d1| pair.rhs_pair([t0, t1], [x0, x1], [d0, d1]));
     })
-}
-
-impl Lane {
-    fn peek(&self) -> Option<Request> {
-        self.request.get()
-    }
 }
 
 /// Run `a` and `b`, two runs whose evaluations go to `lanes[0]` and `lanes[1]`, in lock step:

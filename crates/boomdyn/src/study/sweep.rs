@@ -633,53 +633,51 @@ pub fn run_case_pair(study: &Study, indices: [usize; 2]) -> [CaseResult; 2] {
 
 /// The sweep's columns of a case's outcome (or the failure of its flexible or rigid run).
 fn case_metrics(outcome: &RunOutcome) -> Result<CaseMetrics, CaseFailure> {
-    {
-        let (f, r) = (&outcome.run, &outcome.ideal);
-        if let Some(e) = &f.failure {
-            return Err(CaseFailure::Solver(e.clone()));
-        }
-        if let Some(e) = &r.failure {
-            return Err(CaseFailure::RigidSolver(e.clone()));
-        }
-        let d = compare(&f.results, &r.results);
-        let m = &outcome.metrics;
-        let check = |name| outcome.check(name).map_or(f64::NAN, |c| c.value);
-        let e = &outcome.envelope;
-        let heaviest = e
-            .booms
-            .iter()
-            .max_by(|a, b| a.moment_n_m.value.total_cmp(&b.moment_n_m.value));
-        Ok(CaseMetrics {
-            t_reached_s: f.results.t_reached(),
-            max_theta2_deviation_rad: d.max_theta2,
-            max_px_deviation_m: d.max_px,
-            max_py_deviation_m: d.max_py,
-            max_q1_1_m: d.max_q1_1,
-            platform_max_deviation_m: m.platform_max_deviation_m,
-            platform_rms_deviation_m: m.platform_rms_deviation_m,
-            residual_peak_to_peak_m: m.residual_peak_to_peak_m,
-            residual_vibration_peak_to_peak_m: m.residual_vibration_peak_to_peak_m,
-            residual_peak_acceleration_m_s2: m.residual_peak_acceleration_m_s2,
-            residual_rms_acceleration_m_s2: m.residual_rms_acceleration_m_s2,
-            max_moment_n_m: heaviest.map_or(f64::NAN, |b| b.moment_n_m.value),
-            max_moment_dynamic_factor: heaviest.map_or(f64::NAN, |b| b.moment_n_m.dynamic_factor),
-            max_pin_force_n: e
-                .pins
-                .iter()
-                .map(|p| p.force_n.value)
-                .fold(f64::NAN, f64::max),
-            platform_speed_vertical_m_s: check(CheckName::PlatformSpeedVertical),
-            platform_speed_horizontal_m_s: check(CheckName::PlatformSpeedHorizontal),
-            platform_peak_acceleration_m_s2: check(CheckName::PlatformAcceleration),
-            platform_tilt_rad: check(CheckName::PlatformTilt),
-            stability_margin_n_m: outcome.check(CheckName::StabilityMargin).map(|c| c.value),
-            failed_checks: outcome.failed_checks().count(),
-            steps: f.statistics.steps,
-            rhs_evaluations: f.statistics.rhs_evaluations,
-            jacobian_products: f.statistics.jacobian_products,
-            wall_time_s: f.wall_time,
-        })
+    let (f, r) = (&outcome.run, &outcome.ideal);
+    if let Some(e) = &f.failure {
+        return Err(CaseFailure::Solver(e.clone()));
     }
+    if let Some(e) = &r.failure {
+        return Err(CaseFailure::RigidSolver(e.clone()));
+    }
+    let d = compare(&f.results, &r.results);
+    let m = &outcome.metrics;
+    let check = |name| outcome.check(name).map_or(f64::NAN, |c| c.value);
+    let e = &outcome.envelope;
+    let heaviest = e
+        .booms
+        .iter()
+        .max_by(|a, b| a.moment_n_m.value.total_cmp(&b.moment_n_m.value));
+    Ok(CaseMetrics {
+        t_reached_s: f.results.t_reached(),
+        max_theta2_deviation_rad: d.max_theta2,
+        max_px_deviation_m: d.max_px,
+        max_py_deviation_m: d.max_py,
+        max_q1_1_m: d.max_q1_1,
+        platform_max_deviation_m: m.platform_max_deviation_m,
+        platform_rms_deviation_m: m.platform_rms_deviation_m,
+        residual_peak_to_peak_m: m.residual_peak_to_peak_m,
+        residual_vibration_peak_to_peak_m: m.residual_vibration_peak_to_peak_m,
+        residual_peak_acceleration_m_s2: m.residual_peak_acceleration_m_s2,
+        residual_rms_acceleration_m_s2: m.residual_rms_acceleration_m_s2,
+        max_moment_n_m: heaviest.map_or(f64::NAN, |b| b.moment_n_m.value),
+        max_moment_dynamic_factor: heaviest.map_or(f64::NAN, |b| b.moment_n_m.dynamic_factor),
+        max_pin_force_n: e
+            .pins
+            .iter()
+            .map(|p| p.force_n.value)
+            .fold(f64::NAN, f64::max),
+        platform_speed_vertical_m_s: check(CheckName::PlatformSpeedVertical),
+        platform_speed_horizontal_m_s: check(CheckName::PlatformSpeedHorizontal),
+        platform_peak_acceleration_m_s2: check(CheckName::PlatformAcceleration),
+        platform_tilt_rad: check(CheckName::PlatformTilt),
+        stability_margin_n_m: outcome.check(CheckName::StabilityMargin).map(|c| c.value),
+        failed_checks: outcome.failed_checks().count(),
+        steps: f.statistics.steps,
+        rhs_evaluations: f.statistics.rhs_evaluations,
+        jacobian_products: f.statistics.jacobian_products,
+        wall_time_s: f.wall_time,
+    })
 }
 
 /// The result of case `index` from `attempt`; a panic is that case's failure, recorded like
@@ -706,13 +704,20 @@ fn case_result(
 }
 
 /// Run the cases `indices` of `study` in parallel on all cores, calling `finished(result)` as
-/// each completes (from the worker threads, in no particular order).
+/// each completes (from the worker threads, in no particular order). With at least two cases
+/// per core, each core runs them two at a time ([`run_case_pair`]): the same results, sooner.
 pub fn run_cases<E: Send>(
     study: &Study,
     indices: &[usize],
     finished: &(dyn Fn(CaseResult) -> Result<(), E> + Sync),
 ) -> Result<(), E> {
-    // Two cases at a time on each core, in lock step ([`run_case_pair`]).
+    // Two cases at a time on each core, in lock step ([`run_case_pair`]), where there are
+    // enough cases to keep every core busy with pairs.
+    if indices.len() < 2 * rayon::current_num_threads() {
+        return indices
+            .par_iter()
+            .try_for_each(|&i| finished(run_case(study, i)));
+    }
     indices.par_chunks(2).try_for_each(|pair| match *pair {
         [a, b] => run_case_pair(study, [a, b])
             .into_iter()
