@@ -610,7 +610,7 @@ pub fn run_case(study: &Study, index: usize) -> CaseResult {
     case_result(study, index, attempt)
 }
 
-/// Run two cases at once ([`SetUp::run_pair`]: their flexible runs in lock step, in the two
+/// Run two cases at once (`SetUp::run_pair`: their flexible runs in lock step, in the two
 /// lanes of one program): each result is the one [`run_case`] gives it. A case that cannot be
 /// set up, or a panic, sends both to [`run_case`] one after the other.
 pub fn run_case_pair(study: &Study, indices: [usize; 2]) -> [CaseResult; 2] {
