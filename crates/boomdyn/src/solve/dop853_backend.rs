@@ -16,6 +16,11 @@
 //!   err = |h| sqrt(sum (e5_i / sk_i)^2 / (n (sum (e5_i / sk_i)^2 + 0.01 sum (e3_i / sk_i)^2))),
 //! sk_i = atol + rtol max(|y_i|, |y1_i|), and the step size h_new = h / clamp(err^(1/8 - 0.2 beta)
 //! / err_old^beta / 0.9, 1/6, 3).
+//!
+//! The integration is one async function (`run`) whose evaluations go through
+//! [`super::lockstep::Evaluate`]: alone ([`Dop853Integrator`]) every evaluation is answered at
+//! once and it runs as the plain loop; [`integrate_pair`] steps two integrations in lock step,
+//! each with its own step sizes, so that their evaluations can share one call.
 
 // The coefficients keep every digit printed in dop853.f, so that they can be checked against it
 // line by line; the compiler rounds them to the nearest f64.
