@@ -452,28 +452,54 @@ impl Program {
         if inputs.force_offsets.iter().any(|&f| f != 0.0) {
             return false;
         }
-        let (pressure_slot, stroke_slot, _) = slots(nz, nc);
         registers[..nz].copy_from_slice(&z[..nz]);
         registers[nz..2 * nz].copy_from_slice(&zdot[..nz]);
-        for (c, p) in inputs.chamber_pressures.iter().take(nc).enumerate() {
-            registers[pressure_slot + 2 * c..][..2].copy_from_slice(p);
-        }
-        for (c, r) in inputs.stroke_references.iter().take(nc).enumerate() {
-            registers[stroke_slot + 3 * c..][..3].copy_from_slice(r);
-        }
+        put_drive_inputs(registers, (1, 0), nz, nc, inputs);
         if !self.kernel.run(registers) {
             return false;
         }
         let outputs = self.kernel.outputs(registers);
         out[..nz].copy_from_slice(&outputs[..nz]);
-        for (s, o) in cylinders
-            .iter_mut()
-            .take(nc)
-            .zip(outputs[nz..].chunks_exact(3))
-        {
-            (s.length, s.rate, s.force) = (o[0], o[1], o[2]);
-        }
+        take_cylinders(outputs, (1, 0), nz, nc, cylinders);
         true
+    }
+}
+
+/// The drive inputs of one state (chamber pressures, stroke references) into its input slots
+/// of `lane.1` of `lane.0` lanes (slot k at lanes k + lane).
+fn put_drive_inputs(
+    slots: &mut [f64],
+    (lanes, lane): (usize, usize),
+    nz: usize,
+    nc: usize,
+    drive: DriveInputs<'_, f64>,
+) {
+    let (pressure_slot, stroke_slot, _) = self::slots(nz, nc);
+    let mut put = |k: usize, v: f64| slots[lanes * k + lane] = v;
+    for (c, p) in drive.chamber_pressures.iter().take(nc).enumerate() {
+        put(pressure_slot + 2 * c, p[0]);
+        put(pressure_slot + 2 * c + 1, p[1]);
+    }
+    for (c, r) in drive.stroke_references.iter().take(nc).enumerate() {
+        for (i, &v) in r.iter().enumerate() {
+            put(stroke_slot + 3 * c + i, v);
+        }
+    }
+}
+
+/// The length, rate and force of the `nc` cylinders from the outputs of `lane.1` of `lane.0`
+/// lanes (after z'').
+fn take_cylinders(
+    outputs: &[f64],
+    (lanes, lane): (usize, usize),
+    nz: usize,
+    nc: usize,
+    cylinders: &mut [CylinderState],
+) {
+    let value = |k: usize| outputs[lanes * k + lane];
+    for (c, s) in cylinders.iter_mut().take(nc).enumerate() {
+        let k = nz + 3 * c;
+        (s.length, s.rate, s.force) = (value(k), value(k + 1), value(k + 2));
     }
 }
 
@@ -567,7 +593,6 @@ impl Pair {
         cylinders: [&mut [CylinderState]; 2],
     ) -> bool {
         let (nz, nc) = (size.get(), self.cylinders);
-        let (pressure_slot, stroke_slot, _) = slots(nz, nc);
         let inputs = self.code.inputs();
         let (slots, outputs) = self.registers.split_at_mut(2 * inputs);
         let [(xa, da), (xb, db)] = states;
@@ -579,16 +604,8 @@ impl Pair {
             slot[0] = a;
             slot[1] = b;
         }
-        for (lane, drive) in [da, db].iter().enumerate() {
-            for (c, p) in drive.chamber_pressures.iter().take(nc).enumerate() {
-                slots[2 * (pressure_slot + 2 * c) + lane] = p[0];
-                slots[2 * (pressure_slot + 2 * c + 1) + lane] = p[1];
-            }
-            for (c, r) in drive.stroke_references.iter().take(nc).enumerate() {
-                for (i, &v) in r.iter().enumerate() {
-                    slots[2 * (stroke_slot + 3 * c + i) + lane] = v;
-                }
-            }
+        for (lane, drive) in [da, db].into_iter().enumerate() {
+            put_drive_inputs(slots, (2, lane), nz, nc, drive);
         }
         if !self
             .machine
@@ -604,10 +621,7 @@ impl Pair {
             (*a, *b) = (o[0], o[1]);
         }
         for (lane, cylinders) in cylinders.into_iter().enumerate() {
-            for (c, s) in cylinders.iter_mut().take(nc).enumerate() {
-                let k = 2 * (nz + 3 * c) + lane;
-                (s.length, s.rate, s.force) = (outputs[k], outputs[k + 2], outputs[k + 4]);
-            }
+            take_cylinders(outputs, (2, lane), nz, nc, cylinders);
         }
         true
     }
