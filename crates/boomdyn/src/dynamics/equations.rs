@@ -177,11 +177,18 @@ impl Model {
             }
             // c_a = -th'_a P_a + Q_a + [a = angle m] sum_{b on boom m} z'_b P_b, with
             // P_a = sum_c C_ac sin(th_a - th_c) z'_c and Q_a = sum_c C_ac sin(th_a - th_c) th'_c z'_c.
+            // The coordinates c on the boom of a add nothing: sin(th_a - th_c) = e_k . n_k is
+            // c (-s) + s c, exactly +0 for a finite angle (and so is its derivative part), and
+            // adding a zero to these sums, which start at +0, changes no bit. So they are
+            // skipped, the same bits with fewer operations.
             let scratch_p = &mut ws.scratch_p[..nz];
             for a in 0..nz {
                 let en = &en[boom_of[a] * nz..][..nz];
                 let (mut p, mut q) = (T::zero(), T::zero());
                 for cc in 0..nz {
+                    if boom_of[cc] == boom_of[a] {
+                        continue;
+                    }
                     let k = en[cc] * c[a + nz * cc] * zdot[cc];
                     p += k;
                     q += k * rate[cc];
@@ -209,20 +216,30 @@ impl Model {
                 let ba = boom_of[a];
                 for b in a..nz {
                     let bb = boom_of[b];
-                    let mut m = T::zero();
-                    if is_angle[b] {
+                    // e_j . n_j is exactly +0 for a finite angle, so the terms of a coordinate
+                    // on the boom j of the other are skipped, and so is an m to which nothing
+                    // was added: +0 - 0 and M_ab + 0 keep the bits (M_ab is not -0).
+                    let (mut m, mut touched) = (T::zero(), false);
+                    if is_angle[b] && ba != bb {
                         m -= ws.cq[(a, bb)] * en[bb * nz + a];
+                        touched = true;
                     }
                     if is_angle[a] {
-                        m -= ws.cq[(b, ba)] * en[ba * nz + b];
+                        if bb != ba {
+                            m -= ws.cq[(b, ba)] * en[ba * nz + b];
+                            touched = true;
+                        }
                         if is_angle[b] {
                             let bi = &self.booms[ba];
                             let qq = sum((0..bi.modes)
                                 .map(|p| z[bi.mode_offset + p] * ws.cq[(bi.mode_offset + p, bb)]));
                             m += qq * nn[ba * nz + b];
+                            touched = true;
                         }
                     }
-                    mass[a + nz * b] += m;
+                    if touched {
+                        mass[a + nz * b] += m;
+                    }
                 }
             }
             // Bias accelerations per column: alpha_d = -w^2 e (angle), -w^2 q n - 2 w q' e (mode).
@@ -285,7 +302,15 @@ impl Model {
             let r = b.mode_offset..b.mode_offset + b.modes;
             for p in 0..b.modes {
                 let kq = sum((0..b.modes).map(|q| z[r.start + q] * b.stiffness_matrix[(p, q)]));
-                ws.force.as_mut_slice()[r.start + p] -= kq + zdot[r.start + p] * b.modal_damping[p];
+                // An undamped mode adds no damping term: kq + q' 0 is kq, up to the sign of
+                // an exactly zero kq.
+                let damping = b.modal_damping[p];
+                let resisting = if damping == 0.0 {
+                    kq
+                } else {
+                    kq + zdot[r.start + p] * damping
+                };
+                ws.force.as_mut_slice()[r.start + p] -= resisting;
             }
         }
         for (index, cylinder) in self.cylinders.iter().enumerate() {
@@ -314,12 +339,17 @@ impl Model {
             let jacobian = &state.jacobian[..nz];
             let mass = &mut ws.mass.as_mut_slice()[..nz * nz];
             let f = &mut ws.force.as_mut_slice()[..nz];
+            // The piston's mass couples only the coordinates that move it: adding the zero
+            // products of the others would change no (nonzero) entry of M.
+            let boom_of = &self.invariants.boom_of[..nz];
             for i in 0..nz {
                 let ji = jacobian[i];
                 if !ji.is_exact_zero() {
                     f[i] += ji * force;
                     for j in i..nz {
-                        mass[i + nz * j] += ji * law.piston_mass * jacobian[j];
+                        if cylinder.moved_by(boom_of[j]) {
+                            mass[i + nz * j] += ji * law.piston_mass * jacobian[j];
+                        }
                     }
                 }
             }
@@ -610,14 +640,16 @@ impl Model {
         if out.iter().any(|&a| !a.holds(a, Check::Finite)) {
             return Err(DynamicsError::NonFinite);
         }
-        for c in 0..self.cylinders.len() {
+        let boom_of = &self.invariants.boom_of[..nz];
+        for (c, cylinder) in self.cylinders.iter().enumerate() {
             let s = &mut ws.cylinders[c];
-            let jz = sum(s.jacobian[..nz]
-                .iter()
-                .zip(out.iter())
-                .map(|(&j, &a)| j * a));
+            // J z'' over the coordinates that move the cylinder: the other entries of J are
+            // structural zeros, whose products change no sum but one that is zero.
+            let jz = sum((0..nz)
+                .filter(|&i| cylinder.moved_by(boom_of[i]))
+                .map(|i| s.jacobian[i] * out[i]));
             s.acceleration = jz + s.bias_acceleration;
-            s.force = s.force_without_inertia - jz * self.cylinders[c].law.piston_mass;
+            s.force = s.force_without_inertia - jz * cylinder.law.piston_mass;
         }
         Ok(())
     }
@@ -699,7 +731,8 @@ fn cholesky_in_place<T: Scalar, S: Size>(size: S, a: &mut [T]) -> bool {
         let (before, rest) = s.split_at_mut(j * n);
         let column = &mut rest[..n];
         // g_i = D_i U_ij = a_ij - sum_{k<i} U_ki g_k.
-        for i in 0..j {
+        // (Row 0 has no terms: a_0j - (-0) is a_0j, an entry of M that is not -0.)
+        for i in 1..j {
             let ci = &before[i * n..i * n + n];
             let dot = sum(ci[..i].iter().zip(&column[..i]).map(|(&u, &g)| u * g));
             column[i] -= dot;

@@ -164,11 +164,16 @@ impl Model {
                 let qd = &zdot[b.mode_offset..b.mode_offset + b.modes];
                 (abscissa, phi, modal_sum(phi, q), modal_sum(phi, qd))
             };
+            // The segment r = a e + defl n, and its turn by 90 degrees n a - defl e, which is
+            // (-r_y, r_x) to the bit (c a - defl s and -(s a + defl c) round alike), so that
+            // the velocity w (n a - defl e) + rate n takes one product per component.
+            let r = [e[0] * a + defl * n[0], e[1] * a + defl * n[1]];
+            m.velocity[0] += rate * n[0] - w * r[1];
+            m.velocity[1] += w * r[0] + rate * n[1];
             for i in 0..2 {
-                m.position[i] += e[i] * a + defl * n[i];
+                m.position[i] += r[i];
                 m.rigid_position[i] += e[i] * a;
-                m.velocity[i] += w * (n[i] * a - defl * e[i]) + rate * n[i];
-                m.bias_acceleration[i] += -w * w * (e[i] * a + defl * n[i]) - w * 2.0 * rate * e[i];
+                m.bias_acceleration[i] += -w * w * r[i] - w * 2.0 * rate * e[i];
             }
             jacobian[b.theta_index] = match kind {
                 Jacobian::Exact => [n[0] * a - defl * e[0], n[1] * a - defl * e[1]],

@@ -110,6 +110,17 @@ pub(crate) struct CompiledCylinder {
     pub(crate) drive: Drive,
 }
 
+impl CompiledCylinder {
+    /// Whether the coordinates of boom `boom` move this cylinder: whether an end is on that
+    /// boom or on one beyond it. The Jacobian dy/dz of the other coordinates is a structural
+    /// zero (their columns of both ends' point Jacobians are zero).
+    pub(crate) fn moved_by(&self, boom: usize) -> bool {
+        self.ends
+            .iter()
+            .any(|e| matches!(*e, CylinderEnd::Boom { boom: b, .. } if b >= boom))
+    }
+}
+
 /// What one boom's modes are: the family's dynamic modes, then its correction modes.
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct BoomBasis {
