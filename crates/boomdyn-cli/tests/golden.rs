@@ -2,7 +2,9 @@
 //! on the default case, checked against the values recorded in `tests/golden/` (recorded with
 //! 3caf6e8, before the setup pipeline was redesigned; `run` of free, collapse, estop,
 //! articulating and knuckle re-recorded when the inertia invariants C became symmetric to the
-//! bit, which moved them by at most 6 % of each run's own integration error).
+//! bit, which moved them by at most 6 % of each run's own integration error; `run` of free and
+//! collapse again when the paper formulation's velocity terms were summed per boom, which moved
+//! them by at most 0.12 % of it).
 //!
 //! Every number is compared bit for bit as parsed: each CSV column by the SHA-256 of the bit
 //! patterns of its parsed values (with its first, last and largest magnitude recorded to show

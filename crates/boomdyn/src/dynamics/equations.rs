@@ -173,25 +173,32 @@ impl Model {
             // Gravity on the rigid positions: angles only.
             for (k, b) in self.booms.iter().enumerate() {
                 let a = b.theta_index;
-                force[a] += dot_f64(n[k], g) * inv.moments[a];
+                force[a] = dot_f64(n[k], g) * inv.moments[a];
             }
             // c_a = -th'_a P_a + Q_a + [a = angle m] sum_{b on boom m} z'_b P_b, with
             // P_a = sum_c C_ac sin(th_a - th_c) z'_c and Q_a = sum_c C_ac sin(th_a - th_c) th'_c z'_c.
-            // The coordinates c on the boom of a add nothing: sin(th_a - th_c) = e_k . n_k is
-            // c (-s) + s c, exactly +0 for a finite angle (and so is its derivative part), and
-            // adding a zero to these sums, which start at +0, changes no bit. So they are
-            // skipped, the same bits with fewer operations.
+            // sin(th_a - th_c) = e_k . n_j and th'_c depend on the booms k of a and j of c
+            // alone, so both sums go over the booms j: with S_aj = sum_{c on j} C_ac z'_c,
+            //   P_a = sum_j (e_k . n_j) S_aj,   Q_a = sum_j th'_j (e_k . n_j) S_aj,
+            // where the boom k itself adds nothing (e_k . n_k = 0) and is skipped. The sums
+            // start at -0, which the first term replaces exactly.
             let scratch_p = &mut ws.scratch_p[..nz];
             for a in 0..nz {
-                let en = &en[boom_of[a] * nz..][..nz];
-                let (mut p, mut q) = (T::zero(), T::zero());
-                for cc in 0..nz {
-                    if boom_of[cc] == boom_of[a] {
+                let k = boom_of[a];
+                let en = &en[k * nz..][..nz];
+                let (mut p, mut q) = (T::from(-0.0), T::from(-0.0));
+                for (j, bj) in self.booms.iter().enumerate() {
+                    if j == k {
                         continue;
                     }
-                    let k = en[cc] * c[a + nz * cc] * zdot[cc];
-                    p += k;
-                    q += k * rate[cc];
+                    let th = bj.theta_index;
+                    let mut s = zdot[th] * c[a + nz * th];
+                    for r in bj.mode_offset..bj.mode_offset + bj.modes {
+                        s += zdot[r] * c[a + nz * r];
+                    }
+                    let t = en[th] * s;
+                    p += t;
+                    q += t * ws.theta_rate[j];
                 }
                 scratch_p[a] = p;
                 force[a] -= -rate[a] * p + q;

@@ -147,7 +147,15 @@ impl Model {
         jacobian: &mut [[T; 2]],
     ) -> PointMotion<T> {
         jacobian[..size.get()].fill([T::zero(); 2]);
-        let mut m = PointMotion::default();
+        // The sums over the segments start at -0, which the first segment replaces exactly;
+        // the velocity starts at +0, so that a point at rest reports +0, not -0.
+        let start = [T::from(-0.0); 2];
+        let mut m = PointMotion {
+            position: start,
+            velocity: [T::zero(); 2],
+            bias_acceleration: start,
+            rigid_position: start,
+        };
         for j in 0..=boom {
             let b = &self.booms[j];
             let (e, n, w) = (ws.e[j], ws.n[j], ws.theta_rate[j]);
@@ -166,7 +174,8 @@ impl Model {
             };
             // The segment r = a e + defl n, and its turn by 90 degrees n a - defl e, which is
             // (-r_y, r_x) to the bit (c a - defl s and -(s a + defl c) round alike), so that
-            // the velocity w (n a - defl e) + rate n takes one product per component.
+            // the velocity w (n a - defl e) + rate n takes one product per component and the
+            // Jacobian column of the angle is that turn.
             let r = [e[0] * a + defl * n[0], e[1] * a + defl * n[1]];
             m.velocity[0] += rate * n[0] - w * r[1];
             m.velocity[1] += w * r[0] + rate * n[1];
@@ -176,7 +185,7 @@ impl Model {
                 m.bias_acceleration[i] += -w * w * r[i] - w * 2.0 * rate * e[i];
             }
             jacobian[b.theta_index] = match kind {
-                Jacobian::Exact => [n[0] * a - defl * e[0], n[1] * a - defl * e[1]],
+                Jacobian::Exact => [-r[1], r[0]],
                 #[cfg(test)]
                 Jacobian::Frozen => [n[0] * a, n[1] * a],
             };

@@ -416,7 +416,9 @@ fn platform_acceleration_is_the_derivative_of_its_velocity() {
 /// z'' and the cylinder forces at one fixed state of four arms (paper and full, passive and
 /// with a stroke constraint, equal and unequal mode counts), recorded with the code of e554516,
 /// before the right-hand side was compiled per size: the faster code does the same arithmetic
-/// in the same order. The libm of x86-64 glibc gives the same bits, so there they must match
+/// in the same order, but for the paper velocity terms, which are summed per boom since and
+/// give the same bits at these states (their cross-boom modal couplings are below an ulp of
+/// the rigid ones). The libm of x86-64 glibc gives the same bits, so there they must match
 /// exactly; elsewhere sin and cos may round differently, and the check is to 1e-12 relative.
 /// Re-record these values only for a deliberate change of the arithmetic.
 #[test]
