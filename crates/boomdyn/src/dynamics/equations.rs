@@ -351,7 +351,7 @@ impl Model {
             let boom_of = &self.invariants.boom_of[..nz];
             for i in 0..nz {
                 let ji = jacobian[i];
-                if !ji.is_exact_zero() {
+                if cylinder.moved_by(boom_of[i]) && !ji.is_exact_zero() {
                     f[i] += ji * force;
                     for j in i..nz {
                         if cylinder.moved_by(boom_of[j]) {
