@@ -632,18 +632,41 @@ mod tests {
     use super::*;
     use crate::model::{Arm, Formulation};
 
+    /// The seed arm (2 modes per boom) in `formulation`, a state near its pose, and its
+    /// program traced there.
+    fn seed_program(formulation: Formulation) -> (Model, Vec<f64>, Vec<f64>, Program) {
+        let model = Model::compile(&Arm::seed(2, [2e4, 1e4]), formulation).unwrap();
+        let nz = model.coordinates();
+        let mut z: Vec<f64> = (0..nz).map(|i| 1e-3 * (i as f64 + 1.0)).collect();
+        z[..2].copy_from_slice(&[2.09, 0.52]);
+        let zd: Vec<f64> = (0..nz).map(|i| 0.01 * (i as f64 + 1.0)).collect();
+        let p = Program::trace(&model, &z, &zd, DriveInputs::passive()).unwrap();
+        (model, z, zd, p)
+    }
+
+    /// The seed arm's programs are no longer than measured in docs/solver.md (seventh round:
+    /// 640 operations in paper, 874 in full, from 836 and 970 before the exact zeros were left
+    /// out): a change of the equations that makes them longer shows here, to be measured.
+    #[test]
+    fn the_seed_arms_programs_keep_their_length() {
+        for (formulation, most) in [(Formulation::Paper, 640), (Formulation::Full, 874)] {
+            let p = seed_program(formulation).3;
+            let operations = p.kernel.code.operations();
+            assert!(
+                operations <= most && operations > most / 2,
+                "{formulation:?}: {operations} operations, measured {most}"
+            );
+        }
+    }
+
     /// The machine code and the interpreter of the compiled tape give the same bits (the
     /// interpreter reads the tape as it is; the machine code is Cranelift's translation of it),
     /// in one lane and in each of two.
     #[test]
     fn machine_code_and_interpreter_agree() {
         for formulation in [Formulation::Paper, Formulation::Full] {
-            let model = Model::compile(&Arm::seed(2, [2e4, 1e4]), formulation).unwrap();
+            let (model, mut z, zd, p) = seed_program(formulation);
             let nz = model.coordinates();
-            let mut z: Vec<f64> = (0..nz).map(|i| 1e-3 * (i as f64 + 1.0)).collect();
-            z[..2].copy_from_slice(&[2.09, 0.52]);
-            let zd: Vec<f64> = (0..nz).map(|i| 0.01 * (i as f64 + 1.0)).collect();
-            let p = Program::trace(&model, &z, &zd, DriveInputs::passive()).unwrap();
             assert!(
                 p.kernel.code.operations() > 100 && p.kernel.code.guards() > 0,
                 "{formulation:?}"
