@@ -124,12 +124,16 @@ pub fn bulk_modulus<T: Scalar>(c: &HydraulicCylinder, p: T) -> T {
 
 /// The piecewise-linear `table` of (x, y) pairs at `x`: linear between the points, constant
 /// outside; exactly at an inner breakpoint the derivative is the mean of the two slopes (the
-/// convention of [`Scalar`] at kinks). An empty table gives 0.
+/// convention of [`Scalar`] at kinks). An empty table gives 0, a NaN argument NaN (so that
+/// the solver sees a non-finite derivative and reports it).
 pub fn piecewise_linear<T: Scalar>(table: &[[f64; 2]], x: T) -> T {
     let xr = x.re();
     let (Some(first), Some(last)) = (table.first(), table.last()) else {
         return T::zero();
     };
+    if xr.is_nan() {
+        return T::from(f64::NAN);
+    }
     if xr < first[0] || table.len() == 1 {
         return T::from(first[1]);
     }
@@ -906,6 +910,10 @@ mod tests {
         assert_eq!(d(-0.5), 0.0);
         assert_eq!(piecewise_linear(&[[0.0, 3.0]], 7.0), 3.0);
         assert_eq!(piecewise_linear::<f64>(&[], 7.0), 0.0);
+        // A NaN spool (a blown-up state) gives NaN, not an index below the table (a panic
+        // the fuzzer found with a regularization pressure of 1e308).
+        assert!(piecewise_linear(&t, f64::NAN).is_nan());
+        assert!(piecewise_linear(&t, Dual64::new(f64::NAN, 1.0)).re.is_nan());
     }
 
     /// The sharp-edged orifice law Q = c_d a sqrt(2 dp / rho) against the hand-computed flows of
