@@ -141,10 +141,9 @@ impl Model {
         let (e, n) = (&ws.e, &ws.n);
         let g = [0.0, -self.gravity];
         // Unit-vector products of every boom k with the boom of every coordinate b, at
-        // [k nz + b], and the angular rate of the boom of every coordinate: flat tables, so
-        // that the loops over coordinates below index nothing through boom_of. e_k . e_j is
-        // n_k . n_j (n is e turned by 90 degrees), to the bit: s s + c c and c c + s s round
-        // alike, so the `full` mass matrix uses nn for it. (The rates enter only `paper`.)
+        // [k nz + b]: flat tables, so that the loops over coordinates below index nothing
+        // through boom_of. e_k . e_j is n_k . n_j (n is e turned by 90 degrees), to the bit:
+        // s s + c c and c c + s s round alike, so the `full` mass matrix uses nn for it.
         let paper = self.formulation == Formulation::Paper;
         let (nn, en) = (&mut ws.nn[..nb * nz], &mut ws.en[..nb * nz]);
         for k in 0..nb {
@@ -152,12 +151,6 @@ impl Model {
                 let j = boom_of[b];
                 nn[k * nz + b] = dot(n[k], n[j]);
                 en[k * nz + b] = dot(e[k], n[j]);
-            }
-        }
-        let rate = &mut ws.rate_of_coordinate[..nz];
-        if paper {
-            for b in 0..nz {
-                rate[b] = ws.theta_rate[boom_of[b]];
             }
         }
         let mass = &mut ws.mass.as_mut_slice()[..nz * nz];
@@ -201,7 +194,7 @@ impl Model {
                     q += t * ws.theta_rate[j];
                 }
                 scratch_p[a] = p;
-                force[a] -= -rate[a] * p + q;
+                force[a] -= -ws.theta_rate[k] * p + q;
             }
             for b in &self.booms {
                 let m = b.theta_index;
@@ -348,13 +341,13 @@ impl Model {
             let f = &mut ws.force.as_mut_slice()[..nz];
             // The piston's mass couples only the coordinates that move it: adding the zero
             // products of the others would change no (nonzero) entry of M.
-            let boom_of = &self.invariants.boom_of[..nz];
+            let moves = cylinder.moved_by(&self.invariants.boom_of[..nz]);
             for i in 0..nz {
                 let ji = jacobian[i];
-                if cylinder.moved_by(boom_of[i]) && !ji.is_exact_zero() {
+                if moves(i) && !ji.is_exact_zero() {
                     f[i] += ji * force;
                     for j in i..nz {
-                        if cylinder.moved_by(boom_of[j]) {
+                        if moves(j) {
                             mass[i + nz * j] += ji * law.piston_mass * jacobian[j];
                         }
                     }
@@ -647,13 +640,13 @@ impl Model {
         if out.iter().any(|&a| !a.holds(a, Check::Finite)) {
             return Err(DynamicsError::NonFinite);
         }
-        let boom_of = &self.invariants.boom_of[..nz];
         for (c, cylinder) in self.cylinders.iter().enumerate() {
+            let moves = cylinder.moved_by(&self.invariants.boom_of[..nz]);
             let s = &mut ws.cylinders[c];
             // J z'' over the coordinates that move the cylinder: the other entries of J are
             // structural zeros, whose products change no sum but one that is zero.
             let jz = sum((0..nz)
-                .filter(|&i| cylinder.moved_by(boom_of[i]))
+                .filter(|&i| moves(i))
                 .map(|i| s.jacobian[i] * out[i]));
             s.acceleration = jz + s.bias_acceleration;
             s.force = s.force_without_inertia - jz * cylinder.law.piston_mass;

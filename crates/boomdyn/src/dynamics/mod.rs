@@ -173,8 +173,6 @@ pub struct Workspace<T: Scalar = f64> {
     /// [k nz + b].
     pub(crate) nn: Vec<T>,
     pub(crate) en: Vec<T>,
-    /// th_j' of the boom j of every coordinate.
-    pub(crate) rate_of_coordinate: Vec<T>,
     pub(crate) cq: DMatrix<T>,
     pub(crate) alpha: Vec<[T; 2]>,
     pub(crate) column_bias: Vec<[T; 2]>,
@@ -218,7 +216,6 @@ impl<T: Scalar> Workspace<T> {
             factor: DMatrix::zeros(nz, nz),
             nn: vec![zero; nb * nz],
             en: vec![zero; nb * nz],
-            rate_of_coordinate: vec![zero; nz],
             cq: DMatrix::zeros(nz, nb),
             alpha: vec![[zero; 2]; nz],
             column_bias: vec![[zero; 2]; nz],

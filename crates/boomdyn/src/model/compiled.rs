@@ -111,13 +111,20 @@ pub(crate) struct CompiledCylinder {
 }
 
 impl CompiledCylinder {
-    /// Whether the coordinates of boom `boom` move this cylinder: whether an end is on that
-    /// boom or on one beyond it. The Jacobian dy/dz of the other coordinates is a structural
-    /// zero (their columns of both ends' point Jacobians are zero).
-    pub(crate) fn moved_by(&self, boom: usize) -> bool {
-        self.ends
+    /// Whether coordinate i (on boom `boom_of[i]`) moves this cylinder: whether an end is on
+    /// its boom or on one beyond it. The Jacobian dy/dz of the other coordinates is a
+    /// structural zero (their columns of both ends' point Jacobians are zero). The outermost
+    /// end is found once, so that the test per coordinate is one comparison.
+    pub(crate) fn moved_by<'b>(&self, boom_of: &'b [usize]) -> impl Fn(usize) -> bool + 'b {
+        let outermost = self
+            .ends
             .iter()
-            .any(|e| matches!(*e, CylinderEnd::Boom { boom: b, .. } if b >= boom))
+            .filter_map(|e| match *e {
+                CylinderEnd::Boom { boom, .. } => Some(boom),
+                CylinderEnd::Ground(_) => None,
+            })
+            .max();
+        move |i| outermost.is_some_and(|o| boom_of[i] <= o)
     }
 }
 
