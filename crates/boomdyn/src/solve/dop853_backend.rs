@@ -162,6 +162,9 @@ const B: [f64; 12] = [
     4.47106157277725905176885569043E-2,
 ];
 
+/// The stages (0-based) with a weight in B and E (and D): stages 2..=5 only feed later stages.
+const WEIGHTED: [usize; 8] = [0, 5, 6, 7, 8, 9, 10, 11];
+
 /// The 3rd-order estimate: sum b_i k_i - (bhh1 k1 + bhh2 k9 + bhh3 k12).
 const BHH: [f64; 3] = [
     0.244094488188976377952755905512E+00,
@@ -345,11 +348,24 @@ impl Work {
             self.rcont[3][i] = ydiff - h * self.k[12][i] - bspl;
         }
         // rcont_{5+r} = h sum_j d_rj k_j, each entry summed over j in order from -0 (as f64's
-        // `Sum` does), stage by stage over the entries so that the loops vectorize.
+        // `Sum` does), stage by stage over the entries so that the loops vectorize. -0 + x is
+        // x, so the sum starts at stage 1's term. Stages 2..=5 have no weight: their terms
+        // 0 k_j are +-0 (k_j is finite here, else the step failed), which change a partial
+        // sum only where it is -0 (to +0 where some k_j is not negative), so only there are
+        // they added.
         for (r, d) in D.iter().enumerate() {
             let sum = &mut self.rcont[4 + r];
-            sum.fill(-0.0);
-            for (&d, k) in d.iter().zip(&self.k) {
+            for (s, &k) in sum.iter_mut().zip(&self.k[0]) {
+                *s = d[0] * k;
+            }
+            for (i, s) in sum.iter_mut().enumerate() {
+                if s.to_bits() == (-0.0f64).to_bits() {
+                    for k in &self.k[1..5] {
+                        *s += 0.0 * k[i];
+                    }
+                }
+            }
+            for (&d, k) in d.iter().zip(&self.k).skip(5) {
                 for (s, &k) in sum.iter_mut().zip(k) {
                     *s += d * k;
                 }
@@ -549,9 +565,11 @@ async fn run(
         }
         // b_i = sum_s B_s k_s,i and e_i = sum_s E_s k_s,i, each summed over s in order
         // from 0, stage by stage over the entries so that the loops vectorize.
+        // Stages 2..=5 have b_s = e_s = 0, and a sum from +0 is never -0, so their +-0 terms
+        // would change no bit: they are left out.
         w.b.fill(0.0);
         w.e.fill(0.0);
-        for s in 0..12 {
+        for s in WEIGHTED {
             let (bs, es) = (B[s], E[s]);
             for ((b, e), &k) in w.b.iter_mut().zip(w.e.iter_mut()).zip(&w.k[s]) {
                 *b += bs * k;
@@ -649,4 +667,27 @@ async fn run(
     }
     stats.rhs_evaluations = w.evaluations;
     Ok(stats)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// What the arithmetic of a step leaves out is what the tableau has: stage 1 in every row
+    /// that [`Work::combine`] forms, and no weight of stages 2..=5 in B, E or D.
+    #[test]
+    fn the_skipped_terms_are_the_tableaus_zeros() {
+        for row in (1..12).chain(13..16) {
+            assert_ne!(A[row][0], 0.0, "row {row}");
+        }
+        for s in 0..12 {
+            let weighted = WEIGHTED.contains(&s);
+            assert_eq!(weighted, B[s] != 0.0 || E[s] != 0.0, "stage {}", s + 1);
+        }
+        for d in &D {
+            for (s, &d) in d.iter().enumerate() {
+                assert_eq!((1..5).contains(&s), d == 0.0, "stage {}", s + 1);
+            }
+        }
+    }
 }

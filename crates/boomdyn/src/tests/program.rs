@@ -246,8 +246,8 @@ fn simulations_are_the_same_with_and_without_programs() {
     assert_eq!(generic.statistics, specialized.statistics);
 }
 
-/// A system whose program's machine code is not compiled yet traces it at the 5 000th
-/// evaluation, goes on with the generic code while another thread compiles, and runs the
+/// A system whose program's machine code is not compiled yet traces it at the
+/// [`PROGRAM_TRACE_AT`](crate::simulation::PROGRAM_TRACE_AT)-th evaluation, goes on with the generic code while another thread compiles, and runs the
 /// program from the first evaluation after it is ready, with the generic code's bits. (Three
 /// modes per boom and a point mass on boom 1: a structure no other test compiles, so the trace
 /// finds no machine code.)
@@ -272,13 +272,14 @@ fn a_program_compiled_aside_takes_over_when_ready() {
     .unwrap();
     let mut dxdt = vec![0.0; x.len()];
     use crate::solve::OdeSystem;
-    for _ in 0..4_999 {
+    for _ in 1..crate::simulation::PROGRAM_TRACE_AT {
         system.rhs(0.0, &x, &mut dxdt);
     }
     assert_eq!(
         system.program_ready(),
         None,
-        "traced before the 5 000th evaluation"
+        "traced before the {}th evaluation",
+        crate::simulation::PROGRAM_TRACE_AT
     );
     system.rhs(0.0, &x, &mut dxdt);
     assert_eq!(system.program_ready(), Some(false), "not compiled aside");

@@ -192,7 +192,14 @@ impl Machine {
             return None;
         }
         let mut flags = settings::builder();
-        flags.set("opt_level", "speed").ok()?;
+        // Measured side by side (docs/solver.md, eighth round): Cranelift's optimizations
+        // ("speed": its e-graph pass) make the one-lane code of the seed arm slower (paper
+        // 118-123 ns against 115-117 ns without, full 145-152 against 131-133 ns) and its
+        // compile longer; the tape comes with its common subexpressions shared and its
+        // constants folded already. In two lanes they cost the pair nothing measurable and make
+        // the loads kernel 2-5 % faster.
+        let opt_level = if lanes == 1 { "none" } else { "speed" };
+        flags.set("opt_level", opt_level).ok()?;
         // The IR verifier took about a third of the compile time (3.8 instead of 5-8 ms on the
         // seed arm); the code it would check is held to the interpreter's bits by the tests
         // and by the check of every program at its traced state.
