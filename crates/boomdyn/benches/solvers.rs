@@ -4,7 +4,9 @@
 //! `cargo bench -p boomdyn --features internals --bench solvers` (all), or with a filter, e.g.
 //! `cargo bench -p boomdyn --features internals --bench solvers -- hold_paper_10s`.
 
-use boomdyn::internals::{accelerations as rhs, program, set_programs, Case, Workspace};
+use boomdyn::internals::{
+    accelerations as rhs, dop853_oscillators, program, set_programs, Case, Workspace,
+};
 use boomdyn::model::{Arm, Attachment, Boom, Cylinder, Formulation, ModeFamily, Model};
 use boomdyn::simulation::RunResult;
 use boomdyn::solve::{Method, OutputGrid, SolverSettings};
@@ -131,6 +133,34 @@ fn hold_programs(c: &mut Criterion) {
     group.finish();
 }
 
+/// DOP853's own cost: six undamped oscillators at the seed arm's modal frequencies (74-297 Hz,
+/// 12 states, as `hold`), 5 s, rtol 1e-6, with samples every 0.5 ms (a sweep case's grid) and
+/// every 10 ms; the right-hand side is 12 operations, so the time is the method's stage sums,
+/// error estimates, dense output and samples.
+fn dop853_arithmetic(c: &mut Criterion) {
+    let frequencies = [0.0, 0.0, 74.0, 80.0, 200.0, 297.0];
+    let settings = SolverSettings {
+        method: Method::Dop853,
+        rtol: 1e-6,
+        atol: 1e-9,
+        ..SolverSettings::default()
+    };
+    let mut group = c.benchmark_group("dop853_arithmetic");
+    group
+        .sample_size(20)
+        .measurement_time(Duration::from_secs(3));
+    for (name, dt_out) in [
+        ("oscillators_5s_0.5ms", 5e-4),
+        ("oscillators_5s_10ms", 1e-2),
+    ] {
+        let grid = OutputGrid { t_end: 5.0, dt_out };
+        group.bench_function(name, |b| {
+            b.iter(|| black_box(dop853_oscillators(&frequencies, grid, &settings)))
+        });
+    }
+    group.finish();
+}
+
 /// Time `run` for every method at every rtol (atol = rtol * 1e-3), in one group of `c`.
 fn methods_at_tolerances(
     c: &mut Criterion,
@@ -221,6 +251,7 @@ fn hold_damped(c: &mut Criterion) {
 criterion_group!(
     benches,
     accelerations,
+    dop853_arithmetic,
     hold_programs,
     hold_undamped,
     hold_damped,

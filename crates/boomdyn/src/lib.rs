@@ -135,6 +135,51 @@ pub mod internals {
     /// z'' at (z, z') into the last argument, from a program ([`program`]).
     pub type ProgramAccelerations = Box<dyn FnMut(&[f64], &[f64], &mut [f64]) -> bool>;
 
+    /// DOP853 on uncoupled undamped oscillators q_i'' = -w_i^2 q_i (w_i = 2 pi f_i, f_i in Hz,
+    /// from q_i = 1e-3, q_i' = 0) over `grid` with `settings`: a right-hand side of a few
+    /// operations, so that the time is the method's own (its stage sums, error estimate,
+    /// dense output and samples). The samples are summed so that none is left out; returns
+    /// the statistics and that sum.
+    pub fn dop853_oscillators(
+        frequencies: &[f64],
+        grid: OutputGrid,
+        settings: &SolverSettings,
+    ) -> (crate::solve::SolverStatistics, f64) {
+        use crate::solve::{Integrator, OdeSystem};
+        struct Oscillators(Vec<f64>);
+        impl OdeSystem for Oscillators {
+            fn dimension(&self) -> usize {
+                2 * self.0.len()
+            }
+            fn rhs(&self, _t: f64, x: &[f64], dxdt: &mut [f64]) {
+                let n = self.0.len();
+                for (i, w2) in self.0.iter().enumerate() {
+                    dxdt[i] = x[n + i];
+                    dxdt[n + i] = -w2 * x[i];
+                }
+            }
+        }
+        let w2: Vec<f64> = (frequencies.iter())
+            .map(|f| (2.0 * std::f64::consts::PI * f).powi(2))
+            .collect();
+        let n = w2.len();
+        let x0: Vec<f64> = (0..2 * n).map(|i| if i < n { 1e-3 } else { 0.0 }).collect();
+        let mut sum = 0.0;
+        let statistics = crate::solve::Dop853Integrator
+            .integrate(
+                std::rc::Rc::new(Oscillators(w2)),
+                &x0,
+                grid,
+                settings,
+                &mut |_, x| {
+                    sum += x[0];
+                    std::ops::ControlFlow::Continue(())
+                },
+            )
+            .expect("undamped oscillators integrate");
+        (statistics, sum)
+    }
+
     /// A scenario set up once in one formulation with its drives as given, to integrate
     /// repeatedly with other solver settings.
     pub struct Case(crate::study::case::Case);

@@ -162,6 +162,9 @@ const B: [f64; 12] = [
     4.47106157277725905176885569043E-2,
 ];
 
+/// Entries of the state summed together in registers by the stage sums: two SSE2 vectors.
+const CHUNK: usize = 4;
+
 /// The stages (0-based) with a weight in B and E (and D): stages 2..=5 only feed later stages.
 const WEIGHTED: [usize; 8] = [0, 5, 6, 7, 8, 9, 10, 11];
 
@@ -318,16 +321,104 @@ impl Work {
         }
     }
 
-    /// stage = y + h sum_j a[row][j] k_j over the stages before `row`.
+    /// stage = y + h sum_j a[row][j] k_j over the stages before `row` with a weight, each entry
+    /// summed over j in order, [`CHUNK`] entries at a time in registers.
     fn combine(&mut self, row: usize, h: f64) {
-        self.stage.copy_from_slice(&self.y);
-        for (&a, k) in A[row].iter().zip(&self.k).take(row) {
+        let mut terms = [(0, 0.0); 15];
+        let mut count = 0;
+        for (j, &a) in A[row].iter().enumerate().take(row) {
             if a != 0.0 {
-                // (h a) k_i, as h * a * k[i] associates: zipped so that it vectorizes.
-                let ha = h * a;
-                for (s, &k) in self.stage.iter_mut().zip(k) {
-                    *s += ha * k;
+                // (h a) k_i, as h * a * k[i] associates.
+                terms[count] = (j, h * a);
+                count += 1;
+            }
+        }
+        let terms = &terms[..count];
+        let n = self.y.len();
+        let whole = n - n % CHUNK;
+        for i in (0..whole).step_by(CHUNK) {
+            self.combine_at::<CHUNK>(i, terms);
+        }
+        for i in whole..n {
+            self.combine_at::<1>(i, terms);
+        }
+    }
+
+    /// [`Work::combine`] of entries i..i + W.
+    #[inline(always)]
+    fn combine_at<const W: usize>(&mut self, i: usize, terms: &[(usize, f64)]) {
+        let mut s: [f64; W] = std::array::from_fn(|l| self.y[i + l]);
+        for &(j, ha) in terms {
+            let k = &self.k[j][i..i + W];
+            for l in 0..W {
+                s[l] += ha * k[l];
+            }
+        }
+        self.stage[i..i + W].copy_from_slice(&s);
+    }
+
+    /// b_i = sum_s B_s k_s,i and e_i = sum_s E_s k_s,i, each summed over s in order from +0,
+    /// [`CHUNK`] entries at a time in registers. Stages 2..=5 have b_s = e_s = 0, and a sum
+    /// from +0 is never -0, so their +-0 terms would change no bit: they are left out.
+    fn weights(&mut self) {
+        let n = self.y.len();
+        let whole = n - n % CHUNK;
+        for i in (0..whole).step_by(CHUNK) {
+            self.weights_at::<CHUNK>(i);
+        }
+        for i in whole..n {
+            self.weights_at::<1>(i);
+        }
+    }
+
+    /// [`Work::weights`] of entries i..i + W.
+    #[inline(always)]
+    fn weights_at<const W: usize>(&mut self, i: usize) {
+        let (mut b, mut e) = ([0.0; W], [0.0; W]);
+        for s in WEIGHTED {
+            let (bs, es) = (B[s], E[s]);
+            let k = &self.k[s][i..i + W];
+            for l in 0..W {
+                b[l] += bs * k[l];
+                e[l] += es * k[l];
+            }
+        }
+        self.b[i..i + W].copy_from_slice(&b);
+        self.e[i..i + W].copy_from_slice(&e);
+    }
+
+    /// rcont_{5+r} = h sum_j d_rj k_j of entries i..i + W, the four sums together in
+    /// registers. Each entry is summed over j in order from -0 (as f64's `Sum` does); -0 + x
+    /// is x, so the sum starts at stage 1's term. Stages 2..=5 have no weight: their terms
+    /// 0 k_j are +-0 (k_j is finite here, else the step failed), which change a partial sum
+    /// only where it is -0 (to +0 where some k_j is not negative), so only there are they
+    /// added.
+    #[inline(always)]
+    fn dense_sums_at<const W: usize>(&mut self, i: usize, h: f64) {
+        let k0 = &self.k[0][i..i + W];
+        let mut r: [[f64; W]; 4] =
+            std::array::from_fn(|r| std::array::from_fn(|l| D[r][0] * k0[l]));
+        for (r, sums) in r.iter_mut().enumerate() {
+            for (l, s) in sums.iter_mut().enumerate() {
+                if s.to_bits() == (-0.0f64).to_bits() {
+                    for (j, k) in self.k.iter().enumerate().take(5).skip(1) {
+                        *s += D[r][j] * k[i + l];
+                    }
                 }
+            }
+        }
+        for j in 5..16 {
+            let k = &self.k[j][i..i + W];
+            for (r, sums) in r.iter_mut().enumerate() {
+                let d = D[r][j];
+                for l in 0..W {
+                    sums[l] += d * k[l];
+                }
+            }
+        }
+        for (r, sums) in r.iter().enumerate() {
+            for l in 0..W {
+                self.rcont[4 + r][i + l] = sums[l] * h;
             }
         }
     }
@@ -347,32 +438,12 @@ impl Work {
             self.rcont[2][i] = bspl;
             self.rcont[3][i] = ydiff - h * self.k[12][i] - bspl;
         }
-        // rcont_{5+r} = h sum_j d_rj k_j, each entry summed over j in order from -0 (as f64's
-        // `Sum` does), stage by stage over the entries so that the loops vectorize. -0 + x is
-        // x, so the sum starts at stage 1's term. Stages 2..=5 have no weight: their terms
-        // 0 k_j are +-0 (k_j is finite here, else the step failed), which change a partial
-        // sum only where it is -0 (to +0 where some k_j is not negative), so only there are
-        // they added.
-        for (r, d) in D.iter().enumerate() {
-            let sum = &mut self.rcont[4 + r];
-            for (s, &k) in sum.iter_mut().zip(&self.k[0]) {
-                *s = d[0] * k;
-            }
-            for (i, s) in sum.iter_mut().enumerate() {
-                if s.to_bits() == (-0.0f64).to_bits() {
-                    for k in &self.k[1..5] {
-                        *s += 0.0 * k[i];
-                    }
-                }
-            }
-            for (&d, k) in d.iter().zip(&self.k).skip(5) {
-                for (s, &k) in sum.iter_mut().zip(k) {
-                    *s += d * k;
-                }
-            }
-            for s in sum.iter_mut() {
-                *s *= h;
-            }
+        let whole = n - n % CHUNK;
+        for i in (0..whole).step_by(CHUNK) {
+            self.dense_sums_at::<CHUNK>(i, h);
+        }
+        for i in whole..n {
+            self.dense_sums_at::<1>(i, h);
         }
     }
 
@@ -563,19 +634,7 @@ async fn run(
             w.combine(row, h);
             eval!(w, ev, t + C[row] * h, row, false);
         }
-        // b_i = sum_s B_s k_s,i and e_i = sum_s E_s k_s,i, each summed over s in order
-        // from 0, stage by stage over the entries so that the loops vectorize.
-        // Stages 2..=5 have b_s = e_s = 0, and a sum from +0 is never -0, so their +-0 terms
-        // would change no bit: they are left out.
-        w.b.fill(0.0);
-        w.e.fill(0.0);
-        for s in WEIGHTED {
-            let (bs, es) = (B[s], E[s]);
-            for ((b, e), &k) in w.b.iter_mut().zip(w.e.iter_mut()).zip(&w.k[s]) {
-                *b += bs * k;
-                *e += es * k;
-            }
-        }
+        w.weights();
         let mut err = 0.0;
         let mut err3 = 0.0;
         for i in 0..n {
@@ -672,6 +731,108 @@ async fn run(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// Buffers of `n` entries with random stages and states, some of them +0 and -0 (the
+    /// signed zeros the sums must keep).
+    fn work(n: usize, rng: &mut rand_xoshiro::Xoshiro256PlusPlus) -> Work {
+        let value = |rng: &mut rand_xoshiro::Xoshiro256PlusPlus| match rng.random_range(0..8) {
+            0 => 0.0,
+            1 => -0.0,
+            _ => rng.random_range(-1e3..1e3),
+        };
+        let v = |rng: &mut rand_xoshiro::Xoshiro256PlusPlus| (0..n).map(|_| value(rng)).collect();
+        Work {
+            k: (0..16).map(|_| v(rng)).collect(),
+            y: v(rng),
+            y1: v(rng),
+            stage: vec![0.0; n],
+            rcont: vec![vec![0.0; n]; 8],
+            sample: vec![0.0; n],
+            b: vec![0.0; n],
+            e: vec![0.0; n],
+            evaluations: 0,
+            failed_at: None,
+        }
+    }
+
+    /// The stage sums, the weights and the dense output's sums, in registers a chunk at a
+    /// time and without the tableau's zeros, give the bits of the plain sums over every stage
+    /// (the code before, which added the zero terms), signed zeros included, at every size
+    /// (whole chunks and the rest).
+    #[test]
+    fn the_sums_give_the_bits_of_the_plain_sums() {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        for n in 1..=13 {
+            for _ in 0..200 {
+                let mut w = work(n, &mut rng);
+                // An entry whose stages are all zeros, with the signs that make the weightless
+                // stages 2..=5 matter for one dense sum: d_r1 k_1 = -0, a +0 term from stages
+                // 2..=5, then only -0 terms.
+                let (i, r) = (rng.random_range(0..n), rng.random_range(0..4));
+                for (j, k) in w.k.iter_mut().enumerate() {
+                    let sign = if (1..5).contains(&j) {
+                        1.0
+                    } else {
+                        -D[r][j].signum()
+                    };
+                    k[i] = sign * 0.0;
+                }
+                let h = rng.random_range(1e-5..1e-2);
+                for row in (1..12).chain(13..16) {
+                    w.combine(row, h);
+                    let plain: Vec<f64> = (0..n)
+                        .map(|i| {
+                            let mut s = w.y[i];
+                            for j in 0..row {
+                                if A[row][j] != 0.0 {
+                                    s += h * A[row][j] * w.k[j][i];
+                                }
+                            }
+                            s
+                        })
+                        .collect();
+                    assert_eq!(bits(&w.stage), bits(&plain), "row {row}, n {n}");
+                }
+                w.weights();
+                let plain = |weights: &[f64; 12]| -> Vec<f64> {
+                    (0..n)
+                        .map(|i| {
+                            let mut s = 0.0;
+                            for (j, &c) in weights.iter().enumerate() {
+                                s += c * w.k[j][i];
+                            }
+                            s
+                        })
+                        .collect()
+                };
+                assert_eq!(bits(&w.b), bits(&plain(&B)), "b, n {n}");
+                assert_eq!(bits(&w.e), bits(&plain(&E)), "e, n {n}");
+                let whole = n - n % CHUNK;
+                for i in (0..whole).step_by(CHUNK) {
+                    w.dense_sums_at::<CHUNK>(i, h);
+                }
+                for i in whole..n {
+                    w.dense_sums_at::<1>(i, h);
+                }
+                for (r, d) in D.iter().enumerate() {
+                    let plain: Vec<f64> = (0..n)
+                        .map(|i| {
+                            let s: f64 = d.iter().zip(&w.k).map(|(&d, k)| d * k[i]).sum();
+                            s * h
+                        })
+                        .collect();
+                    assert_eq!(
+                        bits(&w.rcont[4 + r]),
+                        bits(&plain),
+                        "rcont {}, n {n}",
+                        r + 5
+                    );
+                }
+            }
+        }
+    }
 
     /// What the arithmetic of a step leaves out is what the tableau has: stage 1 in every row
     /// that [`Work::combine`] forms, and no weight of stages 2..=5 in B, E or D.
