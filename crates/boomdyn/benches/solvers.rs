@@ -109,12 +109,7 @@ fn hold_programs(c: &mut Criterion) {
         t_end: 10.0,
         dt_out: 1e-3,
     };
-    let settings = SolverSettings {
-        method: Method::Dop853,
-        rtol: 1e-6,
-        atol: 1e-9,
-        ..SolverSettings::default()
-    };
+    let settings = dop853_at_1e6();
     let mut group = c.benchmark_group("hold_programs");
     group
         .sample_size(10)
@@ -133,18 +128,23 @@ fn hold_programs(c: &mut Criterion) {
     group.finish();
 }
 
+/// DOP853 at rtol 1e-6 (atol 1e-9), the tolerance of the `hold` target.
+fn dop853_at_1e6() -> SolverSettings {
+    SolverSettings {
+        method: Method::Dop853,
+        rtol: 1e-6,
+        atol: 1e-9,
+        ..SolverSettings::default()
+    }
+}
+
 /// DOP853's own cost: six undamped oscillators at the seed arm's modal frequencies (74-297 Hz,
 /// 12 states, as `hold`), 5 s, rtol 1e-6, with samples every 0.5 ms (a sweep case's grid) and
 /// every 10 ms; the right-hand side is 12 operations, so the time is the method's stage sums,
 /// error estimates, dense output and samples.
 fn dop853_arithmetic(c: &mut Criterion) {
     let frequencies = [0.0, 0.0, 74.0, 80.0, 200.0, 297.0];
-    let settings = SolverSettings {
-        method: Method::Dop853,
-        rtol: 1e-6,
-        atol: 1e-9,
-        ..SolverSettings::default()
-    };
+    let settings = dop853_at_1e6();
     let mut group = c.benchmark_group("dop853_arithmetic");
     group
         .sample_size(20)

@@ -296,6 +296,23 @@ struct Work {
 }
 
 impl Work {
+    /// The buffers of an integration from `y0`.
+    fn new(y0: &[f64]) -> Work {
+        let n = y0.len();
+        Work {
+            k: vec![vec![0.0; n]; 16],
+            y: y0.to_vec(),
+            y1: vec![0.0; n],
+            stage: vec![0.0; n],
+            rcont: vec![vec![0.0; n]; 8],
+            sample: vec![0.0; n],
+            b: vec![0.0; n],
+            e: vec![0.0; n],
+            evaluations: 0,
+            failed_at: None,
+        }
+    }
+
     /// Evaluate stage `stage` at t (from y1, or from the stage's state) where `ev` answers at
     /// once ([`Evaluate::now`]); false if it does not (then [`Work::eval_waiting`]).
     fn eval_now(&mut self, ev: &impl Evaluate, t: f64, stage: usize, from_y1: bool) -> bool {
@@ -556,18 +573,7 @@ async fn run(
     observer: Observer<'_>,
 ) -> Result<SolverStatistics, SolveFailure> {
     let n = x0.len();
-    let mut w = Work {
-        k: vec![vec![0.0; n]; 16],
-        y: x0.to_vec(),
-        y1: vec![0.0; n],
-        stage: vec![0.0; n],
-        rcont: vec![vec![0.0; n]; 8],
-        sample: vec![0.0; n],
-        b: vec![0.0; n],
-        e: vec![0.0; n],
-        evaluations: 0,
-        failed_at: None,
-    };
+    let mut w = Work::new(x0);
     let mut stats = SolverStatistics::default();
     let samples = grid.len();
     let t_end = grid.t_end;
@@ -741,19 +747,13 @@ mod tests {
             1 => -0.0,
             _ => rng.random_range(-1e3..1e3),
         };
-        let v = |rng: &mut rand_xoshiro::Xoshiro256PlusPlus| (0..n).map(|_| value(rng)).collect();
-        Work {
-            k: (0..16).map(|_| v(rng)).collect(),
-            y: v(rng),
-            y1: v(rng),
-            stage: vec![0.0; n],
-            rcont: vec![vec![0.0; n]; 8],
-            sample: vec![0.0; n],
-            b: vec![0.0; n],
-            e: vec![0.0; n],
-            evaluations: 0,
-            failed_at: None,
-        }
+        let v = |rng: &mut rand_xoshiro::Xoshiro256PlusPlus| {
+            (0..n).map(|_| value(rng)).collect::<Vec<f64>>()
+        };
+        let mut w = Work::new(&v(rng));
+        w.y1 = v(rng);
+        w.k = (0..16).map(|_| v(rng)).collect();
+        w
     }
 
     /// The stage sums, the weights and the dense output's sums, in registers a chunk at a
