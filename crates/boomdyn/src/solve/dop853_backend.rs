@@ -162,7 +162,10 @@ const B: [f64; 12] = [
     4.47106157277725905176885569043E-2,
 ];
 
-/// Entries of the state summed together in registers by the stage sums: two SSE2 vectors.
+/// Entries of the state summed together in registers by the stage sums: two SSE2 vectors (the
+/// four dense-output sums of a chunk take eight of the sixteen); the stage sums and the
+/// weights take two chunks at a time where they can, so that the adds of one term do not wait
+/// for each other.
 const CHUNK: usize = 4;
 
 /// The stages (0-based) with a weight in B and E (and D): stages 2..=5 only feed later stages.
@@ -339,7 +342,7 @@ impl Work {
     }
 
     /// stage = y + h sum_j a[row][j] k_j over the stages before `row` with a weight, each entry
-    /// summed over j in order, [`CHUNK`] entries at a time in registers.
+    /// summed over j in order, up to two [`CHUNK`]s of entries at a time in registers.
     fn combine(&mut self, row: usize, h: f64) {
         let mut terms = [(0, 0.0); 15];
         let mut count = 0;
@@ -352,11 +355,16 @@ impl Work {
         }
         let terms = &terms[..count];
         let n = self.y.len();
-        let whole = n - n % CHUNK;
-        for i in (0..whole).step_by(CHUNK) {
-            self.combine_at::<CHUNK>(i, terms);
+        let mut i = 0;
+        while i + 2 * CHUNK <= n {
+            self.combine_at::<{ 2 * CHUNK }>(i, terms);
+            i += 2 * CHUNK;
         }
-        for i in whole..n {
+        while i + CHUNK <= n {
+            self.combine_at::<CHUNK>(i, terms);
+            i += CHUNK;
+        }
+        for i in i..n {
             self.combine_at::<1>(i, terms);
         }
     }
@@ -375,15 +383,20 @@ impl Work {
     }
 
     /// b_i = sum_s B_s k_s,i and e_i = sum_s E_s k_s,i, each summed over s in order from +0,
-    /// [`CHUNK`] entries at a time in registers. Stages 2..=5 have b_s = e_s = 0, and a sum
+    /// up to two [`CHUNK`]s of entries at a time in registers. Stages 2..=5 have b_s = e_s = 0, and a sum
     /// from +0 is never -0, so their +-0 terms would change no bit: they are left out.
     fn weights(&mut self) {
         let n = self.y.len();
-        let whole = n - n % CHUNK;
-        for i in (0..whole).step_by(CHUNK) {
-            self.weights_at::<CHUNK>(i);
+        let mut i = 0;
+        while i + 2 * CHUNK <= n {
+            self.weights_at::<{ 2 * CHUNK }>(i);
+            i += 2 * CHUNK;
         }
-        for i in whole..n {
+        while i + CHUNK <= n {
+            self.weights_at::<CHUNK>(i);
+            i += CHUNK;
+        }
+        for i in i..n {
             self.weights_at::<1>(i);
         }
     }
