@@ -26,8 +26,8 @@
 
 use crate::dynamics::scalar::Check;
 use num_dual::{DualNum, DualStruct, Mappable};
+use rustc_hash::FxHashMap as HashMap;
 use std::cell::RefCell;
-use std::collections::HashMap;
 use std::fmt;
 use std::ops::{
     Add, AddAssign, Div, DivAssign, Mul, MulAssign, Neg, Rem, RemAssign, Sub, SubAssign,
