@@ -162,14 +162,15 @@ impl<T: Scalar> Scratch<T> {
 /// Evaluations of the generic right-hand side (samples included) before a system traces its
 /// program: a few steps in, so that the traced state is one the integration reached (the
 /// trace perturbs it away from exact zeros, which would become guards). A trace costs about
-/// 0.3 ms on the seed arm and the program saves roughly 0.2 us per evaluation, so it pays for
-/// itself within a few thousand more; if this process has compiled the machine code of the
-/// program's structure before (the cases of a sweep after the first), the program runs from
-/// here on. Otherwise the machine code (about 2.5 ms on the seed arm) is compiled on a thread
-/// of its own while the generic code goes on, and the program runs from the first evaluation
-/// after it is ready: the program gives the generic code's bits, so when it starts changes
-/// the wall time only, never a result. (Tracing at the 50th instead of the 5 000th
-/// evaluation made every preset's run as fast or faster, docs/solver.md, eighth round.)
+/// 0.04 ms on the seed arm and the program saves roughly 0.13 us per evaluation (0.12 against
+/// 0.25 us), so it pays for itself within a few hundred more; if this process has compiled
+/// the machine code of the program's structure before (the cases of a sweep after the first),
+/// the program runs from here on. Otherwise the machine code (about 2.5 ms on the seed arm) is
+/// compiled on a thread of its own while the generic code goes on, and the program runs from
+/// the first evaluation after it is ready: the program gives the generic code's bits, so when
+/// it starts changes the wall time only, never a result. (Tracing at the 50th instead of the
+/// 5 000th evaluation made every preset's run as fast or faster, docs/solver.md, eighth
+/// round.)
 pub(crate) const PROGRAM_TRACE_AT: u32 = 50;
 
 /// A program being compiled off the solver's thread: set once, when it is ready.

@@ -383,8 +383,9 @@ impl Work {
     }
 
     /// b_i = sum_s B_s k_s,i and e_i = sum_s E_s k_s,i, each summed over s in order from +0,
-    /// up to two [`CHUNK`]s of entries at a time in registers. Stages 2..=5 have b_s = e_s = 0, and a sum
-    /// from +0 is never -0, so their +-0 terms would change no bit: they are left out.
+    /// up to two [`CHUNK`]s of entries at a time in registers. Stages 2..=5 have b_s = e_s = 0,
+    /// and a sum from +0 is never -0, so their +-0 terms would change no bit: they are left
+    /// out.
     fn weights(&mut self) {
         let n = self.y.len();
         let mut i = 0;
@@ -468,6 +469,12 @@ impl Work {
             self.rcont[2][i] = bspl;
             self.rcont[3][i] = ydiff - h * self.k[12][i] - bspl;
         }
+        self.dense_sums(h);
+    }
+
+    /// rcont_{5+r} = h sum_j d_rj k_j, [`CHUNK`] entries at a time ([`Work::dense_sums_at`]).
+    fn dense_sums(&mut self, h: f64) {
+        let n = self.y.len();
         let whole = n - n % CHUNK;
         for i in (0..whole).step_by(CHUNK) {
             self.dense_sums_at::<CHUNK>(i, h);
@@ -822,13 +829,7 @@ mod tests {
                 };
                 assert_eq!(bits(&w.b), bits(&plain(&B)), "b, n {n}");
                 assert_eq!(bits(&w.e), bits(&plain(&E)), "e, n {n}");
-                let whole = n - n % CHUNK;
-                for i in (0..whole).step_by(CHUNK) {
-                    w.dense_sums_at::<CHUNK>(i, h);
-                }
-                for i in whole..n {
-                    w.dense_sums_at::<1>(i, h);
-                }
+                w.dense_sums(h);
                 for (r, d) in D.iter().enumerate() {
                     let plain: Vec<f64> = (0..n)
                         .map(|i| {

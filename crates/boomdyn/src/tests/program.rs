@@ -248,10 +248,10 @@ fn simulations_are_the_same_with_and_without_programs() {
 }
 
 /// A system whose program's machine code is not compiled yet traces it at the
-/// [`PROGRAM_TRACE_AT`](crate::simulation::PROGRAM_TRACE_AT)-th evaluation, goes on with the generic code while another thread compiles, and runs the
-/// program from the first evaluation after it is ready, with the generic code's bits. (Three
-/// modes per boom and a point mass on boom 1: a structure no other test compiles, so the trace
-/// finds no machine code.)
+/// [`PROGRAM_TRACE_AT`](crate::simulation::PROGRAM_TRACE_AT)-th evaluation, goes on with the
+/// generic code while another thread compiles, and runs the program from the first evaluation
+/// after it is ready, with the generic code's bits. (Three modes per boom and a point mass on
+/// boom 1: a structure no other test compiles, so the trace finds no machine code.)
 #[test]
 fn a_program_compiled_aside_takes_over_when_ready() {
     let mut arm = Arm::seed(3, [2e4, 1e4]);
