@@ -168,6 +168,22 @@ const B: [f64; 12] = [
 /// for each other.
 const CHUNK: usize = 4;
 
+/// `$at` (written with the width `$W`) at the entries i..i + W of 0..n, from the first entry:
+/// as many of the first width as fit, then of the next, and so on (the last width 1 takes the
+/// rest).
+macro_rules! in_chunks {
+    ($n:expr, [$($width:expr),+], |$i:ident, $W:ident| $at:expr) => {{
+        let mut $i = 0;
+        $({
+            const $W: usize = $width;
+            while $i + $W <= $n {
+                $at;
+                $i += $W;
+            }
+        })+
+    }};
+}
+
 /// The stages (0-based) with a weight in B and E (and D): stages 2..=5 only feed later stages.
 const WEIGHTED: [usize; 8] = [0, 5, 6, 7, 8, 9, 10, 11];
 
@@ -355,18 +371,9 @@ impl Work {
         }
         let terms = &terms[..count];
         let n = self.y.len();
-        let mut i = 0;
-        while i + 2 * CHUNK <= n {
-            self.combine_at::<{ 2 * CHUNK }>(i, terms);
-            i += 2 * CHUNK;
-        }
-        while i + CHUNK <= n {
-            self.combine_at::<CHUNK>(i, terms);
-            i += CHUNK;
-        }
-        for i in i..n {
-            self.combine_at::<1>(i, terms);
-        }
+        // rustfmt would break this line inside the method call.
+        #[rustfmt::skip]
+        in_chunks!(n, [2 * CHUNK, CHUNK, 1], |i, W| self.combine_at::<W>(i, terms));
     }
 
     /// [`Work::combine`] of entries i..i + W.
@@ -388,18 +395,7 @@ impl Work {
     /// out.
     fn weights(&mut self) {
         let n = self.y.len();
-        let mut i = 0;
-        while i + 2 * CHUNK <= n {
-            self.weights_at::<{ 2 * CHUNK }>(i);
-            i += 2 * CHUNK;
-        }
-        while i + CHUNK <= n {
-            self.weights_at::<CHUNK>(i);
-            i += CHUNK;
-        }
-        for i in i..n {
-            self.weights_at::<1>(i);
-        }
+        in_chunks!(n, [2 * CHUNK, CHUNK, 1], |i, W| self.weights_at::<W>(i));
     }
 
     /// [`Work::weights`] of entries i..i + W.
@@ -475,13 +471,7 @@ impl Work {
     /// rcont_{5+r} = h sum_j d_rj k_j, [`CHUNK`] entries at a time ([`Work::dense_sums_at`]).
     fn dense_sums(&mut self, h: f64) {
         let n = self.y.len();
-        let whole = n - n % CHUNK;
-        for i in (0..whole).step_by(CHUNK) {
-            self.dense_sums_at::<CHUNK>(i, h);
-        }
-        for i in whole..n {
-            self.dense_sums_at::<1>(i, h);
-        }
+        in_chunks!(n, [CHUNK, 1], |i, W| self.dense_sums_at::<W>(i, h));
     }
 
     /// The dense solution at t_old + theta h into `sample`.

@@ -215,8 +215,7 @@ fn a_model_of_the_same_structure_reuses_the_machine_code() {
 
 /// A whole simulation (`hold`, 3 s, dop853: some 80 000 evaluations, the program from the
 /// [`PROGRAM_TRACE_AT`](crate::simulation::PROGRAM_TRACE_AT)-th on, or from when its machine
-/// code is compiled) gives the same samples to the bit
-/// with programs on and off.
+/// code is compiled) gives the same samples to the bit with programs on and off.
 #[test]
 fn simulations_are_the_same_with_and_without_programs() {
     let mut scenario = preset("hold").unwrap();
