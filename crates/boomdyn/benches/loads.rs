@@ -1,9 +1,11 @@
 //! The internal loads of one output sample (every section of every boom, the pins and the
 //! chassis), as the design checks of every run and every sweep case evaluate them: the generic
-//! code and the traced kernel side by side.
+//! code and the traced kernel side by side; and the whole design assessment of a run (the
+//! loads of every sample, the envelope, the stability and the checks).
 //!
 //! `cargo bench -p boomdyn --features internals --bench loads`
 
+use boomdyn::analysis::checks::assess;
 use boomdyn::analysis::loads::{LoadSampler, DEFAULT_SECTIONS};
 use boomdyn::internals::set_programs;
 use boomdyn::study::preset;
@@ -40,5 +42,29 @@ fn sample(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, sample);
+/// The assessment of a `hold` run of 1 s with 0.5 ms samples (2 001 samples: a fifth of a
+/// sweep case's), the kernel compiled as in every sweep case after the first.
+fn assessment(c: &mut Criterion) {
+    let mut group = c.benchmark_group("assess");
+    let mut scenario = preset("hold").unwrap();
+    scenario.time.t_end = 1.0;
+    scenario.time.dt_out = 5e-4;
+    let outcome = run(&scenario, "hold", &mut quiet).unwrap();
+    let sections: Vec<_> = scenario.booms.iter().map(|b| b.section).collect();
+    group.bench_function("hold_1s", |b| {
+        b.iter(|| {
+            black_box(assess(
+                &outcome.model,
+                &outcome.run.results,
+                &outcome.metrics,
+                &scenario.checks,
+                scenario.stability.as_ref(),
+                &sections,
+            ))
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, sample, assessment);
 criterion_main!(benches);

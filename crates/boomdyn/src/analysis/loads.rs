@@ -660,31 +660,19 @@ impl<'a, T: Scalar> Evaluator<'a, T> {
     /// M, EI v''], every pin's (S_x, S_y, M(0)) and position, the platform's position and
     /// velocity, the chassis force and moment. The outputs of the loads' [`Kernel`].
     fn outputs(&self) -> Vec<T> {
-        let mut out: Vec<T> = self.sections.iter().flatten().copied().collect();
+        let mut out = Vec::new();
+        self.outputs_into(&mut out);
+        out
+    }
+
+    /// [`Evaluator::outputs`] into `out` (cleared first), reusing its memory.
+    fn outputs_into(&self, out: &mut Vec<T>) {
+        out.clear();
+        out.extend(self.sections.iter().flatten());
         out.extend(self.joints.iter().flatten());
         out.extend(self.frames.iter().flat_map(|f| f.base));
         out.extend(self.platform.0.iter().chain(&self.platform.1));
         out.extend(self.chassis.0.iter().chain([&self.chassis.1]));
-        out
-    }
-}
-
-impl Evaluator<'_, f64> {
-    /// Take the results of an evaluation from `out`, in the order of [`Evaluator::outputs`].
-    fn set_outputs(&mut self, mut out: impl Iterator<Item = f64>) {
-        let mut next = move || out.next().unwrap_or(f64::NAN);
-        for s in &mut self.sections {
-            *s = [next(), next(), next(), next()];
-        }
-        for j in &mut self.joints {
-            *j = [next(), next(), next()];
-        }
-        for f in &mut self.frames {
-            f.base = [next(), next()];
-        }
-        self.platform.0 = [next(), next()];
-        self.platform.1 = [next(), next()];
-        self.chassis = ([next(), next()], next());
     }
 }
 
@@ -739,16 +727,14 @@ pub struct LoadSampler<'a> {
     ev: Evaluator<'a, f64>,
     sections: Vec<Section>,
     sample: SampleLoads,
-    /// The state and z'' of a sample (reused buffers).
-    x: Vec<f64>,
-    zddot: Vec<f64>,
     /// The kernel's inputs of the sample being evaluated: z, z', z'', the cylinder forces.
     values: Vec<f64>,
+    /// The generic code's outputs, in the kernel's order ([`Evaluator::outputs`]).
+    generic: Vec<f64>,
     kernel: LoadKernel,
-    /// The next sample's inputs and the loads the kernel's second lane computed for them,
-    /// while `ahead` (taken if that sample is asked for next, with these inputs).
+    /// The next sample's inputs, whose loads the second lane of the kernel's last run left in
+    /// its registers, while `ahead` (taken if that sample is asked for next, with these inputs).
     ahead_inputs: Vec<f64>,
-    ahead_outputs: Vec<f64>,
     ahead: bool,
     /// Samples evaluated by the kernel.
     #[cfg(test)]
@@ -772,7 +758,7 @@ impl<'a> LoadSampler<'a> {
     /// included) plus every attachment point.
     pub fn new(model: &'a Model, count: usize) -> LoadSampler<'a> {
         let ev = Evaluator::new(model, grids(model, count));
-        let sections = ev
+        let sections: Vec<Section> = ev
             .grids
             .iter()
             .enumerate()
@@ -788,16 +774,20 @@ impl<'a> LoadSampler<'a> {
         } else {
             LoadKernel::Generic
         };
+        let sample = SampleLoads {
+            sections: vec![[0.0; 4]; sections.len()],
+            joints: vec![JointSample::default(); model.boom_count()],
+            cylinder_forces: vec![0.0; model.cylinders.len()],
+            ..SampleLoads::default()
+        };
         LoadSampler {
             ev,
             sections,
-            sample: SampleLoads::default(),
-            x: Vec::new(),
-            zddot: Vec::new(),
+            sample,
             values: Vec::new(),
+            generic: Vec::new(),
             kernel,
             ahead_inputs: Vec::new(),
-            ahead_outputs: Vec::new(),
             ahead: false,
             #[cfg(test)]
             kernel_samples: 0,
@@ -841,17 +831,16 @@ impl<'a> LoadSampler<'a> {
 
     /// z, z', z'' and the cylinder forces of sample `i` of `results` (z' = z'' = 0 at
     /// rest) into `values`: the kernel's inputs, in its slots.
-    fn inputs_of(&mut self, results: &Results, i: usize, rest: bool, values: &mut Vec<f64>) {
-        let nz = self.ev.model.coordinates();
-        results.state_into(i, &mut self.x);
-        results.zddot_into(i, &mut self.zddot);
-        if rest {
-            self.x[nz..].fill(0.0);
-            self.zddot.fill(0.0);
-        }
+    fn inputs_of(&self, results: &Results, i: usize, rest: bool, values: &mut Vec<f64>) {
         values.clear();
-        values.extend_from_slice(&self.x);
-        values.extend_from_slice(&self.zddot);
+        results.extend_z(i, values);
+        if rest {
+            let nz = values.len();
+            values.resize(3 * nz, 0.0);
+        } else {
+            results.extend_zdot(i, values);
+            results.extend_zddot(i, values);
+        }
         values.extend(results.cylinders.iter().map(|c| c.force[i]));
     }
 
@@ -876,7 +865,7 @@ impl<'a> LoadSampler<'a> {
     }
 
     /// The kernel against the generic code at `values` in every lane, bit for bit: its
-    /// registers if it agrees (the generic evaluation is left in the evaluator either way).
+    /// registers if it agrees.
     fn checked(&mut self, kernel: &Kernel, values: &[f64]) -> Option<Vec<f64>> {
         let lanes = kernel.lanes();
         let mut registers = kernel.registers();
@@ -898,7 +887,8 @@ impl<'a> LoadSampler<'a> {
     }
 
     /// Evaluate the loads of sample `i` (inputs `values`) through the kernel if it runs
-    /// there, its second lane on the next sample; false if the generic code has to.
+    /// there, its second lane on the next sample, into the sample; false if the generic code
+    /// has to.
     fn through_kernel(&mut self, results: &Results, i: usize, rest: bool, values: &[f64]) -> bool {
         if let LoadKernel::Untraced = self.kernel {
             if values.iter().all(|v| v.is_finite()) {
@@ -929,7 +919,10 @@ impl<'a> LoadSampler<'a> {
             a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
         };
         if std::mem::take(&mut self.ahead) && same(&self.ahead_inputs, values) {
-            self.ev.set_outputs(self.ahead_outputs.iter().copied());
+            let LoadKernel::Ready(kernel, registers) = &self.kernel else {
+                return false;
+            };
+            self.sample.set_outputs(kernel.outputs(registers), 2, 1);
             self.count_kernel_sample();
             return true;
         }
@@ -953,13 +946,8 @@ impl<'a> LoadSampler<'a> {
         if !kernel.run(registers) {
             return false;
         }
-        let out = kernel.outputs(registers);
-        self.ev.set_outputs(out.iter().step_by(lanes).copied());
-        if next && lanes == 2 {
-            self.ahead_outputs.clear();
-            self.ahead_outputs.extend(out.iter().skip(1).step_by(2));
-            self.ahead = true;
-        }
+        self.sample.set_outputs(kernel.outputs(registers), lanes, 0);
+        self.ahead = next && lanes == 2;
         self.count_kernel_sample();
         true
     }
@@ -979,12 +967,12 @@ impl<'a> LoadSampler<'a> {
         self.inputs_of(results, i, rest, &mut values);
         if !self.through_kernel(results, i, rest, &values) {
             self.ev.evaluate_inputs(&values);
+            self.ev.outputs_into(&mut self.generic);
+            self.sample.set_outputs(&self.generic, 1, 0);
         }
         let s = &mut self.sample;
-        s.cylinder_forces.clear();
-        s.cylinder_forces.extend_from_slice(&values[3 * nz..]);
+        s.cylinder_forces.copy_from_slice(&values[3 * nz..]);
         let z = &values[..nz];
-        let (chassis_force, chassis_moment) = self.ev.chassis;
         let last = model.boom_count() - 1;
         let b = &model.booms[last];
         let tip = self.ev.grids[last]
@@ -998,27 +986,59 @@ impl<'a> LoadSampler<'a> {
             .sum::<f64>()
             .atan();
         s.time = results.time[i];
-        s.sections.clone_from(&self.ev.sections);
-        s.joints.clear();
-        s.joints.extend(
-            self.ev
-                .joints
-                .iter()
-                .zip(&self.ev.frames)
-                .map(|(j, f)| JointSample {
-                    position: f.base,
-                    force: [j[0], j[1]],
-                    moment: j[2],
-                }),
-        );
-        s.chassis_force = chassis_force;
-        s.chassis_moment = chassis_moment;
-        s.platform_position = self.ev.platform.0;
-        s.platform_velocity = self.ev.platform.1;
         s.tip_elastic_slope = slope;
         s.tip_tangent_angle = z[b.theta_index] + slope;
         self.values = values;
         &self.sample
+    }
+}
+
+impl SampleLoads {
+    /// Take the loads from `out`, the outputs of an evaluation in the order of
+    /// [`Evaluator::outputs`], interleaved in `lanes` lanes, of lane `lane`; the sections,
+    /// joints and cylinders already sized.
+    fn set_outputs(&mut self, out: &[f64], lanes: usize, lane: usize) {
+        let count = 4 * self.sections.len() + 5 * self.joints.len() + 7;
+        if out.len() < lanes * count {
+            // Not an evaluation's outputs: nothing to take.
+            self.fill_nan();
+            return;
+        }
+        let mut k = lane;
+        let mut next = || {
+            let v = out[k];
+            k += lanes;
+            v
+        };
+        for s in &mut self.sections {
+            *s = [next(), next(), next(), next()];
+        }
+        for j in &mut self.joints {
+            j.force = [next(), next()];
+            j.moment = next();
+        }
+        for j in &mut self.joints {
+            j.position = [next(), next()];
+        }
+        self.platform_position = [next(), next()];
+        self.platform_velocity = [next(), next()];
+        self.chassis_force = [next(), next()];
+        self.chassis_moment = next();
+    }
+
+    /// NaN in every output of [`SampleLoads::set_outputs`].
+    fn fill_nan(&mut self) {
+        let nan = f64::NAN;
+        self.sections.fill([nan; 4]);
+        self.joints.fill(JointSample {
+            position: [nan; 2],
+            force: [nan; 2],
+            moment: nan,
+        });
+        self.platform_position = [nan; 2];
+        self.platform_velocity = [nan; 2];
+        self.chassis_force = [nan; 2];
+        self.chassis_moment = nan;
     }
 }
 
@@ -1127,6 +1147,21 @@ impl Default for Tracker {
 }
 
 impl Tracker {
+    /// [`Tracker::see`] of each of `values` in turn, at places `first`, `first + 1`, ...: at
+    /// once if none is larger than the largest so far.
+    fn see_each(&mut self, values: impl Iterator<Item = f64> + Clone, t: f64, first: usize) {
+        // Without a branch per value (`|`, not `||`): most samples change nothing.
+        let larger = values
+            .clone()
+            .fold(false, |any, v| any | (v.abs() > self.value));
+        if !self.value.is_nan() && !larger {
+            return;
+        }
+        for (i, v) in values.enumerate() {
+            self.see(v, t, first + i);
+        }
+    }
+
     /// Keep |v| at time `t` and place `at` if it is the largest so far (NaN never is).
     pub(crate) fn see(&mut self, v: f64, t: f64, at: usize) {
         let v = v.abs();
@@ -1199,8 +1234,11 @@ pub struct LoadEnvelope {
 }
 
 /// Builds the [`LoadEnvelope`] sample by sample.
+#[derive(Clone)]
 pub(crate) struct EnvelopeBuilder {
     sections: Vec<Section>,
+    /// The sections as runs of one boom: (boom index, range of sections).
+    runs: Vec<(usize, std::ops::Range<usize>)>,
     count: usize,
     properties: Vec<Option<BoomSection>>,
     at_rest: SampleLoads,
@@ -1216,6 +1254,13 @@ fn nominal(p: &BoomSection, n: f64, m: f64) -> f64 {
     n.abs() / p.area + m.abs() / p.section_modulus
 }
 
+/// A bound on [`nominal`] from the reciprocals (1/A, 1/W) without its divisions: the products
+/// are within 3 roundings (1e-15 relative) of the quotients, or 1e-323 absolute below the
+/// normal numbers, and the margin is far wider. NaN if the stress is NaN.
+fn nominal_at_most(reciprocals: (f64, f64), n: f64, m: f64) -> f64 {
+    (n.abs() * reciprocals.0 + m.abs() * reciprocals.1) * (1.0 + 1e-12) + f64::MIN_POSITIVE
+}
+
 impl EnvelopeBuilder {
     /// An envelope of the sections of `sampler` with the static loads `at_rest` and the boom
     /// cross sections `properties` (one per boom).
@@ -1226,8 +1271,17 @@ impl EnvelopeBuilder {
         properties: &[Option<BoomSection>],
     ) -> EnvelopeBuilder {
         let nb = at_rest.joints.len();
+        let sections = sampler.sections().to_vec();
+        let mut runs: Vec<(usize, std::ops::Range<usize>)> = Vec::new();
+        for (i, section) in sections.iter().enumerate() {
+            match runs.last_mut() {
+                Some((k, range)) if *k == section.boom - 1 => range.end = i + 1,
+                _ => runs.push((section.boom - 1, i..i + 1)),
+            }
+        }
         EnvelopeBuilder {
-            sections: sampler.sections().to_vec(),
+            sections,
+            runs,
             count,
             properties: (0..nb)
                 .map(|k| properties.get(k).copied().flatten())
@@ -1243,6 +1297,49 @@ impl EnvelopeBuilder {
     /// Take in one sample.
     pub(crate) fn add(&mut self, s: &SampleLoads) {
         let t = s.time;
+        for &(k, ref range) in &self.runs {
+            let (start, values) = (range.start, &s.sections[range.clone()]);
+            let b = &mut self.booms[k];
+            b[0].see_each(values.iter().map(|v| v[2]), t, start);
+            b[1].see_each(values.iter().map(|v| v[1]), t, start);
+            b[2].see_each(values.iter().map(|v| v[0]), t, start);
+            if let Some(p) = &self.properties[k] {
+                let stress = &mut b[3];
+                // The stresses' divisions only where one could be the largest so far.
+                let reciprocals = (1.0 / p.area, 1.0 / p.section_modulus);
+                let quiet = !stress.value.is_nan()
+                    && values.iter().fold(true, |all, v| {
+                        all & (nominal_at_most(reciprocals, v[0], v[2]) < stress.value)
+                    });
+                if !quiet {
+                    for (i, v) in values.iter().enumerate() {
+                        stress.see(nominal(p, v[0], v[2]), t, start + i);
+                    }
+                }
+            }
+            let modal = values.iter().fold(self.modal[k], |m, v| m.max(v[3].abs()));
+            self.modal[k] = modal;
+        }
+        self.add_pins(s);
+    }
+
+    /// The pins of one sample.
+    fn add_pins(&mut self, s: &SampleLoads) {
+        let (t, nb) = (s.time, s.joints.len());
+        for (k, j) in s.joints.iter().enumerate() {
+            self.pins[k].see(j.force[0].hypot(j.force[1]), t, k);
+            self.residual = self.residual.max(j.moment.abs());
+        }
+        for (c, f) in s.cylinder_forces.iter().enumerate() {
+            self.pins[nb + c].see(*f, t, c);
+        }
+    }
+
+    /// [`EnvelopeBuilder::add`] without its shortcuts: every value of the sample in turn, the
+    /// reference of its test.
+    #[cfg(test)]
+    pub(crate) fn add_one_at_a_time(&mut self, s: &SampleLoads) {
+        let t = s.time;
         for (i, (section, v)) in self.sections.iter().zip(&s.sections).enumerate() {
             let k = section.boom - 1;
             let b = &mut self.booms[k];
@@ -1254,14 +1351,7 @@ impl EnvelopeBuilder {
             }
             self.modal[k] = self.modal[k].max(v[3].abs());
         }
-        let nb = s.joints.len();
-        for (k, j) in s.joints.iter().enumerate() {
-            self.pins[k].see(j.force[0].hypot(j.force[1]), t, k);
-            self.residual = self.residual.max(j.moment.abs());
-        }
-        for (c, f) in s.cylinder_forces.iter().enumerate() {
-            self.pins[nb + c].see(*f, t, c);
-        }
+        self.add_pins(s);
     }
 
     /// The envelope of the samples taken in.
@@ -1324,5 +1414,52 @@ impl EnvelopeBuilder {
             pins,
             joint_moment_residual_n_m: self.residual,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    /// The stress bound is never below the nominal stress, over magnitudes from subnormal to
+    /// near overflow and cross sections of every size; and without its margin it would be
+    /// below at some of them (so the margin is needed).
+    #[test]
+    fn the_stress_bound_is_never_below_the_stress() {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(7);
+        let magnitude = |rng: &mut rand_xoshiro::Xoshiro256PlusPlus| {
+            let v = rng.random::<f64>() * 10f64.powi(rng.random_range(-320..300));
+            if rng.random::<bool>() {
+                v
+            } else {
+                -v
+            }
+        };
+        let mut tight = 0;
+        for _ in 0..200_000 {
+            let p = BoomSection {
+                area: magnitude(&mut rng).abs().max(1e-300),
+                section_modulus: magnitude(&mut rng).abs().max(1e-300),
+            };
+            let (n, m) = (magnitude(&mut rng), magnitude(&mut rng));
+            let exact = nominal(&p, n, m);
+            if !exact.is_finite() {
+                continue;
+            }
+            let reciprocals = (1.0 / p.area, 1.0 / p.section_modulus);
+            let bound = nominal_at_most(reciprocals, n, m);
+            assert!(
+                exact <= bound,
+                "{p:?}, n {n:e}, m {m:e}: {exact:e} > {bound:e}"
+            );
+            if exact > n.abs() * reciprocals.0 + m.abs() * reciprocals.1 {
+                tight += 1;
+            }
+        }
+        assert!(
+            tight > 1000,
+            "{tight} stresses above the bound without margin"
+        );
     }
 }

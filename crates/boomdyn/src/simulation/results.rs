@@ -308,7 +308,7 @@ impl Results {
     }
 
     /// Append z of sample `i` to `out` (the order of [`Results::z`]).
-    fn extend_z(&self, i: usize, out: &mut Vec<f64>) {
+    pub(crate) fn extend_z(&self, i: usize, out: &mut Vec<f64>) {
         out.extend(self.booms.iter().map(|b| b.angle[i]));
         for b in &self.booms {
             out.extend(b.modes.iter().map(|m| m.coordinate[i]));
@@ -329,9 +329,22 @@ impl Results {
     pub(crate) fn state_into(&self, i: usize, x: &mut Vec<f64>) {
         x.clear();
         self.extend_z(i, x);
-        x.extend(self.booms.iter().map(|b| b.angular_velocity[i]));
+        self.extend_zdot(i, x);
+    }
+
+    /// Append z' of sample `i` to `out` (the order of [`Results::z`]).
+    pub(crate) fn extend_zdot(&self, i: usize, out: &mut Vec<f64>) {
+        out.extend(self.booms.iter().map(|b| b.angular_velocity[i]));
         for b in &self.booms {
-            x.extend(b.modes.iter().map(|m| m.rate[i]));
+            out.extend(b.modes.iter().map(|m| m.rate[i]));
+        }
+    }
+
+    /// Append z'' of sample `i` to `out` (the order of [`Results::z`]).
+    pub(crate) fn extend_zddot(&self, i: usize, out: &mut Vec<f64>) {
+        out.extend(self.booms.iter().map(|b| b.angular_acceleration[i]));
+        for b in &self.booms {
+            out.extend(b.modes.iter().map(|m| m.acceleration[i]));
         }
     }
 
@@ -348,10 +361,7 @@ impl Results {
     /// [`Results::zddot`] of sample `i` written into `a` (cleared first), reusing its memory.
     pub(crate) fn zddot_into(&self, i: usize, a: &mut Vec<f64>) {
         a.clear();
-        a.extend(self.booms.iter().map(|b| b.angular_acceleration[i]));
-        for b in &self.booms {
-            a.extend(b.modes.iter().map(|m| m.acceleration[i]));
-        }
+        self.extend_zddot(i, a);
     }
 
     /// The largest |q_1,1| (m): the first modal coordinate of boom 1; 0 when it has none.

@@ -567,3 +567,110 @@ fn the_loads_kernel_gives_the_generic_bits_at_every_sample_of_every_preset() {
         eprintln!("{name}: {operations} operations, {} samples", results.len());
     }
 }
+
+/// The envelope's shortcuts (a boom whose values of a sample top none of its largest so far is
+/// passed over at once; the stresses are divided out only where one could top the largest)
+/// build what taking every value in turn builds, after every sample, on random samples with NaN, infinities,
+/// signed zeros, subnormals, ties and values a few ulp apart, with and without a cross section.
+#[test]
+fn the_envelope_takes_in_a_sample_as_every_value_in_turn_would() {
+    use crate::analysis::loads::{EnvelopeBuilder, JointSample, LoadSampler, SampleLoads};
+    use crate::model::BoomSection;
+    use rand::{Rng, SeedableRng};
+    let model = Model::compile(&Arm::seed(2, [0.0, 0.0]), Formulation::Paper).unwrap();
+    let sampler = LoadSampler::new(&model, DEFAULT_SECTIONS);
+    let properties = [
+        Some(BoomSection {
+            area: 3.1e-3,
+            section_modulus: 4.3e-4,
+        }),
+        None,
+    ];
+    let blank = SampleLoads {
+        sections: vec![[0.0; 4]; sampler.sections().len()],
+        joints: vec![JointSample::default(); model.boom_count()],
+        cylinder_forces: vec![0.0; model.cylinders.len()],
+        ..Default::default()
+    };
+    let new = || EnvelopeBuilder::new(&sampler, DEFAULT_SECTIONS, blank.clone(), &properties);
+    let (mut fast, mut plain) = (new(), new());
+    let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(20);
+    // Earlier values and the largest, for ties and near ties.
+    let (mut seen, mut largest) = (vec![1.0_f64], 1.0_f64);
+    let mut value = |t: usize, rng: &mut rand_xoshiro::Xoshiro256PlusPlus| -> f64 {
+        let sign = if rng.random::<bool>() { 1.0 } else { -1.0 };
+        let earlier = if rng.random::<bool>() {
+            largest
+        } else {
+            seen[rng.random_range(0..seen.len())]
+        };
+        let v = match rng.random_range(0..1000) {
+            0..20 => f64::NAN,
+            20..21 => sign * f64::INFINITY,
+            21..70 => sign * 0.0,
+            70..80 => sign * 1e-310,
+            80..300 => sign * earlier,
+            300..450 => sign * ulps_away(earlier, rng),
+            // Growing magnitudes, so that new largest values come all along.
+            _ => sign * rng.random::<f64>() * (1.0 + t as f64).powi(2),
+        };
+        if v.is_finite() && v != 0.0 {
+            seen.push(v.abs());
+            largest = largest.max(v.abs());
+        }
+        v
+    };
+    let area = properties[0].unwrap();
+    let nominal = |v: &[f64; 4]| v[0].abs() / area.area + v[2].abs() / area.section_modulus;
+    let first_boom = sampler.sections().iter().filter(|s| s.boom == 1).count();
+    // N and M of the largest stress so far, for near ties of the stress.
+    let mut stressed = [0.0; 4];
+    // Infinities only late: the largest value is infinite for the rest of the run once one
+    // is taken.
+    for t in 0..3000 {
+        let mut s = blank.clone();
+        s.time = t as f64 * 1e-3;
+        for v in s.sections.iter_mut().flatten() {
+            *v = value(t, &mut rng);
+            if t < 2500 && v.is_infinite() {
+                *v = 0.5;
+            }
+        }
+        for v in &mut s.sections[..first_boom] {
+            if rng.random_range(0..20) == 0 {
+                *v = [stressed[0], v[1], ulps_away(stressed[2], &mut rng), v[3]];
+            }
+            if nominal(v) > nominal(&stressed) {
+                stressed = *v;
+            }
+        }
+        for j in &mut s.joints {
+            j.force = [value(t, &mut rng), value(t, &mut rng)];
+            j.moment = value(t, &mut rng);
+        }
+        for f in &mut s.cylinder_forces {
+            *f = value(t, &mut rng);
+        }
+        fast.add(&s);
+        plain.add_one_at_a_time(&s);
+        // After every sample: a later, larger value would hide a value passed over.
+        let envelope = |b: &EnvelopeBuilder| format!("{:?}", b.clone().finish());
+        assert_eq!(envelope(&fast), envelope(&plain), "after sample {t}");
+    }
+    let plain = plain.finish();
+    // The run took in new largest values up to its end, and the stress shortcut was tried.
+    let boom = &plain.booms[0];
+    assert!(boom.moment_n_m.time_s > 2.0, "{:?}", boom.moment_n_m);
+    assert!(boom.stress_pa.is_some_and(|s| s.time_s > 2.0), "{boom:?}");
+}
+
+/// |v| moved by 0 to 3 ulp up or down.
+fn ulps_away(v: f64, rng: &mut rand_xoshiro::Xoshiro256PlusPlus) -> f64 {
+    use rand::Rng;
+    let (bits, ulps) = (v.abs().to_bits(), rng.random_range(0..4_u64));
+    f64::from_bits(if rng.random::<bool>() {
+        bits + ulps
+    } else {
+        bits.saturating_sub(ulps)
+    })
+}
