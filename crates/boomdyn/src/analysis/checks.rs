@@ -437,7 +437,7 @@ fn checks(
     let p = &results.platform;
     let mut acceleration = Tracker::default();
     for (i, (x, y)) in p.ax.iter().zip(&p.ay).enumerate() {
-        acceleration.see(x.hypot(*y), results.time[i], i);
+        acceleration.see_hypot(*x, *y, results.time[i], i);
     }
     out.push(below(
         CheckName::PlatformAcceleration,

@@ -1162,6 +1162,16 @@ impl Tracker {
         }
     }
 
+    /// [`Tracker::see`] of hypot(x, y), not computed where |x| + |y| (which hypot is within
+    /// 1 ulp below) with a margin far wider than its roundings is below the largest so far.
+    pub(crate) fn see_hypot(&mut self, x: f64, y: f64, t: f64, at: usize) {
+        let sum = (x.abs() + y.abs()) * (1.0 + 1e-12) + f64::MIN_POSITIVE;
+        if !self.value.is_nan() && sum < self.value {
+            return;
+        }
+        self.see(x.hypot(y), t, at);
+    }
+
     /// Keep |v| at time `t` and place `at` if it is the largest so far (NaN never is).
     pub(crate) fn see(&mut self, v: f64, t: f64, at: usize) {
         let v = v.abs();
@@ -1327,7 +1337,7 @@ impl EnvelopeBuilder {
     fn add_pins(&mut self, s: &SampleLoads) {
         let (t, nb) = (s.time, s.joints.len());
         for (k, j) in s.joints.iter().enumerate() {
-            self.pins[k].see(j.force[0].hypot(j.force[1]), t, k);
+            self.pins[k].see_hypot(j.force[0], j.force[1], t, k);
             self.residual = self.residual.max(j.moment.abs());
         }
         for (c, f) in s.cylinder_forces.iter().enumerate() {
@@ -1421,6 +1431,44 @@ impl EnvelopeBuilder {
 mod tests {
     use super::*;
     use rand::{Rng, SeedableRng};
+
+    /// A tracker of hypotenuses that skips the small ones keeps what one that computes every
+    /// hypotenuse keeps, after every value: random legs from subnormal to near overflow, NaN,
+    /// infinities, signed zeros and legs a few ulp from the largest so far.
+    #[test]
+    fn a_hypotenuse_is_skipped_only_where_it_cannot_be_the_largest() {
+        let mut rng = rand_xoshiro::Xoshiro256PlusPlus::seed_from_u64(11);
+        let (mut skipping, mut computing) = (Tracker::default(), Tracker::default());
+        let mut last = [1.0, 1.0];
+        for i in 0..200_000 {
+            let leg = |rng: &mut rand_xoshiro::Xoshiro256PlusPlus, last: f64| {
+                let sign = if rng.random::<bool>() { 1.0 } else { -1.0 };
+                sign * match rng.random_range(0..100) {
+                    0 => f64::NAN,
+                    1 if i > 190_000 => f64::INFINITY,
+                    2..6 => 0.0,
+                    6..40 => {
+                        let bits = last.abs().to_bits();
+                        f64::from_bits(bits.saturating_add_signed(rng.random_range(-3..4)))
+                    }
+                    _ => rng.random::<f64>() * 10f64.powi(rng.random_range(-320..300)),
+                }
+            };
+            let (x, y) = (leg(&mut rng, last[0]), leg(&mut rng, last[1]));
+            if x.is_finite() && y.is_finite() && x.hypot(y) >= computing.value {
+                last = [x, y];
+            }
+            skipping.see_hypot(x, y, i as f64, i);
+            computing.see(x.hypot(y), i as f64, i);
+            let state = |t: &Tracker| (t.value.to_bits(), t.time.to_bits(), t.at);
+            assert_eq!(
+                state(&skipping),
+                state(&computing),
+                "value {i}: {x:e}, {y:e}"
+            );
+        }
+        assert!(computing.value.is_infinite(), "{}", computing.value);
+    }
 
     /// The stress bound is never below the nominal stress, over magnitudes from subnormal to
     /// near overflow and cross sections of every size; and without its margin it would be

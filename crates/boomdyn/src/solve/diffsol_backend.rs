@@ -16,7 +16,7 @@ use diffsol::error::OdeSolverError;
 use diffsol::{
     Closure, ConstantClosure, DiffsolError, NalgebraLU, NalgebraMat, OdeBuilder, OdeEquations,
     OdeSolverEquations, OdeSolverMethod, OdeSolverProblem, OdeSolverStopReason, Op, UnitCallable,
-    Vector,
+    Vector, VectorCommon,
 };
 use std::cell::{Cell, RefCell};
 use std::rc::Rc;
@@ -160,6 +160,8 @@ fn run<'a, S: OdeSolverMethod<'a, Equations>>(
         return Err(SolveError::Interrupted { t: 0.0 });
     }
     let mut k = 1;
+    // The state at each sample time, written in place (no vector per sample).
+    let mut sample = solver.state().y.clone();
     solver
         .set_stop_time(grid.t_end)
         .map_err(|e| translate(e, 0.0, system))?;
@@ -178,11 +180,11 @@ fn run<'a, S: OdeSolverMethod<'a, Equations>>(
         let done = reason == OdeSolverStopReason::TstopReached;
         while k < samples && (grid.time(k) <= t || done) {
             let tk = grid.time(k).min(t);
-            let x = solver
-                .interpolate(tk)
+            solver
+                .interpolate_inplace(tk, &mut sample)
                 .map_err(|e| translate(e, t, system))?;
             k += 1;
-            if observer(tk, &x.clone_as_vec()).is_break() {
+            if observer(tk, sample.inner().as_slice()).is_break() {
                 return Err(SolveError::Interrupted { t: tk });
             }
         }
