@@ -237,12 +237,12 @@ impl<T: Scalar> Workspace<T> {
 
 impl Model {
     /// Motion of the platform at (z, z'); its Jacobian W is left in `ws.jacobian_a`.
-    fn platform_motion(
+    fn platform_motion<T: Scalar>(
         &self,
-        z: &[f64],
-        zdot: &[f64],
-        ws: &mut Workspace,
-    ) -> kinematics::PointMotion {
+        z: &[T],
+        zdot: &[T],
+        ws: &mut Workspace<T>,
+    ) -> kinematics::PointMotion<T> {
         self.update_frames(z, zdot, ws);
         let p = self
             .mass_points
@@ -291,16 +291,16 @@ impl Model {
     /// Position (m) and acceleration (m/s^2) of the platform from one evaluation of its
     /// kinematics: [`Model::platform_position`] and [`Model::platform_acceleration`] together,
     /// for the output samples.
-    pub(crate) fn platform_position_and_acceleration(
+    pub(crate) fn platform_position_and_acceleration<T: Scalar>(
         &self,
-        z: &[f64],
-        zdot: &[f64],
-        zddot: &[f64],
-        ws: &mut Workspace,
-    ) -> ([f64; 2], [f64; 2]) {
+        z: &[T],
+        zdot: &[T],
+        zddot: &[T],
+        ws: &mut Workspace<T>,
+    ) -> ([T; 2], [T; 2]) {
         let m = self.platform_motion(z, zdot, ws);
         let mut a = m.bias_acceleration;
-        for (w, zdd) in ws.jacobian_a.iter().zip(zddot) {
+        for (w, &zdd) in ws.jacobian_a.iter().zip(zddot) {
             a[0] += w[0] * zdd;
             a[1] += w[1] * zdd;
         }

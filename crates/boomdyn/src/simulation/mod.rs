@@ -404,13 +404,7 @@ impl ArmSystem {
             return None;
         }
         let nz = self.layout.coordinates();
-        let traced: Vec<f64> = x
-            .iter()
-            .enumerate()
-            .map(|(i, &v)| {
-                v + 1e-7 * (1.0 + v.abs()) * (0.5 + 0.5 * ((i * 7919 % 97) as f64 / 97.0))
-            })
-            .collect();
+        let traced = perturbed(x);
         let mut inputs = DriveInputBuffers::unloaded(&self.model);
         self.drive_inputs(t, &traced, &mut inputs);
         match Program::trace_compiled(
@@ -579,6 +573,15 @@ impl PairedRhs for ArmPair<'_> {
     }
 }
 
+/// `x` moved slightly (by 0.5e-7 to 1e-7 relative, differently in each entry), away from the
+/// exact zeros of computed values that would become guards of a program traced there.
+fn perturbed(x: &[f64]) -> Vec<f64> {
+    x.iter()
+        .enumerate()
+        .map(|(i, &v)| v + 1e-7 * (1.0 + v.abs()) * (0.5 + 0.5 * ((i * 7919 % 97) as f64 / 97.0)))
+        .collect()
+}
+
 /// Compile the machine code of `traced` aside ([`program::aside`]), with a copy of the model
 /// for the check at the traced state.
 fn compile_aside(traced: Traced, model: &Model) -> Pending {
@@ -652,11 +655,35 @@ impl OdeSystem for ArmSystem {
 /// Forms the [`Sample`] of a state: the coordinates and rates, the platform position and
 /// acceleration (from z'' of one evaluation of the system), the cylinder lengths, rates and
 /// forces, the references of the driven cylinders and the hydraulic states.
+///
+/// The evaluation and the platform's kinematics run as one program of their own when the
+/// model has one ([`Program::trace_compiled_for_samples`]: traced at the first finite sample,
+/// compiled aside unless this process has its machine code already), with the generic code's
+/// bits; before it is ready, where a guard differs and for a non-finite state, the system's
+/// own evaluation and the generic kinematics.
 pub(crate) struct Sampler {
     system: Rc<ArmSystem>,
     scratch: Scratch,
     dx: Vec<f64>,
     sample: Sample,
+    program: SampleProgram,
+}
+
+/// Where the sampler's program stands.
+enum SampleProgram {
+    /// Not traced yet.
+    Untraced,
+    Compiling(Pending),
+    /// Running, with its registers.
+    Ready(Program, Vec<f64>),
+    /// None: programs are off, or the model has none.
+    Generic,
+}
+
+#[cfg(test)]
+thread_local! {
+    /// Samples formed through a sampler's program on this thread (tests).
+    pub(crate) static PROGRAM_SAMPLES: Cell<usize> = const { Cell::new(0) };
 }
 
 impl Sampler {
@@ -666,20 +693,81 @@ impl Sampler {
             scratch: system.scratch(),
             dx: vec![0.0; system.dimension()],
             sample: Sample::for_model(&system.model),
+            program: if system.specialized {
+                SampleProgram::Untraced
+            } else {
+                SampleProgram::Generic
+            },
             system,
         }
     }
 
+    /// z'' (into `dx`) and the cylinders' lengths, rates and forces (into the scratch) at the
+    /// finite state (t, x) through the sampler's program, with the platform's position and
+    /// acceleration; None where it does not run.
+    fn through_program(&mut self, t: f64, x: &[f64]) -> Option<([f64; 2], [f64; 2])> {
+        let system = &*self.system;
+        let nz = system.layout.coordinates();
+        if let SampleProgram::Untraced = self.program {
+            let traced = perturbed(x);
+            let mut inputs = DriveInputBuffers::unloaded(&system.model);
+            system.drive_inputs(t, &traced, &mut inputs);
+            let (z, zdot) = (&traced[..nz], &traced[nz..2 * nz]);
+            self.program = match Program::trace_compiled_for_samples(
+                &system.model,
+                z,
+                zdot,
+                inputs.inputs(),
+            ) {
+                Ok(Ok(program)) => {
+                    let registers = program.registers();
+                    SampleProgram::Ready(program, registers)
+                }
+                Ok(Err(traced)) => SampleProgram::Compiling(compile_aside(traced, &system.model)),
+                Err(_) => SampleProgram::Generic,
+            };
+        }
+        if let SampleProgram::Compiling(pending) = &self.program {
+            self.program = match pending.get()? {
+                Ok(program) => SampleProgram::Ready(program.clone(), program.registers()),
+                Err(_) => SampleProgram::Generic,
+            };
+        }
+        let SampleProgram::Ready(program, registers) = &mut self.program else {
+            return None;
+        };
+        system.drive_inputs(t, x, &mut self.scratch.inputs);
+        if !program.accelerations(
+            &x[..nz],
+            &x[nz..2 * nz],
+            self.scratch.inputs.inputs(),
+            registers,
+            &mut self.dx[nz..2 * nz],
+            &mut self.scratch.workspace.cylinders,
+        ) {
+            return None;
+        }
+        #[cfg(test)]
+        PROGRAM_SAMPLES.with(|n| n.set(n.get() + 1));
+        program.platform(registers)
+    }
+
     /// The sample of state `x` at time `t` (s).
     pub fn sample(&mut self, t: f64, x: &[f64]) -> &Sample {
+        // The programs give the generic code's bits for z'' and the cylinders' lengths, rates
+        // and forces, all that is read of the evaluation here, and for the platform.
+        let programmed = if x.iter().all(|v| v.is_finite()) {
+            self.through_program(t, x)
+        } else {
+            None
+        };
         let (model, system) = (&self.system.model, &*self.system);
         let nz = model.coordinates();
         let z = &x[..nz];
         let r = &mut self.sample;
         r.time = t;
-        // The program gives the generic code's bits for z'' and the cylinders' lengths, rates
-        // and forces, all that is read of the evaluation here.
-        let ok = system.specialized_derivative(t, x, &mut self.scratch, &mut self.dx)
+        let ok = programmed.is_some()
+            || system.specialized_derivative(t, x, &mut self.scratch, &mut self.dx)
             || system
                 .derivative(t, x, &mut self.scratch, &mut self.dx)
                 .is_ok();
@@ -695,10 +783,15 @@ impl Sampler {
             }
         }
         let ws = &mut self.scratch.workspace;
-        let (p, a) = if ok {
-            model.platform_position_and_acceleration(z, &x[nz..2 * nz], &self.dx[nz..2 * nz], ws)
-        } else {
-            (model.platform_position(z, ws), [f64::NAN; 2])
+        let (p, a) = match programmed {
+            Some(platform) => platform,
+            None if ok => model.platform_position_and_acceleration(
+                z,
+                &x[nz..2 * nz],
+                &self.dx[nz..2 * nz],
+                ws,
+            ),
+            None => (model.platform_position(z, ws), [f64::NAN; 2]),
         };
         r.platform = PlatformSample {
             x: p[0],

@@ -142,6 +142,65 @@ fn the_program_is_the_generic_code_on_random_states() {
     }
 }
 
+/// The program of the output samples gives, on the same random states, z'' and the cylinders
+/// of the generic code to the bit and the platform's position and acceleration of the generic
+/// kinematics at that z'', for every formulation and drive.
+#[test]
+fn the_sample_program_is_the_generic_code_and_kinematics_on_random_states() {
+    let mut u = uniform(21);
+    for formulation in [Formulation::Paper, Formulation::Full, Formulation::Rigid] {
+        for drive in ["passive", "stroke", "hydraulic"] {
+            let case = format!("{formulation:?}, {drive}");
+            let z0 = state(6, 0.0, &mut u).0;
+            let model = arm(drive, formulation, &z0, 1.0);
+            let nz = model.coordinates();
+            let traced = state(nz, 0.0, &mut u);
+            let p =
+                Program::trace_compiled_for_samples(&model, &traced.0, &traced.1, inputs(&traced))
+                    .and_then(|p| p.or_else(|traced| traced.compile(&model)))
+                    .unwrap_or_else(|e| panic!("{case}: {e}"));
+            let mut ws = Workspace::new(&model);
+            for _ in 0..200 {
+                let s = state(nz, 0.05, &mut u);
+                let expected = generic(&model, &s);
+                let (p_expected, a_expected) =
+                    model.platform_position_and_acceleration(&s.0, &s.1, &expected.0, &mut ws);
+                let mut registers = p.registers();
+                let mut out = vec![0.0; nz];
+                let mut cylinders = Workspace::new(&model).cylinders;
+                assert!(
+                    p.accelerations(
+                        &s.0,
+                        &s.1,
+                        inputs(&s),
+                        &mut registers,
+                        &mut out,
+                        &mut cylinders
+                    ),
+                    "{case}: a guard"
+                );
+                let found = (
+                    out,
+                    cylinders
+                        .iter()
+                        .map(|c| [c.length, c.rate, c.force])
+                        .collect(),
+                );
+                assert_eq!(bits(&found), bits(&expected), "{case}");
+                let (p_found, a_found) = p.platform(&registers).expect("a sample program");
+                let platform_bits =
+                    |p: [f64; 2], a: [f64; 2]| [p[0], p[1], a[0], a[1]].map(f64::to_bits);
+                assert_eq!(
+                    platform_bits(p_found, a_found),
+                    platform_bits(p_expected, a_expected),
+                    "{case}"
+                );
+                assert!(a_found.iter().all(|a| a.is_finite() && *a != 0.0), "{case}");
+            }
+        }
+    }
+}
+
 /// The end stops of a hydraulic cylinder are comparisons of the generic code (s < 0,
 /// s > stroke): traced mid-stroke, the program hands back every state past an end, and the
 /// states it keeps are the generic code's to the bit.
@@ -215,7 +274,8 @@ fn a_model_of_the_same_structure_reuses_the_machine_code() {
 
 /// A whole simulation (`hold`, 3 s, dop853: some 80 000 evaluations, the program from the
 /// [`PROGRAM_TRACE_AT`](crate::simulation::PROGRAM_TRACE_AT)-th on, or from when its machine
-/// code is compiled) gives the same samples to the bit with programs on and off.
+/// code is compiled; the samples through a program of their own once it is compiled) gives the
+/// same samples to the bit with programs on and off.
 #[test]
 fn simulations_are_the_same_with_and_without_programs() {
     let mut scenario = preset("hold").unwrap();
@@ -244,6 +304,12 @@ fn simulations_are_the_same_with_and_without_programs() {
     let (generic, specialized) = (run(false), run(true));
     assert_eq!(generic.results, specialized.results);
     assert_eq!(generic.statistics, specialized.statistics);
+    // Again, the samples' program now compiled: every sample through it.
+    let before = crate::simulation::PROGRAM_SAMPLES.with(|n| n.get());
+    let again = run(true);
+    let through = crate::simulation::PROGRAM_SAMPLES.with(|n| n.get()) - before;
+    assert_eq!(generic.results, again.results);
+    assert_eq!(through, again.results.len(), "samples through the program");
 }
 
 /// A system whose program's machine code is not compiled yet traces it at the

@@ -134,6 +134,9 @@ pub(crate) fn aside<R: Send + Sync + 'static>(
 pub struct Program {
     coordinates: usize,
     cylinders: usize,
+    /// Whether the outputs end with the platform's position and acceleration (a program for
+    /// the output samples, [`Program::trace_compiled_for_samples`]).
+    platform: bool,
     kernel: Kernel,
 }
 
@@ -253,6 +256,7 @@ fn slots(nz: usize, nc: usize) -> (usize, usize, usize) {
 pub struct Traced {
     coordinates: usize,
     cylinders: usize,
+    platform: bool,
     kernel: TracedKernel,
     z: Vec<f64>,
     zdot: Vec<f64>,
@@ -267,8 +271,7 @@ impl Traced {
     pub fn compile(self, model: &Model) -> Result<Program, Refusal> {
         let kernel = self.kernel.compile()?;
         Traced::program(
-            self.coordinates,
-            self.cylinders,
+            (self.coordinates, self.cylinders, self.platform),
             kernel,
             model,
             &self.z,
@@ -281,10 +284,10 @@ impl Traced {
         )
     }
 
-    /// The program of `kernel`, checked at the traced state.
+    /// The program of `kernel` (its coordinates, cylinders and whether it has the platform's
+    /// outputs), checked at the traced state.
     fn program(
-        coordinates: usize,
-        cylinders: usize,
+        (coordinates, cylinders, platform): (usize, usize, bool),
         kernel: Kernel,
         model: &Model,
         z: &[f64],
@@ -294,6 +297,7 @@ impl Traced {
         let program = Program {
             coordinates,
             cylinders,
+            platform,
             kernel,
         };
         program.check(model, z, zdot, inputs)?;
@@ -326,6 +330,29 @@ impl Program {
         z: &[f64],
         zdot: &[f64],
         inputs: DriveInputs<'_, f64>,
+    ) -> Result<Result<Program, Traced>, Refusal> {
+        Program::trace_with(model, z, zdot, inputs, false)
+    }
+
+    /// [`Program::trace_compiled`] of a program for the output samples: its outputs go on with
+    /// the platform's position and acceleration ([`Model::platform_position_and_acceleration`]
+    /// at z''), read by [`Program::platform`]; the kinematics it shares with the accelerations
+    /// (the frames, their sines and cosines) are computed once.
+    pub(crate) fn trace_compiled_for_samples(
+        model: &Model,
+        z: &[f64],
+        zdot: &[f64],
+        inputs: DriveInputs<'_, f64>,
+    ) -> Result<Result<Program, Traced>, Refusal> {
+        Program::trace_with(model, z, zdot, inputs, true)
+    }
+
+    fn trace_with(
+        model: &Model,
+        z: &[f64],
+        zdot: &[f64],
+        inputs: DriveInputs<'_, f64>,
+        platform: bool,
     ) -> Result<Result<Program, Traced>, Refusal> {
         let (nz, nc) = (model.coordinates(), model.cylinders.len());
         if inputs.force_offsets.iter().any(|&f| f != 0.0) {
@@ -373,6 +400,11 @@ impl Program {
                     for s in &ws.cylinders {
                         nodes.extend([s.length, s.rate, s.force].map(record::node));
                     }
+                    if platform {
+                        let (p, a) =
+                            model.platform_position_and_acceleration(&zr, &vr, &out, &mut ws);
+                        nodes.extend([p[0], p[1], a[0], a[1]].map(record::node));
+                    }
                     nodes
                 })
         });
@@ -381,10 +413,13 @@ impl Program {
         }
         let outputs = outputs.ok_or(Refusal::TraceFailed)?;
         match Kernel::from_tape(&tape, slots(nz, nc).2, &outputs, 1)? {
-            Ok(kernel) => Traced::program(nz, nc, kernel, model, z, zdot, inputs).map(Ok),
+            Ok(kernel) => {
+                Traced::program((nz, nc, platform), kernel, model, z, zdot, inputs).map(Ok)
+            }
             Err(kernel) => Ok(Err(Traced {
                 coordinates: nz,
                 cylinders: nc,
+                platform,
                 kernel,
                 z: z.to_vec(),
                 zdot: zdot.to_vec(),
@@ -421,6 +456,13 @@ impl Program {
                 a.length.to_bits() == b.length.to_bits()
                     && a.rate.to_bits() == b.rate.to_bits()
                     && a.force.to_bits() == b.force.to_bits()
+            })
+            && (!self.platform || {
+                let (p, a) = model.platform_position_and_acceleration(z, zdot, &generic, &mut ws);
+                let bits = |v: [f64; 4]| v.map(f64::to_bits);
+                self.platform(&registers).is_some_and(|(q, b)| {
+                    bits([q[0], q[1], b[0], b[1]]) == bits([p[0], p[1], a[0], a[1]])
+                })
             });
         if same {
             Ok(())
@@ -462,6 +504,18 @@ impl Program {
         out[..nz].copy_from_slice(&outputs[..nz]);
         take_cylinders(outputs, (1, 0), nz, nc, cylinders);
         true
+    }
+
+    /// The platform's position (m) and acceleration (m/s^2) after an
+    /// [`Program::accelerations`] that returned true, if this is a program for the output
+    /// samples ([`Program::trace_compiled_for_samples`]), with the generic code's bits.
+    pub(crate) fn platform(&self, registers: &[f64]) -> Option<([f64; 2], [f64; 2])> {
+        if !self.platform {
+            return None;
+        }
+        let k = self.coordinates + 3 * self.cylinders;
+        let o = self.kernel.outputs(registers).get(k..k + 4)?;
+        Some(([o[0], o[1]], [o[2], o[3]]))
     }
 }
 
