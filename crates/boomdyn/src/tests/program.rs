@@ -70,27 +70,29 @@ fn inputs<'a>(s: &'a State) -> DriveInputs<'a, f64> {
 
 /// z'' and the cylinder lengths, rates and forces of the program, or None if a guard differed.
 fn run(p: &Program, model: &Model, s: &State) -> Option<(Vec<f64>, Vec<[f64; 3]>)> {
+    run_with(p, model, s, &mut p.registers())
+}
+
+/// [`run`] with the program's `registers`, left as the run leaves them.
+fn run_with(
+    p: &Program,
+    model: &Model,
+    s: &State,
+    registers: &mut [f64],
+) -> Option<(Vec<f64>, Vec<[f64; 3]>)> {
     let nz = model.coordinates();
-    let mut registers = p.registers();
     let mut out = vec![0.0; nz];
     let mut cylinders = Workspace::new(model).cylinders;
-    p.accelerations(
-        &s.0,
-        &s.1,
-        inputs(s),
-        &mut registers,
-        &mut out,
-        &mut cylinders,
-    )
-    .then(|| {
-        (
-            out,
-            cylinders
-                .iter()
-                .map(|c| [c.length, c.rate, c.force])
-                .collect(),
-        )
-    })
+    p.accelerations(&s.0, &s.1, inputs(s), registers, &mut out, &mut cylinders)
+        .then(|| {
+            (
+                out,
+                cylinders
+                    .iter()
+                    .map(|c| [c.length, c.rate, c.force])
+                    .collect(),
+            )
+        })
 }
 
 fn generic(model: &Model, s: &State) -> (Vec<f64>, Vec<[f64; 3]>) {
@@ -118,7 +120,9 @@ fn bits(r: &(Vec<f64>, Vec<[f64; 3]>)) -> Vec<u64> {
 /// On 200 random states around the traced one (angles within 0.05 rad, modal coordinates,
 /// rates, pressures and stroke references at random), the program gives z'' and the cylinder
 /// lengths, rates and forces of the generic code to the bit, for every formulation and drive, and its
-/// guards hold on all of them (no end stop is reached, M stays definite).
+/// guards hold on all of them (no end stop is reached, M stays definite). So does the program
+/// of the output samples, and its platform position and acceleration are those of the generic
+/// kinematics at that z''.
 #[test]
 fn the_program_is_the_generic_code_on_random_states() {
     let mut u = uniform(20);
@@ -131,71 +135,28 @@ fn the_program_is_the_generic_code_on_random_states() {
             let traced = state(nz, 0.0, &mut u);
             let p = Program::trace(&model, &traced.0, &traced.1, inputs(&traced))
                 .unwrap_or_else(|e| panic!("{case}: {e}"));
+            let for_samples =
+                Program::trace_compiled_for_samples(&model, &traced.0, &traced.1, inputs(&traced))
+                    .and_then(|p| p.or_else(|traced| traced.compile(&model)))
+                    .unwrap_or_else(|e| panic!("{case}, samples: {e}"));
+            let mut ws = Workspace::new(&model);
             for _ in 0..200 {
                 let s = state(nz, 0.05, &mut u);
                 let expected = generic(&model, &s);
                 let found = run(&p, &model, &s).unwrap_or_else(|| panic!("{case}: a guard"));
                 assert_eq!(bits(&found), bits(&expected), "{case}");
                 assert!(found.0.iter().all(|a| a.is_finite() && *a != 0.0), "{case}");
-            }
-        }
-    }
-}
-
-/// The program of the output samples gives, on the same random states, z'' and the cylinders
-/// of the generic code to the bit and the platform's position and acceleration of the generic
-/// kinematics at that z'', for every formulation and drive.
-#[test]
-fn the_sample_program_is_the_generic_code_and_kinematics_on_random_states() {
-    let mut u = uniform(21);
-    for formulation in [Formulation::Paper, Formulation::Full, Formulation::Rigid] {
-        for drive in ["passive", "stroke", "hydraulic"] {
-            let case = format!("{formulation:?}, {drive}");
-            let z0 = state(6, 0.0, &mut u).0;
-            let model = arm(drive, formulation, &z0, 1.0);
-            let nz = model.coordinates();
-            let traced = state(nz, 0.0, &mut u);
-            let p =
-                Program::trace_compiled_for_samples(&model, &traced.0, &traced.1, inputs(&traced))
-                    .and_then(|p| p.or_else(|traced| traced.compile(&model)))
-                    .unwrap_or_else(|e| panic!("{case}: {e}"));
-            let mut ws = Workspace::new(&model);
-            for _ in 0..200 {
-                let s = state(nz, 0.05, &mut u);
-                let expected = generic(&model, &s);
-                let (p_expected, a_expected) =
+                let mut registers = for_samples.registers();
+                let sampled = run_with(&for_samples, &model, &s, &mut registers)
+                    .unwrap_or_else(|| panic!("{case}, samples: a guard"));
+                assert_eq!(bits(&sampled), bits(&expected), "{case}, samples");
+                let (p, a) =
                     model.platform_position_and_acceleration(&s.0, &s.1, &expected.0, &mut ws);
-                let mut registers = p.registers();
-                let mut out = vec![0.0; nz];
-                let mut cylinders = Workspace::new(&model).cylinders;
-                assert!(
-                    p.accelerations(
-                        &s.0,
-                        &s.1,
-                        inputs(&s),
-                        &mut registers,
-                        &mut out,
-                        &mut cylinders
-                    ),
-                    "{case}: a guard"
-                );
-                let found = (
-                    out,
-                    cylinders
-                        .iter()
-                        .map(|c| [c.length, c.rate, c.force])
-                        .collect(),
-                );
-                assert_eq!(bits(&found), bits(&expected), "{case}");
-                let (p_found, a_found) = p.platform(&registers).expect("a sample program");
+                let (q, b) = for_samples.platform(&registers).expect("a sample program");
                 let platform_bits =
                     |p: [f64; 2], a: [f64; 2]| [p[0], p[1], a[0], a[1]].map(f64::to_bits);
-                assert_eq!(
-                    platform_bits(p_found, a_found),
-                    platform_bits(p_expected, a_expected),
-                    "{case}"
-                );
-                assert!(a_found.iter().all(|a| a.is_finite() && *a != 0.0), "{case}");
+                assert_eq!(platform_bits(q, b), platform_bits(p, a), "{case}, platform");
+                assert!(b.iter().all(|a| a.is_finite() && *a != 0.0), "{case}");
             }
         }
     }
