@@ -15,8 +15,8 @@ use crate::dynamics::program::{self, Program, Refusal, Traced};
 use crate::dynamics::{DriveInputBuffers, DynamicsError, Scalar, Workspace};
 use crate::model::{Drive, Model};
 use crate::solve::{
-    dop853_pair, integrator, Method, OdeSystem, OutputGrid, PairedRhs, SolveError, SolverSettings,
-    SolverStatistics,
+    all_finite, dop853_pair, integrator, Method, OdeSystem, OutputGrid, PairedRhs, SolveError,
+    SolverSettings, SolverStatistics,
 };
 use num_dual::Dual64;
 use std::cell::{Cell, OnceCell, RefCell};
@@ -497,7 +497,7 @@ impl<'s> ArmPair<'s> {
     /// Both evaluations in one call of the pair's machine code, if it can: false leaves
     /// `dxdt` undefined.
     fn together(&self, t: [f64; 2], x: [&[f64]; 2], dxdt: [&mut [f64]; 2]) -> bool {
-        if x.iter().any(|x| x.iter().any(|v| !v.is_finite())) {
+        if !x.iter().all(|x| all_finite(x)) {
             return false;
         }
         let [a, b] = self.systems;
@@ -595,7 +595,7 @@ impl OdeSystem for ArmSystem {
     }
 
     fn rhs(&self, t: f64, x: &[f64], dxdt: &mut [f64]) {
-        if x.iter().any(|v| !v.is_finite()) {
+        if !all_finite(x) {
             dxdt.fill(f64::NAN);
             return;
         }
@@ -756,7 +756,7 @@ impl Sampler {
     pub fn sample(&mut self, t: f64, x: &[f64]) -> &Sample {
         // The programs give the generic code's bits for z'' and the cylinders' lengths, rates
         // and forces, all that is read of the evaluation here, and for the platform.
-        let programmed = if x.iter().all(|v| v.is_finite()) {
+        let programmed = if all_finite(x) {
             self.through_program(t, x)
         } else {
             None

@@ -352,7 +352,7 @@ impl Work {
 
     fn evaluated(&mut self, t: f64, stage: usize) {
         self.evaluations += 1;
-        if self.failed_at.is_none() && self.k[stage].iter().any(|v| !v.is_finite()) {
+        if self.failed_at.is_none() && !super::all_finite(&self.k[stage]) {
             self.failed_at = Some(t);
         }
     }

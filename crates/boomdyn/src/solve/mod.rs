@@ -361,6 +361,12 @@ pub(crate) trait Integrator {
 }
 
 /// The integrator for a method.
+/// Whether every entry of `v` is finite, without a branch per entry (`&`, not `&&`): the test
+/// runs on every state and every evaluation, nearly always true.
+pub(crate) fn all_finite(v: &[f64]) -> bool {
+    v.iter().fold(true, |all, x| all & x.is_finite())
+}
+
 pub(crate) fn integrator(method: Method) -> Box<dyn Integrator> {
     match method {
         Method::Dop853 | Method::Auto => Box::new(Dop853Integrator),
@@ -372,6 +378,29 @@ pub(crate) fn integrator(method: Method) -> Box<dyn Integrator> {
 mod tests {
     use super::*;
     use std::cell::Cell;
+
+    /// `all_finite` is false with NaN or an infinity at any place and true for the extremes of
+    /// the finite numbers (the largest, the smallest subnormal, -0).
+    #[test]
+    fn all_finite_finds_any_nonfinite_entry() {
+        let finite = [
+            f64::MAX,
+            -f64::MAX,
+            5e-324,
+            -0.0,
+            0.0,
+            1.0,
+            f64::MIN_POSITIVE,
+        ];
+        assert!(all_finite(&finite) && all_finite(&[]));
+        for bad in [f64::NAN, f64::INFINITY, f64::NEG_INFINITY] {
+            for at in 0..finite.len() {
+                let mut v = finite;
+                v[at] = bad;
+                assert!(!all_finite(&v), "{bad} at {at}");
+            }
+        }
+    }
 
     /// Statistics written before `jacobian_products` existed still read, with none counted.
     #[test]
