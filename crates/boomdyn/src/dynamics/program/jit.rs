@@ -97,29 +97,49 @@ extern "C" fn clamp(x: f64, lo: f64, hi: f64) -> f64 {
     x.clamp(lo, hi)
 }
 
-/// sin x and cos x into `out[0]` and `out[1]`, in one call for the pairs of the tape.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+extern "C" {
+    /// glibc's sin and cos of one argument in one call.
+    fn sincos(x: f64, sin: *mut f64, cos: *mut f64);
+}
+
+/// sin x and cos x written through `sin` and `cos`, in one call for the pairs of the tape
+/// (elsewhere than on glibc, whose `sincos` the machine code calls itself).
 ///
 /// # Safety
-/// `out` points to two writable f64.
-unsafe extern "C" fn sin_and_cos(x: f64, out: *mut f64) {
+/// `sin` and `cos` point to a writable f64 each.
+#[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+unsafe extern "C" fn sin_and_cos(x: f64, sin: *mut f64, cos: *mut f64) {
     let (s, c) = sin_cos(x);
     // SAFETY: the caller passes two f64 of its own stack.
     unsafe {
-        out.write(s);
-        out.add(1).write(c);
+        sin.write(s);
+        cos.write(c);
+    }
+}
+
+/// The function the machine code calls for sin and cos of one operand:
+/// `fn(x, sin: *mut f64, cos: *mut f64)`.
+fn sin_and_cos_entry() -> *const u8 {
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    {
+        sincos as *const u8
+    }
+    #[cfg(not(all(target_os = "linux", target_env = "gnu")))]
+    {
+        sin_and_cos as *const u8
     }
 }
 
 /// (sin x, cos x) with the bits of `f64::sin` and `f64::cos`: on glibc one call of its
 /// `sincos`, which shares their argument reduction and polynomials (the test
 /// `sincos_has_the_bits_of_sin_and_cos` holds it to that on this machine's libm); elsewhere the
-/// two functions.
+/// two functions. The reference of the machine code's calls (its tests, and the wrapper where
+/// there is no glibc).
+#[cfg(any(test, not(all(target_os = "linux", target_env = "gnu"))))]
 fn sin_cos(x: f64) -> (f64, f64) {
     #[cfg(all(target_os = "linux", target_env = "gnu"))]
     {
-        extern "C" {
-            fn sincos(x: f64, sin: *mut f64, cos: *mut f64);
-        }
         let (mut s, mut c) = (0.0, 0.0);
         // SAFETY: glibc's sincos writes one f64 through each pointer.
         unsafe { sincos(x, &mut s, &mut c) };
@@ -214,7 +234,7 @@ impl Machine {
         builder.symbol("boomdyn_function_1", function_1 as *const u8);
         builder.symbol("boomdyn_function_2", function_2 as *const u8);
         builder.symbol("boomdyn_clamp", clamp as *const u8);
-        builder.symbol("boomdyn_sin_and_cos", sin_and_cos as *const u8);
+        builder.symbol("boomdyn_sin_and_cos", sin_and_cos_entry());
         let mut module = JITModule::new(builder);
         let pointer = module.target_config().pointer_type();
         let mut context = module.make_context();
@@ -246,6 +266,7 @@ impl Machine {
         let fc = import("boomdyn_clamp", false, 3)?;
         let mut pair_signature = module.make_signature();
         pair_signature.params.push(AbiParam::new(types::F64));
+        pair_signature.params.push(AbiParam::new(pointer));
         pair_signature.params.push(AbiParam::new(pointer));
         let fp = module
             .declare_function("boomdyn_sin_and_cos", Linkage::Import, &pair_signature)
@@ -360,7 +381,8 @@ impl Machine {
                                 let (mut sin, mut cos) = (Vec::new(), Vec::new());
                                 for lane in split(&mut b, x(a)) {
                                     let address = b.ins().stack_addr(pointer, pair, 0);
-                                    b.ins().call(rp, &[lane, address]);
+                                    let cos_address = b.ins().stack_addr(pointer, pair, 8);
+                                    b.ins().call(rp, &[lane, address, cos_address]);
                                     sin.push(b.ins().load(types::F64, memory, address, 0));
                                     cos.push(b.ins().load(types::F64, memory, address, 8));
                                 }
