@@ -998,32 +998,39 @@ impl SampleLoads {
     /// [`Evaluator::outputs`], interleaved in `lanes` lanes, of lane `lane`; the sections,
     /// joints and cylinders already sized.
     fn set_outputs(&mut self, out: &[f64], lanes: usize, lane: usize) {
-        let count = 4 * self.sections.len() + 5 * self.joints.len() + 7;
-        if out.len() < lanes * count {
+        match lanes {
+            2 => self.set_lane::<2>(out, lane),
+            _ => self.set_lane::<1>(out, lane),
+        }
+    }
+
+    /// [`SampleLoads::set_outputs`] at a fixed number of lanes `L`: chunks of known length,
+    /// without a bounds check per value.
+    fn set_lane<const L: usize>(&mut self, out: &[f64], lane: usize) {
+        let (ns, nj) = (self.sections.len(), self.joints.len());
+        if lane >= L || out.len() < L * (4 * ns + 5 * nj + 7) {
             // Not an evaluation's outputs: nothing to take.
             self.fill_nan();
             return;
         }
-        let mut k = lane;
-        let mut next = || {
-            let v = out[k];
-            k += lanes;
-            v
-        };
-        for s in &mut self.sections {
-            *s = [next(), next(), next(), next()];
+        let (sections, rest) = out.split_at(L * 4 * ns);
+        for (s, c) in self.sections.iter_mut().zip(sections.chunks_exact(4 * L)) {
+            *s = [c[lane], c[L + lane], c[2 * L + lane], c[3 * L + lane]];
         }
-        for j in &mut self.joints {
-            j.force = [next(), next()];
-            j.moment = next();
+        let (joints, rest) = rest.split_at(L * 3 * nj);
+        for (j, c) in self.joints.iter_mut().zip(joints.chunks_exact(3 * L)) {
+            j.force = [c[lane], c[L + lane]];
+            j.moment = c[2 * L + lane];
         }
-        for j in &mut self.joints {
-            j.position = [next(), next()];
+        let (bases, rest) = rest.split_at(L * 2 * nj);
+        for (j, c) in self.joints.iter_mut().zip(bases.chunks_exact(2 * L)) {
+            j.position = [c[lane], c[L + lane]];
         }
-        self.platform_position = [next(), next()];
-        self.platform_velocity = [next(), next()];
-        self.chassis_force = [next(), next()];
-        self.chassis_moment = next();
+        let v = |k: usize| rest[L * k + lane];
+        self.platform_position = [v(0), v(1)];
+        self.platform_velocity = [v(2), v(3)];
+        self.chassis_force = [v(4), v(5)];
+        self.chassis_moment = v(6);
     }
 
     /// NaN in every output of [`SampleLoads::set_outputs`].
