@@ -657,8 +657,9 @@ impl OdeSystem for ArmSystem {
 /// forces, the references of the driven cylinders and the hydraulic states.
 ///
 /// The evaluation and the platform's kinematics run as one program of their own when the
-/// model has one ([`Program::trace_compiled_for_samples`]: traced at the first finite sample,
-/// compiled aside unless this process has its machine code already), with the generic code's
+/// model has one ([`Program::trace_compiled_for_samples`]: traced at the first finite sample
+/// after the system's own program is settled, compiled aside unless this process has its
+/// machine code already), with the generic code's
 /// bits; before it is ready, where a guard differs and for a non-finite state, the system's
 /// own evaluation and the generic kinematics.
 pub(crate) struct Sampler {
@@ -709,6 +710,9 @@ impl Sampler {
         let system = &*self.system;
         let nz = system.layout.coordinates();
         if let SampleProgram::Untraced = self.program {
+            // Once the system's own program is settled (running or refused), so that its
+            // compile and this one never run beside the solver at once.
+            system.program.get()?;
             let traced = perturbed(x);
             let mut inputs = DriveInputBuffers::unloaded(&system.model);
             system.drive_inputs(t, &traced, &mut inputs);

@@ -265,12 +265,17 @@ fn simulations_are_the_same_with_and_without_programs() {
     let (generic, specialized) = (run(false), run(true));
     assert_eq!(generic.results, specialized.results);
     assert_eq!(generic.statistics, specialized.statistics);
-    // Again, the samples' program now compiled: every sample through it.
+    // Again, the samples' program now compiled: every sample through it but the first, which
+    // comes before the system's own program (traced at its 50th evaluation).
     let before = crate::simulation::PROGRAM_SAMPLES.with(|n| n.get());
     let again = run(true);
     let through = crate::simulation::PROGRAM_SAMPLES.with(|n| n.get()) - before;
     assert_eq!(generic.results, again.results);
-    assert_eq!(through, again.results.len(), "samples through the program");
+    assert_eq!(
+        through,
+        again.results.len() - 1,
+        "samples through the program"
+    );
 }
 
 /// A system whose program's machine code is not compiled yet traces it at the
