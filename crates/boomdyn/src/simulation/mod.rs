@@ -659,7 +659,8 @@ impl OdeSystem for ArmSystem {
 /// The evaluation and the platform's kinematics run as one program of their own when the
 /// model has one ([`Program::trace_compiled_for_samples`]: traced at the first finite sample
 /// after the system's own program is settled, compiled aside unless this process has its
-/// machine code already), with the generic code's
+/// machine code already, and only for a run of [`SAMPLE_PROGRAM_COMPILE_AT`] samples or
+/// more), with the generic code's
 /// bits; before it is ready, where a guard differs and for a non-finite state, the system's
 /// own evaluation and the generic kinematics.
 pub(crate) struct Sampler {
@@ -668,7 +669,15 @@ pub(crate) struct Sampler {
     dx: Vec<f64>,
     sample: Sample,
     program: SampleProgram,
+    /// Whether to compile the samples' program if the process has no machine code of it yet.
+    compile: bool,
 }
+
+/// The fewest samples for which a run compiles its samples' program (about 3 ms on another
+/// core; each sample saves about 0.15 us): a run with fewer uses it only if its machine code
+/// is there already, so that short runs do not compete with a busy machine for a compile
+/// that does not pay. A sweep case of the preset's 0.5 ms samples over 5 s has 10 001.
+pub(crate) const SAMPLE_PROGRAM_COMPILE_AT: usize = 10_000;
 
 /// Where the sampler's program stands.
 enum SampleProgram {
@@ -688,9 +697,10 @@ thread_local! {
 }
 
 impl Sampler {
-    /// A sampler of `system`'s states.
-    pub fn new(system: Rc<ArmSystem>) -> Sampler {
+    /// A sampler of `system`'s states, for a run of `samples` samples.
+    pub fn new(system: Rc<ArmSystem>, samples: usize) -> Sampler {
         Sampler {
+            compile: samples >= SAMPLE_PROGRAM_COMPILE_AT,
             scratch: system.scratch(),
             dx: vec![0.0; system.dimension()],
             sample: Sample::for_model(&system.model),
@@ -727,8 +737,10 @@ impl Sampler {
                     let registers = program.registers();
                     SampleProgram::Ready(program, registers)
                 }
-                Ok(Err(traced)) => SampleProgram::Compiling(compile_aside(traced, &system.model)),
-                Err(_) => SampleProgram::Generic,
+                Ok(Err(traced)) if self.compile => {
+                    SampleProgram::Compiling(compile_aside(traced, &system.model))
+                }
+                Ok(Err(_)) | Err(_) => SampleProgram::Generic,
             };
         }
         if let SampleProgram::Compiling(pending) = &self.program {
@@ -913,7 +925,10 @@ pub(crate) fn simulate_driven_pair(
     let [(model_a, _, x0_a, grid_a, _), (model_b, _, x0_b, grid_b, _)] = runs;
     let mut results_a = Results::for_model(model_a, grid_a.len().min(1 << 20));
     let mut results_b = Results::for_model(model_b, grid_b.len().min(1 << 20));
-    let (mut sampler_a, mut sampler_b) = (Sampler::new(sa.clone()), Sampler::new(sb.clone()));
+    let (mut sampler_a, mut sampler_b) = (
+        Sampler::new(sa.clone(), grid_a.len()),
+        Sampler::new(sb.clone(), grid_b.len()),
+    );
     let pair = ArmPair::new([&sa, &sb]);
     let start = Instant::now();
     let [outcome_a, outcome_b] = dop853_pair(
@@ -959,7 +974,7 @@ pub(crate) fn simulate_driven(
     // Every channel holds grid.len() samples at the end: reserved once rather than grown by
     // copies (up to 2^20 samples, 8 MiB a channel; beyond that they grow as they fill).
     let mut results = Results::for_model(model, grid.len().min(1 << 20));
-    let mut sampler = Sampler::new(system.clone());
+    let mut sampler = Sampler::new(system.clone(), grid.len());
     let settings = &system.resolved(settings);
     let method = integrator(settings.method);
     let start = Instant::now();

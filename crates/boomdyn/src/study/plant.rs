@@ -257,7 +257,8 @@ impl Plant {
                 .collect(),
         };
         Ok(Plant {
-            sampler: Sampler::new(system.clone()),
+            // A plant samples for as long as its master steps it.
+            sampler: Sampler::new(system.clone(), usize::MAX),
             system,
             stepper,
             settings,

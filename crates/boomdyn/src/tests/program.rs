@@ -242,9 +242,11 @@ fn simulations_are_the_same_with_and_without_programs() {
     let mut scenario = preset("hold").unwrap();
     scenario.solver.method = Method::Dop853;
     let mut prepared = scenario.prepare("hold").unwrap();
+    // As many samples as make a run compile its samples' program.
+    let samples = crate::simulation::SAMPLE_PROGRAM_COMPILE_AT;
     prepared.grid = OutputGrid {
         t_end: 3.0,
-        dt_out: 0.01,
+        dt_out: 3.0 / samples as f64,
     };
     let model = Model::compile(&prepared.arm, Formulation::Paper).unwrap();
     let x0 = prepared.initial_state(&model);
@@ -265,17 +267,24 @@ fn simulations_are_the_same_with_and_without_programs() {
     let (generic, specialized) = (run(false), run(true));
     assert_eq!(generic.results, specialized.results);
     assert_eq!(generic.statistics, specialized.statistics);
-    // Again, the samples' program now compiled: every sample through it but the first, which
-    // comes before the system's own program (traced at its 50th evaluation).
-    let before = crate::simulation::PROGRAM_SAMPLES.with(|n| n.get());
-    let again = run(true);
-    let through = crate::simulation::PROGRAM_SAMPLES.with(|n| n.get()) - before;
-    assert_eq!(generic.results, again.results);
-    assert_eq!(
-        through,
-        again.results.len() - 1,
-        "samples through the program"
-    );
+    // Again, once the samples' program is compiled (aside, by an earlier run): every sample
+    // through it but the few before the system's own program (traced at its 50th evaluation).
+    let mut tries = 0;
+    loop {
+        let before = crate::simulation::PROGRAM_SAMPLES.with(|n| n.get());
+        let again = run(true);
+        let through = crate::simulation::PROGRAM_SAMPLES.with(|n| n.get()) - before;
+        assert_eq!(generic.results, again.results);
+        let len = again.results.len();
+        if through < len && through + 20 > len {
+            break;
+        }
+        tries += 1;
+        assert!(
+            tries < 100,
+            "{through} of {len} samples through the program"
+        );
+    }
 }
 
 /// A system whose program's machine code is not compiled yet traces it at the
