@@ -660,9 +660,8 @@ impl OdeSystem for ArmSystem {
 /// model has one ([`Program::trace_compiled_for_samples`]: traced at the first finite sample
 /// after the system's own program is settled, compiled aside unless this process has its
 /// machine code already, and only for a run of [`SAMPLE_PROGRAM_COMPILE_AT`] samples or
-/// more), with the generic code's
-/// bits; before it is ready, where a guard differs and for a non-finite state, the system's
-/// own evaluation and the generic kinematics.
+/// more), with the generic code's bits; before it is ready, where a guard differs and for a
+/// non-finite state, the system's own evaluation and the generic kinematics.
 pub(crate) struct Sampler {
     system: Rc<ArmSystem>,
     scratch: Scratch,
